@@ -1,0 +1,24 @@
+"""Application settings, read from environment variables prefixed ``BIFAC3_``."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="BIFAC3_")
+
+    database: str = str(Path.home() / ".bifac3" / "bifac3.sqlite3")
+    """SQLite file path, or a database URL (``sqlite:///...``, ``postgresql://...``)."""
+    max_points: int = 100_000
+    """Largest number of operating points accepted by one request."""
+    root_path: str = ""
+    """Path prefix when served behind a reverse proxy."""
+
+
+@lru_cache
+def get_settings() -> Settings:
+    return Settings()

@@ -1,0 +1,103 @@
+"""bifac3_model: the BiFAC3 actuator model of Ferraresi, Franco & Quaglia (2014), as a library.
+
+Pure numerics (numpy, scipy), SI units inside; gauge pressures are named ``p_*``, absolute
+ones ``P_*``. Equation numbers in docstrings refer to the paper.
+
+>>> import bifac3_model as bm
+>>> g, k = bm.PROTOTYPE.geometry, bm.PROTOTYPE.identified
+>>> F = bm.identified_force(0.08, 0.0, 75e3, 75e3, g, k)   # tension mode at 75 kPa [N]
+"""
+
+from .constants import P_ATM, RHO_N, T_AMBIENT
+from .dynamics import (
+    MODES,
+    Load,
+    Simulation,
+    StepResponse,
+    SupplyParameters,
+    closed_chamber_stiffness,
+    mode_supply_pressures,
+    natural_frequency,
+    pressure_rates,
+    settling_time,
+    simulate,
+    step_response,
+)
+from .errors import Bifac3Error, GeometryError, InvalidInputError, ModelDomainError, SolverError
+from .flow import flow_function, port_mass_flow
+from .forces import (
+    IdentifiedParameters,
+    compression_a_characteristic,
+    compression_b_characteristic,
+    ideal_force,
+    ideal_tension_characteristic,
+    identified_force,
+    pressure_gradient,
+    regulated_stiffness,
+    simplified_force,
+    tension_characteristic,
+)
+from .geometry import TWO_OVER_PI, Geometry, SimplifiedGeometry, Stack, inverse_sinc, membrane_sag, phi_of_length
+from .histories import Constant, Ramp, Sine, Step, Table
+from .presets import PRESETS, PROTOTYPE, TABLE_1
+from .supply_identification import ResponseTime, fit_supply_to_response_times
+from .validity import ValidityWarning, check_validity
+from .volumes import DeadVolumes, chamber_volume_derivatives, chamber_volumes, membrane_volume
+
+__all__ = [
+    "Bifac3Error",
+    "Constant",
+    "DeadVolumes",
+    "Geometry",
+    "GeometryError",
+    "IdentifiedParameters",
+    "InvalidInputError",
+    "Load",
+    "MODES",
+    "ModelDomainError",
+    "PRESETS",
+    "PROTOTYPE",
+    "P_ATM",
+    "RHO_N",
+    "Ramp",
+    "ResponseTime",
+    "SimplifiedGeometry",
+    "Simulation",
+    "Sine",
+    "SolverError",
+    "Stack",
+    "Step",
+    "StepResponse",
+    "SupplyParameters",
+    "TABLE_1",
+    "TWO_OVER_PI",
+    "T_AMBIENT",
+    "Table",
+    "ValidityWarning",
+    "chamber_volume_derivatives",
+    "chamber_volumes",
+    "check_validity",
+    "closed_chamber_stiffness",
+    "compression_a_characteristic",
+    "compression_b_characteristic",
+    "fit_supply_to_response_times",
+    "flow_function",
+    "ideal_force",
+    "ideal_tension_characteristic",
+    "identified_force",
+    "inverse_sinc",
+    "membrane_sag",
+    "membrane_volume",
+    "mode_supply_pressures",
+    "natural_frequency",
+    "phi_of_length",
+    "port_mass_flow",
+    "pressure_gradient",
+    "pressure_rates",
+    "regulated_stiffness",
+    "settling_time",
+    "simplified_force",
+    "simulate",
+    "step_response",
+    "tension_characteristic",
+]

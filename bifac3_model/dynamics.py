@@ -1,0 +1,427 @@
+"""Supply dynamics, eq. (5), the isometric step response (Table 1) and the actuator driving a load.
+
+Each chamber k in (c, i, e) obeys the polytropic continuity equation, eq. (5)::
+
+    dP_k/dt = gamma R_G T_0 / V_k (P_k / P_0k)^((gamma-1)/gamma) G_k  -  gamma P_k / V_k dV_k/dt
+
+with absolute pressures P, the ISO 6358 port flow G_k of :mod:`bifac3_model.flow`, the
+chamber volumes V_k(L) of :mod:`bifac3_model.volumes` (dead volumes included) and
+P_0k, T_0 the initial state of the chamber. The force block uses gauge pressures.
+
+The supply ODE is stiff near equilibrium (laminar region of the port flow) and, with a
+load, couples to a mechanical oscillator: it is integrated with an implicit method
+(``Radau`` by default); a solver failure raises :class:`SolverError` with the solver's
+message.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .constants import P_ATM, R_AIR, T_AMBIENT
+from .errors import InvalidInputError, ModelDomainError, SolverError, as_finite_array, as_gauge_pressure
+from .flow import DEFAULT_LAMINAR_RATIO, DEFAULT_SUBSONIC_INDEX, check_flow_parameters, port_mass_flow
+from .forces import NO_CORRECTION, IdentifiedParameters, OperatingPoints, _force, pressure_gradient
+from .geometry import Geometry
+from .histories import Constant, History
+from .validity import ValidityWarning
+from .volumes import DeadVolumes, chamber_volume_derivatives, chamber_volumes
+
+CHAMBERS = ("c", "i", "e")
+
+MODES = {
+    # (supplied fraction of the supply pressure) for ports (c, i, e); 0 = connected to exhaust
+    "tension": (0.0, 1.0, 1.0),
+    "compression_a": (1.0, 1.0, 0.0),
+    "compression_b": (1.0, 1.0, 1.0),
+}
+"""Which ports are supplied in each operating mode (figure 4); the others are exhausted."""
+
+
+@dataclass(frozen=True)
+class SupplyParameters:
+    """Pneumatic parameters of the supply side (not given in the paper; see the preset).
+
+    Parameters
+    ----------
+    conductance_c, conductance_i, conductance_e : sonic conductance C of each port
+        [m^3/(s Pa)].
+    critical_pressure_ratio : b of ISO 6358, shared by the three ports [-].
+    polytropic_index : gamma of eq. (5), 1 (isothermal) to 1.4 (adiabatic) [-].
+    dead_volumes : constant volumes added to each chamber [m^3].
+    subsonic_index : m of ISO 6358 (0.5 reproduces eqs. (1), (3)) [-].
+    laminar_ratio : pressure ratio above which the flow is laminar [-].
+    """
+
+    conductance_c: float
+    conductance_i: float
+    conductance_e: float
+    critical_pressure_ratio: float = 0.5
+    polytropic_index: float = 1.4
+    dead_volumes: DeadVolumes = field(default_factory=DeadVolumes)
+    subsonic_index: float = DEFAULT_SUBSONIC_INDEX
+    laminar_ratio: float = DEFAULT_LAMINAR_RATIO
+
+    def __post_init__(self) -> None:
+        for name in ("conductance_c", "conductance_i", "conductance_e"):
+            value = float(as_finite_array(name, getattr(self, name)))
+            if value < 0:
+                raise InvalidInputError(name, f"must be >= 0 m^3/(s Pa); got {value!r}")
+            object.__setattr__(self, name, value)
+        for name in ("critical_pressure_ratio", "polytropic_index", "subsonic_index", "laminar_ratio"):
+            object.__setattr__(self, name, float(as_finite_array(name, getattr(self, name))))
+        check_flow_parameters(self.critical_pressure_ratio, self.subsonic_index, self.laminar_ratio)
+        if not 1.0 <= self.polytropic_index <= 1.4:
+            raise InvalidInputError("polytropic_index", f"must lie in [1, 1.4] for air; got {self.polytropic_index!r}")
+
+    @property
+    def conductances(self) -> np.ndarray:
+        return np.array([self.conductance_c, self.conductance_i, self.conductance_e])
+
+    def as_dict(self) -> dict:
+        return {
+            "conductance_c": self.conductance_c,
+            "conductance_i": self.conductance_i,
+            "conductance_e": self.conductance_e,
+            "critical_pressure_ratio": self.critical_pressure_ratio,
+            "polytropic_index": self.polytropic_index,
+            "dead_volume_c": self.dead_volumes.c,
+            "dead_volume_i": self.dead_volumes.i,
+            "dead_volume_e": self.dead_volumes.e,
+            "subsonic_index": self.subsonic_index,
+            "laminar_ratio": self.laminar_ratio,
+        }
+
+
+def pressure_rates(P, P_supply, V, dV_dt, supply: SupplyParameters, P_0) -> np.ndarray:
+    """dP/dt of the three chambers, eq. (5) [Pa/s] (absolute pressures [Pa], volumes [m^3])."""
+    gamma = supply.polytropic_index
+    G = port_mass_flow(P_supply, P, supply.conductances, supply.critical_pressure_ratio,
+                       supply.subsonic_index, supply.laminar_ratio)
+    temperature_factor = (P / P_0) ** ((gamma - 1.0) / gamma)
+    return gamma * R_AIR * T_AMBIENT / V * temperature_factor * G - gamma * P / V * dV_dt
+
+
+def chamber_mass(P, V, P_0, polytropic_index: float) -> np.ndarray:
+    """Air mass in a chamber [kg] whose temperature follows the polytrope from (P_0, T_0)."""
+    T = T_AMBIENT * (np.asarray(P) / P_0) ** ((polytropic_index - 1.0) / polytropic_index)
+    return np.asarray(P) * np.asarray(V) / (R_AIR * T)
+
+
+def mode_supply_pressures(mode: str, supply_pressure: float) -> np.ndarray:
+    """Gauge supply pressures (p_sc, p_si, p_se) of an operating mode [Pa]."""
+    if mode not in MODES:
+        raise InvalidInputError("mode", f"must be one of {', '.join(MODES)}; got {mode!r}")
+    return np.array(MODES[mode]) * supply_pressure
+
+
+def _solve(rhs, t_span, y0, t_eval, breakpoints=(), events=None, method="Radau", **options):
+    """solve_ivp over the segments between breakpoints; raise SolverError on failure."""
+    t0, t1 = t_span
+    cuts = sorted({t0, t1, *[b for b in breakpoints if t0 < b < t1]})
+    ts, ys, term = [], [], None
+    y = np.asarray(y0, dtype=float)
+    for a, b in zip(cuts[:-1], cuts[1:], strict=True):
+        seg_eval = t_eval[(t_eval >= a) & (t_eval <= b)] if t_eval is not None else None
+        if seg_eval is not None and ts and seg_eval.size and seg_eval[0] == ts[-1][-1]:
+            seg_eval = seg_eval[1:]
+        sol = solve_ivp(rhs, (a, b), y, method=method, t_eval=seg_eval, events=events, **options)
+        if sol.status < 0:
+            raise SolverError(f"the {method} integrator failed at t = {sol.t[-1]:.6g} s: {sol.message}")
+        ts.append(sol.t)
+        ys.append(sol.y)
+        if sol.status == 1:  # a terminal event
+            term = next(e for e in sol.t_events if e.size)[0]
+            break
+        y = sol.y[:, -1] if sol.y.size else sol.sol(b)
+        if seg_eval is not None and (seg_eval.size == 0 or seg_eval[-1] != b):
+            # keep integrating from the exact segment end
+            end = solve_ivp(rhs, (a, b), ys[-1][:, -1] if ys[-1].size else y, method=method, **options)
+            y = end.y[:, -1]
+    return np.concatenate(ts), np.concatenate(ys, axis=1), term
+
+
+@dataclass(frozen=True)
+class StepResponse:
+    """Isometric response to a supply step (Table 1).
+
+    Attributes
+    ----------
+    t : time [s].  F : actuator force [N].  p_c, p_i, p_e : gauge chamber pressures [Pa].
+    t99 : time to reach and stay within 1 % of the final force change [s].
+    F_initial, F_final : force before the step and at equilibrium [N].
+    mode, supply_pressure [Pa], L [m] : the test that was simulated.
+    """
+
+    t: np.ndarray
+    F: np.ndarray
+    p_c: np.ndarray
+    p_i: np.ndarray
+    p_e: np.ndarray
+    t99: float
+    F_initial: float
+    F_final: float
+    mode: str
+    supply_pressure: float
+    L: float
+
+    def __iter__(self):
+        return iter((self.t, self.F))
+
+
+def settling_time(t: np.ndarray, F: np.ndarray, F_initial: float, F_final: float, band: float = 0.01) -> float:
+    """Time after which |F - F_final| stays within ``band`` |F_final - F_initial| [s].
+
+    The crossing is located by linear interpolation between samples. Raises if the signal
+    has not settled by the last sample.
+    """
+    tol = band * abs(F_final - F_initial)
+    outside = np.abs(F - F_final) > tol
+    if outside[-1]:
+        raise SolverError(f"the response has not settled within {band:.0%} by t = {t[-1]:.4g} s; simulate longer")
+    if not outside.any():
+        return float(t[0])
+    k = int(np.flatnonzero(outside)[-1])
+    e0, e1 = abs(F[k] - F_final) - tol, abs(F[k + 1] - F_final) - tol
+    return float(t[k] + (t[k + 1] - t[k]) * e0 / (e0 - e1))
+
+
+def step_response(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParameters, *,
+                  mode: str, supply_pressure: float, L: float, duration: float | None = None,
+                  n_samples: int = 3001, method: str = "LSODA") -> StepResponse:
+    """Isometric response of the force to a supply step from ambient (Table 1).
+
+    At t = 0 every chamber is at ambient pressure and the ports of ``mode`` step to
+    ``supply_pressure`` (gauge) [Pa]; the plate distance ``L`` [m] is held fixed.
+    ``duration`` [s] defaults to 0.3 s, doubled (up to 19.2 s) until the force has settled
+    within 1 %. The volumes are constant, so the chambers are three independent scalar ODEs;
+    ``LSODA`` switches to its implicit BDF branch when the laminar region makes them stiff.
+    """
+    p_s = float(as_gauge_pressure("supply_pressure", supply_pressure))
+    auto = duration is None
+    duration = 0.3 if auto else float(as_finite_array("duration", duration))
+    if duration <= 0:
+        raise InvalidInputError("duration", f"must be positive; got {duration!r} s")
+    if not 10 <= n_samples <= 200_001:
+        raise InvalidInputError("n_samples", f"must lie in [10, 200001]; got {n_samples!r}")
+    p_supply = mode_supply_pressures(mode, p_s)
+    V = chamber_volumes(L, geometry, supply.dead_volumes)  # validates L
+    L = float(L)
+    P_supply = p_supply + P_ATM
+    P_0 = np.full(3, P_ATM)
+    F_final = float(_force(OperatingPoints(np.array([L]), *p_supply[:, None]), geometry, params)[0])
+
+    def rhs(_t, P):
+        return pressure_rates(P, P_supply, V, 0.0, supply, P_0)
+
+    while True:
+        t_eval = np.linspace(0.0, duration, n_samples)
+        t, P, _ = _solve(rhs, (0.0, duration), P_0, t_eval, method=method, rtol=1e-8, atol=1e-3)
+        p = P - P_ATM
+        F = _force(OperatingPoints(np.full_like(t, L), p[0], p[1], p[2]), geometry, params)
+        F_initial = float(F[0])
+        if F_final == F_initial:
+            t99 = 0.0
+            break
+        try:
+            t99 = settling_time(t, F, F_initial, F_final)
+            break
+        except SolverError:
+            if not auto or duration >= 19.2:
+                raise
+            duration *= 2.0
+    return StepResponse(t, F, p[0], p[1], p[2], t99, F_initial, F_final, mode, p_s, L)
+
+
+# --- stiffness with closed chambers (air spring) -------------------------------------------
+
+
+def closed_chamber_stiffness(L, p_c, p_i, p_e, geometry: Geometry, params: IdentifiedParameters = NO_CORRECTION,
+                             supply: SupplyParameters | None = None) -> np.ndarray:
+    """Axial stiffness dF/dL with the three chambers closed (air spring) [N/m].
+
+    The chamber gas follows the polytrope P V^gamma = const (eq. (5) with G = 0), so
+    dP_k/dL = -gamma P_k / V_k dV_k/dL and::
+
+        dF/dL = (dF/dL)_p + sum_k dF/dp_k * dP_k/dL
+
+    ``supply`` gives gamma and the dead volumes (a closed, slow motion is isothermal:
+    gamma = 1). This is the rate that, with a supported mass M, sets the natural frequency
+    sqrt(k/M)/(2 pi) of small oscillations (see :func:`natural_frequency`).
+    """
+    from .forces import operating_points, regulated_stiffness
+
+    supply = supply if supply is not None else SupplyParameters(0.0, 0.0, 0.0)
+    op = operating_points(L, p_c, p_i, p_e, geometry)
+    k_p = regulated_stiffness(op.L, op.p_c, op.p_i, op.p_e, geometry, params)
+    grads = pressure_gradient(op.L, op.p_c, op.p_i, op.p_e, geometry, params)
+    V = chamber_volumes(op.L, geometry, supply.dead_volumes)
+    dV = chamber_volume_derivatives(op.L, geometry)
+    gamma = supply.polytropic_index
+    total = k_p
+    for grad, p, Vk, dVk in zip(grads, (op.p_c, op.p_i, op.p_e), V, dV, strict=True):
+        total = total + grad * (-gamma * (p + P_ATM) / Vk * dVk)
+    return total
+
+
+def natural_frequency(stiffness, mass) -> np.ndarray:
+    """Undamped natural frequency sqrt(k/M) / (2 pi) of a mass on the actuator [Hz].
+
+    Raises where the stiffness is not positive (no oscillation about an unstable point).
+    """
+    k = as_finite_array("stiffness", stiffness)
+    M = as_finite_array("mass", mass)
+    if (M <= 0).any():
+        raise InvalidInputError("mass", "must be positive [kg]")
+    if (k <= 0).any():
+        raise InvalidInputError("stiffness", "must be positive for an oscillation: the operating point is not stable")
+    return np.sqrt(k / M) / (2 * np.pi)
+
+
+# --- the actuator driving a load ----------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Load:
+    """Mechanical system on the moving end plate (the other plate is fixed).
+
+    Equation of motion of the plate distance L::
+
+        M L'' = F_ext(t) - F(L, p) - k_s (L - L_s) - c_s L'
+
+    F is the actuator force (tensile positive, so it pulls L shorter); F_ext extends.
+
+    Parameters
+    ----------
+    mass : moving mass M, plate included [kg].
+    stiffness : spring rate k_s [N/m].  spring_length : free length L_s of that spring [m].
+    damping : viscous damping c_s [N s/m].
+    external_force : F_ext(t) [N], a :mod:`~bifac3_model.histories` object.
+    """
+
+    mass: float
+    stiffness: float = 0.0
+    spring_length: float = 0.0
+    damping: float = 0.0
+    external_force: History = field(default_factory=lambda: Constant(0.0))
+
+    def __post_init__(self) -> None:
+        for name in ("mass", "stiffness", "spring_length", "damping"):
+            object.__setattr__(self, name, float(as_finite_array(name, getattr(self, name))))
+        if self.mass <= 0:
+            raise InvalidInputError("mass", f"must be positive; got {self.mass!r} kg")
+        for name in ("stiffness", "damping", "spring_length"):
+            if getattr(self, name) < 0:
+                raise InvalidInputError(name, f"must be >= 0; got {getattr(self, name)!r}")
+
+
+@dataclass(frozen=True)
+class Simulation:
+    """Time series of the actuator driving a load.
+
+    Attributes
+    ----------
+    t [s], L [m], v = dL/dt [m/s], F [N], p_c, p_i, p_e [Pa gauge], p_sc, p_si, p_se supply
+    pressures [Pa gauge]; warnings: validity warnings met along the way (including
+    ``left_domain`` when the motion reached L_f or the shortest modelled length and the
+    simulation stopped there).
+    """
+
+    t: np.ndarray
+    L: np.ndarray
+    v: np.ndarray
+    F: np.ndarray
+    p_c: np.ndarray
+    p_i: np.ndarray
+    p_e: np.ndarray
+    p_sc: np.ndarray
+    p_si: np.ndarray
+    p_se: np.ndarray
+    warnings: tuple[ValidityWarning, ...]
+
+
+SHORTEST_REDUCED_LENGTH = 0.05
+"""Shortest L/L_f a simulation may reach (the arc is then almost a full circle)."""
+
+
+def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParameters, load: Load, *,
+             supply_pressures: dict[str, History], duration: float, L0: float, v0: float = 0.0,
+             initial_pressures: tuple[float, float, float] | None = None, n_samples: int = 1001,
+             method: str = "Radau") -> Simulation:
+    """Simulate the actuator driving ``load`` under supply-pressure histories.
+
+    Parameters
+    ----------
+    supply_pressures : {"c": history, "i": history, "e": history} of gauge supply pressures
+        [Pa]; a port left out is connected to the exhaust (0 Pa).
+    duration : simulated time [s].  L0, v0 : initial plate distance [m] and velocity [m/s].
+    initial_pressures : gauge chamber pressures at t = 0 [Pa]; default ambient.
+
+    States (P_c, P_i, P_e, L, v) are integrated with an implicit method. The run stops early,
+    with a ``left_domain`` warning, if L reaches L_f (fibres straight) or
+    SHORTEST_REDUCED_LENGTH * L_f.
+    """
+    from .validity import _warning, check_validity
+
+    unknown = set(supply_pressures) - set(CHAMBERS)
+    if unknown:
+        raise InvalidInputError("supply_pressures", f"has unknown ports {sorted(unknown)}; use 'c', 'i', 'e'")
+    histories = [supply_pressures.get(k, Constant(0.0)) for k in CHAMBERS]
+    duration = float(as_finite_array("duration", duration))
+    if duration <= 0:
+        raise InvalidInputError("duration", f"must be positive; got {duration!r} s")
+    L0 = float(as_finite_array("L0", L0))
+    v0 = float(as_finite_array("v0", v0))
+    L_f = geometry.L_f
+    L_min = SHORTEST_REDUCED_LENGTH * L_f
+    if not L_min < L0 < L_f:
+        raise ModelDomainError("L0", f"= {L0!r} m must lie strictly between {L_min:.4g} m and L_f = {L_f!r} m")
+    p0 = np.zeros(3) if initial_pressures is None else np.array(
+        [float(as_gauge_pressure(f"initial_pressures[{k}]", v)) for k, v in enumerate(initial_pressures)])
+    if not 10 <= n_samples <= 200_001:
+        raise InvalidInputError("n_samples", f"must lie in [10, 200001]; got {n_samples!r}")
+    P_0 = p0 + P_ATM
+    dead = supply.dead_volumes
+    one = np.ones(1)
+
+    def supply_at(t):
+        return np.array([h(t) for h in histories], dtype=float) + P_ATM
+
+    def rhs(t, y):
+        P, L, v = y[:3], y[3], y[4]
+        L = min(L, L_f)
+        V = chamber_volumes(L, geometry, dead)
+        dV = chamber_volume_derivatives(L, geometry)
+        dP = pressure_rates(P, supply_at(t), V, dV * v, supply, P_0)
+        p = P - P_ATM
+        F = _force(OperatingPoints(L * one, p[0:1], p[1:2], p[2:3]), geometry, params)[0]
+        a = (load.external_force(t) - F - load.stiffness * (L - load.spring_length) - load.damping * v) / load.mass
+        return np.concatenate([dP, [v, a]])
+
+    def reached_full_length(_t, y):
+        return y[3] - L_f * (1 - 1e-9)
+
+    def reached_shortest(_t, y):
+        return y[3] - L_min
+
+    reached_full_length.terminal = reached_shortest.terminal = True
+
+    breaks = sorted({b for h in (*histories, load.external_force) for b in h.breakpoints})
+    t_eval = np.linspace(0.0, duration, n_samples)
+    y0 = np.concatenate([P_0, [L0, v0]])
+    t, y, stop = _solve(rhs, (0.0, duration), y0, t_eval, breakpoints=breaks,
+                        events=[reached_full_length, reached_shortest], method=method, rtol=1e-6,
+                        atol=np.array([1.0, 1.0, 1.0, 1e-9, 1e-7]))
+    p = y[:3] - P_ATM
+    L = np.minimum(y[3], L_f)
+    F = _force(OperatingPoints(L, p[0], p[1], p[2]), geometry, params)
+    warnings = list(check_validity(L, p[0], p[1], p[2], geometry, params))
+    if stop is not None:
+        end = "its fibre length L_f (fibres straight)" if y[3, -1] >= L_min * 1.5 else "the shortest modelled length"
+        warnings.append(_warning("left_domain", f"the motion reached {end} at t = {stop:.4g} s; the simulation "
+                                 "stops there", np.ones(1, dtype=bool)))
+    supplies = np.array([h(t) for h in histories], dtype=float).reshape(3, -1)
+    return Simulation(t, L, y[4], F, p[0], p[1], p[2], supplies[0], supplies[1], supplies[2], tuple(warnings))

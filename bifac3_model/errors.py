@@ -1,0 +1,82 @@
+"""Exceptions and input validation shared by the whole library.
+
+Every error raised for bad input is a :class:`ValueError` subclass whose message names
+the argument (in backticks) and the physical reason, following SciPy's style.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .constants import P_ATM
+
+
+class Bifac3Error(Exception):
+    """Base class of every exception raised by :mod:`bifac3_model`."""
+
+
+class InvalidInputError(Bifac3Error, ValueError):
+    """An argument is not a finite number, has the wrong shape, or is physically impossible."""
+
+    def __init__(self, argument: str, reason: str):
+        self.argument = argument
+        self.reason = reason
+        super().__init__(f"`{argument}` {reason}")
+
+
+class GeometryError(InvalidInputError):
+    """The geometry cannot be built (radii out of order, non-positive lengths...)."""
+
+
+class ModelDomainError(InvalidInputError):
+    """The operating point lies outside the domain where the model is defined."""
+
+
+class SolverError(Bifac3Error, RuntimeError):
+    """A numerical solver failed; the message carries the solver's own message."""
+
+
+def as_finite_array(name: str, value) -> np.ndarray:
+    """Return ``value`` as a float array, raising if any element is NaN or infinite."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(name, f"must be a number or an array of numbers ({exc})") from None
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        idx = np.argwhere(bad)[0]
+        where = f" at index {tuple(int(i) for i in idx)}" if arr.ndim else ""
+        raise InvalidInputError(name, f"must be finite; found {arr[tuple(idx)]!r}{where}")
+    return arr
+
+
+def as_positive(name: str, value) -> float:
+    """A finite, strictly positive scalar."""
+    arr = as_finite_array(name, value)
+    if arr.ndim != 0:
+        raise InvalidInputError(name, "must be a scalar")
+    if arr <= 0:
+        raise InvalidInputError(name, f"must be positive; got {float(arr)!r}")
+    return float(arr)
+
+
+def as_gauge_pressure(name: str, value) -> np.ndarray:
+    """Gauge pressure array [Pa]; absolute pressure must stay positive (p > -P_atm)."""
+    arr = as_finite_array(name, value)
+    low = arr <= -P_ATM
+    if low.any():
+        first = np.argwhere(low)[0]
+        where = f" at index {tuple(int(i) for i in first)}" if arr.ndim else ""
+        raise InvalidInputError(
+            name,
+            f"is a gauge pressure of {arr[tuple(first)]!r} Pa{where}, below -1 atm "
+            f"({-P_ATM:.0f} Pa): the absolute pressure would be zero or negative",
+        )
+    return arr
+
+
+def first_index(mask: np.ndarray) -> str:
+    """' at index (i, ...)' for the first True element of ``mask`` ('' for a scalar)."""
+    if mask.ndim == 0:
+        return ""
+    return f" at index {tuple(int(i) for i in np.argwhere(mask)[0])}"

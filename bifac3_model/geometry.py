@@ -1,0 +1,308 @@
+"""Actuator geometry and the membrane angle phi(L) of eq. (7).
+
+Hypotheses 1-2 of the paper: the central and external membranes are inextensible along
+their fibres and take the shape of a circular arc of fixed length L_f and variable radius R
+between the plates, eq. (6)::
+
+    R * 2 phi = L_f,    R * sin(phi) = L / 2    =>    L / L_f = sin(phi) / phi    (7)
+
+Notes
+-----
+On 0 < L/L_f <= 1 eq. (7) has exactly one root phi in [0, pi): phi = 0 at L = L_f (straight
+fibres), phi = pi/2 at L/L_f = 2/pi (half circle), phi -> pi as L -> 0. L > L_f would need
+the fibres to stretch and is outside every model: it raises :class:`ModelDomainError`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import GeometryError, ModelDomainError, as_finite_array, as_positive, first_index
+
+TWO_OVER_PI = 2.0 / np.pi
+"""L/L_f at which the arc is a half circle (phi = pi/2): tensile terms change sign below it."""
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Constructive geometry of a BiFAC3 actuator (ideal and identified models).
+
+    Parameters
+    ----------
+    r_e, r_i, r_c : float
+        Connection radii of the external, intermediate and central membranes to the end
+        plates [m]; a buildable actuator has 0 < r_c < r_i < r_e.
+    L_fe, L_fc : float
+        Fibre lengths of the external and central membranes in an axial section [m].
+    """
+
+    r_e: float
+    r_i: float
+    r_c: float
+    L_fe: float
+    L_fc: float
+
+    def __post_init__(self) -> None:
+        for name in ("r_e", "r_i", "r_c", "L_fe", "L_fc"):
+            try:
+                value = as_positive(name, getattr(self, name))
+            except ValueError as exc:
+                raise GeometryError(name, exc.args[0].split("` ", 1)[1]) from None
+            object.__setattr__(self, name, value)
+        if not self.r_c < self.r_i:
+            raise GeometryError(
+                "r_c",
+                f"({self.r_c!r} m) must be smaller than `r_i` ({self.r_i!r} m): the central "
+                "membrane lies inside the intermediate one",
+            )
+        if not self.r_i < self.r_e:
+            raise GeometryError(
+                "r_i",
+                f"({self.r_i!r} m) must be smaller than `r_e` ({self.r_e!r} m): the "
+                "intermediate membrane lies inside the external one",
+            )
+
+    @property
+    def L_f(self) -> float:
+        """Longest admissible plate distance [m]: the shorter fibre length."""
+        return min(self.L_fe, self.L_fc)
+
+    @property
+    def delta(self) -> float:
+        """Slimness ratio delta = L_fc / r_e [-] (section 6: 1.3 for the prototype)."""
+        return self.L_fc / self.r_e
+
+    @property
+    def area(self) -> float:
+        """End-plate area A = pi r_e^2 [m^2], the reference of the dimensionless forces."""
+        return np.pi * self.r_e**2
+
+    def as_dict(self) -> dict[str, float]:
+        return {n: getattr(self, n) for n in ("r_e", "r_i", "r_c", "L_fe", "L_fc")}
+
+
+@dataclass(frozen=True)
+class SimplifiedGeometry:
+    """Geometry of the simplified model (section 4): all radii r, all fibres L_f.
+
+    Exposes the same attributes as :class:`Geometry` (r_e = r_i = r_c = r, L_fe = L_fc = L_f)
+    so that the ideal model can be evaluated on it (eq. (16) then reduces to eq. (12)).
+    """
+
+    r: float
+    L_f: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "r", _positive_geometry("r", self.r))
+        object.__setattr__(self, "L_f", _positive_geometry("L_f", self.L_f))
+
+    r_e = property(lambda self: self.r)
+    r_i = property(lambda self: self.r)
+    r_c = property(lambda self: self.r)
+    L_fe = property(lambda self: self.L_f)
+    L_fc = property(lambda self: self.L_f)
+
+    @property
+    def delta(self) -> float:
+        """Slimness ratio delta = L_f / r [-]."""
+        return self.L_f / self.r
+
+    @property
+    def area(self) -> float:
+        """End-plate area A = pi r^2 [m^2]."""
+        return np.pi * self.r**2
+
+
+def _positive_geometry(name: str, value) -> float:
+    try:
+        return as_positive(name, value)
+    except ValueError as exc:
+        raise GeometryError(name, exc.args[0].split("` ", 1)[1]) from None
+
+
+@dataclass(frozen=True)
+class Stack:
+    """``n`` identical actuators connected in series through the threaded heads (section 6).
+
+    Every unit carries the same force; lengths, strokes and volumes add, stiffnesses
+    combine in series (k_stack = k_unit / n).
+    """
+
+    geometry: Geometry | SimplifiedGeometry
+    n: int
+
+    def __post_init__(self) -> None:
+        if isinstance(self.n, bool) or not isinstance(self.n, int | np.integer) or self.n < 1:
+            raise GeometryError("n", f"must be a whole number of actuators >= 1; got {self.n!r}")
+
+    def unit_length(self, L_stack) -> np.ndarray:
+        """Plate distance of each unit [m] for a stack length ``L_stack`` [m]."""
+        return as_finite_array("L_stack", L_stack) / self.n
+
+    def stack_length(self, L_unit) -> np.ndarray:
+        """Stack length [m] for a unit plate distance ``L_unit`` [m]."""
+        return as_finite_array("L_unit", L_unit) * self.n
+
+    def stack_stiffness(self, k_unit) -> np.ndarray:
+        """Axial stiffness of the stack [N/m] from that of one unit [N/m]."""
+        return as_finite_array("k_unit", k_unit) / self.n
+
+
+# --- phi(L): inverse of sin(phi)/phi on (0, 1] --------------------------------------------
+
+_SERIES_PHI = 0.5  # below this angle 1 - sin(phi)/phi is summed as a series (no cancellation)
+
+
+def one_minus_sinc(phi) -> np.ndarray:
+    """1 - sin(phi)/phi, accurate to rounding also for small phi [-]."""
+    phi = np.asarray(phi, dtype=float)
+    small = np.abs(phi) < _SERIES_PHI
+    p2 = phi * phi
+    # sum_{n>=1} (-1)^(n+1) phi^(2n) / (2n+1)!, Horner form, 9 terms (< 1e-22 at phi = 0.5)
+    series = np.zeros_like(phi)
+    for n in range(9, 0, -1):
+        series = p2 * ((-1) ** (n + 1) / _factorial(2 * n + 1) + series)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        direct = 1.0 - np.sin(phi) / phi
+    return np.where(small, series, direct)
+
+
+def sinc_derivative(phi) -> np.ndarray:
+    """d/dphi [sin(phi)/phi] = (phi cos(phi) - sin(phi)) / phi^2 [1/rad]."""
+    phi = np.asarray(phi, dtype=float)
+    small = np.abs(phi) < 0.1
+    p2 = phi * phi
+    series = -phi * (1 / 3 - p2 * (1 / 30 - p2 * (1 / 840 - p2 / 45360)))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        direct = (phi * np.cos(phi) - np.sin(phi)) / p2
+    return np.where(small, series, direct)
+
+
+def _factorial(n: int) -> float:
+    out = 1.0
+    for k in range(2, n + 1):
+        out *= k
+    return out
+
+
+def _build_phi_table(n_nodes: int = 1025) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """phi and dphi/ds on a grid of s = sqrt(1 - L/L_f) in [0, 1], by vectorised bisection.
+
+    phi is a smooth function of s on the whole closed interval (phi ~ sqrt(6) s near s = 0,
+    phi ~ pi (1 - x) near x = 0), so cubic Hermite interpolation in s starts within ~1e-12 rad
+    of the root everywhere and one Newton step reaches machine precision.
+    """
+    s = np.linspace(0.0, 1.0, n_nodes)
+    x = 1.0 - s * s
+    lo = np.zeros_like(s)
+    hi = np.full_like(s, np.pi)
+    for _ in range(64):
+        mid = 0.5 * (lo + hi)
+        left = 1.0 - one_minus_sinc(mid) < x  # sinc decreases: the root is left of mid
+        hi = np.where(left, mid, hi)
+        lo = np.where(left, lo, mid)
+    phi = 0.5 * (lo + hi)
+    phi[0], phi[-1] = 0.0, np.pi
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dphi_ds = -2.0 * s / sinc_derivative(phi)  # dx/ds = -2 s, dphi/dx = 1 / sinc'
+    dphi_ds[0] = np.sqrt(6.0)  # phi ~ sqrt(6 (1 - x)) = sqrt(6) s
+    return s, phi, dphi_ds
+
+
+_PHI_S, _PHI_TABLE, _DPHI_TABLE = _build_phi_table()
+_PHI_H = _PHI_S[1] - _PHI_S[0]
+
+
+def _phi_start(s: np.ndarray) -> np.ndarray:
+    """Cubic Hermite interpolation of the tabulated phi(s)."""
+    pos = s / _PHI_H
+    i = np.minimum(pos.astype(np.intp), _PHI_S.size - 2)
+    t = pos - i
+    t2 = t * t
+    t3 = t2 * t
+    h01 = 3.0 * t2 - 2.0 * t3
+    h11 = t3 - t2
+    return (
+        _PHI_TABLE[i] * (1.0 - h01)
+        + _PHI_TABLE[i + 1] * h01
+        + _PHI_H * (_DPHI_TABLE[i] * (t - 2.0 * t2 + t3) + _DPHI_TABLE[i + 1] * h11)
+    )
+
+
+def inverse_sinc(x) -> np.ndarray:
+    """Root phi in [0, pi) of sin(phi)/phi = x for x in (0, 1] [rad], vectorised.
+
+    A cubic Hermite table in s = sqrt(1 - x) gives the start, one Newton step on
+    r(phi) = x - sin(phi)/phi finishes it. For phi < 1/2 the residual is evaluated as
+    (1 - sinc(phi)) - (1 - x), with 1 - x exact and 1 - sinc summed as a series, so that
+    phi keeps full relative precision as L -> L_f. Accuracy: |sin(phi)/phi - x| <= 1e-14 x
+    for x >= 0.02, and within 2.3e-16 absolute for every x (below x = 0.02 the spacing of
+    doubles near pi is the limit). ``x = 1`` gives exactly 0.
+    """
+    x = np.asarray(x, dtype=float)
+    shape = x.shape
+    x = x.reshape(-1)
+    u = 1.0 - x
+    phi = _phi_start(np.sqrt(np.maximum(u, 0.0)))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        sin_phi = np.sin(phi)
+        residual = x - sin_phi / phi
+        slope = (sin_phi - phi * np.cos(phi)) / (phi * phi)
+    small = phi < _SERIES_PHI
+    if small.any():
+        ps = phi[small]
+        residual[small] = one_minus_sinc(ps) - u[small]
+        slope[small] = -sinc_derivative(ps)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        phi = phi - np.where(slope > 0, residual / slope, 0.0)
+    return np.where(x >= 1.0, 0.0, phi).reshape(shape)
+
+
+def phi_of_length(L, L_f: float, *, argument: str = "L") -> np.ndarray:
+    """Membrane angle phi(L) of eq. (7) [rad] for plate distance ``L`` [m].
+
+    Parameters
+    ----------
+    L : array_like
+        Plate distance [m]; must satisfy 0 < L <= L_f.
+    L_f : float
+        Fibre length of the membrane [m].
+
+    Raises
+    ------
+    ModelDomainError
+        If L <= 0 or L > L_f (the fibres would have to stretch).
+    """
+    L = as_finite_array(argument, L)
+    _check_length_domain(L, L_f, argument)
+    return inverse_sinc(L / L_f)
+
+
+def _check_length_domain(L: np.ndarray, L_f: float, argument: str) -> None:
+    if (L <= 0).any():
+        bad = L <= 0
+        raise ModelDomainError(
+            argument, f"must be a positive plate distance; got {L[bad].flat[0]!r} m{first_index(bad)}"
+        )
+    if (L > L_f).any():
+        bad = L > L_f
+        raise ModelDomainError(
+            argument,
+            f"= {L[bad].flat[0]!r} m{first_index(bad)} exceeds the fibre length L_f = {L_f!r} m: "
+            "inextensible fibres cannot be longer than straight (L <= L_f)",
+        )
+
+
+def membrane_sag(phi, L_f: float) -> np.ndarray:
+    """Radial bulge (sagitta) of the circular-arc membrane, R (1 - cos phi) [m].
+
+    With R = L_f / (2 phi), eq. (6); 0 at phi = 0. Past phi = pi/2 the arc overhangs and its
+    largest radial excursion is R (1 - cos phi) still, measured from the chord.
+    """
+    phi = np.asarray(phi, dtype=float)
+    small = phi < 1e-4
+    with np.errstate(invalid="ignore", divide="ignore"):
+        direct = L_f * (1.0 - np.cos(phi)) / (2.0 * phi)
+    return np.where(small, L_f * phi / 4.0, direct)

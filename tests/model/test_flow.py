@@ -1,0 +1,70 @@
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+import bifac3_model as bm
+from bifac3_model.constants import RHO_N
+
+C, B = 3e-8, 0.3
+P_UP = 500e3
+
+
+@pytest.mark.parametrize("m", [0.5, 0.3, 0.8])
+@pytest.mark.parametrize("boundary", ["b", "laminar"])
+def test_flow_continuous_across_regime_boundaries(m, boundary):
+    r0 = B if boundary == "b" else bm.flow.DEFAULT_LAMINAR_RATIO
+    eps = 1e-10
+    below = bm.port_mass_flow(P_UP, P_UP * (r0 - eps), C, B, m)
+    above = bm.port_mass_flow(P_UP, P_UP * (r0 + eps), C, B, m)
+    at = bm.port_mass_flow(P_UP, P_UP * r0, C, B, m)
+    scale = RHO_N * C * P_UP
+    # the slope of the subsonic branch is finite at both boundaries (laminar ratio < 1)
+    assert abs(below - above) / scale < 1e-6
+    assert abs(at - below) / scale < 1e-6
+
+
+def test_flow_continuous_at_equal_pressures():
+    r_l = bm.flow.DEFAULT_LAMINAR_RATIO
+    slope = math.sqrt(1 - ((r_l - B) / (1 - B)) ** 2) / (1 - r_l)  # laminar: psi = slope (1 - r)
+    for eps in (1e-4, 1e-7, 1e-10):
+        into = bm.port_mass_flow(P_UP, P_UP * (1 - eps), C, B)
+        out = bm.port_mass_flow(P_UP * (1 - eps), P_UP, C, B)
+        assert_allclose(into, RHO_N * C * P_UP * slope * eps, rtol=1e-5)
+        assert_allclose(out, -into, rtol=1e-5)
+    assert bm.port_mass_flow(P_UP, P_UP, C, B) == 0.0
+
+
+def test_sonic_and_subsonic_values_eqs_1_to_4():
+    assert_allclose(bm.port_mass_flow(P_UP, 0.2 * P_UP, C, B), RHO_N * C * P_UP, rtol=1e-15)  # eq. (2)
+    r = 0.6
+    eq1 = RHO_N * C * P_UP * math.sqrt(1 - ((r - B) / (1 - B)) ** 2)
+    assert_allclose(bm.port_mass_flow(P_UP, r * P_UP, C, B), eq1, rtol=1e-14)  # eq. (1)
+    assert_allclose(bm.port_mass_flow(r * P_UP, P_UP, C, B), -eq1, rtol=1e-14)  # eq. (3)
+    assert_allclose(bm.port_mass_flow(0.2 * P_UP, P_UP, C, B), -RHO_N * C * P_UP, rtol=1e-15)  # eq. (4)
+
+
+def test_flow_is_antisymmetric_and_monotone():
+    P = np.linspace(50e3, 900e3, 2001)
+    G = bm.port_mass_flow(400e3, P, C, B)
+    assert_allclose(G, -bm.port_mass_flow(P, 400e3, C, B), rtol=1e-15)
+    assert np.all(np.diff(G) <= 0)
+
+
+def test_laminar_segment_is_linear():
+    r_l = bm.flow.DEFAULT_LAMINAR_RATIO
+    r = np.array([r_l, 0.5 * (1 + r_l), 1.0])
+    psi = bm.flow_function(r, B)
+    assert_allclose(psi[1], 0.5 * psi[0], rtol=1e-12)
+    assert psi[2] == 0.0
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    (dict(critical_pressure_ratio=1.0, subsonic_index=0.5, laminar_ratio=0.999), "critical_pressure_ratio"),
+    (dict(critical_pressure_ratio=0.5, subsonic_index=0.0, laminar_ratio=0.999), "subsonic_index"),
+    (dict(critical_pressure_ratio=0.5, subsonic_index=0.5, laminar_ratio=0.4), "laminar_ratio"),
+])
+def test_flow_parameters_validated(kwargs, field):
+    with pytest.raises(ValueError, match=f"`{field}`"):
+        bm.flow.check_flow_parameters(**kwargs)
