@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 from pathlib import Path
 
 from fastapi import FastAPI
@@ -9,7 +10,18 @@ from fastapi.staticfiles import StaticFiles
 
 from .settings import get_settings
 
-STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
+
+
+def _static_dir() -> Path:
+    """The top-level static/ folder: beside the package in a checkout, app/static when installed."""
+    checkout = Path(__file__).resolve().parent.parent / "static"
+    if checkout.is_dir():
+        return checkout
+    spec = importlib.util.find_spec("app.static")
+    return Path(next(iter(spec.submodule_search_locations)))
+
+
+STATIC_DIR = _static_dir()
 
 
 def create_app() -> FastAPI:

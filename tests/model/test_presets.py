@@ -1,0 +1,25 @@
+import numpy as np
+from numpy.testing import assert_allclose
+
+import bifac3_model as bm
+from bifac3_model.presets import PROTOTYPE_SUPPLY_FIT, table_1_tests
+
+
+def test_prototype_supply_is_what_the_documented_fit_returns(prototype):
+    """Re-run the identification of docs/model.md and compare with the stored (rounded) preset."""
+    fit = bm.fit_supply_to_response_times(prototype.geometry, prototype.identified, table_1_tests(),
+                                          **PROTOTYPE_SUPPLY_FIT)
+    assert fit.success
+    assert np.abs(fit.relative_error).max() < 0.025
+    s, p = fit.supply, prototype.supply
+    assert_allclose([s.conductance_c, s.conductance_i, s.conductance_e],
+                    [p.conductance_c, p.conductance_i, p.conductance_e], rtol=0.03)
+    assert_allclose(s.subsonic_index, p.subsonic_index, rtol=0.01)
+    assert (s.critical_pressure_ratio, s.polytropic_index) == (0.5, 1.4)
+
+
+def test_presets_registry(prototype):
+    assert bm.PRESETS["prototype"] is prototype
+    k = prototype.identified
+    assert (k.k, k.c_m) == (7800.0, 0.005)
+    assert_allclose(np.degrees([k.c_e, k.c_c]), [6.5, 13.0])
