@@ -11,7 +11,6 @@ from fastapi.staticfiles import StaticFiles
 from .settings import get_settings
 
 
-
 def _static_dir() -> Path:
     """The top-level static/ folder: beside the package in a checkout, app/static when installed."""
     checkout = Path(__file__).resolve().parent.parent / "static"
