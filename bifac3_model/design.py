@@ -1,0 +1,449 @@
+"""The three-stage design procedure (sections 3-7): rapid design and detailed design.
+
+Rapid design (simplified model, section 4)
+------------------------------------------
+The two fundamental numbers are the connection radius r and the fibre length L_f
+(delta = L_f / r). The actuator works between L_max = x_max L_f (the longest working length; the
+simplified model is unbounded at L = L_f, so a real actuator is not used up to it) and
+L_min = L_max - stroke. With supply pressure p:
+
+* tensile force: the tension characteristic, eq. (13), falls as the actuator shortens, so the
+  requirement is checked at L_min: 2 delta cos(phi)/phi * p A >= F_t;
+* compressive force: compression A gives p A everywhere (eq. (14)); compression B gives
+  (1 - delta cos(phi)/phi) p A (eq. (15)), weakest at L_max;
+* envelope: the outer diameter 2 (r + sag) at L_min, where the external membrane bulges most;
+  the length L_max.
+
+Each requirement has a relative margin (achieved / required - 1, >= 0 when met). The feasible
+region is computed on a logarithmic grid of (r, L_f); the recommended point minimises the chosen
+criterion on the grid and is then refined continuously (SLSQP) while keeping every margin >= 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import brentq, minimize
+
+from .errors import InvalidInputError, as_finite_array
+from .forces import (
+    IdentifiedParameters,
+    compression_b_characteristic,
+    ideal_force,
+    identified_force,
+    simplified_force,
+    tension_characteristic,
+)
+from .geometry import TWO_OVER_PI, Geometry, SimplifiedGeometry, inverse_sinc, membrane_sag
+from .validity import ValidityWarning, check_validity
+from .volumes import membrane_volume
+
+CRITERIA = ("smallest_diameter", "shortest", "smallest_volume")
+COMPRESSION_MODES = ("compression_a", "compression_b")
+MODE_PRESSURES = {  # (p_c, p_i, p_e) as multiples of p, figure 4
+    "tension": (0.0, 1.0, 1.0),
+    "compression_a": (1.0, 1.0, 0.0),
+    "compression_b": (1.0, 1.0, 1.0),
+}
+
+
+@dataclass(frozen=True)
+class RapidRequirements:
+    """What the application needs (rapid design stage).
+
+    Parameters
+    ----------
+    tensile_force : smallest tensile force over the whole working stroke [N] (0: none).
+    stroke : working stroke [m].
+    compressive_force : smallest compressive force (magnitude) over the stroke [N] (0: none).
+    compression_mode : "compression_a" or "compression_b".
+    supply_pressure : largest available supply pressure p [Pa gauge].
+    max_outer_diameter, max_length : envelope [m]; None for no limit.
+    max_reduced_length : x_max = L_max / L_f, longest working length as a fraction of L_f [-].
+    criterion : "smallest_diameter", "shortest" or "smallest_volume".
+    """
+
+    tensile_force: float
+    stroke: float
+    compressive_force: float = 0.0
+    compression_mode: str = "compression_a"
+    supply_pressure: float = 300e3
+    max_outer_diameter: float | None = None
+    max_length: float | None = None
+    max_reduced_length: float = 0.95
+    criterion: str = "smallest_diameter"
+
+    def __post_init__(self) -> None:
+        for name in ("tensile_force", "stroke", "compressive_force", "supply_pressure", "max_reduced_length"):
+            object.__setattr__(self, name, float(as_finite_array(name, getattr(self, name))))
+        for name in ("tensile_force", "compressive_force"):
+            if getattr(self, name) < 0:
+                raise InvalidInputError(name, "must be >= 0: give the magnitude of the force [N]")
+        if self.stroke <= 0:
+            raise InvalidInputError("stroke", f"must be positive; got {self.stroke!r} m")
+        if self.supply_pressure <= 0:
+            raise InvalidInputError("supply_pressure",
+                                    f"must be a positive gauge pressure; got {self.supply_pressure!r} Pa")
+        if self.tensile_force == 0 and self.compressive_force == 0:
+            raise InvalidInputError("tensile_force", "and `compressive_force` are both zero: nothing to size for")
+        for name in ("max_outer_diameter", "max_length"):
+            value = getattr(self, name)
+            if value is not None:
+                value = float(as_finite_array(name, value))
+                if value <= 0:
+                    raise InvalidInputError(name, f"must be positive when given; got {value!r} m")
+                object.__setattr__(self, name, value)
+        if not TWO_OVER_PI < self.max_reduced_length < 1:
+            raise InvalidInputError(
+                "max_reduced_length",
+                f"must lie between 2/pi ({TWO_OVER_PI:.4f}), below which the tension force vanishes, and 1, where "
+                f"the simplified model is unbounded; got {self.max_reduced_length!r}",
+            )
+        if self.compression_mode not in COMPRESSION_MODES:
+            raise InvalidInputError("compression_mode", f"must be one of {', '.join(COMPRESSION_MODES)}")
+        if self.criterion not in CRITERIA:
+            raise InvalidInputError("criterion", f"must be one of {', '.join(CRITERIA)}; got {self.criterion!r}")
+
+
+@dataclass(frozen=True)
+class RapidPoint:
+    """A candidate (r, L_f) with everything the rapid stage reports about it.
+
+    Lengths [m], forces [N], volume [m^3]; ``margins`` maps each active requirement to its
+    relative margin (>= 0 met).
+    """
+
+    r: float
+    L_f: float
+    delta: float
+    L_max: float
+    L_min: float
+    outer_diameter: float
+    volume: float
+    tensile_force: float
+    compressive_force: float
+    margins: dict[str, float]
+
+    @property
+    def feasible(self) -> bool:
+        return all(m >= 0 for m in self.margins.values())
+
+
+@dataclass(frozen=True)
+class RapidDesign:
+    """Result of :func:`rapid_design`.
+
+    Attributes
+    ----------
+    r_grid, L_f_grid : the searched values [m].
+    feasible : boolean grid, shape (len(r_grid), len(L_f_grid)).
+    margins : per requirement, the grid of relative margins.
+    recommended : the recommended point, or None if nothing is feasible.
+    ruled_out_by : when nothing is feasible, the requirements that rule the design out with
+        their best margin (e.g. -0.2: 20 % short); see :func:`_ruling_requirements`.
+    curves : figure 10 characteristics for the recommended delta: x = L/L_f and F/(pA) per mode.
+    """
+
+    requirements: RapidRequirements
+    r_grid: np.ndarray
+    L_f_grid: np.ndarray
+    feasible: np.ndarray
+    margins: dict[str, np.ndarray]
+    recommended: RapidPoint | None
+    ruled_out_by: dict[str, float]
+    curves: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+def evaluate_rapid_point(req: RapidRequirements, r, L_f) -> dict[str, np.ndarray]:
+    """Achieved values and margins of (r, L_f) (arrays broadcast) for ``req`` (simplified model)."""
+    r = np.asarray(r, dtype=float)
+    L_f = np.asarray(L_f, dtype=float)
+    delta = L_f / r
+    area = np.pi * r * r
+    p = req.supply_pressure
+    x_max = req.max_reduced_length
+    x_min = x_max - req.stroke / L_f
+    usable = x_min > 0
+    x_eval = np.where(usable, x_min, x_max)  # placeholder where the stroke does not fit
+    F_t = np.where(usable, tension_characteristic(x_eval, delta) * p * area, -np.inf)
+    if req.compression_mode == "compression_a":
+        F_c = np.broadcast_to(p * area, np.broadcast(r, L_f).shape)
+    else:
+        F_c = -compression_b_characteristic(x_max, delta) * p * area
+    sag = np.where(usable, membrane_sag(inverse_sinc(x_eval), L_f), np.inf)
+    D = 2 * (r + sag)
+    L_max = x_max * L_f
+    out = {
+        "tensile_force": F_t, "compressive_force": F_c, "outer_diameter": D, "L_max": L_max,
+        "L_min": x_min * L_f, "delta": delta,
+        "volume": np.where(usable, membrane_volume(L_max, r, L_f, 1) if np.ndim(L_max) == 0 else
+                           _volume_grid(L_max, r, L_f), np.inf),
+    }
+    margins = {}
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if req.tensile_force > 0:
+            margins["tensile_force"] = F_t / req.tensile_force - 1
+        if req.compressive_force > 0:
+            margins["compressive_force"] = F_c / req.compressive_force - 1
+        if req.max_outer_diameter is not None:
+            margins["outer_diameter"] = req.max_outer_diameter / D - 1
+        if req.max_length is not None:
+            margins["length"] = req.max_length / L_max - 1
+    out["margins"] = margins
+    return out
+
+
+def _volume_grid(L_max, r, L_f):
+    L_max, r, L_f = np.broadcast_arrays(L_max, r, L_f)
+    out = np.empty(L_max.shape)
+    flat_L, flat_r, flat_f = L_max.ravel(), r.ravel(), L_f.ravel()
+    for lf in np.unique(flat_f):  # membrane_volume vectorises over L and r for one fibre length
+        sel = flat_f == lf
+        out.ravel()[sel] = membrane_volume(flat_L[sel], flat_r[sel], lf, 1)
+    return out
+
+
+def _point(req: RapidRequirements, r: float, L_f: float) -> RapidPoint:
+    ev = evaluate_rapid_point(req, r, L_f)
+    return RapidPoint(
+        r=float(r), L_f=float(L_f), delta=float(ev["delta"]), L_max=float(ev["L_max"]), L_min=float(ev["L_min"]),
+        outer_diameter=float(ev["outer_diameter"]), volume=float(ev["volume"]),
+        tensile_force=float(ev["tensile_force"]), compressive_force=float(ev["compressive_force"]),
+        margins={k: float(v) for k, v in ev["margins"].items()},
+    )
+
+
+_OBJECTIVE = {"smallest_diameter": "outer_diameter", "shortest": "L_max", "smallest_volume": "volume"}
+
+
+def rapid_design(req: RapidRequirements, n_grid: int = 121) -> RapidDesign:
+    """Feasible region and recommended (r, L_f) for ``req`` (see module notes)."""
+    if not 11 <= n_grid <= 401:
+        raise InvalidInputError("n_grid", f"must lie in [11, 401]; got {n_grid!r}")
+    p, x_max = req.supply_pressure, req.max_reduced_length
+    r_scale = np.sqrt(max(req.tensile_force, req.compressive_force) / (np.pi * p))
+    # the grid is not clipped to the envelope, so that an infeasible envelope can be reported
+    r_lo, r_hi = r_scale / 30, 30 * r_scale
+    Lf_lo = req.stroke / (x_max - TWO_OVER_PI)  # shorter fibres cannot give the stroke with F > 0
+    Lf_hi = max(50 * Lf_lo, 60 * r_hi)
+    r_grid = np.geomspace(r_lo, r_hi, n_grid)
+    Lf_grid = np.geomspace(Lf_lo * 1.000001, Lf_hi, n_grid)
+    R, LF = np.meshgrid(r_grid, Lf_grid, indexing="ij")
+    ev = evaluate_rapid_point(req, R, LF)
+    margins = ev["margins"]
+    feasible = np.all([m >= 0 for m in margins.values()], axis=0)
+    objective = ev[_OBJECTIVE[req.criterion]]
+
+    recommended = None
+    ruled_out: dict[str, float] = {}
+    if feasible.any():
+        i, j = np.unravel_index(np.argmin(np.where(feasible, objective, np.inf)), feasible.shape)
+        recommended = _refine(req, float(R[i, j]), float(LF[i, j]))
+    else:
+        ruled_out = _ruling_requirements(margins)
+    delta = recommended.delta if recommended else float(np.sqrt(Lf_lo * Lf_hi) / np.sqrt(r_lo * r_hi))
+    return RapidDesign(req, r_grid, Lf_grid, feasible, margins, recommended, ruled_out, figure_10_curves([delta]))
+
+
+def _ruling_requirements(margins: dict[str, np.ndarray]) -> dict[str, float]:
+    """Which requirements make the problem infeasible, and by how much.
+
+    For each requirement: its best margin among the points that meet every other one. A
+    requirement reported this way alone rules the design out. If no single requirement does
+    (two or more conflict), the point closest to feasibility (largest smallest margin) is used
+    and its unmet requirements are reported.
+    """
+    clean = {k: np.where(np.isfinite(m), m, -1e9) for k, m in margins.items()}
+    out = {}
+    for name, m in clean.items():
+        others = np.all([mm >= 0 for k, mm in clean.items() if k != name], axis=0) if len(clean) > 1 \
+            else np.ones(m.shape, dtype=bool)
+        if others.any():
+            best = float(m[others].max())
+            if best < 0:
+                out[name] = best
+    if out:
+        return out
+    worst = np.min(list(clean.values()), axis=0)
+    i, j = np.unravel_index(np.argmax(worst), worst.shape)
+    return {name: float(m[i, j]) for name, m in clean.items() if m[i, j] < 0}
+
+
+def _refine(req: RapidRequirements, r0: float, L_f0: float) -> RapidPoint:
+    """Continuous refinement of the best grid point; falls back to it if refinement fails."""
+    key = _OBJECTIVE[req.criterion]
+    start = _point(req, r0, L_f0)
+    scale = getattr(start, key)
+
+    def unpack(z):
+        return np.exp(z[0]) * r0, np.exp(z[1]) * L_f0
+
+    def objective(z):
+        return float(evaluate_rapid_point(req, *unpack(z))[key]) / scale
+
+    def constraints(z):
+        m = evaluate_rapid_point(req, *unpack(z))["margins"]
+        vals = np.array([float(v) for v in m.values()])
+        return np.where(np.isfinite(vals), vals, -1e3)
+
+    try:
+        sol = minimize(objective, [0.0, 0.0], method="SLSQP", bounds=[(-0.5, 0.5), (-0.5, 0.5)],
+                       constraints=[{"type": "ineq", "fun": constraints}], options={"ftol": 1e-10, "maxiter": 200})
+    except (ValueError, FloatingPointError):  # pragma: no cover - defensive
+        return start
+    if not sol.success:
+        return start
+    r, L_f = unpack(sol.x)
+    for shrink in (0.0, 1e-9, 1e-7, 1e-5):  # keep strictly on the feasible side of active constraints
+        candidate = _point(req, r * (1 + shrink), L_f * (1 + shrink))
+        if candidate.feasible and getattr(candidate, key) <= getattr(start, key):
+            return candidate
+    return start
+
+
+def figure_10_curves(deltas, x=None) -> dict[str, np.ndarray]:
+    """Dimensionless characteristics of figure 10: F/(pA) of eqs. (13)-(15) against x = L/L_f.
+
+    Returns {"x": x, "delta": deltas, "tension": (n_delta, n_x), "compression_a": ...,
+    "compression_b": ...}.
+    """
+    x = np.linspace(0.5, 0.995, 100) if x is None else as_finite_array("x", x)
+    d = as_finite_array("deltas", deltas).reshape(-1, 1)
+    return {
+        "x": x,
+        "delta": d.ravel(),
+        "tension": tension_characteristic(x, d),
+        "compression_a": np.full((d.size, x.size), -1.0),
+        "compression_b": compression_b_characteristic(x, d),
+    }
+
+
+# --- detailed design (ideal model) and identified characteristics ------------------------
+
+MODELS = ("simplified", "ideal", "identified")
+
+
+def model_force(model: str, L, p_c, p_i, p_e, geometry, params: IdentifiedParameters | None = None) -> np.ndarray:
+    """Dispatch to the simplified, ideal or identified force model [N]."""
+    if model == "simplified":
+        if not isinstance(geometry, SimplifiedGeometry):
+            geometry = SimplifiedGeometry(r=geometry.r_e, L_f=geometry.L_fc)
+        return simplified_force(L, p_c, p_i, p_e, geometry)
+    if model == "ideal":
+        return ideal_force(L, p_c, p_i, p_e, geometry)
+    if model == "identified":
+        if params is None:
+            raise InvalidInputError("identified", "parameters are required for the identified model")
+        return identified_force(L, p_c, p_i, p_e, geometry, params)
+    raise InvalidInputError("model", f"must be one of {', '.join(MODELS)}; got {model!r}")
+
+
+def mode_pressures(mode: str, pressure: float) -> tuple[float, float, float]:
+    """(p_c, p_i, p_e) of an operating mode at supply pressure ``pressure`` [Pa]."""
+    if mode not in MODE_PRESSURES:
+        raise InvalidInputError("mode", f"must be one of {', '.join(MODE_PRESSURES)}; got {mode!r}")
+    return tuple(f * pressure for f in MODE_PRESSURES[mode])
+
+
+@dataclass(frozen=True)
+class ModeCurve:
+    """Static characteristic of one mode: L [m], F [N], and the warnings along it."""
+
+    mode: str
+    pressure: float
+    L: np.ndarray
+    F: np.ndarray
+    warnings: tuple[ValidityWarning, ...]
+
+
+def characteristic(geometry, mode: str, pressure: float, *, model: str = "ideal",
+                   params: IdentifiedParameters | None = None, x=None) -> ModeCurve:
+    """F(L) of one mode at one pressure; x = L/L_f defaults to 0.5..0.995 (to 1 for identified)."""
+    L_f = min(geometry.L_fe, geometry.L_fc)
+    if x is None:
+        x = np.linspace(0.5, 1.0 if model == "identified" else 0.995, 100)
+    L = as_finite_array("x", x) * L_f
+    p = mode_pressures(mode, pressure)
+    F = model_force(model, L, *p, geometry, params)
+    warnings = check_validity(L, *p, geometry, params if model == "identified" else None)
+    return ModeCurve(mode, float(pressure), L, F, tuple(warnings))
+
+
+def tensile_stroke(geometry, pressure: float, *, model: str = "ideal",
+                   params: IdentifiedParameters | None = None) -> float:
+    """Tensile stroke: length of the range of L, ending at L_f, where the tension force is > 0 [m].
+
+    The paper's definition (section 5): the range of L/L_f in which F/(pA) > 0.
+    """
+    L_f = min(geometry.L_fe, geometry.L_fc)
+    top = L_f if model == "identified" else L_f * (1 - 1e-9)
+    p = mode_pressures("tension", pressure)
+
+    def F(L):
+        return float(model_force(model, L, *p, geometry, params))
+
+    if F(top) <= 0:
+        return 0.0
+    grid = np.linspace(top, 1e-3 * L_f, 400)
+    values = model_force(model, grid, *p, geometry, params)
+    negative = np.flatnonzero(values <= 0)
+    if negative.size == 0:
+        return float(L_f - grid[-1])
+    k = negative[0]
+    return float(L_f - brentq(F, grid[k], grid[k - 1], xtol=1e-12))
+
+
+@dataclass(frozen=True)
+class DetailedDesign:
+    """Result of :func:`detailed_design` (ideal model, section 5).
+
+    Attributes
+    ----------
+    curves : per mode, the ideal characteristic.
+    stroke : tensile stroke of the ideal model [m]; rapid_stroke : of the simplified model with
+        r = r_e, L_f = L_fc (the rapid estimate) [m].
+    tension_comparison : x = L/L_f and F/(pA) in tension for the ideal model ("ideal") and for the
+        rapid estimate ("rapid", eq. (13) with delta = L_fc/r_e) - the loss of figure 11 / eq. (17).
+    force_range : largest tensile force and largest compressive force over the curves [N].
+    bifac2 : the same membranes built as the two-membrane BiFAC2: its tension and compression
+        curves and the gain of BiFAC3 compression A over BiFAC2 compression.
+    """
+
+    geometry: Geometry
+    pressure: float
+    curves: dict[str, ModeCurve]
+    stroke: float
+    rapid_stroke: float
+    tension_comparison: dict[str, np.ndarray]
+    force_range: dict[str, float]
+    bifac2: dict[str, np.ndarray]
+
+
+def detailed_design(geometry: Geometry, pressure: float, x=None) -> DetailedDesign:
+    """Detailed design of ``geometry`` at supply pressure ``pressure`` [Pa] with the ideal model."""
+    p = float(as_finite_array("pressure", pressure))
+    if p <= 0:
+        raise InvalidInputError("pressure", f"must be a positive gauge pressure; got {p!r} Pa")
+    x = np.linspace(0.5, 0.995, 100) if x is None else as_finite_array("x", x)
+    curves = {mode: characteristic(geometry, mode, p, model="ideal", x=x) for mode in MODE_PRESSURES}
+    rapid = SimplifiedGeometry(r=geometry.r_e, L_f=geometry.L_fc)
+    pA = p * geometry.area
+    all_F = np.concatenate([c.F for c in curves.values()])
+    # BiFAC2: no intermediate membrane, the annulus between r_c and r_e is one (external) chamber:
+    # tension supplies it alone (= BiFAC3 tension), compression supplies both (= compression B).
+    F2_tension = curves["tension"].F
+    F2_comp = curves["compression_b"].F
+    gain = np.divide(curves["compression_a"].F, F2_comp, out=np.full_like(F2_comp, np.nan), where=F2_comp < 0)
+    return DetailedDesign(
+        geometry=geometry,
+        pressure=p,
+        curves=curves,
+        stroke=tensile_stroke(geometry, p, model="ideal"),
+        rapid_stroke=tensile_stroke(rapid, p, model="simplified"),
+        tension_comparison={"x": x, "ideal": curves["tension"].F / pA,
+                            "rapid": tension_characteristic(x, rapid.delta)},
+        force_range={"max_tensile": float(max(all_F.max(), 0.0)), "max_compressive": float(max(-all_F.min(), 0.0))},
+        bifac2={"L": x * geometry.L_f, "tension": F2_tension, "compression": F2_comp,
+                "compression_gain_bifac3": gain},
+    )
