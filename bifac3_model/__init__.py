@@ -23,7 +23,7 @@ from .dynamics import (
     simulate,
     step_response,
 )
-from .errors import Bifac3Error, GeometryError, InvalidInputError, ModelDomainError, SolverError
+from .errors import Bifac3Error, ComputeBudgetError, GeometryError, InvalidInputError, ModelDomainError, SolverError
 from .flow import flow_function, port_mass_flow
 from .forces import (
     IdentifiedParameters,
@@ -46,6 +46,7 @@ from .volumes import DeadVolumes, chamber_volume_derivatives, chamber_volumes, m
 
 __all__ = [
     "Bifac3Error",
+    "ComputeBudgetError",
     "Constant",
     "DeadVolumes",
     "Geometry",

@@ -78,8 +78,11 @@ class RapidRequirements:
         for name in ("tensile_force", "stroke", "compressive_force", "supply_pressure", "max_reduced_length"):
             object.__setattr__(self, name, float(as_finite_array(name, getattr(self, name))))
         for name in ("tensile_force", "compressive_force"):
-            if getattr(self, name) < 0:
+            value = getattr(self, name)
+            if value < 0:
                 raise InvalidInputError(name, "must be >= 0: give the magnitude of the force [N]")
+            if 0 < value < 1e-3:
+                raise InvalidInputError(name, f"= {value!r} N is below 1 mN: give 0 for no requirement")
         if self.stroke <= 0:
             raise InvalidInputError("stroke", f"must be positive; got {self.stroke!r} m")
         if self.supply_pressure <= 0:
@@ -181,7 +184,7 @@ def evaluate_rapid_point(req: RapidRequirements, r, L_f) -> dict[str, np.ndarray
                            _volume_grid(L_max, r, L_f), np.inf),
     }
     margins = {}
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         if req.tensile_force > 0:
             margins["tensile_force"] = F_t / req.tensile_force - 1
         if req.compressive_force > 0:
@@ -204,7 +207,16 @@ def _volume_grid(L_max, r, L_f):
     return out
 
 
-def _point(req: RapidRequirements, r: float, L_f: float) -> RapidPoint:
+def rapid_point(req: RapidRequirements, r: float, L_f: float) -> RapidPoint:
+    """Everything the rapid stage reports about one (r [m], L_f [m])."""
+    r = float(as_finite_array("r", r))
+    L_f = float(as_finite_array("L_f", L_f))
+    if r <= 0 or L_f <= 0:
+        raise InvalidInputError("r" if r <= 0 else "L_f", "must be positive [m]")
+    if req.stroke >= req.max_reduced_length * L_f:
+        raise InvalidInputError(
+            "L_f", f"= {L_f!r} m is too short for a stroke of {req.stroke!r} m below L_max = "
+            f"{req.max_reduced_length} L_f: the stroke must be shorter than the working length")
     ev = evaluate_rapid_point(req, r, L_f)
     return RapidPoint(
         r=float(r), L_f=float(L_f), delta=float(ev["delta"]), L_max=float(ev["L_max"]), L_min=float(ev["L_min"]),
@@ -246,6 +258,29 @@ def rapid_design(req: RapidRequirements, n_grid: int = 121) -> RapidDesign:
     return RapidDesign(req, r_grid, Lf_grid, feasible, margins, recommended, ruled_out, figure_10_curves([delta]))
 
 
+def explain(design: RapidDesign) -> str:
+    """One sentence for the user: how much is feasible, or what rules the design out and by how much."""
+    if design.recommended is not None:
+        return f"{int(design.feasible.sum())} of {design.feasible.size} grid points meet every requirement"
+    req = design.requirements
+    parts = []
+    for name, m in sorted(design.ruled_out_by.items(), key=lambda kv: kv[1]):
+        if name == "tensile_force":
+            parts.append(f"the tensile force reaches at most {(1 + m) * req.tensile_force:.4g} N of the "
+                         f"{req.tensile_force:.4g} N required")
+        elif name == "compressive_force":
+            parts.append(f"the compressive force reaches at most {max(1 + m, 0) * req.compressive_force:.4g} N of "
+                         f"the {req.compressive_force:.4g} N required")
+        elif name == "outer_diameter":
+            parts.append(f"the outer diameter must be at least {req.max_outer_diameter / (1 + m) * 1e3:.4g} mm "
+                         f"against {req.max_outer_diameter * 1e3:.4g} mm allowed" if m > -1 else
+                         "no outer diameter fits the envelope")
+        elif name == "length":
+            parts.append(f"the length must be at least {req.max_length / (1 + m) * 1e3:.4g} mm against "
+                         f"{req.max_length * 1e3:.4g} mm allowed" if m > -1 else "no length fits the envelope")
+    return "No actuator meets every requirement: " + "; ".join(parts) + "."
+
+
 def _ruling_requirements(margins: dict[str, np.ndarray]) -> dict[str, float]:
     """Which requirements make the problem infeasible, and by how much.
 
@@ -273,7 +308,7 @@ def _ruling_requirements(margins: dict[str, np.ndarray]) -> dict[str, float]:
 def _refine(req: RapidRequirements, r0: float, L_f0: float) -> RapidPoint:
     """Continuous refinement of the best grid point; falls back to it if refinement fails."""
     key = _OBJECTIVE[req.criterion]
-    start = _point(req, r0, L_f0)
+    start = rapid_point(req, r0, L_f0)
     scale = getattr(start, key)
 
     def unpack(z):
@@ -296,7 +331,10 @@ def _refine(req: RapidRequirements, r0: float, L_f0: float) -> RapidPoint:
         return start
     r, L_f = unpack(sol.x)
     for shrink in (0.0, 1e-9, 1e-7, 1e-5):  # keep strictly on the feasible side of active constraints
-        candidate = _point(req, r * (1 + shrink), L_f * (1 + shrink))
+        try:
+            candidate = rapid_point(req, r * (1 + shrink), L_f * (1 + shrink))
+        except InvalidInputError:
+            break
         if candidate.feasible and getattr(candidate, key) <= getattr(start, key):
             return candidate
     return start

@@ -16,13 +16,21 @@ message.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
 from .constants import P_ATM, R_AIR, T_AMBIENT
-from .errors import InvalidInputError, ModelDomainError, SolverError, as_finite_array, as_gauge_pressure
+from .errors import (
+    ComputeBudgetError,
+    InvalidInputError,
+    ModelDomainError,
+    SolverError,
+    as_finite_array,
+    as_gauge_pressure,
+)
 from .flow import DEFAULT_LAMINAR_RATIO, DEFAULT_SUBSONIC_INDEX, check_flow_parameters, port_mass_flow
 from .forces import NO_CORRECTION, IdentifiedParameters, OperatingPoints, _force, pressure_gradient
 from .geometry import Geometry
@@ -217,8 +225,9 @@ def step_response(geometry: Geometry, params: IdentifiedParameters, supply: Supp
     def rhs(_t, P):
         return pressure_rates(P, P_supply, V, 0.0, supply, P_0)
 
+    n_solve = max(n_samples, 3001)  # t99 is located on at least 3001 samples, whatever is returned
     while True:
-        t_eval = np.linspace(0.0, duration, n_samples)
+        t_eval = np.linspace(0.0, duration, n_solve)
         t, P, _ = _solve(rhs, (0.0, duration), P_0, t_eval, method=method, rtol=1e-8, atol=1e-3)
         p = P - P_ATM
         F = _force(OperatingPoints(np.full_like(t, L), p[0], p[1], p[2]), geometry, params)
@@ -233,6 +242,11 @@ def step_response(geometry: Geometry, params: IdentifiedParameters, supply: Supp
             if not auto or duration >= 19.2:
                 raise
             duration *= 2.0
+    if n_solve != n_samples:
+        t_out = np.linspace(0.0, duration, n_samples)
+        F = np.interp(t_out, t, F)
+        p = np.array([np.interp(t_out, t, row) for row in p])
+        t = t_out
     return StepResponse(t, F, p[0], p[1], p[2], t99, F_initial, F_final, mode, p_s, L)
 
 
@@ -350,7 +364,7 @@ SHORTEST_REDUCED_LENGTH = 0.05
 def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParameters, load: Load, *,
              supply_pressures: dict[str, History], duration: float, L0: float, v0: float = 0.0,
              initial_pressures: tuple[float, float, float] | None = None, n_samples: int = 1001,
-             method: str = "Radau") -> Simulation:
+             method: str = "Radau", max_wall_time: float | None = None) -> Simulation:
     """Simulate the actuator driving ``load`` under supply-pressure histories.
 
     Parameters
@@ -359,6 +373,7 @@ def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyPar
         [Pa]; a port left out is connected to the exhaust (0 Pa).
     duration : simulated time [s].  L0, v0 : initial plate distance [m] and velocity [m/s].
     initial_pressures : gauge chamber pressures at t = 0 [Pa]; default ambient.
+    max_wall_time : computing-time budget [s]; :class:`ComputeBudgetError` past it.
 
     States (P_c, P_i, P_e, L, v) are integrated with an implicit method. The run stops early,
     with a ``left_domain`` warning, if L reaches L_f (fibres straight) or
@@ -390,7 +405,13 @@ def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyPar
     def supply_at(t):
         return np.array([h(t) for h in histories], dtype=float) + P_ATM
 
+    deadline = None if max_wall_time is None else time.perf_counter() + max_wall_time
+
     def rhs(t, y):
+        if deadline is not None and time.perf_counter() > deadline:
+            raise ComputeBudgetError(
+                f"the simulation needs more than {max_wall_time:g} s of computing time (stopped at t = {t:.4g} s "
+                "of simulated time); shorten `duration` or use smoother supply histories")
         P, L, v = y[:3], y[3], y[4]
         L = min(L, L_f)
         V = chamber_volumes(L, geometry, dead)

@@ -36,6 +36,10 @@ class SolverError(Bifac3Error, RuntimeError):
     """A numerical solver failed; the message carries the solver's own message."""
 
 
+class ComputeBudgetError(SolverError):
+    """A computation exceeded the wall-clock budget its caller set."""
+
+
 def as_finite_array(name: str, value) -> np.ndarray:
     """Return ``value`` as a float array, raising if any element is NaN or infinite."""
     try:

@@ -12,8 +12,12 @@ def test_prototype_supply_is_what_the_documented_fit_returns(prototype):
     assert fit.success
     assert np.abs(fit.relative_error).max() < 0.025
     s, p = fit.supply, prototype.supply
-    assert_allclose([s.conductance_c, s.conductance_i, s.conductance_e],
-                    [p.conductance_c, p.conductance_i, p.conductance_e], rtol=0.03)
+    # C_i and C_e are well determined by Table 1; C_c and the dead volumes are not (docs/model.md):
+    # what must agree for them is the response times they give.
+    assert_allclose([s.conductance_i, s.conductance_e], [p.conductance_i, p.conductance_e], rtol=0.03)
+    preset_t99 = bm.supply_identification.simulated_response_times(
+        prototype.geometry, prototype.identified, p, table_1_tests())
+    assert_allclose(fit.model_t99, preset_t99, rtol=3e-3)
     assert_allclose(s.subsonic_index, p.subsonic_index, rtol=0.01)
     assert (s.critical_pressure_ratio, s.polytropic_index) == (0.5, 1.4)
 

@@ -1,0 +1,69 @@
+"""Map library errors to HTTP answers whose message names the field and the reason."""
+
+from __future__ import annotations
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+import bifac3_model as bm
+
+from .schemas import ErrorResponse
+from .store import NotFound, VersionConflict
+
+
+def _message(error: dict) -> str:
+    msg = str(error.get("msg", "invalid value"))
+    loc = [str(x) for x in error.get("loc", ()) if x != "body"]
+    field = ".".join(loc)
+    return f"`{field}`: {msg}" if field and f"`{loc[-1]}`" not in msg else msg
+
+
+def _detail(loc, msg: str, kind: str) -> dict:
+    return {"detail": [{"loc": loc, "msg": msg, "type": kind}]}
+
+
+COMMON_RESPONSES = {
+    400: {"model": ErrorResponse, "description": "The body is not valid JSON"},
+    413: {"model": ErrorResponse, "description": "The body is too large"},
+    422: {"model": ErrorResponse, "description": "A field is missing, of the wrong type or physically impossible"},
+}
+"""Error answers every endpoint can give, documented once."""
+
+
+def install_error_handlers(app: FastAPI) -> None:
+    @app.exception_handler(StarletteHTTPException)
+    async def _http(_request: Request, exc: StarletteHTTPException):
+        detail = exc.detail if isinstance(exc.detail, list) else [
+            {"loc": ["body"] if exc.status_code == 400 else ["path"], "msg": str(exc.detail), "type": "http_error"}]
+        return JSONResponse(status_code=exc.status_code, content={"detail": detail}, headers=exc.headers)
+
+    @app.exception_handler(RequestValidationError)
+    async def _validation(_request: Request, exc: RequestValidationError):
+        # Only where and why: echoing the input back could hold NaN (not JSON) or 100 000 numbers.
+        detail = [{"loc": list(e.get("loc", ())), "msg": _message(e), "type": e.get("type", "value_error")}
+                  for e in exc.errors()]
+        return JSONResponse(status_code=422, content={"detail": detail})
+
+    @app.exception_handler(bm.ComputeBudgetError)
+    async def _budget(_request: Request, exc: bm.ComputeBudgetError):
+        return JSONResponse(status_code=422, content=_detail(["body", "duration"], str(exc), "compute_budget"))
+
+    @app.exception_handler(bm.InvalidInputError)
+    async def _invalid(_request: Request, exc: bm.InvalidInputError):
+        return JSONResponse(status_code=422, content=_detail(["body", exc.argument], str(exc), "value_error"))
+
+    @app.exception_handler(bm.SolverError)
+    async def _solver(_request: Request, exc: bm.SolverError):
+        return JSONResponse(status_code=422, content=_detail(["body"], f"the computation failed: {exc}",
+                                                             "solver_error"))
+
+    @app.exception_handler(NotFound)
+    async def _not_found(_request: Request, exc: NotFound):
+        return JSONResponse(status_code=404, content=_detail(["path", "id"], f"no design with id {exc}",
+                                                             "not_found"))
+
+    @app.exception_handler(VersionConflict)
+    async def _conflict(_request: Request, exc: VersionConflict):
+        return JSONResponse(status_code=409, content=_detail(["body", "version"], str(exc), "version_conflict"))

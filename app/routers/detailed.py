@@ -1,0 +1,51 @@
+"""Detailed design (ideal model): characteristics, stroke, loss against the rapid estimate, BiFAC2."""
+
+from __future__ import annotations
+
+import numpy as np
+from fastapi import APIRouter
+
+from bifac3_model.design import MODE_PRESSURES, characteristic, detailed_design
+
+from ..schemas import CurveOut, DetailedIn, DetailedOut, ErrorResponse, warnings_out
+
+router = APIRouter(prefix="/api/v1/detailed", tags=["detailed design"], responses={422: {"model": ErrorResponse}})
+
+
+def curve_out(c) -> CurveOut:
+    return CurveOut(mode=c.mode, pressure=c.pressure, L=c.L.tolist(), F=c.F.tolist(), warnings=warnings_out(c.warnings))
+
+
+def _nullable(a: np.ndarray) -> list[float | None]:
+    return [float(v) if np.isfinite(v) else None for v in a]
+
+
+@router.post("/characteristics", response_model=DetailedOut, summary="Ideal-model characteristics of a geometry")
+def characteristics(body: DetailedIn) -> DetailedOut:
+    """Static characteristics of the three modes at each pressure (ideal model, eq. 16) over
+    L/L_f = 0.5..0.995, the tensile stroke against the rapid estimate (eq. 17, figure 11), the force
+    range, every validity warning, and the same membranes built as BiFAC2."""
+    g = body.geometry.build()
+    x = np.linspace(0.5, 0.995, body.n_points)
+    first = detailed_design(g, body.pressures[0], x=x)
+    curves = {mode: [curve_out(first.curves[mode])] + [
+        curve_out(characteristic(g, mode, p, model="ideal", x=x)) for p in body.pressures[1:]]
+        for mode in MODE_PRESSURES}
+    all_F = np.concatenate([np.asarray(c.F) for cs in curves.values() for c in cs])
+    seen, warnings = set(), []
+    for cs in curves.values():
+        for c in cs:
+            for w in c.warnings:
+                if w.code not in seen:
+                    seen.add(w.code)
+                    warnings.append(w)
+    return DetailedOut(
+        curves=curves,
+        stroke=first.stroke,
+        rapid_stroke=first.rapid_stroke,
+        stroke_loss=first.rapid_stroke - first.stroke,
+        tension_comparison={k: v.tolist() for k, v in first.tension_comparison.items()},
+        force_range={"max_tensile": float(max(all_F.max(), 0.0)), "max_compressive": float(max(-all_F.min(), 0.0))},
+        bifac2={k: _nullable(v) for k, v in first.bifac2.items()},
+        warnings=warnings,
+    )

@@ -1,0 +1,68 @@
+"""Identified evaluation: identified characteristics, isometric step responses, the actuator driving a load."""
+
+from __future__ import annotations
+
+import numpy as np
+from fastapi import APIRouter
+
+import bifac3_model as bm
+from bifac3_model.design import MODE_PRESSURES, characteristic, tensile_stroke
+
+from ..schemas import (
+    ErrorResponse,
+    IdentifiedCharacteristicsIn,
+    IdentifiedCharacteristicsOut,
+    SimulateIn,
+    SimulateOut,
+    StepIn,
+    StepOut,
+    build_history,
+    warnings_out,
+)
+from .detailed import curve_out
+
+router = APIRouter(prefix="/api/v1/identified", tags=["identified evaluation"],
+                   responses={422: {"model": ErrorResponse}})
+
+SIMULATION_BUDGET = 5.0
+"""Computing-time budget of one load simulation [s]; beyond it the request is refused (422)."""
+
+
+@router.post("/characteristics", response_model=IdentifiedCharacteristicsOut,
+             summary="Identified-model characteristics (figure 15)")
+def characteristics(body: IdentifiedCharacteristicsIn) -> IdentifiedCharacteristicsOut:
+    g, k, _ = body.parts()
+    x = np.linspace(0.5, 1.0, body.n_points)
+    curves = {mode: [curve_out(characteristic(g, mode, p, model="identified", params=k, x=x)) for p in body.pressures]
+              for mode in MODE_PRESSURES}
+    strokes = [tensile_stroke(g, p, model="identified", params=k) for p in body.pressures]
+    return IdentifiedCharacteristicsOut(curves=curves, strokes=strokes)
+
+
+@router.post("/step", response_model=StepOut, summary="Isometric step response (Table 1)")
+def step(body: StepIn) -> StepOut:
+    """Supply step from ambient to `supply_pressure` on the ports of `mode`, plate distance held at
+    `L`; the response is simulated until the force has settled within 1 % (at most 19.2 s)."""
+    g, k, s = body.parts(need_supply=True)
+    r = bm.step_response(g, k, s, mode=body.mode, supply_pressure=body.supply_pressure, L=body.L,
+                         n_samples=body.n_samples)
+    return StepOut(t=r.t.tolist(), F=r.F.tolist(), p_c=r.p_c.tolist(), p_i=r.p_i.tolist(), p_e=r.p_e.tolist(),
+                   t99=r.t99, F_initial=r.F_initial, F_final=r.F_final)
+
+
+@router.post("/simulate", response_model=SimulateOut, summary="The actuator driving a load")
+def simulate(body: SimulateIn) -> SimulateOut:
+    """Mass, spring, damper and external force on the moving plate, supply-pressure histories per
+    port. Bounded: at most 5 s simulated and 5 s of computing time per request."""
+    g, k, s = body.parts(need_supply=True)
+    ld = body.load
+    load = bm.Load(mass=ld.mass, stiffness=ld.stiffness, spring_length=ld.spring_length, damping=ld.damping,
+                   external_force=build_history(ld.external_force) if ld.external_force else bm.Constant(0.0))
+    sim = bm.simulate(g, k, s, load, supply_pressures={p: build_history(h) for p, h in body.supply_pressures.items()},
+                      duration=body.duration, L0=body.L0, v0=body.v0,
+                      initial_pressures=tuple(body.initial_pressures) if body.initial_pressures else None,
+                      n_samples=body.n_samples, max_wall_time=SIMULATION_BUDGET)
+    return SimulateOut(t=sim.t.tolist(), L=sim.L.tolist(), v=sim.v.tolist(), F=sim.F.tolist(),
+                       p_c=sim.p_c.tolist(), p_i=sim.p_i.tolist(), p_e=sim.p_e.tolist(),
+                       p_sc=sim.p_sc.tolist(), p_si=sim.p_si.tolist(), p_se=sim.p_se.tolist(),
+                       warnings=warnings_out(sim.warnings))

@@ -1,0 +1,455 @@
+"""Request and response schemas (the edge of the API: SI units, every field documents its unit)."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+import bifac3_model as bm
+
+MAX_POINTS = 100_000
+"""Largest array accepted in one request (operating points, histories)."""
+MAX_SAMPLES = 20_001
+"""Largest number of output samples of a time response."""
+MAX_SIMULATED_TIME = 5.0
+"""Longest simulated time of one load simulation [s]."""
+
+
+class Strict(BaseModel):
+    """Base: unknown fields rejected, NaN and infinity rejected (JSON has neither)."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+class ErrorDetail(BaseModel):
+    loc: list[str | int] = Field(description="Where the problem is: body, then the field path")
+    msg: str = Field(description="What is wrong and why")
+    type: str
+
+
+class ErrorResponse(BaseModel):
+    detail: list[ErrorDetail]
+
+
+Positive = Annotated[float, Field(gt=0)]
+MIN_GAUGE = -bm.P_ATM + 1000.0
+"""Lowest gauge pressure accepted: 1 kPa absolute."""
+Pressure = Annotated[float, Field(ge=MIN_GAUGE, le=1e8, description="Gauge pressure [Pa]")]
+
+
+# --- actuator description -----------------------------------------------------------------
+
+
+class GeometryIn(Strict):
+    r_e: float = Field(ge=1e-4, le=10, description="Connection radius of the external membrane [m]")
+    r_i: float = Field(ge=1e-4, le=10, description="Connection radius of the intermediate membrane [m]")
+    r_c: float = Field(ge=1e-4, le=10, description="Connection radius of the central membrane [m]")
+    L_fe: float = Field(ge=1e-4, le=10, description="Fibre length of the external membrane [m]")
+    L_fc: float = Field(ge=1e-4, le=10, description="Fibre length of the central membrane [m]")
+
+    @model_validator(mode="after")
+    def _physical(self):
+        bm.Geometry(**self.model_dump())  # raises GeometryError naming the field
+        return self
+
+    def build(self) -> bm.Geometry:
+        return bm.Geometry(**self.model_dump())
+
+
+class IdentifiedIn(Strict):
+    k: float = Field(ge=0, lt=1e9, description="Axial stiffness of the membranes, eq. (18) [N/m]")
+    c_m: float = Field(gt=-10, lt=10, description="Offset of the elastic force, eq. (18) [m]")
+    c_e: float = Field(gt=-1.5707, lt=1.5707, description="Angle correction of the external membrane, eq. (20) [rad]")
+    c_c: float = Field(gt=-1.5707, lt=1.5707, description="Angle correction of the central membrane, eq. (19) [rad]")
+
+    def build(self) -> bm.IdentifiedParameters:
+        return bm.IdentifiedParameters(**self.model_dump())
+
+
+class SupplyIn(Strict):
+    conductance_c: float = Field(ge=0, lt=1e-3, description="Sonic conductance of the central port [m^3/(s Pa)]")
+    conductance_i: float = Field(ge=0, lt=1e-3, description="Sonic conductance of the intermediate port [m^3/(s Pa)]")
+    conductance_e: float = Field(ge=0, lt=1e-3, description="Sonic conductance of the external port [m^3/(s Pa)]")
+    critical_pressure_ratio: float = Field(0.5, ge=0, lt=0.99, description="ISO 6358 critical pressure ratio b [-]")
+    polytropic_index: float = Field(1.4, ge=1.0, le=1.4, description="Polytropic index gamma, eq. (5) [-]")
+    subsonic_index: float = Field(0.5, gt=0, le=5, description="ISO 6358 subsonic index m [-]")
+    laminar_ratio: float = Field(0.999, gt=0, lt=1, description="Pressure ratio above which the flow is laminar [-]")
+    dead_volume_c: float = Field(0.0, ge=0, lt=1, description="Dead volume of the central chamber [m^3]")
+    dead_volume_i: float = Field(0.0, ge=0, lt=1, description="Dead volume of the intermediate chamber [m^3]")
+    dead_volume_e: float = Field(0.0, ge=0, lt=1, description="Dead volume of the external chamber [m^3]")
+
+    @model_validator(mode="after")
+    def _physical(self):
+        self.build()
+        return self
+
+    def build(self) -> bm.SupplyParameters:
+        d = self.model_dump()
+        dead = bm.DeadVolumes(d.pop("dead_volume_c"), d.pop("dead_volume_i"), d.pop("dead_volume_e"))
+        return bm.SupplyParameters(**d, dead_volumes=dead)
+
+
+class ActuatorIn(Strict):
+    """A preset, or explicit parts; explicit parts override the preset's."""
+
+    preset: str | None = Field(None, description="Name of a preset (GET /api/v1/presets), e.g. 'prototype'")
+    geometry: GeometryIn | None = None
+    identified: IdentifiedIn | None = None
+    supply: SupplyIn | None = None
+
+    @model_validator(mode="after")
+    def _complete(self):
+        if self.preset is not None and self.preset not in bm.PRESETS:
+            raise ValueError(f"`preset` {self.preset!r} is unknown; known presets: {', '.join(bm.PRESETS)}")
+        return self
+
+    def parts(self, need_supply: bool = False):
+        base = bm.PRESETS[self.preset] if self.preset else None
+        geometry = self.geometry.build() if self.geometry else (base.geometry if base else None)
+        identified = self.identified.build() if self.identified else (base.identified if base else None)
+        supply = self.supply.build() if self.supply else (base.supply if base else None)
+        missing = [n for n, v in (("geometry", geometry), ("identified", identified)) if v is None]
+        if need_supply and supply is None:
+            missing.append("supply")
+        if missing:
+            raise bm.InvalidInputError(missing[0], "is required (give it, or a `preset`)")
+        return geometry, identified, supply
+
+
+class WarningOut(BaseModel):
+    code: str = Field(description="Stable identifier of the failed assumption")
+    message: str
+    count: int = Field(description="Number of points concerned")
+    indices: list[int] = Field(description="First (at most 20) indices of the points concerned")
+
+
+def warnings_out(warnings) -> list[WarningOut]:
+    return [WarningOut(code=w.code, message=w.message, count=w.count, indices=list(w.indices)) for w in warnings]
+
+
+# --- forces -------------------------------------------------------------------------------
+
+FloatArray = Annotated[list[float], Field(min_length=1, max_length=MAX_POINTS)]
+LengthArray = Annotated[list[Annotated[float, Field(ge=1e-6, le=10)]], Field(min_length=1, max_length=MAX_POINTS)]
+PressureArray = Annotated[list[Pressure], Field(min_length=1, max_length=MAX_POINTS)]
+
+
+class PointsIn(Strict):
+    L: LengthArray = Field(description="Plate distance [m]")
+    p_c: PressureArray = Field(description="Gauge pressure of the central chamber [Pa]")
+    p_i: PressureArray = Field(description="Gauge pressure of the intermediate chamber [Pa]")
+    p_e: PressureArray = Field(description="Gauge pressure of the external chamber [Pa]")
+
+    @model_validator(mode="after")
+    def _same_length(self):
+        n = len(self.L)
+        for name in ("p_c", "p_i", "p_e"):
+            if len(getattr(self, name)) != n:
+                raise ValueError(f"`{name}` has {len(getattr(self, name))} values but `L` has {n}: "
+                                 "every array must have the same length")
+        return self
+
+
+class ForcesIn(Strict):
+    model: Literal["simplified", "ideal", "identified"] = Field(description="Force model: eq. (12), (16) or (21)")
+    geometry: GeometryIn = Field(description="For 'simplified': r = r_e and L_f = L_fc are used")
+    identified: IdentifiedIn | None = Field(None, description="Required for the identified model")
+    points: PointsIn
+
+    @model_validator(mode="after")
+    def _identified_present(self):
+        if self.model == "identified" and self.identified is None:
+            raise ValueError("`identified` parameters are required when `model` is 'identified'")
+        return self
+
+
+class ForcesOut(BaseModel):
+    F: list[float] = Field(description="Actuator force, tensile positive [N]")
+    warnings: list[WarningOut]
+
+
+# --- rapid design -------------------------------------------------------------------------
+
+
+class RapidIn(Strict):
+    tensile_force: float = Field(ge=0, le=1e7, description="Smallest tensile force over the stroke [N]")
+    stroke: float = Field(ge=1e-5, le=10, description="Working stroke [m]")
+    compressive_force: float = Field(0.0, ge=0, le=1e7, description="Smallest compressive force magnitude [N]")
+    compression_mode: Literal["compression_a", "compression_b"] = "compression_a"
+    supply_pressure: float = Field(ge=1e3, le=1e8, description="Largest supply pressure [Pa gauge]")
+    max_outer_diameter: float | None = Field(None, ge=1e-4, le=100, description="Envelope: outer diameter [m]")
+    max_length: float | None = Field(None, ge=1e-4, le=100, description="Envelope: longest working length [m]")
+    max_reduced_length: float = Field(0.95, gt=0.6367, lt=1, description="Longest working L/L_f [-]")
+    criterion: Literal["smallest_diameter", "shortest", "smallest_volume"] = "smallest_diameter"
+
+    @model_validator(mode="after")
+    def _physical(self):
+        self.build()
+        return self
+
+    def build(self):
+        from bifac3_model.design import RapidRequirements
+
+        return RapidRequirements(**self.model_dump(include=set(RapidIn.model_fields)))
+
+
+class RapidSizeIn(RapidIn):
+    n_grid: int = Field(121, ge=11, le=201, description="Grid points per axis of the (r, L_f) search")
+
+
+class RapidPointOut(BaseModel):
+    r: float = Field(description="Connection radius [m]")
+    L_f: float = Field(description="Fibre length [m]")
+    delta: float = Field(description="Slimness L_f / r [-]")
+    L_max: float = Field(description="Longest working length [m]")
+    L_min: float = Field(description="Shortest working length [m]")
+    outer_diameter: float = Field(description="Largest outer diameter over the stroke [m]")
+    volume: float = Field(description="Volume inside the external membrane at L_max [m^3]")
+    tensile_force: float = Field(description="Smallest tensile force over the stroke [N]")
+    compressive_force: float = Field(description="Smallest compressive force magnitude over the stroke [N]")
+    margins: dict[str, float] = Field(description="Relative margin of each requirement (>= 0: met) [-]")
+    feasible: bool
+
+
+class CurvesOut(BaseModel):
+    x: list[float] = Field(description="L / L_f [-]")
+    delta: list[float] = Field(description="Slimness of each curve [-]")
+    tension: list[list[float]] = Field(description="F/(pA), eq. (13), one row per delta [-]")
+    compression_a: list[list[float]] = Field(description="F/(pA), eq. (14) [-]")
+    compression_b: list[list[float]] = Field(description="F/(pA), eq. (15) [-]")
+
+
+class RapidSizeOut(BaseModel):
+    r: list[float] = Field(description="Searched connection radii [m]")
+    L_f: list[float] = Field(description="Searched fibre lengths [m]")
+    feasible: list[list[bool]] = Field(description="feasible[i][j] for r[i], L_f[j]")
+    recommendation: RapidPointOut | None
+    ruled_out_by: dict[str, float] = Field(description="When nothing is feasible: requirement -> best margin [-]")
+    message: str
+    curves: CurvesOut
+
+
+class RapidEvaluateIn(Strict):
+    requirements: RapidIn
+    r: float = Field(ge=1e-4, le=10, description="Connection radius [m]")
+    L_f: float = Field(ge=1e-4, le=10, description="Fibre length [m]")
+
+
+class RapidEvaluateOut(BaseModel):
+    point: RapidPointOut
+    curves: CurvesOut
+
+
+# --- detailed design and identified characteristics ---------------------------------------
+
+Pressures = Annotated[list[Annotated[float, Field(ge=1.0, le=1e8)]], Field(min_length=1, max_length=10)]
+
+
+class CurveOut(BaseModel):
+    mode: str
+    pressure: float = Field(description="Supply pressure [Pa gauge]")
+    L: list[float] = Field(description="Plate distance [m]")
+    F: list[float] = Field(description="Force, tensile positive [N]")
+    warnings: list[WarningOut]
+
+
+class DetailedIn(Strict):
+    geometry: GeometryIn
+    pressures: Pressures = Field(description="Supply pressures of the curves [Pa gauge]")
+    n_points: int = Field(100, ge=10, le=2000, description="Points per curve")
+
+
+class DetailedOut(BaseModel):
+    curves: dict[str, list[CurveOut]] = Field(description="Per mode, one curve per pressure (ideal model)")
+    stroke: float = Field(description="Tensile stroke of the ideal model [m]")
+    rapid_stroke: float = Field(description="Tensile stroke of the rapid estimate (r = r_e, L_f = L_fc) [m]")
+    stroke_loss: float = Field(description="rapid_stroke - stroke [m]")
+    tension_comparison: dict[str, list[float]] = Field(
+        description="x = L/L_f and F/(pA) in tension: 'ideal' and 'rapid' (figure 11) [-]")
+    force_range: dict[str, float] = Field(description="Largest tensile / compressive force over the curves [N]")
+    bifac2: dict[str, list[float | None]] = Field(
+        description="Same membranes as BiFAC2 at the first pressure: L [m], tension and compression [N], "
+                    "and the gain of BiFAC3 compression A over it [-] (null where BiFAC2 does not push)")
+    warnings: list[WarningOut]
+
+
+class IdentifiedCharacteristicsIn(ActuatorIn):
+    pressures: Pressures = Field(description="Supply pressures of the curves [Pa gauge]")
+    n_points: int = Field(100, ge=10, le=2000, description="Points per curve")
+
+
+class IdentifiedCharacteristicsOut(BaseModel):
+    curves: dict[str, list[CurveOut]]
+    strokes: list[float] = Field(description="Tensile stroke at each pressure [m]")
+
+
+# --- dynamics -----------------------------------------------------------------------------
+
+
+class StepIn(ActuatorIn):
+    mode: Literal["tension", "compression_a", "compression_b"]
+    supply_pressure: float = Field(ge=MIN_GAUGE, le=1e7, description="Supply step from ambient [Pa gauge]")
+    L: float = Field(ge=1e-6, le=10, description="Fixed plate distance [m]")
+    n_samples: int = Field(1001, ge=10, le=MAX_SAMPLES, description="Output samples")
+
+
+class StepOut(BaseModel):
+    t: list[float] = Field(description="Time [s]")
+    F: list[float] = Field(description="Force [N]")
+    p_c: list[float] = Field(description="Central chamber gauge pressure [Pa]")
+    p_i: list[float] = Field(description="Intermediate chamber gauge pressure [Pa]")
+    p_e: list[float] = Field(description="External chamber gauge pressure [Pa]")
+    t99: float = Field(description="Time to reach and stay within 1 % of the final force change [s]")
+    F_initial: float = Field(description="Force before the step [N]")
+    F_final: float = Field(description="Force at equilibrium [N]")
+
+
+Finite = Annotated[float, Field(ge=-1e8, le=1e8)]
+
+
+class ConstantIn(Strict):
+    type: Literal["constant"]
+    value: Finite = Field(description="Value [Pa gauge, or N for a force]")
+
+
+class StepHistoryIn(Strict):
+    type: Literal["step"]
+    final: Finite = Field(description="Value from `time` on [Pa or N]")
+    initial: Finite = Field(0.0, description="Value before `time` [Pa or N]")
+    time: float = Field(0.0, ge=0, lt=1e3, description="Step time [s]")
+
+
+class RampIn(Strict):
+    type: Literal["ramp"]
+    initial: Finite
+    final: Finite
+    start: float = Field(ge=0, lt=1e3, description="[s]")
+    end: float = Field(gt=0, lt=1e3, description="[s]")
+
+    @model_validator(mode="after")
+    def _order(self):
+        if self.end <= self.start:
+            raise ValueError("`end` must be later than `start`")
+        return self
+
+
+class SineIn(Strict):
+    type: Literal["sine"]
+    mean: Finite
+    amplitude: Finite
+    frequency: float = Field(gt=0, le=1e3, description="[Hz]")
+    phase: float = Field(0.0, gt=-1e3, lt=1e3, description="[rad]")
+    start: float = Field(0.0, ge=0, lt=1e3, description="[s]")
+
+
+class TableIn(Strict):
+    type: Literal["table"]
+    times: list[Annotated[float, Field(ge=0, lt=1e3)]] = Field(min_length=1, max_length=10_000, description="[s]")
+    values: list[Finite] = Field(min_length=1, max_length=10_000, description="[Pa or N]")
+
+    @model_validator(mode="after")
+    def _shape(self):
+        bm.Table(tuple(self.times), tuple(self.values))
+        return self
+
+
+HistoryIn = Annotated[ConstantIn | StepHistoryIn | RampIn | SineIn | TableIn, Field(discriminator="type")]
+
+
+def build_history(h) -> bm.histories.History:
+    data = h.model_dump()
+    kind = data.pop("type")
+    cls = {"constant": bm.Constant, "step": bm.Step, "ramp": bm.Ramp, "sine": bm.Sine, "table": bm.Table}[kind]
+    if kind == "table":
+        return cls(tuple(data["times"]), tuple(data["values"]))
+    return cls(**data)
+
+
+class LoadIn(Strict):
+    mass: float = Field(ge=1e-4, le=1e6, description="Moving mass [kg]")
+    stiffness: float = Field(0.0, ge=0, lt=1e10, description="Spring rate [N/m]")
+    spring_length: float = Field(0.0, ge=0, lt=100, description="Free length of that spring [m]")
+    damping: float = Field(0.0, ge=0, lt=1e8, description="Viscous damping [N s/m]")
+    external_force: HistoryIn | None = Field(None, description="External force, extending positive [N]")
+
+
+class SimulateIn(ActuatorIn):
+    load: LoadIn
+    supply_pressures: dict[Literal["c", "i", "e"], HistoryIn] = Field(
+        description="Supply pressure history per port [Pa gauge]; a missing port is exhausted")
+    duration: float = Field(gt=0, le=MAX_SIMULATED_TIME, description="Simulated time [s]")
+    L0: float = Field(ge=1e-6, le=10, description="Initial plate distance [m]")
+    v0: float = Field(0.0, gt=-100, lt=100, description="Initial dL/dt [m/s]")
+    initial_pressures: list[Pressure] | None = Field(None, min_length=3, max_length=3,
+                                                     description="Initial gauge pressures (c, i, e) [Pa]")
+    n_samples: int = Field(1001, ge=10, le=MAX_SAMPLES)
+
+
+class SimulateOut(BaseModel):
+    t: list[float] = Field(description="[s]")
+    L: list[float] = Field(description="Plate distance [m]")
+    v: list[float] = Field(description="dL/dt [m/s]")
+    F: list[float] = Field(description="Actuator force [N]")
+    p_c: list[float] = Field(description="[Pa gauge]")
+    p_i: list[float] = Field(description="[Pa gauge]")
+    p_e: list[float] = Field(description="[Pa gauge]")
+    p_sc: list[float] = Field(description="Supply pressure of the central port [Pa gauge]")
+    p_si: list[float] = Field(description="[Pa gauge]")
+    p_se: list[float] = Field(description="[Pa gauge]")
+    warnings: list[WarningOut]
+
+
+# --- presets ------------------------------------------------------------------------------
+
+
+class PresetOut(BaseModel):
+    name: str
+    description: str
+    geometry: dict[str, float] = Field(description="[m]")
+    identified: dict[str, float] = Field(description="k [N/m], c_m [m], c_e and c_c [rad]")
+    supply: dict[str, float] = Field(description="conductances [m^3/(s Pa)], dead volumes [m^3], b, gamma, m [-]")
+
+
+# --- designs ------------------------------------------------------------------------------
+
+
+class DesignContent(Strict):
+    """Everything a user keeps of a design: the inputs of each stage and the chosen results."""
+
+    rapid: RapidIn | None = Field(None, description="Rapid-design requirements")
+    chosen_point: dict[str, float] | None = Field(None, description="Chosen (r, L_f) and what came with it [SI]")
+    detailed: DetailedIn | None = Field(None, description="Detailed-design inputs")
+    identified: ActuatorIn | None = Field(None, description="Identified-evaluation inputs")
+    results: dict[str, Any] = Field(default_factory=dict, description="Chosen results, free-form JSON")
+    notes: str = Field("", max_length=20_000)
+
+
+class DesignIn(Strict):
+    name: str = Field(min_length=1, max_length=200, description="Name shown to the user")
+    content: DesignContent = Field(default_factory=DesignContent)
+
+
+class DesignUpdate(DesignIn):
+    version: int | None = Field(None, ge=1, description="If given, the update fails with 409 unless the stored "
+                                                        "design still has this version (no lost updates)")
+
+
+class DesignSummary(BaseModel):
+    id: str
+    name: str
+    version: int
+    created_at: str
+    updated_at: str
+
+
+class DesignOut(DesignSummary):
+    content: DesignContent
+
+
+class DesignExport(Strict):
+    format: Literal["bifac3-design"] = "bifac3-design"
+    format_version: Literal[1] = 1
+    name: str = Field(min_length=1, max_length=200)
+    content: DesignContent
+    exported_at: str | None = None

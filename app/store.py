@@ -1,0 +1,130 @@
+"""Persistent store of designs (and, later, datasets), through SQLAlchemy Core.
+
+The database setting is a SQLite file path (the default, embedded) or a database URL. Every
+write is one transaction; SQLite runs in WAL mode with synchronous=FULL so that an acknowledged
+write survives a crash, and a busy timeout so that concurrent writers queue instead of failing.
+Updates can carry the version they were based on: a stale one is refused (optimistic
+concurrency), so two clients cannot silently overwrite each other.
+"""
+
+from __future__ import annotations
+
+import json
+import uuid
+from datetime import UTC, datetime
+from pathlib import Path
+
+from sqlalchemy import Column, Integer, MetaData, String, Table, Text, create_engine, event, insert, select, update
+from sqlalchemy import delete as sql_delete
+from sqlalchemy.engine import Engine
+
+metadata = MetaData()
+
+designs = Table(
+    "designs",
+    metadata,
+    Column("id", String(36), primary_key=True),
+    Column("name", String(200), nullable=False),
+    Column("content", Text, nullable=False),
+    Column("version", Integer, nullable=False),
+    Column("created_at", String(40), nullable=False),
+    Column("updated_at", String(40), nullable=False),
+)
+
+
+class NotFound(LookupError):
+    pass
+
+
+class VersionConflict(RuntimeError):
+    def __init__(self, current: int):
+        self.current = current
+        super().__init__(f"the design was changed meanwhile (now version {current})")
+
+
+def database_url(setting: str) -> str:
+    """A URL from the setting: a URL as is, otherwise a SQLite file path."""
+    if "://" in setting:
+        return setting
+    path = Path(setting).expanduser()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return f"sqlite:///{path}"
+
+
+def make_engine(setting: str) -> Engine:
+    url = database_url(setting)
+    if url.startswith("sqlite"):
+        engine = create_engine(url, connect_args={"check_same_thread": False, "timeout": 30})
+
+        @event.listens_for(engine, "connect")
+        def _pragmas(dbapi_connection, _record):
+            cursor = dbapi_connection.cursor()
+            cursor.execute("PRAGMA journal_mode=WAL")
+            cursor.execute("PRAGMA synchronous=FULL")
+            cursor.execute("PRAGMA busy_timeout=30000")
+            cursor.close()
+
+        return engine
+    return create_engine(url, pool_pre_ping=True)
+
+
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="milliseconds")
+
+
+class Store:
+    """Designs store; all methods are safe to call from concurrent threads."""
+
+    def __init__(self, setting: str):
+        self.engine = make_engine(setting)
+        metadata.create_all(self.engine)
+
+    def close(self) -> None:
+        self.engine.dispose()
+
+    @staticmethod
+    def _row(row) -> dict:
+        d = dict(row._mapping)
+        d["content"] = json.loads(d["content"])
+        return d
+
+    def create_design(self, name: str, content: dict) -> dict:
+        now = _now()
+        row = {"id": str(uuid.uuid4()), "name": name, "content": json.dumps(content, allow_nan=False),
+               "version": 1, "created_at": now, "updated_at": now}
+        with self.engine.begin() as conn:
+            conn.execute(insert(designs).values(**row))
+        return row | {"content": content}
+
+    def list_designs(self) -> list[dict]:
+        cols = [designs.c.id, designs.c.name, designs.c.version, designs.c.created_at, designs.c.updated_at]
+        with self.engine.connect() as conn:
+            rows = conn.execute(select(*cols).order_by(designs.c.updated_at.desc())).all()
+        return [dict(r._mapping) for r in rows]
+
+    def get_design(self, design_id: str) -> dict:
+        with self.engine.connect() as conn:
+            row = conn.execute(select(designs).where(designs.c.id == design_id)).first()
+        if row is None:
+            raise NotFound(design_id)
+        return self._row(row)
+
+    def update_design(self, design_id: str, name: str, content: dict, version: int | None = None) -> dict:
+        with self.engine.begin() as conn:
+            current = conn.execute(select(designs.c.version).where(designs.c.id == design_id)).scalar()
+            if current is None:
+                raise NotFound(design_id)
+            if version is not None and version != current:
+                raise VersionConflict(current)
+            stmt = (update(designs).where(designs.c.id == design_id, designs.c.version == current)
+                    .values(name=name, content=json.dumps(content, allow_nan=False), version=current + 1,
+                            updated_at=_now()))
+            if conn.execute(stmt).rowcount != 1:  # another writer got in between
+                raise VersionConflict(current + 1)
+            row = conn.execute(select(designs).where(designs.c.id == design_id)).first()
+        return self._row(row)
+
+    def delete_design(self, design_id: str) -> None:
+        with self.engine.begin() as conn:
+            if conn.execute(sql_delete(designs).where(designs.c.id == design_id)).rowcount != 1:
+                raise NotFound(design_id)

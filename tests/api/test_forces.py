@@ -1,0 +1,88 @@
+import json
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+import bifac3_model as bm
+
+from .conftest import assert_error_names
+
+IDENT = {"k": 7800.0, "c_m": 0.005, "c_e": float(np.radians(6.5)), "c_c": float(np.radians(13.0))}
+
+
+def _points(rng, n=200):
+    L = rng.uniform(0.55, 0.99, n) * 0.0856
+    p_c, p_i, p_e = rng.uniform(0, 2e5, (3, n))
+    return {"L": L.tolist(), "p_c": p_c.tolist(), "p_i": p_i.tolist(), "p_e": p_e.tolist()}
+
+
+@pytest.mark.parametrize("model", ["simplified", "ideal", "identified"])
+def test_forces_agree_with_the_library(client, geometry, rng, model):
+    pts = _points(rng)
+    body = {"model": model, "geometry": geometry, "points": pts}
+    if model == "identified":
+        body["identified"] = IDENT
+    r = client.post("/api/v1/forces", json=body)
+    assert r.status_code == 200, r.text
+    g = bm.Geometry(**geometry)
+    args = [np.array(pts[k]) for k in ("L", "p_c", "p_i", "p_e")]
+    if model == "simplified":
+        expected = bm.simplified_force(*args, bm.SimplifiedGeometry(r=g.r_e, L_f=g.L_fc))
+    elif model == "ideal":
+        expected = bm.ideal_force(*args, g)
+    else:
+        expected = bm.identified_force(*args, g, bm.IdentifiedParameters(**IDENT))
+    assert_allclose(r.json()["F"], expected, rtol=1e-9)
+    codes = {w["code"] for w in r.json()["warnings"]}
+    assert codes == {w.code for w in bm.check_validity(*args, g if model != "simplified" else
+                     bm.SimplifiedGeometry(r=g.r_e, L_f=g.L_fc), bm.IdentifiedParameters(**IDENT) if model == "identified" else None)}
+
+
+def test_forces_report_warnings_per_point(client, geometry):
+    body = {"model": "ideal", "geometry": geometry,
+            "points": {"L": [0.07, 0.07], "p_c": [0, 0], "p_i": [75e3, 30e3], "p_e": [75e3, 60e3]}}
+    w = {x["code"]: x for x in client.post("/api/v1/forces", json=body).json()["warnings"]}
+    assert w["intermediate_collapse"]["indices"] == [1] and w["intermediate_collapse"]["count"] == 1
+
+
+def _body(geometry, **points):
+    pts = {"L": [0.07], "p_c": [0.0], "p_i": [75e3], "p_e": [75e3]} | points
+    return {"model": "ideal", "geometry": geometry, "points": pts}
+
+
+@pytest.mark.parametrize("mutate, field", [
+    (lambda b: b.pop("geometry"), "geometry"),
+    (lambda b: b.update(model="exact"), "model"),
+    (lambda b: b["geometry"].update(r_c="big"), "r_c"),
+    (lambda b: b["geometry"].update(r_c=0.07), "r_c"),
+    (lambda b: b["geometry"].update(r_e=-1), "r_e"),
+    (lambda b: b["points"].update(p_i=[75e3, 1.0]), "p_i"),
+    (lambda b: b["points"].update(L=[0.09]), "L"),
+    (lambda b: b["points"].update(p_c=[-2e5]), "p_c"),
+    (lambda b: b["points"].update(L=[0.07] * 100_001, p_c=[0.0] * 100_001, p_i=[1.0] * 100_001,
+                                  p_e=[1.0] * 100_001), "L"),
+    (lambda b: b.update(model="identified"), "identified"),
+    (lambda b: b.update(extra=1), "extra"),
+    (lambda b: b["points"].update(L=[]), "L"),
+])
+def test_bad_input_is_4xx_naming_the_field(client, geometry, mutate, field):
+    body = _body(geometry)
+    mutate(body)
+    assert_error_names(client.post("/api/v1/forces", json=body), field)
+
+
+@pytest.mark.parametrize("literal", ["NaN", "Infinity", "-Infinity", "1e999"])
+def test_non_finite_numbers_rejected(client, geometry, literal):
+    text = json.dumps(_body(geometry)).replace("75000.0", literal, 1)
+    r = client.post("/api/v1/forces", content=text, headers={"content-type": "application/json"})
+    assert_error_names(r, "p_i")
+
+
+def test_malformed_json(client):
+    r = client.post("/api/v1/forces", content="{not json", headers={"content-type": "application/json"})
+    assert r.status_code == 422
+
+
+def test_singular_point_is_a_clear_422(client, geometry):
+    assert_error_names(client.post("/api/v1/forces", json=_body(geometry, L=[0.0856])), "L")

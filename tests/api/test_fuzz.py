@@ -1,0 +1,38 @@
+"""Property-based fuzz of the whole API from its own OpenAPI schema (schemathesis)."""
+
+import os
+
+import pytest
+import schemathesis
+from hypothesis import HealthCheck, settings
+from schemathesis.checks import (
+    content_type_conformance,
+    not_a_server_error,
+    response_schema_conformance,
+    status_code_conformance,
+)
+
+from app.main import create_app
+from app.routers import identified
+from app.settings import Settings
+
+
+@pytest.fixture(scope="module")
+def fuzz_app(tmp_path_factory):
+    return create_app(Settings(database=str(tmp_path_factory.mktemp("fuzz") / "fuzz.sqlite3")))
+
+
+schema = schemathesis.pytest.from_fixture("fuzz_schema")
+
+
+@pytest.fixture(scope="module")
+def fuzz_schema(fuzz_app):
+    return schemathesis.openapi.from_asgi("/openapi.json", fuzz_app)
+
+
+@schema.parametrize()
+@settings(max_examples=int(os.environ.get("BIFAC3_FUZZ_EXAMPLES", "40")), deadline=None, suppress_health_check=list(HealthCheck))
+def test_api_never_errors_and_keeps_its_schema(case, monkeypatch):
+    monkeypatch.setattr(identified, "SIMULATION_BUDGET", 0.5)
+    case.call_and_validate(checks=[not_a_server_error, status_code_conformance, content_type_conformance,
+                                   response_schema_conformance])

@@ -1,0 +1,159 @@
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+import bifac3_model as bm
+
+from .conftest import assert_error_names
+
+
+def test_presets(client):
+    presets = client.get("/api/v1/presets").json()
+    proto = next(p for p in presets if p["name"] == "prototype")
+    assert proto["geometry"] == {"r_e": 0.0658, "r_i": 0.0601, "r_c": 0.0501, "L_fe": 0.0856, "L_fc": 0.0856}
+    assert proto["identified"]["k"] == 7800.0 and proto["identified"]["c_m"] == 0.005
+    assert_allclose(np.degrees([proto["identified"]["c_e"], proto["identified"]["c_c"]]), [6.5, 13.0])
+    assert set(proto["supply"]) >= {"conductance_c", "critical_pressure_ratio", "dead_volume_e", "polytropic_index"}
+    assert client.get("/api/v1/presets/prototype").json() == proto
+    assert_error_names(client.get("/api/v1/presets/nope"), "name", status=404)
+
+
+def test_step_reproduces_table_1(client):
+    times = {}
+    for mode, x, t_paper in bm.TABLE_1:
+        r = client.post("/api/v1/identified/step", json={"preset": "prototype", "mode": mode,
+                                                         "supply_pressure": 75e3, "L": x * 0.0856})
+        assert r.status_code == 200, r.text
+        t99 = r.json()["t99"]
+        assert abs(t99 / t_paper - 1) <= 0.05, (mode, x, t99)
+        times.setdefault(mode, []).append(t99)
+    for mode, ts in times.items():
+        assert ts[0] > ts[1] > ts[2], (mode, ts)  # Table 1: response time falls with L/L_f
+
+
+def test_step_arrays_and_explicit_parts(client):
+    p = bm.PROTOTYPE
+    body = {"geometry": p.geometry.as_dict(), "identified": p.identified.as_dict(), "supply": p.supply.as_dict(),
+            "mode": "compression_a", "supply_pressure": 75e3, "L": 0.075, "n_samples": 501}
+    out = client.post("/api/v1/identified/step", json=body).json()
+    assert len(out["t"]) == len(out["F"]) == len(out["p_c"]) == 501
+    ref = bm.step_response(p.geometry, p.identified, p.supply, mode="compression_a", supply_pressure=75e3, L=0.075)
+    assert_allclose(out["t99"], ref.t99, rtol=1e-9)
+    assert_allclose(out["F_final"], -np.pi * 0.0601**2 * 75e3 + 7800 * (0.075 - 0.0856 + 0.005), rtol=1e-12)
+
+
+@pytest.mark.parametrize("mutate, field", [
+    (lambda b: b.update(preset="unknown"), "preset"),
+    (lambda b: b.update(mode="push"), "mode"),
+    (lambda b: b.update(L=0.2), "L"),
+    (lambda b: b.pop("preset"), "geometry"),
+    (lambda b: b.update(supply_pressure="high"), "supply_pressure"),
+])
+def test_step_bad_input(client, mutate, field):
+    body = {"preset": "prototype", "mode": "tension", "supply_pressure": 75e3, "L": 0.075}
+    mutate(body)
+    assert_error_names(client.post("/api/v1/identified/step", json=body), field)
+
+
+REQ = {"tensile_force": 800.0, "stroke": 0.02, "compressive_force": 300.0, "supply_pressure": 4e5,
+       "max_outer_diameter": 0.2, "max_length": 0.3}
+
+
+@pytest.mark.parametrize("criterion", ["smallest_diameter", "shortest", "smallest_volume"])
+def test_rapid_size_recommendation_verified_with_the_model(client, criterion):
+    r = client.post("/api/v1/rapid/size", json=REQ | {"criterion": criterion})
+    assert r.status_code == 200, r.text
+    out = r.json()
+    rec = out["recommendation"]
+    g = bm.SimplifiedGeometry(r=rec["r"], L_f=rec["L_f"])
+    L = np.linspace(rec["L_min"], rec["L_max"], 300)
+    assert_allclose(rec["L_max"] - rec["L_min"], REQ["stroke"], rtol=1e-12)
+    assert bm.simplified_force(L, 0, 4e5, 4e5, g).min() >= 800 * (1 - 1e-9)
+    assert (-bm.simplified_force(L, 4e5, 4e5, 0, g)).min() >= 300 * (1 - 1e-9)
+    assert rec["outer_diameter"] <= 0.2 and rec["L_max"] <= 0.3
+    assert all(m >= 0 for m in rec["margins"].values())
+    assert len(out["feasible"]) == len(out["r"]) and len(out["feasible"][0]) == len(out["L_f"])
+    assert_allclose(out["curves"]["delta"], [rec["delta"]])
+
+
+def test_rapid_infeasible_says_why(client):
+    r = client.post("/api/v1/rapid/size", json=REQ | {"compressive_force": 3000.0, "max_outer_diameter": 0.05})
+    out = r.json()
+    assert r.status_code == 200 and out["recommendation"] is None
+    assert set(out["ruled_out_by"]) == {"outer_diameter"} and "outer diameter" in out["message"]
+
+
+def test_rapid_evaluate_a_clicked_point(client):
+    r = client.post("/api/v1/rapid/evaluate", json={"requirements": REQ, "r": 0.03, "L_f": 0.1})
+    assert r.status_code == 200
+    pt = r.json()["point"]
+    g = bm.SimplifiedGeometry(r=0.03, L_f=0.1)
+    assert_allclose(pt["tensile_force"], bm.simplified_force(pt["L_min"], 0, 4e5, 4e5, g), rtol=1e-12)
+    assert_error_names(client.post("/api/v1/rapid/evaluate", json={"requirements": REQ, "r": 0.03, "L_f": 0.01}),
+                       "L_f")
+
+
+@pytest.mark.parametrize("mutate, field", [
+    (lambda b: b.update(stroke=-1), "stroke"),
+    (lambda b: b.update(criterion="cheap"), "criterion"),
+    (lambda b: b.update(max_reduced_length=0.5), "max_reduced_length"),
+    (lambda b: b.update(tensile_force=0, compressive_force=0), "tensile_force"),
+    (lambda b: b.pop("supply_pressure"), "supply_pressure"),
+])
+def test_rapid_bad_input(client, mutate, field):
+    body = dict(REQ)
+    mutate(body)
+    assert_error_names(client.post("/api/v1/rapid/size", json=body), field)
+
+
+def test_detailed_characteristics(client, geometry):
+    r = client.post("/api/v1/detailed/characteristics", json={"geometry": geometry, "pressures": [75e3, 150e3]})
+    assert r.status_code == 200, r.text
+    out = r.json()
+    g = bm.Geometry(**geometry)
+    for mode, (pc, pi, pe) in {"tension": (0, 1, 1), "compression_a": (1, 1, 0), "compression_b": (1, 1, 1)}.items():
+        assert len(out["curves"][mode]) == 2
+        for c in out["curves"][mode]:
+            p = c["pressure"]
+            assert_allclose(c["F"], bm.ideal_force(np.array(c["L"]), pc * p, pi * p, pe * p, g), rtol=1e-9)
+    assert out["stroke"] < out["rapid_stroke"] and out["stroke_loss"] > 0
+    assert {w["code"] for w in out["warnings"]} == {"phi_past_half_circle"}  # the curves start at L/L_f = 0.5
+    assert out["bifac2"]["compression_gain_bifac3"][-1] is None  # BiFAC2 does not push near L_f
+
+
+def test_identified_characteristics_figure_15(client):
+    r = client.post("/api/v1/identified/characteristics", json={"preset": "prototype", "pressures": [50e3, 75e3]})
+    out = r.json()
+    assert r.status_code == 200 and len(out["strokes"]) == 2
+    assert 14e-3 < out["strokes"][0] < 17.5e-3
+    c = out["curves"]["tension"][1]
+    p = bm.PROTOTYPE
+    assert_allclose(c["F"], bm.identified_force(np.array(c["L"]), 0, 75e3, 75e3, p.geometry, p.identified), rtol=1e-9)
+
+
+def test_simulate_load(client):
+    body = {"preset": "prototype", "load": {"mass": 5.0, "damping": 2000.0, "external_force": {"type": "constant",
+            "value": 200.0}}, "supply_pressures": {"i": {"type": "step", "final": 75e3, "time": 0.01},
+            "e": {"type": "ramp", "initial": 0, "final": 75e3, "start": 0.0, "end": 0.05}},
+            "duration": 0.3, "L0": 0.075, "n_samples": 301}
+    r = client.post("/api/v1/identified/simulate", json=body)
+    assert r.status_code == 200, r.text
+    out = r.json()
+    assert len(out["t"]) == 301 and out["p_se"][-1] == 75e3 and out["p_sc"][-1] == 0.0
+    # at rest, the actuator force balances the external force
+    assert_allclose(out["F"][-1], 200.0, rtol=0.02)
+
+
+@pytest.mark.parametrize("mutate, field", [
+    (lambda b: b.update(duration=60.0), "duration"),
+    (lambda b: b["load"].update(mass=0), "mass"),
+    (lambda b: b["supply_pressures"].update(x={"type": "constant", "value": 1}), "supply_pressures"),
+    (lambda b: b["supply_pressures"].update(i={"type": "ramp", "initial": 0, "final": 1, "start": 1, "end": 0.5}), "end"),
+    (lambda b: b["supply_pressures"].update(i={"type": "wave"}), "supply_pressures"),
+    (lambda b: b.update(L0=0.09), "L0"),
+])
+def test_simulate_bad_input(client, mutate, field):
+    body = {"preset": "prototype", "load": {"mass": 1.0}, "supply_pressures": {"i": {"type": "constant", "value": 1e4}},
+            "duration": 0.1, "L0": 0.075}
+    mutate(body)
+    assert_error_names(client.post("/api/v1/identified/simulate", json=body), field)
