@@ -13,8 +13,6 @@ class Settings(BaseSettings):
 
     database: str = str(Path.home() / ".bifac3" / "bifac3.sqlite3")
     """SQLite file path, or a database URL (``sqlite:///...``, ``postgresql://...``)."""
-    max_points: int = 100_000
-    """Largest number of operating points accepted by one request."""
     root_path: str = ""
     """Path prefix when served behind a reverse proxy."""
 
