@@ -102,7 +102,22 @@ def plate_pressure_force(p_c, p_i, p_e, geometry: AnyGeometry) -> np.ndarray:
     return np.pi * (g.r_c**2 * p_c + (g.r_i**2 - g.r_c**2) * p_i + (g.r_e**2 - g.r_i**2) * p_e)
 
 
-def membrane_axial_force(r: float, L_f: float, angle, dp, *, membrane: str) -> np.ndarray:
+def noise_corrected_abs(x, sigma: float) -> np.ndarray:
+    """|x| corrected for zero-mean Gaussian noise of standard deviation ``sigma`` on x.
+
+    |x| - sqrt(2/pi) sqrt(2) sigma exp(-x^2 / (2 sigma^2)): for x = 0 + noise its mean is 0 (|x| alone
+    would average 0.80 sigma), and it equals |x| to 1e-4 sigma beyond 4.3 sigma. Used only when the
+    pressures are noisy measurements (fitting), so that a membrane whose true pressure difference is
+    zero (an exhausted chamber, two chambers at the same regulated pressure) is not credited with a
+    spurious pull.
+    """
+    x = np.asarray(x, dtype=float)
+    if sigma <= 0:
+        return np.abs(x)
+    return np.abs(x) - 2.0 / np.sqrt(np.pi) * sigma * np.exp(-0.5 * (x / sigma) ** 2)
+
+
+def membrane_axial_force(r: float, L_f: float, angle, dp, *, membrane: str, noise: float = 0.0) -> np.ndarray:
     """Axial pull of one fibre membrane, eq. (9) with |dp| (see module notes) [N].
 
     Parameters
@@ -111,7 +126,7 @@ def membrane_axial_force(r: float, L_f: float, angle, dp, *, membrane: str) -> n
     angle : membrane angle phi (ideal) or phi + c (identified) [rad].
     dp : pressure difference across the membrane [Pa].
     """
-    loaded = dp != 0
+    loaded = (dp != 0) | (noise > 0)
     straight = loaded & (angle <= 0)
     if straight.any():
         raise ModelDomainError(
@@ -121,7 +136,7 @@ def membrane_axial_force(r: float, L_f: float, angle, dp, *, membrane: str) -> n
             "models give an unbounded force there; use L < L_f or the identified model",
         )
     with np.errstate(divide="ignore", invalid="ignore"):
-        term = np.pi * r * L_f * cos_over_angle(angle) * np.abs(dp)
+        term = np.pi * r * L_f * cos_over_angle(angle) * noise_corrected_abs(dp, noise)
     return np.where(loaded, term, 0.0)
 
 
@@ -145,11 +160,12 @@ def _membrane_angles(L: np.ndarray, geometry: AnyGeometry, c_e: float, c_c: floa
     return phi_e, phi_c, phi_e + c_e, phi_c + c_c
 
 
-def _force(op: OperatingPoints, geometry: AnyGeometry, params: IdentifiedParameters) -> np.ndarray:
+def _force(op: OperatingPoints, geometry: AnyGeometry, params: IdentifiedParameters,
+           pressure_noise: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
     g = geometry
     _, _, ang_e, ang_c = _membrane_angles(op.L, g, params.c_e, params.c_c)
-    F_mea = membrane_axial_force(g.r_e, g.L_fe, ang_e, op.p_e, membrane="external")
-    F_mca = membrane_axial_force(g.r_c, g.L_fc, ang_c, op.p_i - op.p_c, membrane="central")
+    F_mea = membrane_axial_force(g.r_e, g.L_fe, ang_e, op.p_e, membrane="external", noise=pressure_noise[1])
+    F_mca = membrane_axial_force(g.r_c, g.L_fc, ang_c, op.p_i - op.p_c, membrane="central", noise=pressure_noise[0])
     F_p = plate_pressure_force(op.p_c, op.p_i, op.p_e, g)
     F = F_mea + F_mca - F_p
     if params.k:
@@ -176,14 +192,18 @@ def ideal_force(L, p_c, p_i, p_e, geometry: AnyGeometry) -> np.ndarray:
     return _force(operating_points(L, p_c, p_i, p_e, geometry), geometry, NO_CORRECTION)
 
 
-def identified_force(L, p_c, p_i, p_e, geometry: AnyGeometry, params: IdentifiedParameters) -> np.ndarray:
+def identified_force(L, p_c, p_i, p_e, geometry: AnyGeometry, params: IdentifiedParameters, *,
+                     pressure_noise: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
     """Actuator force of the identified model, eq. (21) [N].
 
     F = F_mea + F_mca - F_p + F_k with the corrected angles phi_ec = phi_e + c_e,
     phi_cc = phi_c + c_c (eqs. (19)-(20)) in eq. (9) and F_k from eq. (18). Finite on the whole
     domain 0 < L <= L_f when c_e, c_c > 0.
+
+    ``pressure_noise`` = (sigma of p_i - p_c, sigma of p_e) [Pa]: for measured, noisy pressures,
+    |dp| is replaced by :func:`noise_corrected_abs` (see there); 0 for the exact model.
     """
-    return _force(operating_points(L, p_c, p_i, p_e, geometry), geometry, params)
+    return _force(operating_points(L, p_c, p_i, p_e, geometry), geometry, params, pressure_noise)
 
 
 def pressure_gradient(L, p_c, p_i, p_e, geometry: AnyGeometry, params: IdentifiedParameters = NO_CORRECTION):

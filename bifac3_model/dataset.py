@@ -1,0 +1,114 @@
+"""Measured static test-bench data: samples in time order, with their mode, direction and sweep."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import InvalidInputError, as_finite_array
+
+MODE_NAMES = ("exhausted", "tension", "compression_a", "compression_b", "other")
+
+
+@dataclass(frozen=True)
+class Dataset:
+    """A static campaign in SI units, sorted by time.
+
+    Attributes
+    ----------
+    t [s], L [m], p_c, p_i, p_e [Pa gauge], F [N] : the samples.
+    """
+
+    t: np.ndarray
+    L: np.ndarray
+    p_c: np.ndarray
+    p_i: np.ndarray
+    p_e: np.ndarray
+    F: np.ndarray
+
+    def __post_init__(self) -> None:
+        arrays = {}
+        for name in ("t", "L", "p_c", "p_i", "p_e", "F"):
+            a = as_finite_array(name, getattr(self, name)).ravel()
+            arrays[name] = a
+        n = arrays["t"].size
+        for name, a in arrays.items():
+            if a.size != n:
+                raise InvalidInputError(name, f"has {a.size} samples but `t` has {n}")
+        if n < 10:
+            raise InvalidInputError("t", f"has {n} samples; at least 10 are needed")
+        order = np.argsort(arrays["t"], kind="stable")
+        for name, a in arrays.items():
+            object.__setattr__(self, name, a[order])
+
+    @property
+    def n(self) -> int:
+        return self.t.size
+
+    @property
+    def pressures(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.p_c, self.p_i, self.p_e
+
+    def subset(self, mask) -> Dataset:
+        mask = np.asarray(mask)
+        return Dataset(self.t[mask], self.L[mask], self.p_c[mask], self.p_i[mask], self.p_e[mask], self.F[mask])
+
+    def as_dict(self) -> dict[str, list[float]]:
+        return {n: getattr(self, n).tolist() for n in ("t", "L", "p_c", "p_i", "p_e", "F")}
+
+    def pressure_noise(self) -> tuple[float, float, float]:
+        """Standard deviation of the noise of each pressure channel (c, i, e) [Pa].
+
+        From successive differences within each sweep (robust: median absolute difference /
+        (0.6745 sqrt 2)); regulated pressures are constant within a sweep, so what varies is noise.
+        """
+        sweeps = self.sweeps()
+        same = sweeps[1:] == sweeps[:-1]
+        out = []
+        for p in self.pressures:
+            d = np.diff(p)[same]
+            out.append(float(np.median(np.abs(d)) / (0.6745 * np.sqrt(2))) if d.size else 0.0)
+        return tuple(out)
+
+    def membrane_noise(self) -> tuple[float, float]:
+        """Noise of the membranes' pressure differences (p_i - p_c, p_e) [Pa]."""
+        c, i, e = self.pressure_noise()
+        return float(np.hypot(c, i)), e
+
+    def direction(self) -> np.ndarray:
+        """-1 shortening, +1 extending, 0 at rest, from the slope of L over +-2 samples."""
+        L = self.L
+        k = 2
+        padded = np.concatenate([np.full(k, L[0]), L, np.full(k, L[-1])])
+        slope = padded[2 * k:] - padded[:-2 * k]
+        scale = max(np.ptp(L), 1e-12)
+        return np.where(np.abs(slope) > 1e-4 * scale, np.sign(slope), 0.0)
+
+    def modes(self) -> np.ndarray:
+        """Operating mode of each sample from its pressures (tolerance 3 % of the largest, >= 2 kPa)."""
+        p = np.vstack(self.pressures)
+        tol = max(0.03 * np.abs(p).max(), 2e3)
+        on = np.abs(p) > tol
+        c, i, e = on
+        labels = np.full(self.n, "other", dtype=object)
+        labels[~c & ~i & ~e] = "exhausted"
+        labels[~c & i & e] = "tension"
+        labels[c & i & ~e] = "compression_a"
+        labels[c & i & e] = "compression_b"
+        return labels.astype(str)
+
+    def sweeps(self) -> np.ndarray:
+        """Sweep index of each sample: runs of equal mode, pressure level (5 kPa) and direction."""
+        level = np.round(np.max(np.abs(np.vstack(self.pressures)), axis=0) / 5e3)
+        key = list(zip(self.modes(), level, self.direction(), strict=True))
+        ids = np.zeros(self.n, dtype=int)
+        for j in range(1, self.n):
+            ids[j] = ids[j - 1] + (key[j] != key[j - 1])
+        # merge runs shorter than 3 samples (turning points) into the previous sweep
+        counts = np.bincount(ids)
+        for s in np.flatnonzero(counts < 3):
+            if s > 0:
+                ids[ids == s] = ids[np.flatnonzero(ids == s)[0] - 1] if np.flatnonzero(ids == s)[0] > 0 else s
+        _, ids = np.unique(ids, return_inverse=True)
+        return ids

@@ -1,0 +1,212 @@
+"""Effects the identified model leaves out: a library of named, physical extensions.
+
+Each effect is a documented extension of eq. (21) with its own parameters. Three stages:
+
+* ``input``  - a measurement error on an input (a pressure transducer's offset and gain): the
+  model sees the true pressure (p_measured - offset) / (1 + gain);
+* ``force``  - a physical force added to eq. (21);
+* ``output`` - a measurement error on the force (load cell): F_measured = (1 + gain) F + offset.
+
+Measurement effects (``input``, ``output``) describe the test bench, not the actuator: they are
+used when fitting measured data and left out when the actuator is simulated in an application.
+
+Direction of motion: ``direction`` is -1 (shortening), 0 (at rest) or +1 (extending); from a
+velocity, direction = tanh(dL/dt / FRICTION_VELOCITY).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import InvalidInputError, as_finite_array
+from .forces import IdentifiedParameters, identified_force, noise_corrected_abs
+from .geometry import inverse_sinc, membrane_sag
+
+FRICTION_VELOCITY = 1e-3
+"""Velocity below which friction fades out smoothly, tanh(v / v_s) [m/s]."""
+
+
+@dataclass(frozen=True)
+class EffectSpec:
+    """Description of one candidate effect."""
+
+    name: str
+    stage: str  # "input", "force" or "output"
+    kind: str  # "physical" or "measurement"
+    params: tuple[str, ...]
+    units: tuple[str, ...]
+    scales: tuple[float, ...]
+    bounds: tuple[tuple[float, float], ...]
+    description: str
+
+
+_LIBRARY = [
+    EffectSpec("friction", "force", "physical", ("F_fr",), ("N",), (10.0,), ((-1e4, 1e4),),
+               "Direction-dependent (Coulomb) friction of the rubber and fibres: hysteresis between extending "
+               "and shortening sweeps. dF = F_fr * direction."),
+    EffectSpec("nonlinear_stiffness", "force", "physical", ("k3",), ("N/m^3",), (1e7,), ((-1e13, 1e13),),
+               "Cubic hardening of the membranes' axial stiffness, eq. (18) extended: "
+               "dF = k3 (L - L_f + c_m)^3."),
+    *[EffectSpec(f"pressure_sensor_{c}", "input", "measurement", ("offset", "gain"), ("Pa", "-"),
+                 (1e3, 1e-2), ((-5e4, 5e4), (-0.5, 0.5)),
+                 f"Offset and gain error of the pressure transducer of the {n} chamber: the true pressure is "
+                 f"(p_{c} - offset) / (1 + gain).")
+      for c, n in (("c", "central"), ("i", "intermediate"), ("e", "external"))],
+    EffectSpec("load_cell_gain", "output", "measurement", ("gain",), ("-",), (1e-2,), ((-0.5, 0.5),),
+               "Gain error of the load cell: F_measured = (1 + gain) F."),
+    EffectSpec("load_cell_offset", "output", "measurement", ("offset",), ("N",), (10.0,), ((-1e5, 1e5),),
+               "Offset of the load cell: F_measured = F + offset. A constant force is already in eq. (18) "
+               "(k (c_m - L_f)): this one cannot be told apart from c_m."),
+    EffectSpec("intermediate_axial_stiffness", "force", "physical", ("k_ip",), ("N/(m Pa)",), (1e-2,),
+               ((-1e3, 1e3),),
+               "Axial stiffness of the intermediate membrane (hypothesis 3 relaxed), growing with the pressure "
+               "difference that holds it round: dF = k_ip max(p_i - p_e, 0) (L - L_f + c_m). Its "
+               "pressure-independent part is not distinguishable from k."),
+    EffectSpec("circumferential_stretch", "force", "physical", ("E_h",), ("Pa",), (1e4,), ((0.0, 1e6),),
+               "Circumferential stretch of the rubber: the hoop stress of a bulging membrane takes "
+               "p_h = E_h sag / r of its pressure difference, dF = -pi r L_f cos(phi + c)/(phi + c) "
+               "min(p_h, |dp|) for each loaded fibre membrane."),
+]
+LIBRARY: dict[str, EffectSpec] = {e.name: e for e in _LIBRARY}
+"""The named candidate effects, by name."""
+
+DATA_DRIVEN = "data_driven"
+"""Name of the generic, clearly labelled correction used when no named effect explains the residual."""
+
+# Generic basis: u = (L/L_f - 0.8)/0.2, q_k = p_k / 100 kPa, Legendre polynomials P_n(u).
+_P_REF = 1e5
+
+
+def data_driven_terms() -> tuple[str, ...]:
+    """Names of the terms the data-driven correction may select from."""
+    terms = [f"P{n}(u)" for n in range(1, 6)]
+    for c in "cie":
+        terms += [f"q_{c}", f"q_{c}*P1(u)", f"q_{c}*P2(u)", f"q_{c}^2"]
+    terms += ["direction"]
+    return tuple(terms)
+
+
+def _data_driven_column(term: str, L, p, direction, L_f) -> np.ndarray:
+    u = (np.asarray(L) / L_f - 0.8) / 0.2
+    leg = [np.ones_like(u), u, 0.5 * (3 * u**2 - 1), 0.5 * (5 * u**3 - 3 * u), (35 * u**4 - 30 * u**2 + 3) / 8,
+           (63 * u**5 - 70 * u**3 + 15 * u) / 8]
+    if term == "direction":
+        return np.asarray(direction, dtype=float) * np.ones_like(u)
+    if term.startswith("P"):
+        return leg[int(term[1])]
+    q = np.asarray(p["cie".index(term[2])]) / _P_REF
+    if term.endswith("^2"):
+        return q * q
+    if "*P" in term:
+        return q * leg[int(term.split("*P")[1][0])]
+    return q * np.ones_like(u)
+
+
+@dataclass(frozen=True)
+class Effect:
+    """An effect with its parameter values (SI, units in LIBRARY[name].units).
+
+    For the data-driven correction, ``terms`` names the selected basis terms and ``values`` holds
+    one coefficient [N] per term.
+    """
+
+    name: str
+    values: tuple[float, ...]
+    terms: tuple[str, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        values = tuple(float(v) for v in as_finite_array("values", self.values).ravel())
+        object.__setattr__(self, "values", values)
+        if self.name == DATA_DRIVEN:
+            unknown = set(self.terms) - set(data_driven_terms())
+            if unknown or len(self.terms) != len(values):
+                raise InvalidInputError("terms",
+                                        f"must name one known term per coefficient; unknown: {sorted(unknown)}")
+            return
+        if self.name not in LIBRARY:
+            raise InvalidInputError("name", f"{self.name!r} is not a known effect; known: {', '.join(LIBRARY)}, "
+                                    f"{DATA_DRIVEN}")
+        spec = LIBRARY[self.name]
+        if len(values) != len(spec.params):
+            raise InvalidInputError("values", f"{self.name} takes {len(spec.params)} parameters "
+                                    f"({', '.join(spec.params)}); got {len(values)}")
+        for v, (lo, hi), pname in zip(values, spec.bounds, spec.params, strict=True):
+            if not lo <= v <= hi:
+                raise InvalidInputError(pname, f"of {self.name} = {v!r} lies outside its plausible range [{lo}, {hi}]")
+
+    @property
+    def kind(self) -> str:
+        return "physical" if self.name == DATA_DRIVEN else LIBRARY[self.name].kind
+
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        return self.terms if self.name == DATA_DRIVEN else LIBRARY[self.name].params
+
+    def as_dict(self) -> dict:
+        out = {"name": self.name, "params": dict(zip(self.param_names, self.values, strict=True))}
+        if self.name == DATA_DRIVEN:
+            out["terms"] = list(self.terms)
+        return out
+
+
+def direction_from_velocity(dL_dt) -> np.ndarray:
+    """Smooth direction of motion tanh(v / FRICTION_VELOCITY) [-]."""
+    return np.tanh(as_finite_array("dL_dt", dL_dt) / FRICTION_VELOCITY)
+
+
+def _stage(effects, stage):
+    return [e for e in effects if e.name != DATA_DRIVEN and LIBRARY[e.name].stage == stage]
+
+
+def augmented_force(L, p_c, p_i, p_e, geometry, params: IdentifiedParameters, effects=(), *,
+                    direction=0.0, measured: bool = True,
+                    pressure_noise: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+    """Eq. (21) with ``effects`` [N].
+
+    ``measured=True`` gives what the test bench reads (measurement effects included);
+    ``measured=False`` the force the actuator exerts (physical effects only).
+    ``pressure_noise`` - see :func:`bifac3_model.forces.identified_force`.
+    """
+    L = as_finite_array("L", L)
+    p = [as_finite_array(n, v) for n, v in (("p_c", p_c), ("p_i", p_i), ("p_e", p_e))]
+    direction = np.asarray(direction, dtype=float)
+    if measured:
+        for e in _stage(effects, "input"):
+            k = "cie".index(e.name[-1])
+            offset, gain = e.values
+            p[k] = (p[k] - offset) / (1.0 + gain)
+    F = identified_force(L, *p, geometry, params, pressure_noise=pressure_noise)
+    dL = L - geometry.L_f + params.c_m
+    for e in effects:
+        if e.name == DATA_DRIVEN:
+            for term, coef in zip(e.terms, e.values, strict=True):
+                F = F + coef * _data_driven_column(term, L, p, direction, geometry.L_f)
+        elif e.name == "friction":
+            F = F + e.values[0] * direction
+        elif e.name == "nonlinear_stiffness":
+            F = F + e.values[0] * dL**3
+        elif e.name == "intermediate_axial_stiffness":
+            F = F + e.values[0] * np.maximum(p[1] - p[2], 0.0) * dL
+        elif e.name == "circumferential_stretch":
+            F = F + _hoop_force(L, p, geometry, params, e.values[0], pressure_noise)
+    if measured:
+        for e in _stage(effects, "output"):
+            F = F * (1.0 + e.values[0]) if e.name == "load_cell_gain" else F + e.values[0]
+    return F
+
+
+def _hoop_force(L, p, geometry, params, E_h, pressure_noise=(0.0, 0.0)) -> np.ndarray:
+    g = geometry
+    out = np.zeros(np.broadcast(L, *p).shape)
+    for r, L_f, c, dp, sigma in ((g.r_e, g.L_fe, params.c_e, p[2], pressure_noise[1]),
+                                 (g.r_c, g.L_fc, params.c_c, p[1] - p[0], pressure_noise[0])):
+        phi = inverse_sinc(np.asarray(L) / L_f)
+        angle = phi + c
+        p_h = E_h * membrane_sag(phi, L_f) / r
+        load = np.maximum(noise_corrected_abs(dp, sigma), 0.0)  # a slack membrane takes no hoop stress
+        with np.errstate(divide="ignore", invalid="ignore"):
+            term = -np.pi * r * L_f * np.cos(angle) / angle * np.minimum(p_h, load)
+        out = out + np.where(load > 0, term, 0.0)
+    return out
