@@ -26,6 +26,8 @@ class Dataset:
     p_i: np.ndarray
     p_e: np.ndarray
     F: np.ndarray
+    F_sigma: np.ndarray | None = None
+    """Standard deviation of each force sample as the model sees it [N] (None: equal weights)."""
 
     def __post_init__(self) -> None:
         arrays = {}
@@ -41,6 +43,11 @@ class Dataset:
         order = np.argsort(arrays["t"], kind="stable")
         for name, a in arrays.items():
             object.__setattr__(self, name, a[order])
+        if self.F_sigma is not None:
+            sigma = as_finite_array("F_sigma", self.F_sigma).ravel()
+            if sigma.size != n or (sigma <= 0).any():
+                raise InvalidInputError("F_sigma", "must hold one positive standard deviation per sample")
+            object.__setattr__(self, "F_sigma", sigma[order])
 
     @property
     def n(self) -> int:
@@ -52,7 +59,22 @@ class Dataset:
 
     def subset(self, mask) -> Dataset:
         mask = np.asarray(mask)
-        return Dataset(self.t[mask], self.L[mask], self.p_c[mask], self.p_i[mask], self.p_e[mask], self.F[mask])
+        return Dataset(self.t[mask], self.L[mask], self.p_c[mask], self.p_i[mask], self.p_e[mask], self.F[mask],
+                       None if self.F_sigma is None else self.F_sigma[mask])
+
+    def with_sigma(self, sigma) -> Dataset:
+        return Dataset(self.t, self.L, self.p_c, self.p_i, self.p_e, self.F, sigma)
+
+    def length_noise(self) -> float:
+        """Standard deviation of the noise on L [m], from second differences within sweeps.
+
+        The bench drives L along ramps, whose second difference vanishes: what is left is noise
+        (variance 6 sigma^2); robust estimate from the median absolute value.
+        """
+        sweeps = self.sweeps()
+        d2 = self.L[2:] - 2 * self.L[1:-1] + self.L[:-2]
+        same = (sweeps[2:] == sweeps[1:-1]) & (sweeps[1:-1] == sweeps[:-2])
+        return float(np.median(np.abs(d2[same])) / (0.6745 * np.sqrt(6))) if same.any() else 0.0
 
     def as_dict(self) -> dict[str, list[float]]:
         return {n: getattr(self, n).tolist() for n in ("t", "L", "p_c", "p_i", "p_e", "F")}

@@ -180,6 +180,7 @@ def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, i
         x0[names.index(n)] = v
     x0 = np.clip(x0, lower + 1e-12 * np.abs(lower), upper)
     direction = data.direction()
+    w = 1.0 / data.F_sigma if data.F_sigma is not None else np.ones(data.n)
 
     def full(z):
         x = x0.copy()
@@ -188,16 +189,17 @@ def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, i
 
     def residuals(z):
         try:
-            return _predict(template, full(z), data, geometry, direction, noise) - data.F
+            return (_predict(template, full(z), data, geometry, direction, noise) - data.F) * w
         except ModelDomainError:
             return np.full(data.n, 1e9)
 
     sol = least_squares(residuals, x0[free], bounds=(lower[free], upper[free]), x_scale=scales[free],
-                        method="trf", xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=2000)
+                        method="trf", xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=500)
     x = full(sol.x)
-    r = sol.fun
     J = sol.jac if sol.jac.ndim == 2 else np.atleast_2d(sol.jac)
-    cov_free, cond = _covariance(J, r, int(free.sum()))
+    cov_free, cond = _covariance(J, sol.fun, int(free.sum()))
+    r = sol.fun / w  # back to newtons
+    J = J / w[:, None]
     cov = np.zeros((len(names), len(names)))
     cov[np.ix_(free, free)] = cov_free
     se = np.sqrt(np.clip(np.diag(cov), 0, None))
@@ -223,7 +225,7 @@ def _identifiability_warnings(names, x, se, corr, free, lower, upper, cond) -> l
                 out.append(f"{names[i]} and {names[j]} cannot be separated by these data "
                            f"(correlation {corr[i, j]:+.4f}); their individual values are not reliable")
     for i in idx:
-        if se[i] > 0 and abs(x[i]) < 2 * se[i]:
+        if se[i] > 0 and (abs(x[i]) < 2 * se[i] or se[i] > 0.1 * (upper[i] - lower[i])):
             out.append(f"{names[i]} is not determined by these data: {x[i]:.4g} +- {se[i]:.2g} (one standard error)")
         if np.isclose(x[i], lower[i], rtol=1e-9, atol=1e-15) or np.isclose(x[i], upper[i], rtol=1e-9, atol=1e-15):
             out.append(f"{names[i]} sits at its bound ({x[i]:.4g}): the data push it beyond the plausible range")
@@ -231,6 +233,37 @@ def _identifiability_warnings(names, x, se, corr, free, lower, upper, cond) -> l
         out.append(f"the fit is ill-conditioned (condition number {cond:.2g}): some parameter combination is "
                    "not identifiable from these data")
     return out
+
+
+def noise_model(data: Dataset, geometry: Geometry, result: FitResult) -> np.ndarray:
+    """Standard deviation of each force residual [N] from the sensor noise (effective variance).
+
+    sigma_i^2 = sigma_F^2 + (dF/dL sigma_L)^2 + sum_k (dF/dp_k sigma_pk)^2: noise on L and on the
+    pressures reaches the residual through the local slopes of the model, which are steep near
+    L_f. sigma_L and sigma_p are estimated from the data (Dataset.length_noise, pressure_noise);
+    sigma_F is what remains of the residual variance. Weighting by 1/sigma_i makes the least-squares
+    estimates efficient and their standard errors honest on such heteroscedastic data.
+    """
+    direction = data.direction()
+    x = result.values
+    base = _predict(result.template, x, data, geometry, direction, result.noise)
+    sig_p = data.pressure_noise()
+    var_in = np.zeros(data.n)
+    h_L = 1e-6 * geometry.L_f
+    fields = {"L": (data.L, data.length_noise(), h_L)}
+    fields |= {n: (getattr(data, n), s, 10.0) for n, s in zip(("p_c", "p_i", "p_e"), sig_p, strict=True)}
+    for name, (values, sigma, h) in fields.items():
+        if sigma <= 0:
+            continue
+        moved = {k: getattr(data, k) for k in ("t", "L", "p_c", "p_i", "p_e", "F")}
+        moved[name] = np.minimum(values + h, geometry.L_f) if name == "L" else values + h
+        shifted = Dataset(**moved)
+        slope = (_predict(result.template, x, shifted, geometry, direction, result.noise) - base) / (
+            shifted.L - data.L if name == "L" else h)
+        var_in += (np.nan_to_num(slope) * sigma) ** 2
+    r2 = result.residuals**2
+    var_F = max(float(np.mean(r2 - var_in)), (1e-4 * max(np.ptp(data.F), 1.0)) ** 2)
+    return np.sqrt(var_F + var_in)
 
 
 def with_jackknife_errors(result: FitResult, data: Dataset, geometry: Geometry, groups: np.ndarray) -> FitResult:
@@ -353,20 +386,30 @@ def _runs_test(residuals: np.ndarray):
     return float(z), float(2 * stats.norm.sf(abs(z)))
 
 
+def _grouped_test(r: np.ndarray, x: np.ndarray, group: np.ndarray) -> dict:
+    stat, p = _anova(r, group)
+    u = np.unique(group)
+    return {"statistic": stat, "p_value": p, "x": [float(x[group == g].mean()) for g in u],
+            "mean": [float(r[group == g].mean()) for g in u], "count": [int((group == g).sum()) for g in u]}
+
+
 def residual_diagnostics(data: Dataset, residuals, fitted, *, alpha: float = 1e-3, bins: int = 8) -> Diagnostics:
     """Residual against L, p_c, p_i, p_e, fitted force, sample order, mode and direction."""
     r = np.asarray(residuals, dtype=float)
     tests: dict[str, dict] = {}
-    continuous = {"L": data.L, "p_c": data.p_c, "p_i": data.p_i, "p_e": data.p_e, "fitted_force": np.asarray(fitted),
-                  "sample_order": np.arange(data.n, dtype=float)}
+    continuous = {"L": data.L, "fitted_force": np.asarray(fitted), "sample_order": np.arange(data.n, dtype=float)}
     for name, x in continuous.items():
         edges = np.unique(np.quantile(x, np.linspace(0, 1, bins + 1)))
         group = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, max(len(edges) - 2, 0))
-        stat, p = _anova(r, group)
-        centers = [float(x[group == g].mean()) for g in np.unique(group)]
-        means = [float(r[group == g].mean()) for g in np.unique(group)]
-        counts = [int((group == g).sum()) for g in np.unique(group)]
-        tests[name] = {"statistic": stat, "p_value": p, "x": centers, "mean": means, "count": counts}
+        tests[name] = _grouped_test(r, x, group)
+    # Pressures are regulated levels: group by the level of each sweep (its median), not by the noisy
+    # reading, whose noise the residual shares through the model (errors in variables).
+    sweeps = data.sweeps()
+    for name in ("p_c", "p_i", "p_e"):
+        p = getattr(data, name)
+        level = np.array([np.median(p[sweeps == s]) for s in range(sweeps.max() + 1)])[sweeps]
+        group = np.round(level / 1e3).astype(int)
+        tests[name] = _grouped_test(r, level, group)
     for name, labels in (("mode", data.modes()), ("direction", data.direction())):
         stat, p = _anova(r, np.asarray(labels))
         u = np.unique(labels)
@@ -602,7 +645,7 @@ def split_heldout(data: Dataset, every: int = 4) -> np.ndarray:
 
 
 def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = None, candidates=None,
-             alpha: float = 1e-3, min_gain: float = 0.02, claim_fraction: float = 0.7,
+             alpha: float = 1e-3, min_gain: float = 0.05, claim_fraction: float = 0.7,
              max_effects: int = 4) -> LoopReport:
     """Fit, diagnose, trace, add, report (module notes).
 
@@ -624,7 +667,9 @@ def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = Non
     candidates = list(candidates or LIBRARY)
 
     noise = train.membrane_noise()
-    baseline = fit(train, geometry, noise=noise)
+    ols = fit(train, geometry, noise=noise)
+    train = train.with_sigma(noise_model(train, geometry, ols))
+    baseline = fit(train, geometry, noise=noise, initial=dict(zip(ols.names, ols.values, strict=True)))
     current = baseline
     steps, added, rejected = [], [], {}
     for _ in range(max_effects + 1):
