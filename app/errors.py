@@ -61,7 +61,7 @@ def install_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(NotFound)
     async def _not_found(_request: Request, exc: NotFound):
-        return JSONResponse(status_code=404, content=_detail(["path", "id"], f"no design with id {exc}",
+        return JSONResponse(status_code=404, content=_detail(["path", "id"], f"no {exc.what} with id {exc}",
                                                              "not_found"))
 
     @app.exception_handler(VersionConflict)

@@ -32,8 +32,21 @@ designs = Table(
 )
 
 
+datasets = Table(
+    "datasets",
+    metadata,
+    Column("id", String(36), primary_key=True),
+    Column("name", String(200), nullable=False),
+    Column("n_samples", Integer, nullable=False),
+    Column("data", Text, nullable=False),
+    Column("created_at", String(40), nullable=False),
+)
+
+
 class NotFound(LookupError):
-    pass
+    def __init__(self, key: str, what: str = "design"):
+        self.what = what
+        super().__init__(key)
 
 
 class VersionConflict(RuntimeError):
@@ -128,3 +141,32 @@ class Store:
         with self.engine.begin() as conn:
             if conn.execute(sql_delete(designs).where(designs.c.id == design_id)).rowcount != 1:
                 raise NotFound(design_id)
+
+    # --- datasets: SI arrays, written in one transaction (all or nothing) ------------------
+
+    def create_dataset(self, name: str, arrays: dict[str, list[float]]) -> dict:
+        row = {"id": str(uuid.uuid4()), "name": name, "n_samples": len(arrays["t"]),
+               "data": json.dumps(arrays, allow_nan=False), "created_at": _now()}
+        with self.engine.begin() as conn:
+            conn.execute(insert(datasets).values(**row))
+        return {k: v for k, v in row.items() if k != "data"}
+
+    def list_datasets(self) -> list[dict]:
+        cols = [datasets.c.id, datasets.c.name, datasets.c.n_samples, datasets.c.created_at]
+        with self.engine.connect() as conn:
+            rows = conn.execute(select(*cols).order_by(datasets.c.created_at.desc())).all()
+        return [dict(r._mapping) for r in rows]
+
+    def get_dataset(self, dataset_id: str) -> dict:
+        with self.engine.connect() as conn:
+            row = conn.execute(select(datasets).where(datasets.c.id == dataset_id)).first()
+        if row is None:
+            raise NotFound(dataset_id, "dataset")
+        d = dict(row._mapping)
+        d["data"] = json.loads(d["data"])
+        return d
+
+    def delete_dataset(self, dataset_id: str) -> None:
+        with self.engine.begin() as conn:
+            if conn.execute(sql_delete(datasets).where(datasets.c.id == dataset_id)).rowcount != 1:
+                raise NotFound(dataset_id, "dataset")

@@ -9,6 +9,7 @@ ones ``P_*``. Equation numbers in docstrings refer to the paper.
 """
 
 from .constants import P_ATM, RHO_N, T_AMBIENT
+from .dataset import Dataset
 from .dynamics import (
     MODES,
     Load,
@@ -23,6 +24,8 @@ from .dynamics import (
     simulate,
     step_response,
 )
+from .effects import LIBRARY as EFFECTS
+from .effects import Effect, augmented_force
 from .errors import Bifac3Error, ComputeBudgetError, GeometryError, InvalidInputError, ModelDomainError, SolverError
 from .flow import flow_function, port_mass_flow
 from .forces import (
@@ -39,12 +42,25 @@ from .forces import (
 )
 from .geometry import TWO_OVER_PI, Geometry, SimplifiedGeometry, Stack, inverse_sinc, membrane_sag, phi_of_length
 from .histories import Constant, Ramp, Sine, Step, Table
+from .identification import LoopReport, fit, fit_sequential, residual_diagnostics, run_loop
 from .presets import PRESETS, PROTOTYPE, TABLE_1
 from .supply_identification import ResponseTime, fit_supply_to_response_times
+from .testbench import Noise, synthetic_campaign
 from .validity import ValidityWarning, check_validity
 from .volumes import DeadVolumes, chamber_volume_derivatives, chamber_volumes, membrane_volume
 
 __all__ = [
+    "synthetic_campaign",
+    "Noise",
+    "run_loop",
+    "residual_diagnostics",
+    "fit_sequential",
+    "fit",
+    "LoopReport",
+    "augmented_force",
+    "Effect",
+    "EFFECTS",
+    "Dataset",
     "Bifac3Error",
     "ComputeBudgetError",
     "Constant",

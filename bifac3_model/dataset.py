@@ -28,6 +28,10 @@ class Dataset:
     F: np.ndarray
     F_sigma: np.ndarray | None = None
     """Standard deviation of each force sample as the model sees it [N] (None: equal weights)."""
+    sweep_ids: np.ndarray | None = None
+    """Sweep of each sample; computed from the time series when not given (kept by subsets)."""
+    directions: np.ndarray | None = None
+    """Direction of motion of each sample; computed from the time series when not given."""
 
     def __post_init__(self) -> None:
         arrays = {}
@@ -48,6 +52,15 @@ class Dataset:
             if sigma.size != n or (sigma <= 0).any():
                 raise InvalidInputError("F_sigma", "must hold one positive standard deviation per sample")
             object.__setattr__(self, "F_sigma", sigma[order])
+        # direction and sweeps come from the whole time series, before any subset is taken
+        if self.directions is None:
+            object.__setattr__(self, "directions", self._direction_from_series())
+        else:
+            object.__setattr__(self, "directions", np.asarray(self.directions, dtype=float)[order])
+        if self.sweep_ids is None:
+            object.__setattr__(self, "sweep_ids", self._sweeps_from_series())
+        else:
+            object.__setattr__(self, "sweep_ids", np.asarray(self.sweep_ids, dtype=int)[order])
 
     @property
     def n(self) -> int:
@@ -60,10 +73,16 @@ class Dataset:
     def subset(self, mask) -> Dataset:
         mask = np.asarray(mask)
         return Dataset(self.t[mask], self.L[mask], self.p_c[mask], self.p_i[mask], self.p_e[mask], self.F[mask],
-                       None if self.F_sigma is None else self.F_sigma[mask])
+                       None if self.F_sigma is None else self.F_sigma[mask], self.sweep_ids[mask],
+                       self.directions[mask])
 
     def with_sigma(self, sigma) -> Dataset:
-        return Dataset(self.t, self.L, self.p_c, self.p_i, self.p_e, self.F, sigma)
+        return Dataset(self.t, self.L, self.p_c, self.p_i, self.p_e, self.F, sigma, self.sweep_ids, self.directions)
+
+    def replace_arrays(self, **arrays) -> Dataset:
+        """The same samples (sweeps, directions, weights kept) with some arrays replaced."""
+        d = {k: getattr(self, k) for k in ("t", "L", "p_c", "p_i", "p_e", "F")} | arrays
+        return Dataset(**d, F_sigma=self.F_sigma, sweep_ids=self.sweep_ids, directions=self.directions)
 
     def length_noise(self) -> float:
         """Standard deviation of the noise on L [m], from second differences within sweeps.
@@ -99,6 +118,14 @@ class Dataset:
         return float(np.hypot(c, i)), e
 
     def direction(self) -> np.ndarray:
+        """-1 shortening, +1 extending, 0 at rest (from the whole series, see _direction_from_series)."""
+        return self.directions
+
+    def sweeps(self) -> np.ndarray:
+        """Sweep index of each sample (from the whole series, see _sweeps_from_series)."""
+        return self.sweep_ids
+
+    def _direction_from_series(self) -> np.ndarray:
         """-1 shortening, +1 extending, 0 at rest, from the slope of L over +-2 samples."""
         L = self.L
         k = 2
@@ -120,7 +147,7 @@ class Dataset:
         labels[c & i & e] = "compression_b"
         return labels.astype(str)
 
-    def sweeps(self) -> np.ndarray:
+    def _sweeps_from_series(self) -> np.ndarray:
         """Sweep index of each sample: runs of equal mode, pressure level (5 kPa) and direction."""
         level = np.round(np.max(np.abs(np.vstack(self.pressures)), axis=0) / 5e3)
         key = list(zip(self.modes(), level, self.direction(), strict=True))

@@ -197,9 +197,20 @@ def settling_time(t: np.ndarray, F: np.ndarray, F_initial: float, F_final: float
     return float(t[k] + (t[k + 1] - t[k]) * e0 / (e0 - e1))
 
 
+def _actuator_force(L, p_c, p_i, p_e, geometry, params, effects=(), v=0.0) -> np.ndarray:
+    """Force the actuator exerts [N]: eq. (21), plus the physical ``effects`` (measurement effects
+    describe a test bench and are left out)."""
+    if not effects:
+        return _force(OperatingPoints(*np.broadcast_arrays(L, p_c, p_i, p_e)), geometry, params)
+    from .effects import augmented_force, direction_from_velocity
+
+    return augmented_force(L, p_c, p_i, p_e, geometry, params, effects, measured=False,
+                           direction=direction_from_velocity(v))
+
+
 def step_response(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParameters, *,
                   mode: str, supply_pressure: float, L: float, duration: float | None = None,
-                  n_samples: int = 3001, method: str = "LSODA") -> StepResponse:
+                  n_samples: int = 3001, method: str = "LSODA", effects=()) -> StepResponse:
     """Isometric response of the force to a supply step from ambient (Table 1).
 
     At t = 0 every chamber is at ambient pressure and the ports of ``mode`` step to
@@ -207,6 +218,7 @@ def step_response(geometry: Geometry, params: IdentifiedParameters, supply: Supp
     ``duration`` [s] defaults to 0.3 s, doubled (up to 19.2 s) until the force has settled
     within 1 %. The volumes are constant, so the chambers are three independent scalar ODEs;
     ``LSODA`` switches to its implicit BDF branch when the laminar region makes them stiff.
+    ``effects`` - physical effects of :mod:`bifac3_model.effects` added to the force.
     """
     p_s = float(as_gauge_pressure("supply_pressure", supply_pressure))
     auto = duration is None
@@ -220,7 +232,7 @@ def step_response(geometry: Geometry, params: IdentifiedParameters, supply: Supp
     L = float(L)
     P_supply = p_supply + P_ATM
     P_0 = np.full(3, P_ATM)
-    F_final = float(_force(OperatingPoints(np.array([L]), *p_supply[:, None]), geometry, params)[0])
+    F_final = float(_actuator_force(np.array([L]), *p_supply[:, None], geometry, params, effects)[0])
 
     def rhs(_t, P):
         return pressure_rates(P, P_supply, V, 0.0, supply, P_0)
@@ -230,7 +242,7 @@ def step_response(geometry: Geometry, params: IdentifiedParameters, supply: Supp
         t_eval = np.linspace(0.0, duration, n_solve)
         t, P, _ = _solve(rhs, (0.0, duration), P_0, t_eval, method=method, rtol=1e-8, atol=1e-3)
         p = P - P_ATM
-        F = _force(OperatingPoints(np.full_like(t, L), p[0], p[1], p[2]), geometry, params)
+        F = _actuator_force(np.full_like(t, L), p[0], p[1], p[2], geometry, params, effects)
         F_initial = float(F[0])
         if F_final == F_initial:
             t99 = 0.0
@@ -364,7 +376,7 @@ SHORTEST_REDUCED_LENGTH = 0.05
 def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParameters, load: Load, *,
              supply_pressures: dict[str, History], duration: float, L0: float, v0: float = 0.0,
              initial_pressures: tuple[float, float, float] | None = None, n_samples: int = 1001,
-             method: str = "Radau", max_wall_time: float | None = None) -> Simulation:
+             method: str = "Radau", max_wall_time: float | None = None, effects=()) -> Simulation:
     """Simulate the actuator driving ``load`` under supply-pressure histories.
 
     Parameters
@@ -374,6 +386,7 @@ def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyPar
     duration : simulated time [s].  L0, v0 : initial plate distance [m] and velocity [m/s].
     initial_pressures : gauge chamber pressures at t = 0 [Pa]; default ambient.
     max_wall_time : computing-time budget [s]; :class:`ComputeBudgetError` past it.
+    effects : physical effects added to the force (friction uses the plate velocity).
 
     States (P_c, P_i, P_e, L, v) are integrated with an implicit method. The run stops early,
     with a ``left_domain`` warning, if L reaches L_f (fibres straight) or
@@ -418,7 +431,7 @@ def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyPar
         dV = chamber_volume_derivatives(L, geometry)
         dP = pressure_rates(P, supply_at(t), V, dV * v, supply, P_0)
         p = P - P_ATM
-        F = _force(OperatingPoints(L * one, p[0:1], p[1:2], p[2:3]), geometry, params)[0]
+        F = _actuator_force(L * one, p[0:1], p[1:2], p[2:3], geometry, params, effects, v)[0]
         a = (load.external_force(t) - F - load.stiffness * (L - load.spring_length) - load.damping * v) / load.mass
         return np.concatenate([dP, [v, a]])
 
@@ -438,7 +451,7 @@ def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyPar
                         atol=np.array([1.0, 1.0, 1.0, 1e-9, 1e-7]))
     p = y[:3] - P_ATM
     L = np.minimum(y[3], L_f)
-    F = _force(OperatingPoints(L, p[0], p[1], p[2]), geometry, params)
+    F = _actuator_force(L, p[0], p[1], p[2], geometry, params, effects, y[4])
     warnings = list(check_validity(L, p[0], p[1], p[2], geometry, params))
     if stop is not None:
         end = "its fibre length L_f (fibres straight)" if y[3, -1] >= L_min * 1.5 else "the shortest modelled length"

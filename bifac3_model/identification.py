@@ -255,9 +255,7 @@ def noise_model(data: Dataset, geometry: Geometry, result: FitResult) -> np.ndar
     for name, (values, sigma, h) in fields.items():
         if sigma <= 0:
             continue
-        moved = {k: getattr(data, k) for k in ("t", "L", "p_c", "p_i", "p_e", "F")}
-        moved[name] = np.minimum(values + h, geometry.L_f) if name == "L" else values + h
-        shifted = Dataset(**moved)
+        shifted = data.replace_arrays(**{name: np.minimum(values + h, geometry.L_f) if name == "L" else values + h})
         slope = (_predict(result.template, x, shifted, geometry, direction, result.noise) - base) / (
             shifted.L - data.L if name == "L" else h)
         var_in += (np.nan_to_num(slope) * sigma) ** 2
@@ -407,7 +405,8 @@ def residual_diagnostics(data: Dataset, residuals, fitted, *, alpha: float = 1e-
     sweeps = data.sweeps()
     for name in ("p_c", "p_i", "p_e"):
         p = getattr(data, name)
-        level = np.array([np.median(p[sweeps == s]) for s in range(sweeps.max() + 1)])[sweeps]
+        ids, inverse = np.unique(sweeps, return_inverse=True)
+        level = np.array([np.median(p[sweeps == s]) for s in ids])[inverse]
         group = np.round(level / 1e3).astype(int)
         tests[name] = _grouped_test(r, level, group)
     for name, labels in (("mode", data.modes()), ("direction", data.direction())):
@@ -639,9 +638,9 @@ def prediction_band(result: FitResult, data: Dataset, geometry: Geometry, level:
 
 
 def split_heldout(data: Dataset, every: int = 4) -> np.ndarray:
-    """Held-out mask: every ``every``-th sweep (the last of each block), never used for fitting."""
-    sweeps = data.sweeps()
-    return sweeps % every == every - 1
+    """Held-out mask: every ``every``-th pair of consecutive sweeps (an up and a down sweep of one
+    pressure level), never used for fitting or selection."""
+    return (data.sweeps() // 2) % every == every - 1
 
 
 def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = None, candidates=None,

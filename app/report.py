@@ -1,0 +1,128 @@
+"""Serialisation of the loop report: JSON (the API) and a readable HTML page."""
+
+from __future__ import annotations
+
+import html
+import json
+from dataclasses import asdict
+
+import numpy as np
+import plotly.io as pio
+
+from bifac3_model.identification import BASE, LoopReport
+
+from .plots import loop_figures
+
+
+def _finite(x):
+    if isinstance(x, float | np.floating):
+        return float(x) if np.isfinite(x) else None
+    return x
+
+
+def _fit_dict(f) -> dict:
+    return {
+        "params": {n: float(v) for n, v in zip(f.names, f.values, strict=True)},
+        "stderr": {n: float(v) for n, v in zip(f.names, f.stderr, strict=True)},
+        "correlation": {"names": list(f.names), "matrix": np.round(f.correlation, 6).tolist()},
+        "rmse": f.rmse,
+        "warnings": list(f.warnings),
+    }
+
+
+def _metrics(m) -> dict:
+    return {k: _finite(v) for k, v in asdict(m).items()}
+
+
+def model_dict(f) -> dict:
+    """The fitted model, ready for POST /api/v1/forces (``identified`` and ``effects``)."""
+    return {"identified": f.params.as_dict(), "effects": [e.as_dict() for e in f.effects]}
+
+
+def report_dict(rep: LoopReport, *, figures: bool = True) -> dict:
+    final_params = dict(zip(rep.final.names, rep.final.values, strict=True))
+    final_se = dict(zip(rep.final.names, rep.final.stderr, strict=True))
+    effects = []
+    for e, info in zip(rep.final.effects, rep.added, strict=False):
+        effects.append({
+            "name": e.name,
+            "params": {p: float(v) for p, v in zip(e.param_names, e.values, strict=True)},
+            "stderr": {p: float(final_se[f"{e.name}.{p}"]) for p in e.param_names},
+            "kind": e.kind,
+            "evidence": {k: _finite(v) for k, v in info.items() if k != "name"},
+        })
+    out = {
+        "baseline": _fit_dict(rep.baseline),
+        "final": _fit_dict(rep.final),
+        "heldout": {"before_rmse": rep.heldout_before.rmse, "after_rmse": rep.heldout_after.rmse,
+                    "before": _metrics(rep.heldout_before), "after": _metrics(rep.heldout_after),
+                    "n_samples": rep.heldout.n},
+        "train": {"before": _metrics(rep.train_before), "after": _metrics(rep.train_after), "n_samples": rep.train.n},
+        "effects": effects,
+        "rejected": dict(rep.rejected),
+        "parameter_movement": {n: {"baseline": float(rep.baseline.value(n)), "baseline_stderr": rep.baseline.error(n),
+                                   "final": float(final_params[n]), "final_stderr": float(final_se[n])} for n in BASE},
+        "prediction_band_95": {"before_mean": float(rep.band_before.mean()), "after_mean": float(rep.band_after.mean()),
+                               "after_max": float(rep.band_after.max())},
+        "diagnostics": {"before": {"p_adjusted": rep.diagnostics_before.p_adjusted,
+                                   "structure_left": rep.diagnostics_before.structure_left,
+                                   "tests": rep.diagnostics_before.tests},
+                        "after": {"p_adjusted": rep.diagnostics_after.p_adjusted,
+                                  "structure_left": rep.diagnostics_after.structure_left,
+                                  "tests": rep.diagnostics_after.tests}},
+        "steps": [{"added": s.added, "reason": s.reason, "cv_rmse_current": s.cv_rmse_current,
+                   "cv_rmse_data_driven": s.cv_rmse_data_driven, "data_driven_terms": list(s.data_driven_terms),
+                   "candidates": [{k: _finite(v) for k, v in asdict(c).items()} for c in s.scores]}
+                  for s in rep.steps],
+        "physical_explanation": rep.physical_explanation,
+        "conclusion": rep.conclusion,
+        "model": model_dict(rep.final),
+    }
+    if figures:
+        out["figures"] = {k: json.loads(pio.to_json(f)) for k, f in loop_figures(rep).items()}
+    return json.loads(json.dumps(out, default=_finite, allow_nan=True).replace("NaN", "null"))
+
+
+def _table(rows, header) -> str:
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in r) + "</tr>" for r in rows)
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def report_html(rep: LoopReport) -> str:
+    d = report_dict(rep, figures=False)
+    metric_rows = []
+    for label, key in (("training", "train"), ("held-out", "heldout")):
+        for when in ("before", "after"):
+            m = d[key][when]
+            metric_rows.append([label, "baseline" if when == "before" else "final", f"{m['rmse']:.3g}",
+                                f"{m['mae']:.3g}", f"{m['max_error']:.3g}", f"{m['rmse_percent']:.2f}",
+                                f"{m['max_percent']:.2f}", m["n"]])
+    effect_rows = [[e["name"], e["kind"], ", ".join(f"{p} = {v:.4g} ± {e['stderr'][p]:.2g}" for p, v in
+                                                     e["params"].items()), e["evidence"].get("reason", "")]
+                   for e in d["effects"]]
+    rejected_rows = [[k, v] for k, v in d["rejected"].items()]
+    move_rows = [[n, f"{v['baseline']:.5g} ± {v['baseline_stderr']:.2g}", f"{v['final']:.5g} ± {v['final_stderr']:.2g}"]
+                 for n, v in d["parameter_movement"].items()]
+    figs = loop_figures(rep)
+    plots = "".join(pio.to_html(f, full_html=False, include_plotlyjs=(i == 0)) for i, f in enumerate(figs.values()))
+    style = ("body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;color:#222}"
+             "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:4px 8px;"
+             "text-align:left}th{background:#f3f3f3}")
+    return f"""<!doctype html><html lang="en"><head><meta charset="utf-8">
+<title>BiFAC3 measured-data loop report</title><style>{style}</style></head><body>
+<h1>Measured-data loop report</h1>
+<p><strong>{html.escape(d['conclusion'])}</strong></p>
+<h2>Errors (N, and % of the measured force range)</h2>
+{_table(metric_rows, ["data", "model", "RMSE [N]", "MAE [N]", "max [N]", "RMSE [%]", "max [%]", "samples"])}
+<h2>Effects added</h2>
+{_table(effect_rows, ["effect", "kind", "parameters (± standard error)", "evidence"]) if effect_rows else "<p>None.</p>"}
+<h2>Effects considered and rejected</h2>
+{_table(rejected_rows, ["effect", "reason"])}
+<h2>How the identified parameters moved</h2>
+{_table(move_rows, ["parameter [SI]", "baseline", "final"])}
+<p>95 % prediction band from the parameter uncertainty on the held-out data: mean half-width
+{d['prediction_band_95']['after_mean']:.3g} N (baseline {d['prediction_band_95']['before_mean']:.3g} N).</p>
+<h2>Warnings</h2><ul>{''.join(f'<li>{html.escape(w)}</li>' for w in d['final']['warnings']) or '<li>none</li>'}</ul>
+<h2>Plots</h2>{plots}
+</body></html>"""
