@@ -33,6 +33,12 @@ COMMON_RESPONSES = {
 
 
 def install_error_handlers(app: FastAPI) -> None:
+    from .routers.data import PayloadTooLarge
+
+    @app.exception_handler(PayloadTooLarge)
+    async def _too_large(_request: Request, exc: PayloadTooLarge):
+        return JSONResponse(status_code=413, content=_detail(["body"], str(exc), "too_large"))
+
     @app.exception_handler(StarletteHTTPException)
     async def _http(_request: Request, exc: StarletteHTTPException):
         detail = exc.detail if isinstance(exc.detail, list) else [

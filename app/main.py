@@ -10,7 +10,7 @@ from fastapi import FastAPI
 from fastapi.staticfiles import StaticFiles
 
 from .errors import COMMON_RESPONSES, install_error_handlers
-from .routers import designs, detailed, forces, identified, presets, rapid
+from .routers import data, designs, detailed, forces, identified, presets, rapid
 from .settings import Settings, get_settings
 from .store import Store
 
@@ -53,7 +53,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def health() -> dict[str, str]:
         return {"status": "ok"}
 
-    for module in (forces, rapid, detailed, identified, presets, designs):
+    for module in (forces, rapid, detailed, identified, presets, designs, data):
         application.include_router(module.router, responses=COMMON_RESPONSES)
     application.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="static")
     return application

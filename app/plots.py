@@ -26,7 +26,8 @@ def measured_vs_model(rep: LoopReport) -> go.Figure:
     before, after = rep.predict("baseline", h), rep.predict("final", h)
     lo, hi = float(min(h.F.min(), before.min(), after.min())), float(max(h.F.max(), before.max(), after.max()))
     fig = go.Figure()
-    fig.add_scatter(x=[lo, hi], y=[lo, hi], mode="lines", name="model = measured", line={"color": "#999", "dash": "dot"})
+    fig.add_scatter(x=[lo, hi], y=[lo, hi], mode="lines", name="model = measured",
+                    line={"color": "#999", "dash": "dot"})
     fig.add_scatter(x=h.F, y=before, mode="markers", name="baseline model", marker={"symbol": "circle-open", "size": 6})
     fig.add_scatter(x=h.F, y=after, mode="markers", name="final model",
                     marker={"symbol": "circle", "size": 5},

@@ -116,7 +116,7 @@ def report_html(rep: LoopReport) -> str:
 <h2>Errors (N, and % of the measured force range)</h2>
 {_table(metric_rows, ["data", "model", "RMSE [N]", "MAE [N]", "max [N]", "RMSE [%]", "max [%]", "samples"])}
 <h2>Effects added</h2>
-{_table(effect_rows, ["effect", "kind", "parameters (± standard error)", "evidence"]) if effect_rows else "<p>None.</p>"}
+{_table(effect_rows, ["effect", "kind", "parameters (± standard error)", "evidence"]) if effect_rows else "None."}
 <h2>Effects considered and rejected</h2>
 {_table(rejected_rows, ["effect", "reason"])}
 <h2>How the identified parameters moved</h2>

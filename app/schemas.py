@@ -90,6 +90,45 @@ class SupplyIn(Strict):
         return bm.SupplyParameters(**d, dead_volumes=dead)
 
 
+class EffectIn(Strict):
+    """An effect of the library (GET /api/v1/effects) with its parameter values [SI]."""
+
+    name: str = Field(description="Effect name, e.g. 'friction', or 'data_driven'")
+    params: dict[str, Annotated[float, Field(ge=-1e13, le=1e13)]] = Field(
+        description="Parameter values by name, in the units of GET /api/v1/effects")
+    terms: list[str] = Field(default_factory=list, max_length=30, description="Selected terms (data_driven only)")
+
+    @model_validator(mode="after")
+    def _known(self):
+        self.build()
+        return self
+
+    def build(self) -> bm.Effect:
+        from bifac3_model.effects import DATA_DRIVEN, LIBRARY
+
+        if self.name == DATA_DRIVEN:
+            missing = [t for t in self.terms if t not in self.params]
+            if missing:
+                raise ValueError(f"`params` lacks a coefficient for the terms {missing}")
+            return bm.Effect(self.name, tuple(self.params[t] for t in self.terms), tuple(self.terms))
+        if self.name not in LIBRARY:
+            raise ValueError(f"`name` {self.name!r} is not a known effect; known: {', '.join(LIBRARY)}, {DATA_DRIVEN}")
+        spec = LIBRARY[self.name]
+        unknown = set(self.params) - set(spec.params)
+        missing = [p for p in spec.params if p not in self.params]
+        if unknown or missing:
+            raise ValueError(f"`params` of {self.name} must be exactly {', '.join(spec.params)}; "
+                             f"missing {missing}, unknown {sorted(unknown)}")
+        return bm.Effect(self.name, tuple(self.params[p] for p in spec.params))
+
+
+Effects = Annotated[list[EffectIn], Field(default_factory=list, max_length=20)]
+
+
+def build_effects(effects: list[EffectIn]) -> tuple[bm.Effect, ...]:
+    return tuple(e.build() for e in effects)
+
+
 class ActuatorIn(Strict):
     """A preset, or explicit parts; explicit parts override the preset's."""
 
@@ -97,6 +136,8 @@ class ActuatorIn(Strict):
     geometry: GeometryIn | None = None
     identified: IdentifiedIn | None = None
     supply: SupplyIn | None = None
+    effects: Effects = Field(description="Effects added to the identified model (e.g. from the measured-data loop); "
+                                         "measurement effects are ignored in simulations")
 
     @model_validator(mode="after")
     def _complete(self):
@@ -141,10 +182,15 @@ class PointsIn(Strict):
     p_i: PressureArray = Field(description="Gauge pressure of the intermediate chamber [Pa]")
     p_e: PressureArray = Field(description="Gauge pressure of the external chamber [Pa]")
 
+    dL_dt: list[Annotated[float, Field(ge=-100, le=100)]] | None = Field(
+        None, max_length=MAX_POINTS, description="Plate velocity for rate-dependent effects (friction) [m/s]")
+
     @model_validator(mode="after")
     def _same_length(self):
         n = len(self.L)
-        for name in ("p_c", "p_i", "p_e"):
+        for name in ("p_c", "p_i", "p_e", "dL_dt"):
+            if getattr(self, name) is None:
+                continue
             if len(getattr(self, name)) != n:
                 raise ValueError(f"`{name}` has {len(getattr(self, name))} values but `L` has {n}: "
                                  "every array must have the same length")
@@ -155,12 +201,17 @@ class ForcesIn(Strict):
     model: Literal["simplified", "ideal", "identified"] = Field(description="Force model: eq. (12), (16) or (21)")
     geometry: GeometryIn = Field(description="For 'simplified': r = r_e and L_f = L_fc are used")
     identified: IdentifiedIn | None = Field(None, description="Required for the identified model")
+    effects: Effects = Field(description="Effects added to the identified model")
+    measured: bool = Field(False, description="Include measurement effects (sensor and load-cell errors) to "
+                                              "reproduce what the test bench reads")
     points: PointsIn
 
     @model_validator(mode="after")
     def _identified_present(self):
         if self.model == "identified" and self.identified is None:
             raise ValueError("`identified` parameters are required when `model` is 'identified'")
+        if self.effects and self.model != "identified":
+            raise ValueError("`effects` extend the identified model: use `model` 'identified'")
         return self
 
 
@@ -453,3 +504,183 @@ class DesignExport(Strict):
     name: str = Field(min_length=1, max_length=200)
     content: DesignContent
     exported_at: str | None = None
+
+
+# --- measured data -------------------------------------------------------------------------
+
+
+class DataIn(Strict):
+    t: FloatArray = Field(description="Time [s]")
+    L: LengthArray = Field(description="Plate distance [m]")
+    p_c: PressureArray = Field(description="[Pa gauge]")
+    p_i: PressureArray = Field(description="[Pa gauge]")
+    p_e: PressureArray = Field(description="[Pa gauge]")
+    F: FloatArray = Field(description="Measured force, tensile positive [N]")
+
+    @model_validator(mode="after")
+    def _same_length(self):
+        n = len(self.t)
+        for name in ("L", "p_c", "p_i", "p_e", "F"):
+            if len(getattr(self, name)) != n:
+                raise ValueError(f"`{name}` has {len(getattr(self, name))} values but `t` has {n}")
+        if n < 10:
+            raise ValueError(f"`t` has {n} samples; at least 10 are needed")
+        if any(abs(v) > 1e9 for v in self.F) or any(abs(v) > 1e9 for v in self.t):
+            raise ValueError("`F` and `t` must be below 1e9 in magnitude")
+        return self
+
+    def build(self) -> bm.Dataset:
+        return bm.Dataset(**self.model_dump())
+
+
+class DatasetSummary(BaseModel):
+    id: str
+    name: str
+    n_samples: int
+    created_at: str
+
+
+class DatasetOut(DatasetSummary):
+    data: dict[str, list[float]] = Field(description="SI arrays t [s], L [m], p_c, p_i, p_e [Pa gauge], F [N]")
+    modes: dict[str, int] = Field(description="Samples per detected operating mode")
+    sweeps: int = Field(description="Number of detected sweeps")
+
+
+class MeasuredIn(Strict):
+    geometry: GeometryIn
+    dataset_id: str | None = Field(None, max_length=64, description="A stored dataset (POST /api/v1/datasets)")
+    data: DataIn | None = Field(None, description="Or the data inline, SI")
+
+    @model_validator(mode="after")
+    def _one_source(self):
+        if (self.dataset_id is None) == (self.data is None):
+            raise ValueError("give exactly one of `dataset_id` and `data`")
+        return self
+
+
+class LoopIn(MeasuredIn):
+    heldout_dataset_id: str | None = Field(None, max_length=64, description="A separate held-out dataset; "
+                                           "without it every 4th pair of sweeps is held out")
+    candidates: list[str] | None = Field(None, max_length=20, description="Restrict the candidate effects")
+    alpha: float = Field(1e-3, gt=0, lt=0.5, description="Level of the Holm-corrected score test [-]")
+
+    @model_validator(mode="after")
+    def _known_candidates(self):
+        from bifac3_model.effects import LIBRARY
+
+        unknown = [c for c in (self.candidates or []) if c not in LIBRARY]
+        if unknown:
+            raise ValueError(f"`candidates` names unknown effects {unknown}; known: {', '.join(LIBRARY)}")
+        return self
+
+
+class FitIn(MeasuredIn):
+    method: Literal["joint", "sequential"] = Field("joint", description="Joint bounded least squares, or the "
+                                                   "paper's sequential procedure (k, c_m; then c_e; then c_c)")
+
+
+class FitOut(BaseModel):
+    params: dict[str, float] = Field(description="k [N/m], c_m [m], c_e, c_c [rad], effect parameters [SI]")
+    stderr: dict[str, float]
+    correlation: dict[str, Any] = Field(description="names and matrix")
+    rmse: float = Field(description="[N]")
+    warnings: list[str]
+
+
+class MetricsOut(BaseModel):
+    rmse: float
+    mae: float
+    max_error: float
+    rmse_percent: float
+    mae_percent: float
+    max_percent: float
+    n: int
+
+
+class HeldoutOut(BaseModel):
+    before_rmse: float = Field(description="[N]")
+    after_rmse: float = Field(description="[N]")
+    before: MetricsOut
+    after: MetricsOut
+    n_samples: int
+
+
+class TrainOut(BaseModel):
+    before: MetricsOut
+    after: MetricsOut
+    n_samples: int
+
+
+class EffectOut(BaseModel):
+    name: str
+    params: dict[str, float]
+    stderr: dict[str, float]
+    kind: str
+    evidence: dict[str, Any]
+
+
+class ModelOut(BaseModel):
+    identified: dict[str, float]
+    effects: list[dict[str, Any]]
+
+
+class LoopOut(BaseModel):
+    baseline: FitOut
+    final: FitOut
+    heldout: HeldoutOut
+    train: TrainOut
+    effects: list[EffectOut]
+    rejected: dict[str, str]
+    parameter_movement: dict[str, dict[str, float]]
+    prediction_band_95: dict[str, float] = Field(description="Half-width of the 95 % band on held-out data [N]")
+    diagnostics: dict[str, Any]
+    steps: list[dict[str, Any]]
+    physical_explanation: bool
+    conclusion: str
+    model: ModelOut = Field(description="Ready for POST /api/v1/forces (model 'identified')")
+    figures: dict[str, Any] | None = Field(None, description="Plotly figures of the report")
+
+
+class ResponseTimeIn(Strict):
+    mode: Literal["tension", "compression_a", "compression_b"]
+    supply_pressure: float = Field(ge=1e3, le=1e7, description="[Pa gauge]")
+    L: float = Field(ge=1e-4, le=10, description="[m]")
+    t99: float = Field(gt=1e-4, le=100, description="Measured response time [s]")
+
+
+class MeasuredStepIn(Strict):
+    mode: Literal["tension", "compression_a", "compression_b"]
+    supply_pressure: float = Field(ge=1e3, le=1e7, description="[Pa gauge]")
+    L: float = Field(ge=1e-4, le=10, description="[m]")
+    t: FloatArray = Field(description="[s]")
+    p_c: PressureArray = Field(description="[Pa gauge]")
+    p_i: PressureArray = Field(description="[Pa gauge]")
+    p_e: PressureArray = Field(description="[Pa gauge]")
+
+    @model_validator(mode="after")
+    def _shape(self):
+        n = len(self.t)
+        if n < 10 or any(len(getattr(self, k)) != n for k in ("p_c", "p_i", "p_e")):
+            raise ValueError("`t`, `p_c`, `p_i`, `p_e` must have the same length, at least 10")
+        if any(b <= a for a, b in zip(self.t, self.t[1:], strict=False)) or self.t[-1] > 100:
+            raise ValueError("`t` must increase strictly and stay below 100 s")
+        return self
+
+
+class SupplyFitIn(ActuatorIn):
+    response_times: list[ResponseTimeIn] | None = Field(None, max_length=50)
+    step: MeasuredStepIn | None = Field(None, description="A measured isometric step response")
+
+    @model_validator(mode="after")
+    def _one(self):
+        if (self.response_times is None) == (self.step is None):
+            raise ValueError("give exactly one of `response_times` and `step`")
+        return self
+
+
+class SupplyFitOut(BaseModel):
+    supply: dict[str, float]
+    free: list[str]
+    relative_error: list[float] | None = Field(None, description="Per response time, model/measured - 1 [-]")
+    rmse_pressure: float | None = Field(None, description="RMS pressure error of a fitted step [Pa]")
+    message: str

@@ -156,3 +156,48 @@ def fit_supply_to_response_times(geometry: Geometry, params: IdentifiedParameter
     supply = _supply_from(unpack(sol.x))
     model = simulated_response_times(geometry, params, supply, tests)
     return SupplyFit(supply, model, model / measured - 1.0, free, bool(sol.success), str(sol.message))
+
+
+def fit_supply_to_step(geometry: Geometry, params: IdentifiedParameters, *, mode: str, supply_pressure: float,
+                       L: float, t, p_c, p_i, p_e, initial: SupplyParameters | None = None) -> SupplyFit:
+    """Identify the conductances of the supplied ports and the critical ratio from a measured
+    isometric step response (chamber pressure time series) by bounded least squares on the
+    pressures (relative to the supply step). The polytropic index, subsonic index and dead volumes
+    are held at ``initial``'s values (default: gamma 1.4, m 0.5, no dead volume).
+    """
+    from .errors import as_finite_array
+
+    t = as_finite_array("t", t)
+    measured = np.vstack([as_finite_array(n, v) for n, v in (("p_c", p_c), ("p_i", p_i), ("p_e", p_e))])
+    if measured.shape[1] != t.size or t.size < 10:
+        raise InvalidInputError("t", "and the pressures must have the same length, at least 10")
+    if mode not in MODES:
+        raise InvalidInputError("mode", f"must be one of {', '.join(MODES)}; got {mode!r}")
+    supplied = [k for k, on in zip("cie", MODES[mode], strict=True) if on]
+    base = initial or SupplyParameters(3e-8, 3e-8, 3e-8)
+    free = tuple(f"conductance_{k}" for k in supplied) + ("critical_pressure_ratio",)
+    scale = max(abs(supply_pressure), 1.0)
+
+    def build(x) -> SupplyParameters:
+        values = base.as_dict()
+        for n, v in zip(free, x, strict=True):
+            values[n] = float(np.exp(v)) if n.startswith("conductance") else float(v)
+        return _supply_from(values)
+
+    def residuals(x):
+        try:
+            r = step_response(geometry, params, build(x), mode=mode, supply_pressure=supply_pressure, L=L,
+                              duration=float(t[-1]), n_samples=2001)
+        except SolverError:
+            return np.full(measured.size, 10.0)
+        sim = np.vstack([np.interp(t, r.t, r.p_c), np.interp(t, r.t, r.p_i), np.interp(t, r.t, r.p_e)])
+        return ((sim - measured) / scale).ravel()
+
+    x0 = [np.log(max(getattr(base, n), 1e-10)) for n in free[:-1]] + [base.critical_pressure_ratio]
+    lower = [np.log(1e-10)] * (len(free) - 1) + [0.05]
+    upper = [np.log(1e-6)] * (len(free) - 1) + [0.528]
+    sol = least_squares(residuals, np.clip(x0, lower, upper), bounds=(lower, upper), diff_step=1e-3)
+    supply = build(sol.x)
+    rms = float(np.sqrt(np.mean(sol.fun**2)) * scale)
+    return SupplyFit(supply, np.array([]), np.array([rms / scale]), free, bool(sol.success),
+                     f"{sol.message} (RMS pressure error {rms:.4g} Pa)")

@@ -16,6 +16,7 @@ from ..schemas import (
     SimulateOut,
     StepIn,
     StepOut,
+    build_effects,
     build_history,
     warnings_out,
 )
@@ -45,7 +46,7 @@ def step(body: StepIn) -> StepOut:
     `L`; the response is simulated until the force has settled within 1 % (at most 19.2 s)."""
     g, k, s = body.parts(need_supply=True)
     r = bm.step_response(g, k, s, mode=body.mode, supply_pressure=body.supply_pressure, L=body.L,
-                         n_samples=body.n_samples)
+                         n_samples=body.n_samples, effects=build_effects(body.effects))
     return StepOut(t=r.t.tolist(), F=r.F.tolist(), p_c=r.p_c.tolist(), p_i=r.p_i.tolist(), p_e=r.p_e.tolist(),
                    t99=r.t99, F_initial=r.F_initial, F_final=r.F_final)
 
@@ -61,7 +62,7 @@ def simulate(body: SimulateIn) -> SimulateOut:
     sim = bm.simulate(g, k, s, load, supply_pressures={p: build_history(h) for p, h in body.supply_pressures.items()},
                       duration=body.duration, L0=body.L0, v0=body.v0,
                       initial_pressures=tuple(body.initial_pressures) if body.initial_pressures else None,
-                      n_samples=body.n_samples, max_wall_time=SIMULATION_BUDGET)
+                      n_samples=body.n_samples, max_wall_time=SIMULATION_BUDGET, effects=build_effects(body.effects))
     return SimulateOut(t=sim.t.tolist(), L=sim.L.tolist(), v=sim.v.tolist(), F=sim.F.tolist(),
                        p_c=sim.p_c.tolist(), p_i=sim.p_i.tolist(), p_e=sim.p_e.tolist(),
                        p_sc=sim.p_sc.tolist(), p_si=sim.p_si.tolist(), p_se=sim.p_se.tolist(),

@@ -1,0 +1,169 @@
+"""Measured data: datasets (CSV upload), fits, the measured-data loop and supply identification."""
+
+from __future__ import annotations
+
+import numpy as np
+from fastapi import APIRouter, Query, Request, Response
+from fastapi.responses import HTMLResponse
+
+import bifac3_model as bm
+from bifac3_model.effects import DATA_DRIVEN, LIBRARY, data_driven_terms
+from bifac3_model.identification import fit, fit_sequential, run_loop
+from bifac3_model.supply_identification import (
+    ResponseTime,
+    fit_supply_to_response_times,
+    fit_supply_to_step,
+)
+
+from ..csv_import import MAX_BYTES, CsvError, parse_csv
+from ..report import report_dict, report_html
+from ..schemas import (
+    DatasetOut,
+    DatasetSummary,
+    ErrorResponse,
+    FitIn,
+    FitOut,
+    LoopIn,
+    LoopOut,
+    MeasuredIn,
+    SupplyFitIn,
+    SupplyFitOut,
+)
+from ..units import UNITS
+
+router = APIRouter(prefix="/api/v1", tags=["measured data"], responses={422: {"model": ErrorResponse}})
+
+
+class PayloadTooLarge(Exception):
+    pass
+
+
+async def read_bounded(request: Request, limit: int) -> bytes:
+    """The request body, streamed, refused (413) past ``limit`` bytes without reading the rest."""
+    declared = request.headers.get("content-length")
+    if declared and declared.isdigit() and int(declared) > limit:
+        raise PayloadTooLarge(f"the body has {declared} bytes; the limit is {limit}")
+    chunks, size = [], 0
+    async for chunk in request.stream():
+        size += len(chunk)
+        if size > limit:
+            raise PayloadTooLarge(f"the body exceeds the limit of {limit} bytes")
+        chunks.append(chunk)
+    return b"".join(chunks)
+
+
+def _summary(d: bm.Dataset) -> dict:
+    modes, counts = np.unique(d.modes(), return_counts=True)
+    return {"modes": {str(m): int(c) for m, c in zip(modes, counts, strict=True)}, "sweeps": int(d.sweeps().max() + 1)}
+
+
+@router.post("/datasets", response_model=DatasetOut, status_code=201, summary="Upload a CSV campaign",
+             responses={413: {"model": ErrorResponse}},
+             openapi_extra={"requestBody": {"required": True, "content": {"text/csv": {"schema": {"type": "string"}}}}})
+async def upload(request: Request, name: str = Query("dataset", min_length=1, max_length=200)) -> DatasetOut:
+    """The body is the CSV file (header `t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N`; other units by suffix:
+    see GET /api/v1/units). At most 5 MB and 100 000 samples. The whole file is checked before it is
+    stored: an error (which names the line and column) stores nothing."""
+    body = await read_bounded(request, MAX_BYTES)
+    try:
+        data = parse_csv(body)
+    except CsvError as exc:
+        return _csv_error(exc)
+    row = request.app.state.store.create_dataset(name, data.as_dict())
+    return DatasetOut(**row, data=data.as_dict(), **_summary(data))
+
+
+def _csv_error(exc: CsvError):
+    from fastapi.responses import JSONResponse
+
+    loc = ["body"] + ([f"line {exc.row}"] if exc.row else []) + ([exc.column] if exc.column else [])
+    return JSONResponse(status_code=422, content={"detail": [{"loc": loc, "msg": str(exc), "type": "csv_error"}]})
+
+
+@router.get("/datasets", response_model=list[DatasetSummary], summary="Stored datasets")
+def list_datasets(request: Request) -> list[DatasetSummary]:
+    return [DatasetSummary(**d) for d in request.app.state.store.list_datasets()]
+
+
+@router.get("/datasets/{dataset_id}", response_model=DatasetOut, summary="One dataset, SI arrays",
+            responses={404: {"model": ErrorResponse}})
+def get_dataset(dataset_id: str, request: Request) -> DatasetOut:
+    d = request.app.state.store.get_dataset(dataset_id)
+    data = bm.Dataset(**d["data"])
+    return DatasetOut(id=d["id"], name=d["name"], n_samples=d["n_samples"], created_at=d["created_at"],
+                      data=d["data"], **_summary(data))
+
+
+@router.delete("/datasets/{dataset_id}", status_code=204, summary="Delete a dataset",
+               responses={404: {"model": ErrorResponse}})
+def delete_dataset(dataset_id: str, request: Request) -> Response:
+    request.app.state.store.delete_dataset(dataset_id)
+    return Response(status_code=204)
+
+
+def _dataset(body: MeasuredIn, request: Request, dataset_id: str | None = None) -> bm.Dataset:
+    key = dataset_id or body.dataset_id
+    if key is not None:
+        return bm.Dataset(**request.app.state.store.get_dataset(key)["data"])
+    return body.data.build()
+
+
+@router.post("/identified/fit", response_model=FitOut, summary="Fit the identified parameters to data",
+             responses={404: {"model": ErrorResponse}})
+def fit_data(body: FitIn, request: Request) -> FitOut:
+    """Bounded nonlinear least squares of (k, c_m, c_e, c_c) with standard errors, correlation and
+    identifiability warnings; or the paper's sequential procedure."""
+    data, g = _dataset(body, request), body.geometry.build()
+    f = fit_sequential(data, g) if body.method == "sequential" else fit(data, g)
+    return FitOut(params=dict(zip(f.names, map(float, f.values), strict=True)),
+                  stderr=dict(zip(f.names, map(float, f.stderr), strict=True)),
+                  correlation={"names": list(f.names), "matrix": np.round(f.correlation, 6).tolist()},
+                  rmse=f.rmse, warnings=list(f.warnings))
+
+
+@router.post("/identified/loop", response_model=LoopOut, summary="The measured-data loop",
+             responses={404: {"model": ErrorResponse}, 200: {"content": {"text/html": {}}}})
+def loop(body: LoopIn, request: Request, format: str = Query("json", pattern="^(json|html)$")):
+    """Fit, residual diagnostics, trace to a missing effect, add it, repeat; report the error before
+    and after on training and held-out data. `format=html` returns the readable report page."""
+    data, g = _dataset(body, request), body.geometry.build()
+    heldout = _dataset(body, request, body.heldout_dataset_id) if body.heldout_dataset_id else None
+    rep = run_loop(data, g, heldout=heldout, candidates=body.candidates, alpha=body.alpha)
+    if format == "html":
+        return HTMLResponse(report_html(rep),
+                            headers={"Content-Disposition": 'attachment; filename="loop-report.html"'})
+    return LoopOut(**report_dict(rep))
+
+
+@router.post("/identified/supply-fit", response_model=SupplyFitOut, summary="Identify the supply parameters")
+def supply_fit(body: SupplyFitIn) -> SupplyFitOut:
+    """From measured response times (t99), or from a measured isometric step response."""
+    g, k, s = body.parts()
+    if body.response_times is not None:
+        tests = [ResponseTime(r.mode, r.supply_pressure, r.L, r.t99) for r in body.response_times]
+        f = fit_supply_to_response_times(g, k, tests, fixed={"critical_pressure_ratio": 0.5, "polytropic_index": 1.4,
+                                                             "subsonic_index": 0.5}
+                                         if len(tests) < 7 else None)
+        return SupplyFitOut(supply=f.supply.as_dict(), free=list(f.free), relative_error=f.relative_error.tolist(),
+                            message=f.message)
+    st = body.step
+    f = fit_supply_to_step(g, k, mode=st.mode, supply_pressure=st.supply_pressure, L=st.L, t=st.t, p_c=st.p_c,
+                           p_i=st.p_i, p_e=st.p_e, initial=s)
+    return SupplyFitOut(supply=f.supply.as_dict(), free=list(f.free), rmse_pressure=float(f.relative_error[0])
+                        * st.supply_pressure, message=f.message)
+
+
+@router.get("/effects", summary="The candidate effects of the measured-data loop")
+async def effects() -> dict:
+    out = {name: {"stage": e.stage, "kind": e.kind, "params": dict(zip(e.params, e.units, strict=True)),
+                  "description": e.description} for name, e in LIBRARY.items()}
+    out[DATA_DRIVEN] = {"stage": "force", "kind": "data-driven", "params": {t: "N" for t in data_driven_terms()},
+                        "description": "Generic correction, sum of selected terms; u = (L/L_f - 0.8)/0.2, "
+                                       "q = p / 100 kPa. Used when no physical effect explains the residual."}
+    return out
+
+
+@router.get("/units", summary="Unit conversion table used by the CSV import, the CLI and the dashboard")
+async def units() -> dict[str, dict[str, float]]:
+    """quantity -> unit -> factor to SI (value_SI = value * factor)."""
+    return UNITS
