@@ -10,7 +10,6 @@ checked before anything is stored: an error leaves nothing behind.
 from __future__ import annotations
 
 import csv
-import io
 import math
 import re
 
@@ -53,7 +52,13 @@ def parse_csv(content: bytes | str, *, max_bytes: int = MAX_BYTES, max_rows: int
         dialect = csv.Sniffer().sniff(text.split("\n", 1)[0], delimiters=",;\t")
     except csv.Error:
         dialect = csv.excel
-    reader = csv.reader(io.StringIO(text), dialect)
+    try:
+        return _parse_rows(csv.reader(text.splitlines(), dialect), max_rows)
+    except csv.Error as exc:
+        raise CsvError(f"not readable as CSV ({exc})") from None
+
+
+def _parse_rows(reader, max_rows: int) -> bm.Dataset:
     header = next(reader)
     header = [h.strip() for h in header]
     seen: dict[str, int] = {}

@@ -645,14 +645,17 @@ def split_heldout(data: Dataset, every: int = 4) -> np.ndarray:
 
 def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = None, candidates=None,
              alpha: float = 1e-3, min_gain: float = 0.05, claim_fraction: float = 0.7,
-             max_effects: int = 4) -> LoopReport:
+             support_fraction: float = 0.5, max_effects: int = 4) -> LoopReport:
     """Fit, diagnose, trace, add, report (module notes).
 
     ``heldout`` - a separate held-out dataset; without it every 4th sweep of ``data`` is held out.
     ``alpha`` - level of the Holm-corrected score test; ``min_gain`` - smallest relative
-    improvement of the cross-validated RMSE that justifies a term; ``claim_fraction`` - share of
-    the data-driven correction's improvement (in mean square) a named effect must reach to be
-    claimed.
+    improvement of the cross-validated RMSE that justifies a term (5 %: below that, what is
+    gained is within what noise on L and on the pressures, passed through the steep
+    characteristic near L_f, lets a flexible term pick up). A named effect is claimed only if
+    its gain in mean square error reaches ``claim_fraction`` of what a data-driven correction
+    with as many terms achieves and ``support_fraction`` of what the full data-driven correction
+    achieves; otherwise it would be claiming structure it does not explain.
     """
     if heldout is None:
         mask = split_heldout(data)
@@ -702,9 +705,15 @@ def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = Non
         if best is not None:
             gain_named = cv_now**2 - best.cv_rmse**2
             gain_dd = (cv_now**2 - cv_dd**2) if cv_dd is not None else 0.0
+            q = len(LIBRARY[best.name].params)
+            gain_dd_q = gain_dd
+            if cv_dd is not None and len(terms) > q:
+                cv_q = cv_rmse(train, geometry, current.template.with_effect(DATA_DRIVEN, terms[:q]), groups,
+                               initial=init, noise=noise)
+                gain_dd_q = cv_now**2 - cv_q**2
             if best.cv_rmse > cv_now * (1 - min_gain):
                 reason = f"{best.name} is significant but does not lower the held-out error enough"
-            elif gain_dd > 0 and gain_named < claim_fraction * gain_dd:
+            elif gain_dd > 0 and (gain_named < claim_fraction * gain_dd_q or gain_named < support_fraction * gain_dd):
                 reason = (f"{best.name} explains only {100 * gain_named / gain_dd:.0f} % of what a generic correction "
                           "explains: no named effect is claimed")
             else:
@@ -733,10 +742,15 @@ def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = Non
                       "p_holm": evidence.p_holm if evidence else None})
         if decision == DATA_DRIVEN:
             break
-    for s in steps[-1].scores if steps else ():
-        if s.name not in rejected and s.name not in {a["name"] for a in added}:
-            rejected[s.name] = (f"not significant (score test p = {s.p_holm:.2g} after Holm correction)"
-                                if s.p_holm >= alpha else steps[-1].reason)
+    last = steps[-1] if steps else None
+    for s in last.scores if last else ():
+        if s.name in rejected or s.name in {a["name"] for a in added}:
+            continue
+        if s.p_holm >= alpha:
+            rejected[s.name] = f"not significant (score test p = {s.p_holm:.2g} after Holm correction)"
+        else:
+            rejected[s.name] = (f"significant (p = {s.p_holm:.2g}) but not justified: cross-validated RMSE "
+                                f"{last.cv_rmse_current:.3g} N now, {s.cv_rmse:.3g} N with it")
     physical = not any(a["name"] == DATA_DRIVEN for a in added)
     baseline = with_jackknife_errors(baseline, train, geometry, groups)
     final = with_jackknife_errors(current, train, geometry, groups) if added else baseline
