@@ -6,7 +6,9 @@ import importlib.util
 from contextlib import asynccontextmanager
 from pathlib import Path
 
+import plotly
 from fastapi import FastAPI
+from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 
 from .errors import COMMON_RESPONSES, install_error_handlers
@@ -25,6 +27,11 @@ def _static_dir() -> Path:
 
 
 STATIC_DIR = _static_dir()
+PLOTLY_JS = Path(plotly.__file__).parent / "package_data" / "plotly.min.js"
+CSP = ("default-src 'self'; img-src 'self' data: blob:; style-src 'self' 'unsafe-inline'; "
+       "frame-ancestors 'none'; base-uri 'self'; form-action 'self'")
+"""Content-Security-Policy: nothing but this origin; no inline script. Plotly sets element styles
+and exports images through data:/blob: URLs, hence style-src 'unsafe-inline' and img-src data: blob:."""
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -55,6 +62,22 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     for module in (forces, rapid, detailed, identified, presets, designs, data):
         application.include_router(module.router, responses=COMMON_RESPONSES)
+
+    @application.get("/vendor/plotly.min.js", include_in_schema=False)
+    async def plotly_js() -> FileResponse:
+        # served from the installed plotly package: no request leaves the machine
+        return FileResponse(PLOTLY_JS, media_type="text/javascript",
+                            headers={"Cache-Control": "public, max-age=604800"})
+
+    @application.middleware("http")
+    async def security_headers(request, call_next):
+        response = await call_next(request)
+        if request.url.path not in ("/docs", "/redoc"):  # Swagger UI loads its own assets
+            response.headers.setdefault("Content-Security-Policy", CSP)
+        response.headers.setdefault("X-Content-Type-Options", "nosniff")
+        response.headers.setdefault("Referrer-Policy", "no-referrer")
+        return response
+
     application.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="static")
     return application
 

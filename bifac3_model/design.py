@@ -236,9 +236,9 @@ def rapid_design(req: RapidRequirements, n_grid: int = 121) -> RapidDesign:
     p, x_max = req.supply_pressure, req.max_reduced_length
     r_scale = np.sqrt(max(req.tensile_force, req.compressive_force) / (np.pi * p))
     # the grid is not clipped to the envelope, so that an infeasible envelope can be reported
-    r_lo, r_hi = r_scale / 30, 30 * r_scale
+    r_lo, r_hi = r_scale / 20, 20 * r_scale
     Lf_lo = req.stroke / (x_max - TWO_OVER_PI)  # shorter fibres cannot give the stroke with F > 0
-    Lf_hi = max(50 * Lf_lo, 60 * r_hi)
+    Lf_hi = max(30 * Lf_lo, 5 * r_hi)
     r_grid = np.geomspace(r_lo, r_hi, n_grid)
     Lf_grid = np.geomspace(Lf_lo * 1.000001, Lf_hi, n_grid)
     R, LF = np.meshgrid(r_grid, Lf_grid, indexing="ij")

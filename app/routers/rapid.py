@@ -37,11 +37,16 @@ def size(body: RapidSizeIn) -> RapidSizeOut:
     ruled = {k: (v if v > -1e8 else -1e8) for k, v in d.ruled_out_by.items()}
     return RapidSizeOut(r=d.r_grid.tolist(), L_f=d.L_f_grid.tolist(), feasible=d.feasible.tolist(),
                         recommendation=point_out(d.recommended) if d.recommended else None,
-                        ruled_out_by=ruled, message=explain(d), curves=curves_out(d.curves))
+                        ruled_out_by=ruled, message=explain(d), curves=curves_out(_family(d.curves["delta"][0])))
 
 
 @router.post("/evaluate", response_model=RapidEvaluateOut, summary="Evaluate a chosen (r, L_f)")
 def evaluate(body: RapidEvaluateIn) -> RapidEvaluateOut:
     """Margins and figure 10 curves of any (r, L_f), e.g. a point the user clicked in the region."""
     p = rapid_point(body.requirements.build(), body.r, body.L_f)
-    return RapidEvaluateOut(point=point_out(p), curves=curves_out(figure_10_curves([p.delta])))
+    return RapidEvaluateOut(point=point_out(p), curves=curves_out(_family(p.delta)))
+
+
+def _family(delta: float) -> dict:
+    """Figure 10 curves: the design's delta first, then the paper's family for comparison."""
+    return figure_10_curves([delta] + [d for d in (0.5, 1.0, 2.0) if abs(d - delta) > 1e-3])

@@ -73,7 +73,7 @@ def test_rapid_size_recommendation_verified_with_the_model(client, criterion):
     assert rec["outer_diameter"] <= 0.2 and rec["L_max"] <= 0.3
     assert all(m >= 0 for m in rec["margins"].values())
     assert len(out["feasible"]) == len(out["r"]) and len(out["feasible"][0]) == len(out["L_f"])
-    assert_allclose(out["curves"]["delta"], [rec["delta"]])
+    assert_allclose(out["curves"]["delta"][0], rec["delta"])  # the design first, then the family
 
 
 def test_rapid_infeasible_says_why(client):

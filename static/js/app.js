@@ -1,0 +1,597 @@
+// The design explorer: forms -> REST API -> plots. The whole state lives in the URL hash.
+import * as api from "./api.js";
+import * as plots from "./plots.js";
+import { fmt, fromSI, getPressureUnit, loadUnits, setPressureUnit, toSI } from "./units.js";
+
+const $ = (id) => document.getElementById(id);
+const TABS = ["rapid", "detailed", "identified", "data", "designs"];
+const state = {
+  tab: "rapid", unit: "kPa", chosen: null, effects: [], datasetId: "", overlays: [],
+  rapid: null, detailed: null, identified: null, load: null,
+};
+const timing = { lastInputAt: 0, lastRender: {} };
+window.bifac3 = { state, timing };  // for the end-to-end tests and the curious
+
+// --- forms <-> SI values --------------------------------------------------------------------
+
+function readForm(formId) {
+  const out = {};
+  for (const el of $(formId).querySelectorAll("input, select")) {
+    const q = el.dataset.quantity;
+    if (el.tagName === "SELECT" || !q) {
+      out[el.name] = el.type === "number" ? (el.value === "" ? null : Number(el.value)) : el.value;
+    } else if (q === "pressure-list") {
+      out[el.name] = el.value.split(/[,; ]+/).filter(Boolean).map((v) => toSI(Number(v), "pressure"));
+    } else {
+      out[el.name] = el.value === "" ? null : toSI(Number(el.value), q, el.dataset.unit);
+    }
+  }
+  return out;
+}
+
+function writeForm(formId, values) {
+  if (!values) return;
+  for (const el of $(formId).querySelectorAll("input, select")) {
+    if (!(el.name in values)) continue;
+    const v = values[el.name];
+    const q = el.dataset.quantity;
+    if (el.tagName === "SELECT" || !q) el.value = v === null ? "" : v;
+    else if (q === "pressure-list") el.value = v.map((p) => fmt(fromSI(p, "pressure"), 4)).join(", ");
+    else el.value = v === null ? "" : fmt(fromSI(v, q, el.dataset.unit), 6);
+  }
+}
+
+function clearErrors(formId) {
+  for (const e of $(formId).querySelectorAll(".error")) e.textContent = "";
+  for (const e of $(formId).querySelectorAll("[aria-invalid]")) e.removeAttribute("aria-invalid");
+}
+
+// Put each server message next to the field it concerns (by its location, or the `field` it names).
+function showErrors(formId, prefix, err, fallback) {
+  const fields = [...$(formId).querySelectorAll("input, select")].map((el) => el.name);
+  let placed = false;
+  for (const d of err.detail || []) {
+    // the library's messages start with the `argument` they concern; then the location path
+    const names = [...[...String(d.msg).matchAll(/`([a-zA-Z_]+)`/g)].map((m) => m[1]),
+                   ...(d.loc || []).map(String).reverse()];
+    const field = names.find((n) => fields.includes(n));
+    if (field) {
+      const el = $(`${prefix}-${field}`);
+      $(`err-${prefix}-${field}`).textContent = d.msg.replace(/^Value error, /, "");
+      el.setAttribute("aria-invalid", "true");
+      placed = true;
+    }
+  }
+  if (!placed && fallback) fallback.textContent = err.message;
+}
+
+function status(text) { $("status").textContent = text; }
+
+// --- URL state ------------------------------------------------------------------------------
+
+function saveUrl() {
+  const s = JSON.stringify(state);
+  history.replaceState(null, "", `#${encodeURIComponent(s)}`);
+}
+
+function loadUrl() {
+  if (!location.hash || location.hash.length < 3) return false;
+  try {
+    Object.assign(state, JSON.parse(decodeURIComponent(location.hash.slice(1))));
+    return true;
+  } catch {
+    status("The link could not be read; starting from the defaults.");
+    return false;
+  }
+}
+
+// --- stage 1: rapid design ------------------------------------------------------------------
+
+function rapidBody() {
+  const v = readForm("rapid-form");
+  return { tensile_force: v.tensile_force ?? 0, stroke: v.stroke, compressive_force: v.compressive_force ?? 0,
+           compression_mode: v.compression_mode, supply_pressure: v.supply_pressure,
+           max_outer_diameter: v.max_outer_diameter, max_length: v.max_length,
+           max_reduced_length: v.max_reduced_length, criterion: v.criterion };
+}
+
+function showPoint(p) {
+  const rows = [
+    ["connection radius r", `${fmt(p.r * 1e3)} mm`], ["fibre length L_f", `${fmt(p.L_f * 1e3)} mm`],
+    ["slimness δ", fmt(p.delta, 3)], ["working length", `${fmt(p.L_min * 1e3)} – ${fmt(p.L_max * 1e3)} mm`],
+    ["outer diameter", `${fmt(p.outer_diameter * 1e3)} mm`], ["smallest tensile force", `${fmt(p.tensile_force)} N`],
+    ["smallest compressive force", `${fmt(p.compressive_force)} N`],
+  ];
+  for (const [k, m] of Object.entries(p.margins)) {
+    rows.push([`margin: ${k.replace(/_/g, " ")}`, `${m >= 0 ? "met" : "NOT met"}, ${(m * 100).toFixed(1)} %`]);
+  }
+  $("rapid-point").innerHTML = "";
+  const table = document.createElement("table");
+  table.className = "table";
+  table.id = "rapid-margins";
+  for (const [k, v] of rows) {
+    const tr = table.insertRow();
+    tr.insertCell().textContent = k;
+    tr.insertCell().textContent = v;
+  }
+  $("rapid-point").appendChild(table);
+}
+
+let rapidOut = null;
+async function updateRapid() {
+  clearErrors("rapid-form");
+  $("rapid-message").textContent = "";
+  state.rapid = readForm("rapid-form");
+  saveUrl();
+  try {
+    rapidOut = await api.post("api/v1/rapid/size", { ...rapidBody(), n_grid: 81 });
+  } catch (err) {
+    showErrors("rapid-form", "rapid", err, $("rapid-message"));
+    return;
+  }
+  $("rapid-message").textContent = rapidOut.message;
+  let point = rapidOut.recommendation;
+  if (state.chosen) {
+    try {
+      const ev = await api.post("api/v1/rapid/evaluate", { requirements: rapidBody(), ...state.chosen });
+      point = ev.point;
+      rapidOut.curves = ev.curves;
+    } catch (err) {
+      state.chosen = null;
+      $("rapid-message").textContent += ` (the chosen point was dropped: ${err.message})`;
+    }
+  }
+  if (point) showPoint(point); else $("rapid-point").innerHTML = "";
+  await plots.rapidRegion("plot-rapid-region", rapidOut, state.chosen);
+  await plots.figure10("plot-rapid-curves", withFamily(rapidOut.curves));
+  timing.lastRender.rapid = performance.now();
+  bindRegionClick();
+}
+
+function withFamily(c) { return c; }
+
+function bindRegionClick() {
+  const el = $("plot-rapid-region");
+  if (el.dataset.bound) return;
+  el.dataset.bound = "1";
+  el.on("plotly_click", (ev) => {
+    const pt = ev.points[0];
+    state.chosen = { r: pt.x / 1e3, L_f: pt.y / 1e3 };
+    updateRapid();
+  });
+}
+
+// --- stage 2: detailed design ---------------------------------------------------------------
+
+function detailedBody(values = readForm("detailed-form")) {
+  const { pressures, ...geometry } = values;
+  return { geometry, pressures };
+}
+
+async function updateDetailed() {
+  clearErrors("detailed-form");
+  $("detailed-summary").textContent = "";
+  state.detailed = readForm("detailed-form");
+  saveUrl();
+  let out;
+  try {
+    out = await api.post("api/v1/detailed/characteristics", detailedBody());
+  } catch (err) {
+    showErrors("detailed-form", "detailed", err, $("detailed-summary"));
+    return;
+  }
+  $("detailed-summary").innerHTML = "";
+  const t = document.createElement("table");
+  t.className = "table";
+  t.id = "detailed-table";
+  for (const [k, v] of [
+    ["tensile stroke (ideal model)", `${fmt(out.stroke * 1e3)} mm`],
+    ["tensile stroke (rapid estimate)", `${fmt(out.rapid_stroke * 1e3)} mm`],
+    ["stroke lost to Δr = r_e − r_c", `${fmt(out.stroke_loss * 1e3)} mm`],
+    ["largest tensile force", `${fmt(out.force_range.max_tensile)} N`],
+    ["largest compressive force", `${fmt(out.force_range.max_compressive)} N`],
+  ]) { const tr = t.insertRow(); tr.insertCell().textContent = k; tr.insertCell().textContent = v; }
+  $("detailed-summary").appendChild(t);
+  const ul = $("detailed-warnings");
+  ul.innerHTML = "";
+  const byCode = {};
+  for (const [mode, list] of Object.entries(out.curves)) {
+    for (const c of list) {
+      for (const w of c.warnings) {
+        const entry = byCode[w.code] || (byCode[w.code] = { message: w.message, where: [] });
+        entry.where.push(`${mode.replace("_", " ")} at ${fmt(fromSI(c.pressure, "pressure"), 3)} ${getPressureUnit()}, `
+          + `${w.count} of ${c.L.length} points up to L = ${fmt(c.L[Math.max(...w.indices)] * 1e3)} mm`);
+      }
+    }
+  }
+  for (const [code, e] of Object.entries(byCode)) {
+    const li = document.createElement("li");
+    li.textContent = `⚠ ${code}: ${e.message}. Concerns: ${e.where.join("; ")}.`;
+    ul.appendChild(li);
+  }
+  const overlays = [];
+  for (const o of state.overlays) {
+    try {
+      const d = await api.get(`api/v1/designs/${o.id}`);
+      if (d.content.detailed) overlays.push({ name: d.name, out: await api.post("api/v1/detailed/characteristics", d.content.detailed) });
+    } catch { /* a deleted design simply drops out of the overlay */ }
+  }
+  await plots.detailedCurves("plot-detailed-curves", out, overlays);
+  await plots.detailedLoss("plot-detailed-loss", out);
+  await plots.bifac2("plot-detailed-bifac2", out);
+  timing.lastRender.detailed = performance.now();
+}
+
+// --- stage 3: identified evaluation ---------------------------------------------------------
+
+function actuator() {
+  const v = readForm("identified-form");
+  const g = detailedBody().geometry;
+  return { preset: "prototype", geometry: g, identified: { k: v.k, c_m: v.c_m, c_e: v.c_e, c_c: v.c_c },
+           effects: state.effects };
+}
+
+async function updateIdentified() {
+  clearErrors("identified-form");
+  state.identified = readForm("identified-form");
+  saveUrl();
+  $("identified-effects").textContent = state.effects.length
+    ? `Augmented model: ${state.effects.map((e) => e.name).join(", ")} (from the measured-data loop).` : "";
+  const v = state.identified;
+  try {
+    const curves = await api.post("api/v1/identified/characteristics", { ...actuator(), pressures: v.pressures });
+    await plots.identifiedCurves("plot-identified-curves", curves);
+    const L = v.step_x * Math.min(actuator().geometry.L_fe, actuator().geometry.L_fc);
+    const responses = {};
+    await Promise.all(["tension", "compression_a", "compression_b"].map(async (mode) => {
+      responses[mode] = await api.post("api/v1/identified/step", { ...actuator(), mode, supply_pressure: v.step_pressure,
+                                                                    L, n_samples: 601 });
+    }));
+    await plots.stepResponses("plot-identified-step", responses);
+    const t = $("identified-t99");
+    t.innerHTML = "<tr><th>mode</th><th>t99 [ms]</th><th>final force [N]</th></tr>";
+    for (const [mode, r] of Object.entries(responses)) {
+      const tr = t.insertRow();
+      tr.insertCell().textContent = mode.replace("_", " ");
+      tr.insertCell().textContent = fmt(r.t99 * 1e3, 3);
+      tr.insertCell().textContent = fmt(r.F_final, 4);
+    }
+    timing.lastRender.identified = performance.now();
+  } catch (err) {
+    showErrors("identified-form", "identified", err, $("identified-effects"));
+  }
+}
+
+async function runLoad() {
+  clearErrors("load-form");
+  state.load = readForm("load-form");
+  saveUrl();
+  const v = state.load;
+  const ports = { tension: ["i", "e"], compression_a: ["c", "i"], compression_b: ["c", "i", "e"] }[v.mode];
+  const supply_pressures = Object.fromEntries(ports.map((p) => [p, { type: "step", final: v.pressure, time: 0.01 }]));
+  try {
+    const sim = await api.post("api/v1/identified/simulate", {
+      ...actuator(), load: { mass: v.mass, stiffness: v.stiffness, damping: v.damping,
+                             external_force: { type: "constant", value: v.force } },
+      supply_pressures, duration: v.duration, L0: v.L0, n_samples: 601 });
+    await plots.loadSimulation("plot-identified-load", sim);
+    const ul = $("load-warnings");
+    ul.innerHTML = "";
+    for (const w of sim.warnings) {
+      const li = document.createElement("li");
+      li.textContent = `⚠ ${w.code}: ${w.message}`;
+      ul.appendChild(li);
+    }
+  } catch (err) {
+    showErrors("load-form", "load", err, $("load-warnings"));
+  }
+}
+
+// --- measured data --------------------------------------------------------------------------
+
+async function refreshDatasets() {
+  const sel = $("dataset-select");
+  const list = await api.get("api/v1/datasets");
+  sel.innerHTML = '<option value="">(none)</option>';
+  for (const d of list) {
+    const o = document.createElement("option");
+    o.value = d.id;
+    o.textContent = `${d.name} (${d.n_samples} samples)`;
+    sel.appendChild(o);
+  }
+  sel.value = state.datasetId || "";
+}
+
+async function uploadFile(file) {
+  $("data-error").textContent = "";
+  const text = await file.text();
+  try {
+    const d = await api.postText(`api/v1/datasets?name=${encodeURIComponent(file.name)}`, text);
+    state.datasetId = d.id;
+    await refreshDatasets();
+    status(`Stored ${d.name}: ${d.n_samples} samples, ${d.sweeps} sweeps.`);
+    await runLoop();
+  } catch (err) {
+    $("data-error").textContent = `${file.name}: ${err.message}`;
+  }
+}
+
+let lastReport = null;
+async function runLoop() {
+  $("data-error").textContent = "";
+  state.datasetId = $("dataset-select").value;
+  saveUrl();
+  if (!state.datasetId) { $("data-error").textContent = "Choose a CSV file or a stored dataset first."; return; }
+  $("data-busy").hidden = false;
+  $("run-loop").disabled = true;
+  try {
+    lastReport = await api.post("api/v1/identified/loop", { geometry: detailedBody().geometry, dataset_id: state.datasetId });
+    showReport(lastReport);
+  } catch (err) {
+    $("data-error").textContent = err.message;
+  } finally {
+    $("data-busy").hidden = true;
+    $("run-loop").disabled = false;
+  }
+}
+
+function showReport(rep) {
+  const box = $("loop-report");
+  box.innerHTML = "";
+  const p = document.createElement("p");
+  p.className = "conclusion";
+  p.textContent = rep.conclusion;
+  box.appendChild(p);
+  const t = document.createElement("table");
+  t.className = "table";
+  t.id = "loop-metrics";
+  t.innerHTML = "<tr><th>data</th><th>model</th><th>RMSE [N]</th><th>MAE [N]</th><th>max [N]</th><th>RMSE [% of range]</th></tr>";
+  for (const [label, key] of [["training", "train"], ["held-out", "heldout"]]) {
+    for (const when of ["before", "after"]) {
+      const m = rep[key][when];
+      const tr = t.insertRow();
+      for (const v of [label, when === "before" ? "baseline" : "final", fmt(m.rmse, 3), fmt(m.mae, 3), fmt(m.max_error, 3),
+                       fmt(m.rmse_percent, 3)]) tr.insertCell().textContent = v;
+    }
+  }
+  box.appendChild(t);
+  const h = document.createElement("h3");
+  h.textContent = "Effects added";
+  box.appendChild(h);
+  const ul = document.createElement("ul");
+  ul.id = "loop-effects";
+  for (const e of rep.effects) {
+    const li = document.createElement("li");
+    li.textContent = `${e.name} (${e.kind}): ` + Object.entries(e.params).map(([k, v]) => `${k} = ${fmt(v)} ± ${fmt(e.stderr[k], 2)}`).join(", ")
+      + (e.evidence.reason ? ` — ${e.evidence.reason}` : "");
+    ul.appendChild(li);
+  }
+  if (!rep.effects.length) ul.innerHTML = "<li>none</li>";
+  box.appendChild(ul);
+  const h2 = document.createElement("h3");
+  h2.textContent = "Considered and rejected";
+  box.appendChild(h2);
+  const ul2 = document.createElement("ul");
+  ul2.id = "loop-rejected";
+  for (const [k, v] of Object.entries(rep.rejected)) {
+    const li = document.createElement("li");
+    li.textContent = `${k}: ${v}`;
+    ul2.appendChild(li);
+  }
+  box.appendChild(ul2);
+  plots.showFigure("plot-loop-measured", rep.figures.measured_vs_model);
+  plots.showFigure("plot-loop-residuals", rep.figures.residuals);
+  plots.showFigure("plot-loop-diagnostics", rep.figures.diagnostics);
+  $("use-model").hidden = false;
+  const a = $("report-json");
+  const { figures, ...rest } = rep;
+  a.href = URL.createObjectURL(new Blob([JSON.stringify(rest, null, 2)], { type: "application/json" }));
+  a.hidden = false;
+}
+
+// --- designs --------------------------------------------------------------------------------
+
+function designContent() {
+  return {
+    rapid: rapidBody(), chosen_point: state.chosen || undefined, detailed: detailedBody(),
+    identified: actuator(), results: { state }, notes: "",
+  };
+}
+
+async function refreshDesigns() {
+  const body = $("design-list").tBodies[0];
+  body.innerHTML = "";
+  for (const d of await api.get("api/v1/designs")) {
+    const tr = body.insertRow();
+    tr.insertCell().textContent = d.name;
+    tr.insertCell().textContent = new Date(d.updated_at).toLocaleString();
+    const cb = document.createElement("input");
+    cb.type = "checkbox";
+    cb.checked = state.overlays.some((o) => o.id === d.id);
+    cb.setAttribute("aria-label", `Overlay ${d.name} on the detailed design plot`);
+    cb.addEventListener("change", () => {
+      state.overlays = cb.checked ? [...state.overlays, { id: d.id }] : state.overlays.filter((o) => o.id !== d.id);
+      saveUrl();
+      updateDetailed();
+    });
+    tr.insertCell().appendChild(cb);
+    const cell = tr.insertCell();
+    for (const [label, fn] of [["Open", () => openDesign(d.id)], ["Rename", () => renameDesign(d)],
+                               ["Export", () => exportDesign(d)], ["Delete", () => deleteDesign(d)]]) {
+      const b = document.createElement("button");
+      b.type = "button";
+      b.textContent = label;
+      b.setAttribute("aria-label", `${label} ${d.name}`);
+      b.addEventListener("click", fn);
+      cell.appendChild(b);
+    }
+  }
+}
+
+async function saveDesign() {
+  $("design-error").textContent = "";
+  try {
+    const d = await api.post("api/v1/designs", { name: $("design-name").value, content: designContent() });
+    status(`Saved “${d.name}”.`);
+    await refreshDesigns();
+  } catch (err) { $("design-error").textContent = err.message; }
+}
+
+async function openDesign(id) {
+  const d = await api.get(`api/v1/designs/${id}`);
+  const saved = d.content.results && d.content.results.state;
+  if (saved) Object.assign(state, saved);
+  applyState();
+  status(`Opened “${d.name}”.`);
+  await updateAll();
+}
+
+async function renameDesign(d) {
+  const name = prompt("New name", d.name);
+  if (!name) return;
+  const full = await api.get(`api/v1/designs/${d.id}`);
+  try {
+    await api.put(`api/v1/designs/${d.id}`, { name, content: full.content, version: full.version });
+  } catch (err) { $("design-error").textContent = err.message; }
+  await refreshDesigns();
+}
+
+async function deleteDesign(d) {
+  if (!confirm(`Delete “${d.name}”?`)) return;
+  await api.del(`api/v1/designs/${d.id}`);
+  state.overlays = state.overlays.filter((o) => o.id !== d.id);
+  await refreshDesigns();
+}
+
+async function exportDesign(d) {
+  const r = await fetch(`api/v1/designs/${d.id}/export`);
+  const a = document.createElement("a");
+  a.href = URL.createObjectURL(await r.blob());
+  a.download = `${d.name}.bifac3.json`;
+  a.click();
+}
+
+async function importDesign(file) {
+  $("design-error").textContent = "";
+  try {
+    await api.post("api/v1/designs/import", JSON.parse(await file.text()));
+    await refreshDesigns();
+  } catch (err) { $("design-error").textContent = `${file.name}: ${err.message}`; }
+}
+
+async function loadPreset() {
+  const p = await api.get("api/v1/presets/prototype");
+  writeForm("detailed-form", { ...p.geometry });
+  writeForm("identified-form", p.identified);
+  state.effects = [];
+  await updateAll();
+}
+
+// --- wiring ---------------------------------------------------------------------------------
+
+function selectTab(name) {
+  state.tab = name;
+  for (const t of TABS) {
+    $(`tab-${t}`).setAttribute("aria-selected", String(t === name));
+    $(`tab-${t}`).tabIndex = t === name ? 0 : -1;
+    $(`panel-${t}`).hidden = t !== name;
+  }
+  saveUrl();
+  window.dispatchEvent(new Event("resize"));
+}
+
+function debounce(fn, ms) {
+  let h;
+  return (...a) => { clearTimeout(h); h = setTimeout(() => fn(...a), ms); };
+}
+
+function applyState() {
+  $("pressure-unit").value = state.unit;
+  setPressureUnit(state.unit);
+  for (const el of document.querySelectorAll("[data-pressure-unit]")) el.textContent = `[${state.unit}]`;
+  writeForm("rapid-form", state.rapid);
+  writeForm("detailed-form", state.detailed);
+  writeForm("identified-form", state.identified);
+  writeForm("load-form", state.load);
+  selectTab(state.tab);
+}
+
+async function updateAll() {
+  await Promise.all([updateRapid(), updateDetailed(), updateIdentified()]);
+}
+
+async function main() {
+  await loadUnits();
+  const restored = loadUrl();
+  if (!restored) {
+    state.rapid = readForm("rapid-form");
+    state.detailed = readForm("detailed-form");
+    state.identified = readForm("identified-form");
+    state.load = readForm("load-form");
+  }
+  applyState();
+  for (const t of TABS) {
+    $(`tab-${t}`).addEventListener("click", () => selectTab(t));
+    $(`tab-${t}`).addEventListener("keydown", (e) => {
+      const i = TABS.indexOf(t);
+      if (e.key === "ArrowRight" || e.key === "ArrowLeft") {
+        const next = TABS[(i + (e.key === "ArrowRight" ? 1 : TABS.length - 1)) % TABS.length];
+        selectTab(next);
+        $(`tab-${next}`).focus();
+      }
+    });
+  }
+  const mark = () => { timing.lastInputAt = performance.now(); };
+  $("rapid-form").addEventListener("input", () => { mark(); debouncedRapid(); });
+  $("rapid-form").addEventListener("input", () => { state.chosen = null; }, { capture: true });
+  $("detailed-form").addEventListener("input", () => { mark(); debouncedDetailed(); });
+  $("identified-form").addEventListener("input", () => { mark(); debouncedIdentified(); });
+  $("load-run").addEventListener("click", runLoad);
+  $("pressure-unit").addEventListener("change", () => {
+    state.rapid = readForm("rapid-form"); state.detailed = readForm("detailed-form");
+    state.identified = readForm("identified-form"); state.load = readForm("load-form");
+    state.unit = $("pressure-unit").value;
+    applyState();
+    updateAll();
+  });
+  $("copy-link").addEventListener("click", async () => {
+    saveUrl();
+    try { await navigator.clipboard.writeText(location.href); status("Link copied."); }
+    catch { status(`Link: ${location.href}`); }
+  });
+  $("rapid-to-detailed").addEventListener("click", () => {
+    const p = state.chosen || (rapidOut && rapidOut.recommendation);
+    if (!p) return;
+    // prototype proportions for the radii the rapid stage does not fix (r_i = 0.913 r, r_c = 0.761 r)
+    writeForm("detailed-form", { r_e: p.r, r_i: 0.913 * p.r, r_c: 0.761 * p.r, L_fe: p.L_f, L_fc: p.L_f });
+    selectTab("detailed");
+    updateDetailed();
+  });
+  $("csv-file").addEventListener("change", (e) => e.target.files[0] && uploadFile(e.target.files[0]));
+  const dz = $("drop-zone");
+  dz.addEventListener("dragover", (e) => { e.preventDefault(); dz.classList.add("over"); });
+  dz.addEventListener("dragleave", () => dz.classList.remove("over"));
+  dz.addEventListener("drop", (e) => { e.preventDefault(); dz.classList.remove("over"); if (e.dataTransfer.files[0]) uploadFile(e.dataTransfer.files[0]); });
+  $("run-loop").addEventListener("click", runLoop);
+  $("use-model").addEventListener("click", () => {
+    if (!lastReport) return;
+    state.effects = lastReport.model.effects;
+    writeForm("identified-form", lastReport.model.identified);
+    selectTab("identified");
+    updateIdentified();
+  });
+  $("design-save").addEventListener("click", saveDesign);
+  $("load-preset").addEventListener("click", loadPreset);
+  $("design-import").addEventListener("change", (e) => e.target.files[0] && importDesign(e.target.files[0]));
+  plots.installTools();
+  await Promise.all([updateAll(), refreshDatasets(), refreshDesigns(), runLoad()]);
+  timing.firstPlotAt = performance.now();
+  status("Ready.");
+  document.body.dataset.ready = "1";
+}
+
+const debouncedRapid = debounce(updateRapid, 30);
+const debouncedDetailed = debounce(updateDetailed, 30);
+const debouncedIdentified = debounce(updateIdentified, 60);
+
+main().catch((err) => { status(`The dashboard could not start: ${err.message}`); });

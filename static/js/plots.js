@@ -1,0 +1,175 @@
+// Every dashboard figure is built here, once. Figures built by the server (the measured-data loop)
+// arrive as Plotly JSON and are only rendered (showFigure).
+import { fromSI, getPressureUnit, fmt } from "./units.js";
+
+const MODES = {
+  tension: { label: "tension", color: "#1f77b4", dash: "solid", symbol: "circle" },
+  compression_a: { label: "compression A", color: "#d62728", dash: "dash", symbol: "square" },
+  compression_b: { label: "compression B", color: "#2ca02c", dash: "dot", symbol: "diamond" },
+};
+const DASHES = ["solid", "dash", "dot", "dashdot", "longdash"];
+const CONFIG = { responsive: true, displaylogo: false, modeBarButtonsToRemove: ["sendDataToCloud"] };
+
+function layout(xTitle, yTitle, extra = {}) {
+  return {
+    template: "plotly_white", margin: { l: 65, r: 15, t: 30, b: 55 },
+    xaxis: { title: { text: xTitle }, zeroline: false }, yaxis: { title: { text: yTitle } },
+    legend: { orientation: "h", y: -0.25 }, hovermode: "closest", ...extra,
+  };
+}
+
+function render(id, data, lay) {
+  const el = document.getElementById(id);
+  return Plotly.react(el, data, lay, CONFIG);
+}
+
+export function rapidRegion(id, out, chosen) {
+  const r = out.r.map((v) => v * 1e3);
+  const Lf = out.L_f.map((v) => v * 1e3);
+  const z = out.L_f.map((_, j) => out.r.map((_, i) => (out.feasible[i][j] ? 1 : 0)));
+  const data = [{
+    type: "heatmap", x: r, y: Lf, z, name: "feasible", showscale: false, hoverongaps: false,
+    colorscale: [[0, "#f4f4f4"], [1, "#9ecae1"]], zmin: 0, zmax: 1,
+    hovertemplate: "r = %{x:.2f} mm<br>L_f = %{y:.2f} mm<br>%{z:feasible=1}<extra></extra>",
+  }];
+  if (out.recommendation) {
+    data.push({ type: "scatter", mode: "markers", name: "recommended", x: [out.recommendation.r * 1e3],
+                y: [out.recommendation.L_f * 1e3], marker: { symbol: "star", size: 16, color: "#e6550d" } });
+  }
+  if (chosen) {
+    data.push({ type: "scatter", mode: "markers", name: "chosen", x: [chosen.r * 1e3], y: [chosen.L_f * 1e3],
+                marker: { symbol: "x", size: 14, color: "#31a354", line: { width: 2 } } });
+  }
+  return render(id, data, layout("connection radius r [mm]", "fibre length L_f [mm]",
+                                 { xaxis: { type: "log", title: { text: "connection radius r [mm]" } },
+                                   yaxis: { type: "log", title: { text: "fibre length L_f [mm]" } } }));
+}
+
+export function figure10(id, curves) {
+  const data = [];
+  curves.delta.forEach((d, k) => {
+    for (const mode of ["tension", "compression_b"]) {
+      data.push({ type: "scatter", mode: "lines", x: curves.x, y: curves[mode][k],
+                  name: `${MODES[mode].label}, δ = ${fmt(d, 3)}`,
+                  line: { color: MODES[mode].color, dash: DASHES[k % DASHES.length], width: k === 0 ? 3 : 1.5 } });
+    }
+  });
+  data.push({ type: "scatter", mode: "lines", x: curves.x, y: curves.compression_a[0], name: "compression A (all δ)",
+              line: { color: MODES.compression_a.color, dash: "dash" } });
+  return render(id, data, layout("L / L_f [-]", "F / (p A) [-]", { yaxis: { title: { text: "F / (p A) [-]" },
+                                                                          range: [-2, 6] } }));
+}
+
+function modeCurves(out, nameSuffix = "", dash = null, opacity = 1) {
+  const data = [];
+  for (const [mode, list] of Object.entries(out.curves)) {
+    list.forEach((c, k) => {
+      data.push({ type: "scatter", mode: "lines+markers", x: c.L.map((v) => v * 1e3), y: c.F,
+                  name: `${MODES[mode].label}, ${fmt(fromSI(c.pressure, "pressure"), 3)} ${getPressureUnit()}${nameSuffix}`,
+                  line: { color: MODES[mode].color, dash: dash || DASHES[k % DASHES.length] }, opacity,
+                  marker: { symbol: MODES[mode].symbol, size: 4, maxdisplayed: 12 } });
+    });
+  }
+  return data;
+}
+
+export function detailedCurves(id, out, overlays = []) {
+  let data = modeCurves(out);
+  for (const o of overlays) data = data.concat(modeCurves(o.out, ` (${o.name})`, "dot", 0.6));
+  return render(id, data, layout("plate distance L [mm]", "force F [N] (tension > 0)"));
+}
+
+export function detailedLoss(id, out) {
+  const c = out.tension_comparison;
+  return render(id, [
+    { type: "scatter", mode: "lines", x: c.x, y: c.ideal, name: "ideal model (eq. 16)", line: { color: "#1f77b4" } },
+    { type: "scatter", mode: "lines", x: c.x, y: c.rapid, name: "rapid estimate (eq. 13)",
+      line: { color: "#555", dash: "dash" } },
+  ], layout("L / L_f [-]", "F / (p A) in tension [-]"));
+}
+
+export function bifac2(id, out) {
+  const b = out.bifac2;
+  const L = b.L.map((v) => v * 1e3);
+  const a = out.curves.compression_a[0];
+  return render(id, [
+    { type: "scatter", mode: "lines", x: L, y: b.tension, name: "tension (both)", line: { color: MODES.tension.color } },
+    { type: "scatter", mode: "lines", x: L, y: b.compression, name: "BiFAC2 compression",
+      line: { color: "#555", dash: "dot" } },
+    { type: "scatter", mode: "lines", x: a.L.map((v) => v * 1e3), y: a.F, name: "BiFAC3 compression A",
+      line: { color: MODES.compression_a.color, dash: "dash" } },
+  ], layout("plate distance L [mm]", "force F [N]"));
+}
+
+export function identifiedCurves(id, out) {
+  return render(id, modeCurves(out), layout("plate distance L [mm]", "force F [N] (tension > 0)"));
+}
+
+export function stepResponses(id, responses) {
+  const data = [];
+  const shapes = [];
+  for (const [mode, r] of Object.entries(responses)) {
+    const span = r.F_final - r.F_initial || 1;
+    data.push({ type: "scatter", mode: "lines", x: r.t.map((v) => v * 1e3), y: r.F.map((F) => (F - r.F_initial) / span),
+                name: `${MODES[mode].label}: t99 = ${fmt(r.t99 * 1e3, 3)} ms`,
+                line: { color: MODES[mode].color, dash: MODES[mode].dash } });
+    shapes.push({ type: "line", x0: r.t99 * 1e3, x1: r.t99 * 1e3, y0: 0, y1: 1.05, line: { color: MODES[mode].color, dash: "dot" } });
+  }
+  const tMax = 2.5 * Math.max(...Object.values(responses).map((r) => r.t99)) * 1e3;
+  return render(id, data, layout("time [ms]", "(F - F_0) / (F_final - F_0) [-]",
+                                 { shapes, xaxis: { title: { text: "time [ms]" }, range: [0, tMax] } }));
+}
+
+export function loadSimulation(id, sim) {
+  const t = sim.t;
+  return render(id, [
+    { type: "scatter", mode: "lines", x: t, y: sim.L.map((v) => v * 1e3), name: "plate distance L [mm]",
+      line: { color: "#1f77b4" } },
+    { type: "scatter", mode: "lines", x: t, y: sim.F, name: "actuator force F [N]", yaxis: "y2",
+      line: { color: "#d62728", dash: "dash" } },
+  ], layout("time [s]", "L [mm]", { yaxis2: { title: { text: "F [N]" }, overlaying: "y", side: "right" },
+                                    margin: { l: 65, r: 65, t: 30, b: 55 } }));
+}
+
+export function showFigure(id, fig) {
+  return Plotly.react(document.getElementById(id), fig.data, fig.layout, CONFIG);
+}
+
+// Export of every plot: PNG, SVG and the CSV of its curves.
+export function csvOfPlot(el) {
+  const rows = ["trace,x,y"];
+  for (const tr of el.data || []) {
+    if (tr.type === "heatmap") {
+      tr.y.forEach((y, j) => tr.x.forEach((x, i) => rows.push(`"${tr.name}",${x},${y},${tr.z[j][i]}`)));
+      rows[0] = "trace,x,y,z";
+      continue;
+    }
+    (tr.x || []).forEach((x, i) => rows.push(`"${String(tr.name).replace(/"/g, "'")}",${x},${tr.y[i]}`));
+  }
+  return rows.join("\n") + "\n";
+}
+
+export function installTools(root = document) {
+  for (const box of root.querySelectorAll(".plot-tools")) {
+    if (box.childElementCount) continue;
+    const id = box.dataset.plot;
+    for (const [label, kind] of [["PNG", "png"], ["SVG", "svg"], ["CSV", "csv"]]) {
+      const b = document.createElement("button");
+      b.type = "button";
+      b.textContent = `Export ${label}`;
+      b.setAttribute("aria-label", `Export ${label} of ${id.replace("plot-", "").replace(/-/g, " ")}`);
+      b.addEventListener("click", () => {
+        const el = document.getElementById(id);
+        if (kind === "csv") {
+          const a = document.createElement("a");
+          a.href = URL.createObjectURL(new Blob([csvOfPlot(el)], { type: "text/csv" }));
+          a.download = `${id}.csv`;
+          a.click();
+        } else {
+          Plotly.downloadImage(el, { format: kind, filename: id, width: 1000, height: 600 });
+        }
+      });
+      box.appendChild(b);
+    }
+  }
+}

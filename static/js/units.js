@@ -1,0 +1,27 @@
+// Engineering units on screen, SI in the API. The factors come from the server (GET /api/v1/units),
+// so the conversion table lives in one place (app/units.py).
+let TABLE = null;
+let pressureUnit = "kPa";
+
+export async function loadUnits() {
+  const r = await fetch("api/v1/units");
+  TABLE = await r.json();
+  return TABLE;
+}
+
+export function setPressureUnit(u) { pressureUnit = u; }
+export function getPressureUnit() { return pressureUnit; }
+
+export function factor(quantity, unit) {
+  if (quantity === "pressure" || quantity === "pressure-list") return TABLE.pressure[unit || pressureUnit];
+  return TABLE[quantity][unit];
+}
+
+export function toSI(value, quantity, unit) { return value * factor(quantity, unit); }
+export function fromSI(value, quantity, unit) { return value / factor(quantity, unit); }
+
+// Format a number for display with a sensible number of significant digits.
+export function fmt(v, digits = 4) {
+  if (v === null || v === undefined || !Number.isFinite(v)) return "–";
+  return Number(v.toPrecision(digits)).toString();
+}

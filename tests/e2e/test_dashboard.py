@@ -1,0 +1,167 @@
+"""A user's journey through every stage, in a real browser, checking the plots' data."""
+
+import re
+
+import bifac3_model as bm
+from bifac3_model.effects import Effect
+
+from .conftest import screenshot
+
+
+def wait_ready(page):
+    page.wait_for_selector("body[data-ready='1']", timeout=60_000)
+
+
+def traces(page, plot_id):
+    return page.evaluate(f"() => (document.getElementById('{plot_id}').data || []).map(t => ({{name: t.name, "
+                         f"type: t.type, n: (t.x || []).length, x: t.x, y: t.y}}))")
+
+
+def wait_render(page, key, since):
+    page.wait_for_function(f"() => (window.bifac3.timing.lastRender.{key} || 0) > {since}", timeout=30_000)
+
+
+def campaign_csv(effects=(), seed=1) -> str:
+    P = bm.PROTOTYPE
+    d, _ = bm.synthetic_campaign(P.geometry, P.identified, effects, seed=seed)
+    rows = zip(d.t, d.L * 1e3, d.p_c / 1e3, d.p_i / 1e3, d.p_e / 1e3, d.F, strict=True)
+    return "t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N\n" + "".join(",".join(repr(float(v)) for v in r) + "\n" for r in rows)
+
+
+def test_journey_through_every_stage(page, server, tmp_path):
+    page.goto(server + "/")
+    wait_ready(page)
+
+    # Stage 1: the recommendation appears and both plots carry their data.
+    assert "grid points meet every requirement" in page.inner_text("#rapid-message")
+    assert "connection radius r" in page.inner_text("#rapid-margins")
+    region = traces(page, "plot-rapid-region")
+    assert region[0]["type"] == "heatmap" and any(t["name"] == "recommended" for t in region)
+    curves = traces(page, "plot-rapid-curves")
+    names = [t["name"] for t in curves]
+    assert any(n.startswith("tension, δ = 4.03") for n in names) and "compression A (all δ)" in names
+    tension = next(t for t in curves if t["name"].startswith("tension, δ = 4.03"))
+    # eq. (13) crosses zero at L/L_f = 2/pi
+    cross = [x for x, y0, y1 in zip(tension["x"], tension["y"], tension["y"][1:]) if y0 < 0 <= y1]
+    assert cross and abs(cross[0] - 0.6366) < 0.01
+    screenshot(page, "1-rapid")
+
+    # Changing an input updates the plots without a reload.
+    t0 = page.evaluate("performance.now()")
+    page.fill("#rapid-tensile_force", "800")
+    wait_render(page, "rapid", t0)
+    assert "800 N" in page.inner_text("#rapid-margins")
+
+    # Stage 2: detailed design, three modes at two pressures, warnings next to the curves.
+    page.click("#tab-detailed")
+    detailed = traces(page, "plot-detailed-curves")
+    assert len(detailed) == 6 and all(t["n"] == 100 for t in detailed)
+    comp_a = next(t for t in detailed if t["name"].startswith("compression A, 75"))
+    assert abs(comp_a["y"][0] - (-3.14159 * 0.0601**2 * 75e3)) < 1.0  # F = -pi r_i^2 p
+    assert "phi_past_half_circle" in page.inner_text("#detailed-warnings")
+    assert "22.95 mm" in page.inner_text("#detailed-table")
+    assert len(traces(page, "plot-detailed-bifac2")) == 3
+    screenshot(page, "2-detailed")
+
+    # A server error appears next to the field, in words.
+    t0 = page.evaluate("performance.now()")
+    page.fill("#detailed-r_c", "70")
+    page.wait_for_function("() => document.getElementById('err-detailed-r_c').textContent.length > 0")
+    assert "must be smaller than `r_i`" in page.inner_text("#err-detailed-r_c")
+    page.fill("#detailed-r_c", "50.1")
+    wait_render(page, "detailed", t0)
+
+    # Stage 3: identified characteristics, step responses with t99 (Table 1), load simulation.
+    page.click("#tab-identified")
+    page.wait_for_function("() => document.getElementById('plot-identified-step').data")
+    steps = traces(page, "plot-identified-step")
+    assert len(steps) == 3
+    t99 = {re.sub(":.*", "", t["name"]): float(re.search(r"t99 = ([\d.]+)", t["name"]).group(1)) for t in steps}
+    assert abs(t99["tension"] - 56) < 2.8 and abs(t99["compression A"] - 42) < 2.1 and abs(t99["compression B"] - 57) < 2.9
+    assert len(traces(page, "plot-identified-curves")) == 9
+    page.wait_for_function("() => (document.getElementById('plot-identified-load').data || []).length == 2")
+    screenshot(page, "3-identified")
+
+    # Measured data: a bad CSV is explained in words; a good one runs the loop and shows the report.
+    page.click("#tab-data")
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_kg\n1,70,0,75,75,100\n")
+    page.set_input_files("#csv-file", str(bad))
+    page.wait_for_function("() => document.getElementById('data-error').textContent.length > 0")
+    assert "unknown unit 'kg'" in page.inner_text("#data-error")
+    good = tmp_path / "bench.csv"
+    good.write_text(campaign_csv([Effect("friction", (15.0,))]))
+    page.set_input_files("#csv-file", str(good))
+    page.wait_for_selector("#loop-effects li", timeout=60_000)
+    assert page.inner_text("#loop-effects").startswith("friction")
+    assert "held-out" in page.inner_text("#loop-metrics")
+    assert len(traces(page, "plot-loop-measured")) == 3 and traces(page, "plot-loop-residuals")
+    screenshot(page, "4-measured-data")
+    page.click("#use-model")
+    page.wait_for_function("() => document.getElementById('identified-effects').textContent.includes('friction')")
+
+    # Designs: save one, it survives a reload, and opening it restores the inputs.
+    page.click("#tab-designs")
+    page.fill("#design-name", "gripper")
+    page.click("#design-save")
+    page.wait_for_selector("#design-list td:text('gripper')")
+    page.reload()
+    wait_ready(page)
+    page.click("#tab-designs")
+    page.wait_for_selector("#design-list td:text('gripper')")
+    screenshot(page, "5-designs")
+    # the only console errors are the browser's notes of the 422 answers to the two bad inputs above
+    provoked = [e for e in page.console_errors if "status of 422" in e]
+    assert [e for e in page.console_errors if e not in provoked] == [] and 1 <= len(provoked) <= 3
+
+
+def test_copied_link_restores_the_state(page, server, browser):
+    page.goto(server + "/")
+    wait_ready(page)
+    page.select_option("#pressure-unit", "bar")
+    page.fill("#rapid-stroke", "22")
+    page.click("#tab-detailed")
+    page.fill("#detailed-pressures", "1.5, 3")
+    page.wait_for_timeout(300)
+    url = page.url
+    other = browser.new_page()
+    other.goto(url)
+    other.wait_for_selector("body[data-ready='1']", timeout=60_000)
+    assert other.input_value("#rapid-stroke") == "22"
+    assert other.input_value("#pressure-unit") == "bar"
+    assert other.get_attribute("#tab-detailed", "aria-selected") == "true"
+    names = [t["name"] for t in traces(other, "plot-detailed-curves")]
+    assert "tension, 1.5 bar" in names and "tension, 3 bar" in names
+    other.close()
+
+
+def test_keyboard_labels_and_no_external_requests(page, server):
+    external = []
+    page.on("request", lambda r: external.append(r.url) if not r.url.startswith(server) else None)
+    page.goto(server + "/")
+    wait_ready(page)
+    unlabeled = page.evaluate("""() => [...document.querySelectorAll('input, select')]
+        .filter(el => !(el.labels && el.labels.length) && !el.getAttribute('aria-label')).map(el => el.id)""")
+    assert unlabeled == []
+    page.focus("#tab-rapid")
+    page.keyboard.press("ArrowRight")
+    assert page.evaluate("document.activeElement.id") == "tab-detailed"
+    assert page.get_attribute("#panel-detailed", "hidden") is None
+    assert external == []
+    r = page.request.get(server + "/vendor/plotly.min.js")
+    assert r.ok and "max-age" in r.headers["cache-control"]
+    assert "default-src 'self'" in page.request.get(server + "/").headers["content-security-policy"]
+    assert page.console_errors == []
+
+
+def test_plot_exports(page, server):
+    page.goto(server + "/")
+    wait_ready(page)
+    with page.expect_download() as dl:
+        page.click("[data-plot='plot-rapid-curves'] button:text('Export CSV')")
+    text = open(dl.value.path()).read()
+    assert text.startswith("trace,x,y") and "tension, δ = 4.03" in text
+    with page.expect_download() as dl:
+        page.click("[data-plot='plot-rapid-curves'] button:text('Export SVG')")
+    assert dl.value.suggested_filename.endswith(".svg")
+    assert page.console_errors == []
