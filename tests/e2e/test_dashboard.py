@@ -42,7 +42,7 @@ def test_journey_through_every_stage(page, server, tmp_path):
     assert any(n.startswith("tension, δ = 4.03") for n in names) and "compression A (all δ)" in names
     tension = next(t for t in curves if t["name"].startswith("tension, δ = 4.03"))
     # eq. (13) crosses zero at L/L_f = 2/pi
-    cross = [x for x, y0, y1 in zip(tension["x"], tension["y"], tension["y"][1:]) if y0 < 0 <= y1]
+    cross = [x for x, y0, y1 in zip(tension["x"], tension["y"], tension["y"][1:], strict=False) if y0 < 0 <= y1]
     assert cross and abs(cross[0] - 0.6366) < 0.01
     screenshot(page, "1-rapid")
 
