@@ -65,7 +65,8 @@ def main() -> None:
                     t0 = page.evaluate("performance.now()")
                     page.fill("#detailed-r_c", f"{49.0 + 0.1 * ((k * 3 + j) % 10):.1f}")
                     page.wait_for_function(f"() => (window.bifac3.timing.lastRender.detailed || 0) > {t0}")
-                    update.append(page.evaluate("window.bifac3.timing.lastRender.detailed - window.bifac3.timing.lastInputAt"))
+                    update.append(page.evaluate(
+                        "window.bifac3.timing.lastRender.detailed - window.bifac3.timing.lastInputAt"))
                 page.close()
             b.close()
     finally:
@@ -76,8 +77,9 @@ def main() -> None:
         return f"median {statistics.median(v):.0f} ms, p90 {sorted(v)[int(0.9 * len(v))]:.0f} ms"
 
     print(f"first rendered plot after load: {stats(first)} (target < 1500 ms)")
+    ratio = statistics.median(update) / statistics.median(server)
     print(f"input change -> updated characteristics plot: {stats(update)} (target < 150 ms), of which the "
-          f"request alone (baseline, same run): {stats(server)}; ratio {statistics.median(update) / statistics.median(server):.1f}x")
+          f"request alone (baseline, same run): {stats(server)}; ratio {ratio:.1f}x")
 
 
 if __name__ == "__main__":
