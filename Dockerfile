@@ -1,4 +1,5 @@
 # syntax=docker/dockerfile:1
+# Build stage: install the project and its dependencies into /install.
 FROM python:3.11-slim AS build
 WORKDIR /src
 COPY pyproject.toml README.md ./
@@ -7,13 +8,17 @@ COPY app ./app
 COPY static ./static
 RUN pip install --no-cache-dir --prefix=/install .
 
+# Runtime stage: only the installed packages, a non-root user, the database on a volume.
 FROM python:3.11-slim
-RUN useradd --create-home --uid 10001 bifac3 && mkdir -p /data && chown bifac3 /data
+RUN useradd --create-home --uid 10001 bifac3 && mkdir -p /data && chown 10001:10001 /data
 COPY --from=build /install /usr/local
-WORKDIR /app
-USER bifac3
-ENV BIFAC3_DATABASE=/data/bifac3.sqlite3
+ENV BIFAC3_DATABASE=/data/bifac3.sqlite3 \
+    FORWARDED_ALLOW_IPS=127.0.0.1 \
+    PYTHONUNBUFFERED=1
 VOLUME ["/data"]
+WORKDIR /home/bifac3
+USER 10001
 EXPOSE 8000
-HEALTHCHECK --interval=30s --timeout=3s CMD ["python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/api/v1/health')"]
+HEALTHCHECK --interval=30s --timeout=3s --start-period=10s \
+    CMD ["python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/api/v1/health', timeout=2)"]
 CMD ["uvicorn", "app.main:app", "--host", "0.0.0.0", "--port", "8000", "--workers", "2", "--proxy-headers"]

@@ -28,6 +28,7 @@ COMMON_RESPONSES = {
     400: {"model": ErrorResponse, "description": "The body is not valid JSON"},
     413: {"model": ErrorResponse, "description": "The body is too large"},
     422: {"model": ErrorResponse, "description": "A field is missing, of the wrong type or physically impossible"},
+    503: {"model": ErrorResponse, "description": "Busy with other expensive requests: retry after Retry-After"},
 }
 """Error answers every endpoint can give, documented once."""
 

@@ -8,10 +8,12 @@ from pathlib import Path
 
 import plotly
 from fastapi import FastAPI
+from fastapi.middleware.cors import CORSMiddleware
 from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 
 from .errors import COMMON_RESPONSES, install_error_handlers
+from .limits import BodyLimit
 from .routers import data, designs, detailed, forces, identified, presets, rapid
 from .settings import Settings, get_settings
 from .store import Store
@@ -55,6 +57,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     application.state.store = store
     install_error_handlers(application)
+    application.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
+    if settings.cors_origins:
+        application.add_middleware(CORSMiddleware, allow_origins=settings.cors_origins, allow_methods=["*"],
+                                   allow_headers=["*"])
 
     @application.get("/api/v1/health", tags=["service"])
     async def health() -> dict[str, str]:

@@ -15,6 +15,12 @@ class Settings(BaseSettings):
     """SQLite file path, or a database URL (``sqlite:///...``, ``postgresql://...``)."""
     root_path: str = ""
     """Path prefix when served behind a reverse proxy."""
+    cors_origins: list[str] = []
+    """Origins allowed to call the API from a browser (none by default: same origin only)."""
+    max_body_bytes: int = 16_000_000
+    """Largest request body [bytes]; larger ones get 413."""
+    max_heavy_requests: int = 2
+    """Fits, loops and simulations running at once per worker; more get 503 with Retry-After."""
 
 
 @lru_cache

@@ -1,18 +1,39 @@
 #!/usr/bin/env bash
 # Installs what the test suite needs and runs it: the README's test command.
-# Debian's chromium drives the dashboard's end-to-end tests (Playwright never downloads a browser);
-# PostgreSQL, when it can be installed, runs the store's tests against a real server.
+#  - Debian's chromium drives the dashboard's end-to-end tests (Playwright never downloads a browser);
+#  - wrk drives the short load test;
+#  - PostgreSQL, when it can be installed, runs the store's tests against a real server
+#    (a throwaway cluster on a private port, removed afterwards); SQLite otherwise.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-if ! command -v chromium >/dev/null 2>&1; then
+need=()
+command -v chromium >/dev/null 2>&1 || need+=(chromium)
+command -v wrk >/dev/null 2>&1 || need+=(wrk)
+ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1 || need+=(postgresql)
+if [ ${#need[@]} -gt 0 ]; then
     if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
         apt-get update -qq
-        DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
-    else
-        echo "chromium is missing: install Debian's chromium package (the browser tests need it)" >&2
-        exit 1
+        DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need[@]}" >/dev/null || true
     fi
 fi
+for tool in chromium wrk; do
+    command -v "$tool" >/dev/null 2>&1 || { echo "$tool is missing: install Debian's $tool package" >&2; exit 1; }
+done
 python3 -m pip install --quiet --disable-pip-version-check -e ".[test]"
+
+initdb=$(ls /usr/lib/postgresql/*/bin/initdb 2>/dev/null | tail -n 1 || true)
+if [ -n "$initdb" ] && [ "$(id -u)" = 0 ] && id postgres >/dev/null 2>&1; then
+    pgbin=$(dirname "$initdb")
+    pgdata=$(mktemp -d)
+    chown postgres "$pgdata"
+    su postgres -c "$pgbin/initdb -D $pgdata -A trust -U postgres" >/dev/null
+    su postgres -c "$pgbin/pg_ctl -D $pgdata -o '-p 54329 -k /tmp -c listen_addresses=127.0.0.1' -l $pgdata/log -w start" >/dev/null
+    trap 'su postgres -c "$pgbin/pg_ctl -D $pgdata -m fast stop" >/dev/null 2>&1; rm -rf "$pgdata"' EXIT
+    export BIFAC3_TEST_POSTGRES_URL="postgresql+psycopg://postgres@127.0.0.1:54329/postgres"
+    echo "store tests will also run against PostgreSQL ($($pgbin/postgres --version))"
+else
+    echo "PostgreSQL is not available here: the store tests run against SQLite only"
+fi
+
 python3 -m ruff check .
 python3 -m pytest "$@"

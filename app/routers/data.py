@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from fastapi import APIRouter, Query, Request, Response
+from fastapi import APIRouter, Depends, Query, Request, Response
 from fastapi.responses import HTMLResponse
 
 import bifac3_model as bm
@@ -16,6 +16,7 @@ from bifac3_model.supply_identification import (
 )
 
 from ..csv_import import MAX_BYTES, CsvError, parse_csv
+from ..limits import heavy_slot
 from ..report import report_dict, report_html
 from ..schemas import (
     DatasetOut,
@@ -110,7 +111,7 @@ def _dataset(body: MeasuredIn, request: Request, dataset_id: str | None = None) 
 
 @router.post("/identified/fit", response_model=FitOut, summary="Fit the identified parameters to data",
              responses={404: {"model": ErrorResponse}})
-def fit_data(body: FitIn, request: Request) -> FitOut:
+def fit_data(body: FitIn, request: Request, _slot: None = Depends(heavy_slot)) -> FitOut:
     """Bounded nonlinear least squares of (k, c_m, c_e, c_c) with standard errors, correlation and
     identifiability warnings; or the paper's sequential procedure."""
     data, g = _dataset(body, request), body.geometry.build()
@@ -123,7 +124,8 @@ def fit_data(body: FitIn, request: Request) -> FitOut:
 
 @router.post("/identified/loop", response_model=LoopOut, summary="The measured-data loop",
              responses={404: {"model": ErrorResponse}, 200: {"content": {"text/html": {}}}})
-def loop(body: LoopIn, request: Request, format: str = Query("json", pattern="^(json|html)$")):
+def loop(body: LoopIn, request: Request, format: str = Query("json", pattern="^(json|html)$"),
+         _slot: None = Depends(heavy_slot)):
     """Fit, residual diagnostics, trace to a missing effect, add it, repeat; report the error before
     and after on training and held-out data. `format=html` returns the readable report page."""
     data, g = _dataset(body, request), body.geometry.build()
@@ -136,7 +138,7 @@ def loop(body: LoopIn, request: Request, format: str = Query("json", pattern="^(
 
 
 @router.post("/identified/supply-fit", response_model=SupplyFitOut, summary="Identify the supply parameters")
-def supply_fit(body: SupplyFitIn) -> SupplyFitOut:
+def supply_fit(body: SupplyFitIn, _slot: None = Depends(heavy_slot)) -> SupplyFitOut:
     """From measured response times (t99), or from a measured isometric step response."""
     g, k, s = body.parts()
     if body.response_times is not None:

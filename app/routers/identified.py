@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
-from fastapi import APIRouter
+from fastapi import APIRouter, Depends
 
 import bifac3_model as bm
 from bifac3_model.design import MODE_PRESSURES, characteristic, tensile_stroke
 
+from ..limits import heavy_slot
 from ..schemas import (
     ErrorResponse,
     IdentifiedCharacteristicsIn,
@@ -52,7 +53,7 @@ def step(body: StepIn) -> StepOut:
 
 
 @router.post("/simulate", response_model=SimulateOut, summary="The actuator driving a load")
-def simulate(body: SimulateIn) -> SimulateOut:
+def simulate(body: SimulateIn, _slot: None = Depends(heavy_slot)) -> SimulateOut:
     """Mass, spring, damper and external force on the moving plate, supply-pressure histories per
     port. Bounded: at most 5 s simulated and 5 s of computing time per request."""
     g, k, s = body.parts(need_supply=True)

@@ -15,9 +15,19 @@ async function handle(r) {
   return body;
 }
 
+// A 503 (server busy with other fits or simulations) is retried after its Retry-After, three times.
+async function withRetry(request) {
+  for (let attempt = 0; ; attempt++) {
+    const r = await request();
+    if (r.status !== 503 || attempt >= 3) return r;
+    const wait = Number(r.headers.get("retry-after") || 1);
+    await new Promise((ok) => setTimeout(ok, wait * 1000));
+  }
+}
+
 export async function post(path, body) {
-  return handle(await fetch(path, { method: "POST", headers: { "content-type": "application/json" },
-                                    body: JSON.stringify(body) }));
+  return handle(await withRetry(() => fetch(path, { method: "POST", headers: { "content-type": "application/json" },
+                                                    body: JSON.stringify(body) })));
 }
 export async function postText(path, text, type = "text/csv") {
   return handle(await fetch(path, { method: "POST", headers: { "content-type": type }, body: text }));

@@ -135,16 +135,23 @@ export function showFigure(id, fig) {
   return Plotly.react(document.getElementById(id), fig.data, fig.layout, CONFIG);
 }
 
-// Export of every plot: PNG, SVG and the CSV of its curves.
+// Export of every plot: PNG, SVG and the CSV of its curves. Text cells are quoted, and a leading
+// = + - @ is escaped with a quote so that a spreadsheet never runs a cell as a formula.
+function cell(text) {
+  let t = String(text).replace(/"/g, "'");
+  if (/^[=+\-@\t\r]/.test(t)) t = `'${t}`;
+  return `"${t}"`;
+}
+
 export function csvOfPlot(el) {
   const rows = ["trace,x,y"];
   for (const tr of el.data || []) {
     if (tr.type === "heatmap") {
-      tr.y.forEach((y, j) => tr.x.forEach((x, i) => rows.push(`"${tr.name}",${x},${y},${tr.z[j][i]}`)));
+      tr.y.forEach((y, j) => tr.x.forEach((x, i) => rows.push(`${cell(tr.name)},${x},${y},${tr.z[j][i]}`)));
       rows[0] = "trace,x,y,z";
       continue;
     }
-    (tr.x || []).forEach((x, i) => rows.push(`"${String(tr.name).replace(/"/g, "'")}",${x},${tr.y[i]}`));
+    (tr.x || []).forEach((x, i) => rows.push(`${cell(tr.name)},${x},${tr.y[i]}`));
   }
   return rows.join("\n") + "\n";
 }

@@ -1,0 +1,94 @@
+import threading
+import warnings
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from app import limits
+from app.csv_import import CsvError, parse_csv
+from app.main import create_app
+from app.settings import Settings
+
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore", DeprecationWarning)
+    from fastapi.testclient import TestClient
+
+
+def test_security_headers(client):
+    r = client.get("/")
+    assert "default-src 'self'" in r.headers["content-security-policy"]
+    assert "frame-ancestors 'none'" in r.headers["content-security-policy"]
+    assert r.headers["x-content-type-options"] == "nosniff"
+    assert r.headers["referrer-policy"] == "no-referrer"
+    assert "access-control-allow-origin" not in client.get("/api/v1/health", headers={"Origin": "http://x"}).headers
+
+
+def test_cors_only_for_configured_origins(tmp_path):
+    app = create_app(Settings(database=str(tmp_path / "c.sqlite3"), cors_origins=["https://lab.example"]))
+    with TestClient(app) as c:
+        ok = c.get("/api/v1/health", headers={"Origin": "https://lab.example"})
+        assert ok.headers["access-control-allow-origin"] == "https://lab.example"
+        other = c.get("/api/v1/health", headers={"Origin": "https://evil.example"})
+        assert "access-control-allow-origin" not in other.headers
+
+
+def test_request_body_limit_413(tmp_path):
+    with TestClient(create_app(Settings(database=str(tmp_path / "b.sqlite3"), max_body_bytes=2000))) as c:
+        r = c.post("/api/v1/forces", content=b"{" + b" " * 5000 + b"}", headers={"content-type": "application/json"})
+        assert r.status_code == 413 and "limit" in r.json()["detail"][0]["msg"]
+
+        def chunks():  # a streamed body without a declared length is cut off too
+            for _ in range(10):
+                yield b" " * 500
+
+        r = c.post("/api/v1/forces", content=chunks(), headers={"content-type": "application/json"})
+        assert r.status_code == 413
+
+
+def test_expensive_endpoints_answer_503_when_saturated(client, monkeypatch):
+    monkeypatch.setattr(limits, "_heavy", threading.BoundedSemaphore(1))
+    limits._heavy.acquire()  # another request holds the only slot
+    body = {"preset": "prototype", "load": {"mass": 1.0}, "supply_pressures": {}, "duration": 0.05, "L0": 0.075}
+    r = client.post("/api/v1/identified/simulate", json=body)
+    assert r.status_code == 503 and r.headers["retry-after"] == "2" and "busy" in r.json()["detail"][0]["msg"]
+    limits._heavy.release()
+    assert client.post("/api/v1/identified/simulate", json=body).status_code == 200
+
+
+TEXT = st.text(alphabet=st.sampled_from(list("0123456789.,;-+eE \t\nabcnaNiIf_sLmkPN\r\"")), max_size=400)
+CANONICAL = "t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N\n"
+
+
+@settings(max_examples=400, deadline=None, suppress_health_check=list(HealthCheck))
+@given(st.one_of(TEXT, TEXT.map(lambda t: CANONICAL + t), st.binary(max_size=300)))
+def test_csv_fuzz_never_crashes(content):
+    """Any input: a Dataset, or a CsvError that says where - nothing else escapes."""
+    try:
+        d = parse_csv(content if isinstance(content, bytes) else content.encode())
+    except CsvError as exc:
+        assert str(exc)
+    else:
+        assert d.n >= 10
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=list(HealthCheck))
+@given(rows=st.lists(st.tuples(*[st.one_of(st.floats(-1e3, 1e3), st.just("x"), st.just("nan"))] * 6),
+                     min_size=0, max_size=30))
+def test_csv_upload_fuzz_imports_all_or_nothing(rows, tmp_path_factory):
+    db = str(tmp_path_factory.mktemp("fz") / "f.sqlite3")
+    with TestClient(create_app(Settings(database=db))) as c:
+        text = CANONICAL + "".join(",".join(str(v) for v in r) + "\n" for r in rows)
+        r = c.post("/api/v1/datasets", content=text.encode(), headers={"content-type": "text/csv"})
+        stored = c.get("/api/v1/datasets").json()
+        assert r.status_code in (201, 422)
+        if r.status_code == 201:
+            assert len(stored) == 1 and stored[0]["n_samples"] == r.json()["n_samples"]
+        else:
+            assert stored == [] and r.json()["detail"][0]["msg"]
+
+
+@pytest.mark.parametrize("path", ["/api/v1/forces", "/api/v1/rapid/size", "/api/v1/designs"])
+def test_non_json_bodies_are_4xx(client, path):
+    r = client.post(path, content=b"\xff\xfe\x00", headers={"content-type": "application/json"})
+    assert 400 <= r.status_code < 500

@@ -1,0 +1,62 @@
+"""Deployment: the Dockerfile is linted, and its exact CMD starts the application here."""
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCKERFILE = (ROOT / "Dockerfile").read_text()
+
+
+def _instruction(name: str) -> str:
+    text = DOCKERFILE.replace("\\\n", " ")
+    return [line for line in text.splitlines() if line.startswith(name + " ")][-1][len(name) + 1:].strip()
+
+
+def test_dockerfile_passes_hadolint():
+    exe = shutil.which("hadolint") or str(Path(sys.executable).parent / "hadolint")
+    r = subprocess.run([exe, str(ROOT / "Dockerfile")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_dockerfile_shape():
+    assert DOCKERFILE.count("FROM python:3.11-slim") == 2  # multi-stage on an official image
+    user = _instruction("USER")
+    assert user.isdigit() and user != "0"
+    assert '"--workers"' in _instruction("CMD") and _instruction("CMD").startswith("[")  # exec form
+    assert "/api/v1/health" in _instruction("HEALTHCHECK")
+    assert '"/data"' in _instruction("VOLUME") and "BIFAC3_DATABASE=/data/" in DOCKERFILE
+
+
+def test_the_exact_cmd_starts_and_the_healthcheck_passes(tmp_path):
+    cmd = json.loads(_instruction("CMD"))
+    port = int(cmd[cmd.index("--port") + 1])
+    env = dict(os.environ, BIFAC3_DATABASE=str(tmp_path / "db.sqlite3"), FORWARDED_ALLOW_IPS="127.0.0.1")
+    proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        deadline = time.time() + 60
+        while True:
+            try:
+                httpx.get(f"http://127.0.0.1:{port}/api/v1/health", timeout=1).raise_for_status()
+                break
+            except httpx.HTTPError:
+                assert proc.poll() is None, proc.stdout.read().decode()
+                assert time.time() < deadline, "the CMD did not start the server"
+                time.sleep(0.3)
+        check = json.loads(re.sub(r"^.*?CMD\s+", "", _instruction("HEALTHCHECK")))
+        assert subprocess.run(check, env=env, timeout=20).returncode == 0
+        r = httpx.post(f"http://127.0.0.1:{port}/api/v1/designs", json={"name": "in container", "content": {}})
+        assert r.status_code == 201
+        # behind a proxy: the forwarded scheme is honoured from an allowed proxy address
+        r = httpx.get(f"http://127.0.0.1:{port}/api/v1/health", headers={"X-Forwarded-Proto": "https"})
+        assert r.status_code == 200
+    finally:
+        proc.terminate()
+        proc.wait(20)
