@@ -1,0 +1,156 @@
+"""Load test with wrk against a real uvicorn server on loopback.
+
+    python benchmarks/load_test.py [--duration 60] [--workers 2] [--connections 32]
+
+Reports throughput, latency percentiles and errors for POST /api/v1/forces (200 points) and
+POST /api/v1/identified/step, and the resident memory of the server processes over the run.
+Targets (issue 6, 2-core machine): >= 500 requests/s for /forces with p99 < 50 ms and no errors;
+memory stable over a 60 s run. The test suite runs a 3 s version (tests/test_load.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def forces_body(n: int = 200) -> dict:
+    rng = np.random.default_rng(0)
+    L = (rng.uniform(0.6, 0.99, n) * 0.0856).tolist()
+    p = rng.uniform(0, 2e5, (3, n)).tolist()
+    return {"model": "identified", "geometry": {"r_e": 0.0658, "r_i": 0.0601, "r_c": 0.0501, "L_fe": 0.0856,
+                                                 "L_fc": 0.0856},
+            "identified": {"k": 7800, "c_m": 0.005, "c_e": 0.1134, "c_c": 0.2269},
+            "points": {"L": L, "p_c": p[0], "p_i": p[1], "p_e": p[2]}}
+
+
+STEP_BODY = {"preset": "prototype", "mode": "tension", "supply_pressure": 75e3, "L": 0.0753, "n_samples": 201}
+
+
+def _rss_kb(pids) -> int:
+    total = 0
+    for pid in pids:
+        try:
+            for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+                if line.startswith("VmRSS:"):
+                    total += int(line.split()[1])
+        except FileNotFoundError:
+            pass
+    return total
+
+
+def _tree(pid: int) -> list[int]:
+    out = [pid]
+    for p in Path("/proc").iterdir():
+        if p.name.isdigit():
+            try:
+                if int(p.joinpath("stat").read_text().split()[3]) in out:
+                    out.append(int(p.name))
+            except (FileNotFoundError, IndexError, ValueError):
+                pass
+    return out
+
+
+def start_server(workers: int):
+    port = _free_port()
+    db = os.path.join(tempfile.mkdtemp(), "load.sqlite3")
+    proc = subprocess.Popen([sys.executable, "-m", "uvicorn", "app.main:app", "--host", "127.0.0.1", "--port",
+                             str(port), "--workers", str(workers), "--no-access-log"],
+                            env=dict(os.environ, BIFAC3_DATABASE=db), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    url = f"http://127.0.0.1:{port}"
+    for _ in range(150):
+        try:
+            httpx.get(url + "/api/v1/health", timeout=1)
+            return proc, url
+        except httpx.TransportError:
+            time.sleep(0.2)
+    proc.kill()
+    raise RuntimeError("server did not start")
+
+
+def run_wrk(url: str, path: str, body: dict, duration: float, connections: int, threads: int = 2) -> dict:
+    wrk = shutil.which("wrk")
+    if wrk is None:
+        raise RuntimeError("wrk is not installed (Debian package wrk)")
+    script = tempfile.NamedTemporaryFile("w", suffix=".lua", delete=False)
+    script.write('wrk.method = "POST"\nwrk.headers["Content-Type"] = "application/json"\n'
+                 f"wrk.body = {json.dumps(json.dumps(body))}\n")
+    script.close()
+    out = subprocess.run([wrk, f"-t{threads}", f"-c{connections}", f"-d{max(1, int(duration))}s", "--latency",
+                          "-s", script.name, url + path], capture_output=True, text=True, check=True).stdout
+    res = {"raw": out}
+    res["requests_per_s"] = float(re.search(r"Requests/sec:\s+([\d.]+)", out).group(1))
+    for pct in ("50", "90", "99"):
+        m = re.search(rf"\s{pct}(?:\.000)?%\s+([\d.]+)(us|ms|s)", out)
+        res[f"p{pct}_ms"] = float(m.group(1)) * {"us": 1e-3, "ms": 1.0, "s": 1e3}[m.group(2)]
+    m = re.search(r"Non-2xx or 3xx responses:\s+(\d+)", out)
+    res["non_2xx"] = int(m.group(1)) if m else 0
+    m = re.search(r"Socket errors: connect (\d+), read (\d+), write (\d+), timeout (\d+)", out)
+    res["socket_errors"] = sum(map(int, m.groups())) if m else 0
+    res["requests"] = int(re.search(r"(\d+) requests in", out).group(1))
+    return res
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--duration", type=float, default=60)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--connections", type=int, default=8)
+    args = ap.parse_args()
+    proc, url = start_server(args.workers)
+    try:
+        pids = _tree(proc.pid)
+        httpx.post(url + "/api/v1/forces", json=forces_body()).raise_for_status()
+        httpx.post(url + "/api/v1/identified/step", json=STEP_BODY).raise_for_status()
+        samples = []
+        stop = threading.Event()
+
+        def sample():
+            while not stop.is_set():
+                samples.append((time.time(), _rss_kb(pids)))
+                stop.wait(1.0)
+
+        th = threading.Thread(target=sample)
+        th.start()
+        f = run_wrk(url, "/api/v1/forces", forces_body(), args.duration, args.connections)
+        s = run_wrk(url, "/api/v1/identified/step", STEP_BODY, min(args.duration, 20), 8)
+        stop.set()
+        th.join()
+    finally:
+        proc.terminate()
+        proc.wait(20)
+    rss = [kb for _, kb in samples]
+    third = max(1, len(rss) // 3)
+    print(f"POST /api/v1/forces (200 points), {args.workers} workers, {args.connections} connections, "
+          f"{args.duration:g} s: {f['requests_per_s']:.0f} req/s, p50 {f['p50_ms']:.1f} ms, p90 {f['p90_ms']:.1f} ms, "
+          f"p99 {f['p99_ms']:.1f} ms, {f['requests']} requests, errors: {f['non_2xx']} non-2xx, "
+          f"{f['socket_errors']} socket")
+    print(f"POST /api/v1/identified/step (0.3 s isometric response): {s['requests_per_s']:.0f} req/s, "
+          f"p50 {s['p50_ms']:.1f} ms, p99 {s['p99_ms']:.1f} ms, errors: {s['non_2xx']} non-2xx, "
+          f"{s['socket_errors']} socket")
+    print(f"server memory (all processes): first third of the run {np.mean(rss[:third]) / 1024:.0f} MiB, last third "
+          f"{np.mean(rss[-third:]) / 1024:.0f} MiB, peak {max(rss) / 1024:.0f} MiB over {len(rss)} samples")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,86 @@
+"""Fault test: the server (two workers sharing one database) is killed with SIGKILL in the middle of
+a stream of design and dataset writes, then restarted: the database passes its integrity check and
+every write that was acknowledged is there, intact."""
+
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import threading
+import time
+
+import httpx
+
+from benchmarks.load_test import _free_port
+
+CSV = "t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N\n" + "".join(f"{i * 0.1},{70 + i * 0.1},0,75,75,{100 + i}\n"
+                                                         for i in range(40))
+
+
+def _start(db, port):
+    proc = subprocess.Popen([sys.executable, "-m", "uvicorn", "app.main:app", "--host", "127.0.0.1", "--port",
+                             str(port), "--workers", "2", "--no-access-log"],
+                            env=dict(os.environ, BIFAC3_DATABASE=db), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    for _ in range(150):
+        try:
+            httpx.get(f"http://127.0.0.1:{port}/api/v1/health", timeout=1)
+            return proc
+        except httpx.TransportError:
+            time.sleep(0.2)
+    raise RuntimeError("server did not start")
+
+
+def test_sigkill_during_writes_loses_no_acknowledged_write(tmp_path):
+    db = str(tmp_path / "fault.sqlite3")
+    port = _free_port()
+    url = f"http://127.0.0.1:{port}"
+    proc = _start(db, port)
+    acked_designs, acked_datasets, stop = {}, {}, threading.Event()
+
+    def writer(k):
+        with httpx.Client(timeout=5) as c:
+            j = 0
+            while not stop.is_set():
+                j += 1
+                try:
+                    if j % 3:
+                        name = f"w{k}-{j}"
+                        r = c.post(url + "/api/v1/designs", json={"name": name, "content": {"notes": name * 20}})
+                        if r.status_code == 201:
+                            acked_designs[r.json()["id"]] = name
+                    else:
+                        r = c.post(url + f"/api/v1/datasets?name=w{k}-{j}", content=CSV,
+                                   headers={"content-type": "text/csv"})
+                        if r.status_code == 201:
+                            acked_datasets[r.json()["id"]] = r.json()["n_samples"]
+                except httpx.HTTPError:
+                    pass  # the server is being killed; unacknowledged writes may be lost
+
+    threads = [threading.Thread(target=writer, args=(k,)) for k in range(4)]
+    for t in threads:
+        t.start()
+    time.sleep(2.0)
+    os.killpg(proc.pid, signal.SIGKILL)  # master and both workers, mid-stream
+    proc.wait(10)
+    stop.set()
+    for t in threads:
+        t.join()
+    assert len(acked_designs) > 10 and len(acked_datasets) > 3
+
+    with sqlite3.connect(db) as conn:
+        assert conn.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+    proc = _start(db, port)
+    try:
+        with httpx.Client(timeout=10) as c:
+            stored = {d["id"]: d["name"] for d in c.get(url + "/api/v1/designs").json()}
+            for i, name in acked_designs.items():
+                assert stored.get(i) == name
+                assert c.get(url + f"/api/v1/designs/{i}").json()["content"]["notes"] == name * 20
+            datasets = {d["id"]: d["n_samples"] for d in c.get(url + "/api/v1/datasets").json()}
+            for i, n in acked_datasets.items():
+                assert datasets.get(i) == n == 40
+    finally:
+        os.killpg(proc.pid, signal.SIGTERM)
+        proc.wait(20)
