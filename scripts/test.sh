@@ -22,15 +22,20 @@ done
 python3 -m pip install --quiet --disable-pip-version-check -e ".[test]"
 
 initdb=$(ls /usr/lib/postgresql/*/bin/initdb 2>/dev/null | tail -n 1 || true)
+unset BIFAC3_TEST_POSTGRES_URL
 if [ -n "$initdb" ] && [ "$(id -u)" = 0 ] && id postgres >/dev/null 2>&1; then
     pgbin=$(dirname "$initdb")
     pgdata=$(mktemp -d)
+    pgport=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
     chown postgres "$pgdata"
-    su postgres -c "$pgbin/initdb -D $pgdata -A trust -U postgres" >/dev/null
-    su postgres -c "$pgbin/pg_ctl -D $pgdata -o '-p 54329 -k /tmp -c listen_addresses=127.0.0.1' -l $pgdata/log -w start" >/dev/null
-    trap 'su postgres -c "$pgbin/pg_ctl -D $pgdata -m fast stop" >/dev/null 2>&1; rm -rf "$pgdata"' EXIT
-    export BIFAC3_TEST_POSTGRES_URL="postgresql+psycopg://postgres@127.0.0.1:54329/postgres"
-    echo "store tests will also run against PostgreSQL ($($pgbin/postgres --version))"
+    if su postgres -c "$pgbin/initdb -D $pgdata -A trust -U postgres" >/dev/null \
+        && su postgres -c "$pgbin/pg_ctl -D $pgdata -o '-p $pgport -k $pgdata -c listen_addresses=127.0.0.1' -l $pgdata/log -w start" >/dev/null; then
+        trap 'su postgres -c "$pgbin/pg_ctl -D $pgdata -m fast stop" >/dev/null 2>&1; rm -rf "$pgdata"' EXIT
+        export BIFAC3_TEST_POSTGRES_URL="postgresql+psycopg://postgres@127.0.0.1:$pgport/postgres"
+        echo "store tests will also run against PostgreSQL ($("$pgbin/postgres" --version))"
+    else
+        echo "PostgreSQL did not start (see $pgdata/log): the store tests run against SQLite only"
+    fi
 else
     echo "PostgreSQL is not available here: the store tests run against SQLite only"
 fi
