@@ -53,6 +53,28 @@ def residuals_before_after(rep: LoopReport) -> go.Figure:
     return _layout(fig, "Training residuals against plate distance, by mode")
 
 
+def residual_structure(rep: LoopReport) -> go.Figure:
+    """Mean residual against every diagnostic variable (binned), before and after."""
+    names = [n for n in rep.diagnostics_before.tests if rep.diagnostics_before.tests[n]["x"]]
+    units = {"L": "L [m]", "fitted_force": "fitted force [N]", "sample_order": "sample", "p_c": "p_c [Pa]",
+             "p_i": "p_i [Pa]", "p_e": "p_e [Pa]", "mode": "mode", "direction": "direction"}
+    cols = 4
+    rows = -(-len(names) // cols)
+    fig = make_subplots(rows=rows, cols=cols, subplot_titles=[units.get(n, n) for n in names],
+                        horizontal_spacing=0.06, vertical_spacing=0.18)
+    for k, name in enumerate(names):
+        r, c = divmod(k, cols)
+        for label, diag, style in (("baseline", rep.diagnostics_before, {"dash": "dot"}),
+                                   ("final", rep.diagnostics_after, {})):
+            t = diag.tests[name]
+            fig.add_scatter(x=t["x"], y=t["mean"], mode="lines+markers", name=label, legendgroup=label,
+                            showlegend=k == 0, line=style, marker={"symbol": "circle-open" if style else "circle"},
+                            row=r + 1, col=c + 1)
+    fig.update_yaxes(title_text="mean residual [N]", col=1)
+    fig.update_layout(height=300 * rows)
+    return _layout(fig, "Residual against each variable (binned means; p-values in the report)")
+
+
 def diagnostics_figure(rep: LoopReport) -> go.Figure:
     names = list(rep.diagnostics_before.tests)
     p_b = [max(rep.diagnostics_before.tests[n]["p_value"], 1e-300) for n in names]
@@ -68,4 +90,4 @@ def diagnostics_figure(rep: LoopReport) -> go.Figure:
 
 def loop_figures(rep: LoopReport) -> dict[str, go.Figure]:
     return {"measured_vs_model": measured_vs_model(rep), "residuals": residuals_before_after(rep),
-            "diagnostics": diagnostics_figure(rep)}
+            "residual_structure": residual_structure(rep), "diagnostics": diagnostics_figure(rep)}

@@ -32,7 +32,6 @@ class ErrorResponse(BaseModel):
     detail: list[ErrorDetail]
 
 
-Positive = Annotated[float, Field(gt=0)]
 MIN_GAUGE = -bm.P_ATM + 1000.0
 """Lowest gauge pressure accepted: 1 kPa absolute."""
 Pressure = Annotated[float, Field(ge=MIN_GAUGE, le=1e8, description="Gauge pressure [Pa]")]

@@ -11,7 +11,6 @@ ones ``P_*``. Equation numbers in docstrings refer to the paper.
 from .constants import P_ATM, RHO_N, T_AMBIENT
 from .dataset import Dataset
 from .dynamics import (
-    MODES,
     Load,
     Simulation,
     StepResponse,
@@ -43,6 +42,7 @@ from .forces import (
 from .geometry import TWO_OVER_PI, Geometry, SimplifiedGeometry, Stack, inverse_sinc, membrane_sag, phi_of_length
 from .histories import Constant, Ramp, Sine, Step, Table
 from .identification import LoopReport, fit, fit_sequential, residual_diagnostics, run_loop
+from .modes import MODES, mode_pressures
 from .presets import PRESETS, PROTOTYPE, TABLE_1
 from .supply_identification import ResponseTime, fit_supply_to_response_times
 from .testbench import Noise, synthetic_campaign
@@ -71,6 +71,7 @@ __all__ = [
     "InvalidInputError",
     "Load",
     "MODES",
+    "mode_pressures",
     "ModelDomainError",
     "PRESETS",
     "PROTOTYPE",

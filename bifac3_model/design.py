@@ -36,16 +36,12 @@ from .forces import (
     tension_characteristic,
 )
 from .geometry import TWO_OVER_PI, Geometry, SimplifiedGeometry, inverse_sinc, membrane_sag
+from .modes import MODES, mode_pressures
 from .validity import ValidityWarning, check_validity
 from .volumes import membrane_volume
 
 CRITERIA = ("smallest_diameter", "shortest", "smallest_volume")
 COMPRESSION_MODES = ("compression_a", "compression_b")
-MODE_PRESSURES = {  # (p_c, p_i, p_e) as multiples of p, figure 4
-    "tension": (0.0, 1.0, 1.0),
-    "compression_a": (1.0, 1.0, 0.0),
-    "compression_b": (1.0, 1.0, 1.0),
-}
 
 
 @dataclass(frozen=True)
@@ -377,13 +373,6 @@ def model_force(model: str, L, p_c, p_i, p_e, geometry, params: IdentifiedParame
     raise InvalidInputError("model", f"must be one of {', '.join(MODELS)}; got {model!r}")
 
 
-def mode_pressures(mode: str, pressure: float) -> tuple[float, float, float]:
-    """(p_c, p_i, p_e) of an operating mode at supply pressure ``pressure`` [Pa]."""
-    if mode not in MODE_PRESSURES:
-        raise InvalidInputError("mode", f"must be one of {', '.join(MODE_PRESSURES)}; got {mode!r}")
-    return tuple(f * pressure for f in MODE_PRESSURES[mode])
-
-
 @dataclass(frozen=True)
 class ModeCurve:
     """Static characteristic of one mode: L [m], F [N], and the warnings along it."""
@@ -464,7 +453,7 @@ def detailed_design(geometry: Geometry, pressure: float, x=None) -> DetailedDesi
     if p <= 0:
         raise InvalidInputError("pressure", f"must be a positive gauge pressure; got {p!r} Pa")
     x = np.linspace(0.5, 0.995, 100) if x is None else as_finite_array("x", x)
-    curves = {mode: characteristic(geometry, mode, p, model="ideal", x=x) for mode in MODE_PRESSURES}
+    curves = {mode: characteristic(geometry, mode, p, model="ideal", x=x) for mode in MODES}
     rapid = SimplifiedGeometry(r=geometry.r_e, L_f=geometry.L_fc)
     pA = p * geometry.area
     all_F = np.concatenate([c.F for c in curves.values()])

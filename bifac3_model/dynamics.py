@@ -35,18 +35,12 @@ from .flow import DEFAULT_LAMINAR_RATIO, DEFAULT_SUBSONIC_INDEX, check_flow_para
 from .forces import NO_CORRECTION, IdentifiedParameters, OperatingPoints, _force, pressure_gradient
 from .geometry import Geometry
 from .histories import Constant, History
+from .modes import mode_pressures
 from .validity import ValidityWarning
 from .volumes import DeadVolumes, chamber_volume_derivatives, chamber_volumes
 
 CHAMBERS = ("c", "i", "e")
 
-MODES = {
-    # (supplied fraction of the supply pressure) for ports (c, i, e); 0 = connected to exhaust
-    "tension": (0.0, 1.0, 1.0),
-    "compression_a": (1.0, 1.0, 0.0),
-    "compression_b": (1.0, 1.0, 1.0),
-}
-"""Which ports are supplied in each operating mode (figure 4); the others are exhausted."""
 
 
 @dataclass(frozen=True)
@@ -121,9 +115,7 @@ def chamber_mass(P, V, P_0, polytropic_index: float) -> np.ndarray:
 
 def mode_supply_pressures(mode: str, supply_pressure: float) -> np.ndarray:
     """Gauge supply pressures (p_sc, p_si, p_se) of an operating mode [Pa]."""
-    if mode not in MODES:
-        raise InvalidInputError("mode", f"must be one of {', '.join(MODES)}; got {mode!r}")
-    return np.array(MODES[mode]) * supply_pressure
+    return np.array(mode_pressures(mode, supply_pressure))
 
 
 def _solve(rhs, t_span, y0, t_eval, breakpoints=(), events=None, method="Radau", **options):

@@ -14,10 +14,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from .dynamics import MODES, SupplyParameters, step_response
+from .dynamics import SupplyParameters, step_response
 from .errors import InvalidInputError, SolverError
 from .forces import IdentifiedParameters
 from .geometry import Geometry
+from .modes import MODES
 from .volumes import DeadVolumes
 
 

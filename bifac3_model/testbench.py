@@ -8,10 +8,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .dataset import Dataset
-from .design import mode_pressures
 from .effects import LIBRARY, augmented_force
 from .forces import IdentifiedParameters
 from .geometry import Geometry
+from .modes import mode_pressures
 
 
 @dataclass(frozen=True)

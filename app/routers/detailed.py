@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 from fastapi import APIRouter
 
-from bifac3_model.design import MODE_PRESSURES, characteristic, detailed_design
+from bifac3_model.design import characteristic, detailed_design
+from bifac3_model.modes import MODES
 
 from ..schemas import CurveOut, DetailedIn, DetailedOut, ErrorResponse, warnings_out
 
@@ -30,7 +31,7 @@ def characteristics(body: DetailedIn) -> DetailedOut:
     first = detailed_design(g, body.pressures[0], x=x)
     curves = {mode: [curve_out(first.curves[mode])] + [
         curve_out(characteristic(g, mode, p, model="ideal", x=x)) for p in body.pressures[1:]]
-        for mode in MODE_PRESSURES}
+        for mode in MODES}
     all_F = np.concatenate([np.asarray(c.F) for cs in curves.values() for c in cs])
     seen, warnings = set(), []
     for cs in curves.values():

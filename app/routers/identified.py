@@ -6,7 +6,8 @@ import numpy as np
 from fastapi import APIRouter, Depends
 
 import bifac3_model as bm
-from bifac3_model.design import MODE_PRESSURES, characteristic, tensile_stroke
+from bifac3_model.design import characteristic, tensile_stroke
+from bifac3_model.modes import MODES
 
 from ..limits import heavy_slot
 from ..schemas import (
@@ -36,7 +37,7 @@ def characteristics(body: IdentifiedCharacteristicsIn) -> IdentifiedCharacterist
     g, k, _ = body.parts()
     x = np.linspace(0.5, 1.0, body.n_points)
     curves = {mode: [curve_out(characteristic(g, mode, p, model="identified", params=k, x=x)) for p in body.pressures]
-              for mode in MODE_PRESSURES}
+              for mode in MODES}
     strokes = [tensile_stroke(g, p, model="identified", params=k) for p in body.pressures]
     return IdentifiedCharacteristicsOut(curves=curves, strokes=strokes)
 

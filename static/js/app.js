@@ -143,12 +143,10 @@ async function updateRapid() {
   }
   if (point) showPoint(point); else $("rapid-point").innerHTML = "";
   await plots.rapidRegion("plot-rapid-region", rapidOut, state.chosen);
-  await plots.figure10("plot-rapid-curves", withFamily(rapidOut.curves));
+  await plots.figure10("plot-rapid-curves", rapidOut.curves);
   timing.lastRender.rapid = performance.now();
   bindRegionClick();
 }
-
-function withFamily(c) { return c; }
 
 function bindRegionClick() {
   const el = $("plot-rapid-region");
@@ -381,6 +379,7 @@ function showReport(rep) {
   box.appendChild(ul2);
   plots.showFigure("plot-loop-measured", rep.figures.measured_vs_model);
   plots.showFigure("plot-loop-residuals", rep.figures.residuals);
+  plots.showFigure("plot-loop-structure", rep.figures.residual_structure);
   plots.showFigure("plot-loop-diagnostics", rep.figures.diagnostics);
   $("use-model").hidden = false;
   const a = $("report-json");

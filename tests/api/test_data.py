@@ -99,7 +99,7 @@ def test_loop_over_http_and_the_model_it_returns(client, friction_data):
     assert [e["name"] for e in rep["effects"]] == ["friction"]
     assert rep["heldout"]["after_rmse"] < 0.5 * rep["heldout"]["before_rmse"]
     assert set(rep["baseline"]["params"]) == {"k", "c_m", "c_e", "c_c"}
-    assert set(rep["figures"]) == {"measured_vs_model", "residuals", "diagnostics"}
+    assert set(rep["figures"]) == {"measured_vs_model", "residuals", "residual_structure", "diagnostics"}
     assert "friction" not in rep["rejected"] and rep["physical_explanation"]
     # the returned model is first-class: /forces reproduces the library's augmented model
     m = rep["model"]
