@@ -64,11 +64,12 @@ def residual_structure(rep: LoopReport) -> go.Figure:
                         horizontal_spacing=0.06, vertical_spacing=0.18)
     for k, name in enumerate(names):
         r, c = divmod(k, cols)
-        for label, diag, style in (("baseline", rep.diagnostics_before, {"dash": "dot"}),
-                                   ("final", rep.diagnostics_after, {})):
+        for label, diag, style in (("baseline", rep.diagnostics_before, {"dash": "dot", "color": "#ff7f0e"}),
+                                   ("final", rep.diagnostics_after, {"color": "#1f77b4"})):
             t = diag.tests[name]
             fig.add_scatter(x=t["x"], y=t["mean"], mode="lines+markers", name=label, legendgroup=label,
-                            showlegend=k == 0, line=style, marker={"symbol": "circle-open" if style else "circle"},
+                            showlegend=k == 0, line=style,
+                            marker={"symbol": "circle-open" if "dash" in style else "circle"},
                             row=r + 1, col=c + 1)
     fig.update_yaxes(title_text="mean residual [N]", col=1)
     fig.update_layout(height=300 * rows)
