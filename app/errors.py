@@ -9,6 +9,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 import bifac3_model as bm
 
+from .limits import PayloadTooLarge
 from .schemas import ErrorResponse
 from .store import NotFound, VersionConflict
 
@@ -34,8 +35,6 @@ COMMON_RESPONSES = {
 
 
 def install_error_handlers(app: FastAPI) -> None:
-    from .routers.data import PayloadTooLarge
-
     @app.exception_handler(PayloadTooLarge)
     async def _too_large(_request: Request, exc: PayloadTooLarge):
         return JSONResponse(status_code=413, content=_detail(["body"], str(exc), "too_large"))

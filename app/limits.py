@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import threading
 
-from fastapi import HTTPException
+from fastapi import HTTPException, Request
 
 from .settings import get_settings
 
@@ -64,3 +64,21 @@ def heavy_slot():
         yield
     finally:
         _heavy.release()
+
+
+class PayloadTooLarge(Exception):
+    pass
+
+
+async def read_bounded(request: Request, limit: int) -> bytes:
+    """The request body, streamed, refused (413) past ``limit`` bytes without reading the rest."""
+    declared = request.headers.get("content-length")
+    if declared and declared.isdigit() and int(declared) > limit:
+        raise PayloadTooLarge(f"the body has {declared} bytes; the limit is {limit}")
+    chunks, size = [], 0
+    async for chunk in request.stream():
+        size += len(chunk)
+        if size > limit:
+            raise PayloadTooLarge(f"the body exceeds the limit of {limit} bytes")
+        chunks.append(chunk)
+    return b"".join(chunks)

@@ -86,7 +86,7 @@ def operating_points(L, p_c, p_i, p_e, geometry: AnyGeometry) -> OperatingPoints
     except ValueError:
         shapes = ", ".join(f"`{n}` {np.shape(v)}" for n, v in (("L", L), *pressures.items()))
         raise InvalidInputError("L", f"and the pressures have shapes that do not broadcast: {shapes}") from None
-    _check_length_domain(L, geometry.L_f if hasattr(geometry, "L_f") else min(geometry.L_fe, geometry.L_fc), "L")
+    _check_length_domain(L, geometry.L_f, "L")
     return OperatingPoints(L, pc, pi_, pe)
 
 

@@ -43,6 +43,7 @@ class SupplyFit:
     relative_error : model_t99 / measured - 1 [-].
     free : names of the parameters that were fitted.
     success, message : from the least-squares solver.
+    rms_pressure : RMS pressure error of a fitted step response [Pa] (None for response times).
     """
 
     supply: SupplyParameters
@@ -51,6 +52,7 @@ class SupplyFit:
     free: tuple[str, ...]
     success: bool
     message: str
+    rms_pressure: float | None = None
 
 
 _LOG_PARAMS = ("conductance_c", "conductance_i", "conductance_e", "dead_volume_c", "dead_volume_i", "dead_volume_e")
@@ -200,5 +202,5 @@ def fit_supply_to_step(geometry: Geometry, params: IdentifiedParameters, *, mode
     sol = least_squares(residuals, np.clip(x0, lower, upper), bounds=(lower, upper), diff_step=1e-3)
     supply = build(sol.x)
     rms = float(np.sqrt(np.mean(sol.fun**2)) * scale)
-    return SupplyFit(supply, np.array([]), np.array([rms / scale]), free, bool(sol.success),
-                     f"{sol.message} (RMS pressure error {rms:.4g} Pa)")
+    return SupplyFit(supply, np.array([]), np.array([]), free, bool(sol.success),
+                     f"{sol.message} (RMS pressure error {rms:.4g} Pa)", rms)

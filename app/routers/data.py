@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from fastapi import APIRouter, Depends, Query, Request, Response
-from fastapi.responses import HTMLResponse
+from fastapi.responses import HTMLResponse, JSONResponse
 
 import bifac3_model as bm
 from bifac3_model.effects import DATA_DRIVEN, LIBRARY, data_driven_terms
@@ -16,7 +16,7 @@ from bifac3_model.supply_identification import (
 )
 
 from ..csv_import import MAX_BYTES, CsvError, parse_csv
-from ..limits import heavy_slot
+from ..limits import heavy_slot, read_bounded
 from ..report import report_dict, report_html
 from ..schemas import (
     DatasetOut,
@@ -33,24 +33,6 @@ from ..schemas import (
 from ..units import UNITS
 
 router = APIRouter(prefix="/api/v1", tags=["measured data"], responses={422: {"model": ErrorResponse}})
-
-
-class PayloadTooLarge(Exception):
-    pass
-
-
-async def read_bounded(request: Request, limit: int) -> bytes:
-    """The request body, streamed, refused (413) past ``limit`` bytes without reading the rest."""
-    declared = request.headers.get("content-length")
-    if declared and declared.isdigit() and int(declared) > limit:
-        raise PayloadTooLarge(f"the body has {declared} bytes; the limit is {limit}")
-    chunks, size = [], 0
-    async for chunk in request.stream():
-        size += len(chunk)
-        if size > limit:
-            raise PayloadTooLarge(f"the body exceeds the limit of {limit} bytes")
-        chunks.append(chunk)
-    return b"".join(chunks)
 
 
 def _summary(d: bm.Dataset) -> dict:
@@ -75,8 +57,6 @@ async def upload(request: Request, name: str = Query("dataset", min_length=1, ma
 
 
 def _csv_error(exc: CsvError):
-    from fastapi.responses import JSONResponse
-
     loc = ["body"] + ([f"line {exc.row}"] if exc.row else []) + ([exc.column] if exc.column else [])
     return JSONResponse(status_code=422, content={"detail": [{"loc": loc, "msg": str(exc), "type": "csv_error"}]})
 
@@ -151,8 +131,8 @@ def supply_fit(body: SupplyFitIn, _slot: None = Depends(heavy_slot)) -> SupplyFi
     st = body.step
     f = fit_supply_to_step(g, k, mode=st.mode, supply_pressure=st.supply_pressure, L=st.L, t=st.t, p_c=st.p_c,
                            p_i=st.p_i, p_e=st.p_e, initial=s)
-    return SupplyFitOut(supply=f.supply.as_dict(), free=list(f.free), rmse_pressure=float(f.relative_error[0])
-                        * st.supply_pressure, message=f.message)
+    return SupplyFitOut(supply=f.supply.as_dict(), free=list(f.free), rmse_pressure=f.rms_pressure,
+                        message=f.message)
 
 
 @router.get("/effects", summary="The candidate effects of the measured-data loop")
