@@ -46,6 +46,15 @@ def test_journey_through_every_stage(page, server, tmp_path):
     assert cross and abs(cross[0] - 0.6366) < 0.01
     screenshot(page, "1-rapid")
 
+    # Clicking another point of the feasible region makes it the design.
+    box = page.locator("#plot-rapid-region .nsewdrag").bounding_box()
+    t0 = page.evaluate("performance.now()")
+    page.mouse.click(box["x"] + 0.75 * box["width"], box["y"] + 0.75 * box["height"])
+    wait_render(page, "rapid", t0)
+    chosen = page.evaluate("window.bifac3.state.chosen")
+    assert chosen and chosen["r"] > 0 and any(t["name"] == "chosen" for t in traces(page, "plot-rapid-region"))
+    assert f"{chosen['r'] * 1e3:.4g}"[:4] in page.inner_text("#rapid-margins")
+
     # Changing an input updates the plots without a reload.
     t0 = page.evaluate("performance.now()")
     page.fill("#rapid-tensile_force", "800")
