@@ -141,7 +141,10 @@ async function updateRapid() {
       $("rapid-message").textContent += ` (the chosen point was dropped: ${err.message})`;
     }
   }
-  if (point) showPoint(point); else $("rapid-point").innerHTML = "";
+  if (point) {
+    showPoint(point);
+    writeForm("choose-form", { r: point.r, L_f: point.L_f });
+  } else $("rapid-point").innerHTML = "";
   await plots.rapidRegion("plot-rapid-region", rapidOut, state.chosen);
   await plots.figure10("plot-rapid-curves", rapidOut.curves);
   timing.lastRender.rapid = performance.now();
@@ -546,6 +549,13 @@ async function main() {
   $("detailed-form").addEventListener("input", () => { mark(); debouncedDetailed(); });
   $("identified-form").addEventListener("input", () => { mark(); debouncedIdentified(); });
   $("load-run").addEventListener("click", runLoad);
+  $("choose-point").addEventListener("click", () => {  // the keyboard's way to pick a point of the region
+    clearErrors("choose-form");
+    const v = readForm("choose-form");
+    if (!(v.r > 0) || !(v.L_f > 0)) { $("err-choose-r").textContent = "give a positive r and L_f"; return; }
+    state.chosen = { r: v.r, L_f: v.L_f };
+    updateRapid();
+  });
   $("pressure-unit").addEventListener("change", () => {
     state.rapid = readForm("rapid-form"); state.detailed = readForm("detailed-form");
     state.identified = readForm("identified-form"); state.load = readForm("load-form");

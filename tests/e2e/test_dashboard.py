@@ -47,6 +47,7 @@ def test_journey_through_every_stage(page, server, tmp_path):
     screenshot(page, "1-rapid")
 
     # Clicking another point of the feasible region makes it the design.
+    page.locator("#plot-rapid-region").scroll_into_view_if_needed()
     box = page.locator("#plot-rapid-region .nsewdrag").bounding_box()
     t0 = page.evaluate("performance.now()")
     page.mouse.click(box["x"] + 0.75 * box["width"], box["y"] + 0.75 * box["height"])
@@ -54,6 +55,16 @@ def test_journey_through_every_stage(page, server, tmp_path):
     chosen = page.evaluate("window.bifac3.state.chosen")
     assert chosen and chosen["r"] > 0 and any(t["name"] == "chosen" for t in traces(page, "plot-rapid-region"))
     assert f"{chosen['r'] * 1e3:.4g}"[:4] in page.inner_text("#rapid-margins")
+
+    # ... and so does typing it (keyboard only)
+    page.fill("#choose-r", "30")
+    page.fill("#choose-L_f", "120")
+    t0 = page.evaluate("performance.now()")
+    page.focus("#choose-point")
+    page.keyboard.press("Enter")
+    wait_render(page, "rapid", t0)
+    assert page.evaluate("window.bifac3.state.chosen") == {"r": 0.03, "L_f": 0.12}
+    assert "30 mm" in page.inner_text("#rapid-margins")
 
     # Changing an input updates the plots without a reload.
     t0 = page.evaluate("performance.now()")
