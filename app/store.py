@@ -10,6 +10,8 @@ concurrency), so two clients cannot silently overwrite each other.
 from __future__ import annotations
 
 import json
+import sqlite3
+import time
 import uuid
 from datetime import UTC, datetime
 from pathlib import Path
@@ -17,6 +19,7 @@ from pathlib import Path
 from sqlalchemy import Column, Integer, MetaData, String, Table, Text, create_engine, event, insert, select, update
 from sqlalchemy import delete as sql_delete
 from sqlalchemy.engine import Engine
+from sqlalchemy.exc import IntegrityError, OperationalError, ProgrammingError
 
 metadata = MetaData()
 
@@ -72,9 +75,18 @@ def make_engine(setting: str) -> Engine:
         @event.listens_for(engine, "connect")
         def _pragmas(dbapi_connection, _record):
             cursor = dbapi_connection.cursor()
-            cursor.execute("PRAGMA journal_mode=WAL")
-            cursor.execute("PRAGMA synchronous=FULL")
             cursor.execute("PRAGMA busy_timeout=30000")
+            # Switching to WAL needs a moment alone with the file: several workers starting together
+            # on a new database see "database is locked" here, so wait for the others (seen under load).
+            for _ in range(300):
+                try:
+                    cursor.execute("PRAGMA journal_mode=WAL")
+                    break
+                except sqlite3.OperationalError:
+                    time.sleep(0.1)
+            else:
+                cursor.execute("PRAGMA journal_mode=WAL")
+            cursor.execute("PRAGMA synchronous=FULL")
             cursor.close()
 
         return engine
@@ -90,7 +102,14 @@ class Store:
 
     def __init__(self, setting: str):
         self.engine = make_engine(setting)
-        metadata.create_all(self.engine)
+        for attempt in range(50):  # workers starting together race to create the tables
+            try:
+                metadata.create_all(self.engine)
+                break
+            except (OperationalError, ProgrammingError, IntegrityError):
+                if attempt == 49:
+                    raise
+                time.sleep(0.1)
 
     def close(self) -> None:
         self.engine.dispose()
