@@ -17,10 +17,9 @@ MM, KPA = UNITS["length"]["mm"], UNITS["pressure"]["kPa"]
 
 
 def _serve(args) -> int:
-    import uvicorn
+    from .serve import serve
 
-    uvicorn.run("app.main:app", host=args.host, port=args.port, workers=args.workers, proxy_headers=True)
-    return 0
+    return serve(args.host, args.port, args.workers, **({"access_log": False} if args.no_access_log else {}))
 
 
 def _emit(args, obj, text: str) -> int:
@@ -214,7 +213,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = command("serve", _serve, "start the API and dashboard")
     p.add_argument("--host", default="127.0.0.1")
     p.add_argument("--port", type=int, default=8000)
-    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--workers", type=int, default=1, help="worker processes, each with its own socket")
+    p.add_argument("--no-access-log", action="store_true")
 
     p = command("size", _size, "rapid design: size (r, L_f) for the application's requirements")
     p.add_argument("--tensile-force", type=float, required=True, help="[N]")

@@ -73,7 +73,7 @@ def _tree(pid: int) -> list[int]:
 def start_server(workers: int):
     port = _free_port()
     db = os.path.join(tempfile.mkdtemp(), "load.sqlite3")
-    proc = subprocess.Popen([sys.executable, "-m", "uvicorn", "app.main:app", "--host", "127.0.0.1", "--port",
+    proc = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", "--host", "127.0.0.1", "--port",
                              str(port), "--workers", str(workers), "--no-access-log"],
                             env=dict(os.environ, BIFAC3_DATABASE=db), stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)

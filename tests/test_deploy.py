@@ -30,7 +30,7 @@ def test_dockerfile_shape():
     assert DOCKERFILE.count("FROM python:3.11-slim") == 2  # multi-stage on an official image
     user = _instruction("USER")
     assert user.isdigit() and user != "0"
-    assert '"--workers"' in _instruction("CMD") and _instruction("CMD").startswith("[")  # exec form
+    assert '"--workers", "2"' in _instruction("CMD") and _instruction("CMD").startswith("[")  # exec form
     assert "/api/v1/health" in _instruction("HEALTHCHECK")
     assert '"/data"' in _instruction("VOLUME") and "BIFAC3_DATABASE=/data/" in DOCKERFILE
 

@@ -15,7 +15,7 @@ def test_eight_workers_start_together_on_a_new_database(tmp_path):
     # without the retries in app/store.py, 2 of 3 such starts lost a worker to "database is locked"
     port = _free_port()
     db = str(tmp_path / "new.sqlite3")
-    proc = subprocess.Popen([sys.executable, "-m", "uvicorn", "app.main:app", "--port", str(port), "--workers", "8"],
+    proc = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", "--port", str(port), "--workers", "8"],
                             env=dict(os.environ, BIFAC3_DATABASE=db), stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     try:

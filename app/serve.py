@@ -1,0 +1,70 @@
+"""``bifac3 serve``: uvicorn, one process per worker, each with its own listening socket.
+
+uvicorn's own ``--workers`` shares one listening socket between the workers, and the kernel may
+hand every persistent connection to the same worker: under a load of a few keep-alive connections
+one worker then did all the work and the other none (measured: 827 vs 0 CPU ticks, half the
+throughput). Here every worker binds its own socket with SO_REUSEPORT, so the kernel spreads the
+connections over the workers; a worker that dies is restarted; SIGTERM or SIGINT stops them all.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import signal
+import socket
+import sys
+import time
+
+import uvicorn
+
+APP = "app.main:app"
+
+
+def _bind(host: str, port: int) -> socket.socket:
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    # proto IPPROTO_TCP, not 0: asyncio only sets TCP_NODELAY on accepted sockets of that proto, and
+    # without it every answer waits ~40 ms for a delayed ACK (Nagle)
+    sock = socket.socket(family, socket.SOCK_STREAM, socket.IPPROTO_TCP)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
+    sock.bind((host, port))
+    sock.set_inheritable(True)
+    return sock
+
+
+def _worker(host: str, port: int, options: dict) -> None:
+    config = uvicorn.Config(APP, host=host, port=port, proxy_headers=True, **options)
+    uvicorn.Server(config).run(sockets=[_bind(host, port)])
+
+
+def serve(host: str = "127.0.0.1", port: int = 8000, workers: int = 1, **options) -> int:
+    """Run the application; ``options`` go to uvicorn.Config (e.g. access_log=False)."""
+    if workers <= 1 or not hasattr(socket, "SO_REUSEPORT"):
+        uvicorn.run(APP, host=host, port=port, workers=workers, proxy_headers=True, **options)
+        return 0
+    ctx = multiprocessing.get_context("spawn")
+    stopping = False
+
+    def spawn():
+        p = ctx.Process(target=_worker, args=(host, port, options), daemon=False)
+        p.start()
+        return p
+
+    def stop(_signum, _frame):
+        nonlocal stopping
+        stopping = True
+
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    children = [spawn() for _ in range(workers)]
+    while not stopping:
+        for k, p in enumerate(children):
+            if not p.is_alive() and not stopping:
+                print(f"bifac3: worker {p.pid} exited with {p.exitcode}; restarting it", file=sys.stderr, flush=True)
+                children[k] = spawn()
+        time.sleep(0.5)
+    for p in children:
+        p.terminate()
+    for p in children:
+        p.join(15)
+    return 0
