@@ -11,15 +11,18 @@ from __future__ import annotations
 
 import argparse
 import os
-import socket
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import httpx
 from playwright.sync_api import sync_playwright
+
+if __package__ in (None, ""):  # run as a script: make the repository importable
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from benchmarks.serverproc import start_app  # noqa: E402
 
 ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
         "--disable-sync", "--disable-quic", "--no-first-run"]
@@ -29,21 +32,8 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=20)
     args = ap.parse_args()
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    db = os.path.join(tempfile.mkdtemp(), "bench.sqlite3")
-    proc = subprocess.Popen([sys.executable, "-m", "uvicorn", "app.main:app", "--port", str(port)],
-                            env=dict(os.environ, BIFAC3_DATABASE=db), stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    url = f"http://127.0.0.1:{port}"
+    proc, url = start_app(["uvicorn", "app.main:app"], os.path.join(tempfile.mkdtemp(), "bench.sqlite3"))
     try:
-        for _ in range(100):
-            try:
-                httpx.get(url + "/api/v1/health", timeout=1)
-                break
-            except httpx.TransportError:
-                time.sleep(0.2)
         body = {"geometry": {"r_e": 0.0658, "r_i": 0.0601, "r_c": 0.0501, "L_fe": 0.0856, "L_fc": 0.0856},
                 "pressures": [75e3, 150e3]}
         server = []

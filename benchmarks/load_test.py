@@ -15,7 +15,6 @@ import json
 import os
 import re
 import shutil
-import socket
 import subprocess
 import sys
 import tempfile
@@ -26,11 +25,9 @@ from pathlib import Path
 import httpx
 import numpy as np
 
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+if __package__ in (None, ""):  # run as a script: make the repository importable
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from benchmarks.serverproc import start_app  # noqa: E402
 
 
 def forces_body(n: int = 200) -> dict:
@@ -71,21 +68,9 @@ def _tree(pid: int) -> list[int]:
 
 
 def start_server(workers: int):
-    port = _free_port()
+    """The application with ``workers`` workers on a new database; returns (process, url)."""
     db = os.path.join(tempfile.mkdtemp(), "load.sqlite3")
-    proc = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", "--host", "127.0.0.1", "--port",
-                             str(port), "--workers", str(workers), "--no-access-log"],
-                            env=dict(os.environ, BIFAC3_DATABASE=db), stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    url = f"http://127.0.0.1:{port}"
-    for _ in range(150):
-        try:
-            httpx.get(url + "/api/v1/health", timeout=1)
-            return proc, url
-        except httpx.TransportError:
-            time.sleep(0.2)
-    proc.kill()
-    raise RuntimeError("server did not start")
+    return start_app(["app.cli", "serve", "--workers", str(workers), "--no-access-log"], db)
 
 
 def run_wrk(url: str, path: str, body: dict, duration: float, connections: int, threads: int = 2) -> dict:

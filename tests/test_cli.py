@@ -1,33 +1,20 @@
 import json
-import subprocess
-import sys
-import time
 
 import httpx
 import pytest
 
 import bifac3_model as bm
 from app.cli import main
+from benchmarks.serverproc import start_app
 from bifac3_model.effects import Effect
 
 
 def test_bifac3_serve_starts_and_answers(tmp_path):
-    port = 8765
-    proc = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", "--port", str(port)],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            env={"BIFAC3_DATABASE": str(tmp_path / "db.sqlite3"), "PATH": "/usr/bin:/bin"})
+    proc, url = start_app(["app.cli", "serve"], str(tmp_path / "db.sqlite3"), capture=True,
+                          env={"PATH": "/usr/bin:/bin"})
     try:
-        deadline = time.time() + 30
-        while True:
-            try:
-                r = httpx.get(f"http://127.0.0.1:{port}/api/v1/health", timeout=1)
-                break
-            except httpx.TransportError:
-                assert proc.poll() is None, proc.stdout.read().decode()
-                assert time.time() < deadline, "server did not start"
-                time.sleep(0.2)
-        assert r.json() == {"status": "ok"}
-        assert "BiFAC3" in httpx.get(f"http://127.0.0.1:{port}/", timeout=2).text
+        assert httpx.get(url + "/api/v1/health", timeout=2).json() == {"status": "ok"}
+        assert "BiFAC3" in httpx.get(url + "/", timeout=2).text
     finally:
         proc.terminate()
         proc.wait(10)

@@ -6,10 +6,11 @@ import re
 import shutil
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import httpx
+
+from benchmarks.serverproc import wait_healthy
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCKERFILE = (ROOT / "Dockerfile").read_text()
@@ -39,17 +40,9 @@ def test_the_exact_cmd_starts_and_the_healthcheck_passes(tmp_path):
     cmd = json.loads(_instruction("CMD"))
     port = int(cmd[cmd.index("--port") + 1])
     env = dict(os.environ, BIFAC3_DATABASE=str(tmp_path / "db.sqlite3"), FORWARDED_ALLOW_IPS="127.0.0.1")
-    proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        deadline = time.time() + 60
-        while True:
-            try:
-                httpx.get(f"http://127.0.0.1:{port}/api/v1/health", timeout=1).raise_for_status()
-                break
-            except httpx.HTTPError:
-                assert proc.poll() is None, proc.stdout.read().decode()
-                assert time.time() < deadline, "the CMD did not start the server"
-                time.sleep(0.3)
+        wait_healthy(f"http://127.0.0.1:{port}", proc)
         check = json.loads(re.sub(r"^.*?CMD\s+", "", _instruction("HEALTHCHECK")))
         assert subprocess.run(check, env=env, timeout=20).returncode == 0
         r = httpx.post(f"http://127.0.0.1:{port}/api/v1/designs", json={"name": "in container", "content": {}})

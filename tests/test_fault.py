@@ -5,36 +5,25 @@ every write that was acknowledged is there, intact."""
 import os
 import signal
 import sqlite3
-import subprocess
-import sys
 import threading
 import time
 
 import httpx
 
-from benchmarks.load_test import _free_port
+from benchmarks.serverproc import free_port, start_app
 
 CSV = "t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N\n" + "".join(f"{i * 0.1},{70 + i * 0.1},0,75,75,{100 + i}\n"
                                                          for i in range(40))
 
 
 def _start(db, port):
-    proc = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", "--host", "127.0.0.1", "--port",
-                             str(port), "--workers", "2", "--no-access-log"],
-                            env=dict(os.environ, BIFAC3_DATABASE=db), stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
-    for _ in range(150):
-        try:
-            httpx.get(f"http://127.0.0.1:{port}/api/v1/health", timeout=1)
-            return proc
-        except httpx.TransportError:
-            time.sleep(0.2)
-    raise RuntimeError("server did not start")
+    proc, _ = start_app(["app.cli", "serve", "--workers", "2", "--no-access-log"], db, port=port, new_session=True)
+    return proc
 
 
 def test_sigkill_during_writes_loses_no_acknowledged_write(tmp_path):
     db = str(tmp_path / "fault.sqlite3")
-    port = _free_port()
+    port = free_port()
     url = f"http://127.0.0.1:{port}"
     proc = _start(db, port)
     acked_designs, acked_datasets, stop = {}, {}, threading.Event()

@@ -1,15 +1,11 @@
 """End-to-end fixtures: a real uvicorn server on loopback and Debian's headless Chromium."""
 
-import os
 import shutil
-import socket
-import subprocess
-import sys
-import time
 from pathlib import Path
 
-import httpx
 import pytest
+
+from benchmarks.serverproc import start_app
 
 CHROMIUM = "/usr/bin/chromium"
 ARTIFACTS = Path(__file__).resolve().parents[2] / "test-artifacts" / "screenshots"
@@ -17,28 +13,9 @@ LAUNCH_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking
                "--disable-sync", "--disable-quic", "--no-first-run"]
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="session")
 def server(tmp_path_factory):
-    port = _free_port()
-    env = dict(os.environ, BIFAC3_DATABASE=str(tmp_path_factory.mktemp("e2e") / "e2e.sqlite3"))
-    proc = subprocess.Popen([sys.executable, "-m", "uvicorn", "app.main:app", "--host", "127.0.0.1", "--port",
-                             str(port)], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-    url = f"http://127.0.0.1:{port}"
-    deadline = time.time() + 30
-    while True:
-        try:
-            httpx.get(url + "/api/v1/health", timeout=1)
-            break
-        except httpx.TransportError:
-            if proc.poll() is not None or time.time() > deadline:
-                raise RuntimeError("the server did not start: " + proc.stdout.read().decode()) from None
-            time.sleep(0.2)
+    proc, url = start_app(["uvicorn", "app.main:app"], str(tmp_path_factory.mktemp("e2e") / "e2e.sqlite3"))
     yield url
     proc.terminate()
     proc.wait(10)

@@ -1,0 +1,54 @@
+"""Run the application in a subprocess on a free loopback port (for the tests and benchmarks)."""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import time
+
+import httpx
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_healthy(url: str, proc: subprocess.Popen | None = None, timeout: float = 60.0) -> None:
+    """Return once GET /api/v1/health answers; raise if the process exits or the time runs out."""
+    deadline = time.time() + timeout
+    while True:
+        try:
+            httpx.get(url + "/api/v1/health", timeout=1).raise_for_status()
+            return
+        except httpx.HTTPError:
+            if proc is not None and proc.poll() is not None:
+                out = proc.stdout.read() if proc.stdout else ""
+                raise RuntimeError(f"the server exited with {proc.returncode}: {out}") from None
+            if time.time() > deadline:
+                raise RuntimeError(f"the server did not answer within {timeout:g} s") from None
+            time.sleep(0.2)
+
+
+def start_app(module_args: list[str], database: str, *, port: int | None = None, capture: bool = False,
+              new_session: bool = False, env: dict | None = None) -> tuple[subprocess.Popen, str]:
+    """``python -m <module_args> --host 127.0.0.1 --port P`` with BIFAC3_DATABASE set; waits until healthy.
+
+    ``capture`` keeps the output (text) on ``proc.stdout``; ``new_session`` puts the server and its
+    workers in a process group of their own (to signal them all at once).
+    """
+    port = port or free_port()
+    environment = dict(os.environ if env is None else env, BIFAC3_DATABASE=database)
+    proc = subprocess.Popen([sys.executable, "-m", *module_args, "--host", "127.0.0.1", "--port", str(port)],
+                            env=environment, stdout=subprocess.PIPE if capture else subprocess.DEVNULL,
+                            stderr=subprocess.STDOUT, text=True, start_new_session=new_session)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        wait_healthy(url, proc)
+    except RuntimeError:
+        proc.kill()
+        raise
+    return proc, url
