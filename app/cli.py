@@ -138,16 +138,15 @@ def _fit(args) -> int:
 
     from bifac3_model.identification import fit, fit_sequential
 
+    from .report import fit_dict
+
     data, g = _load_data(args.data), _geometry(args).build()
     f = fit_sequential(data, g) if args.sequential else fit(data, g)
-    obj = {"params": dict(zip(f.names, f.values.tolist(), strict=True)),
-           "stderr": dict(zip(f.names, f.stderr.tolist(), strict=True)), "rmse": f.rmse, "warnings": list(f.warnings),
-           "correlation": {"names": list(f.names), "matrix": np.round(f.correlation, 6).tolist()}}
     units = {"k": ("N/m", 1.0), "c_m": ("mm", MM), "c_e": ("deg", np.pi / 180), "c_c": ("deg", np.pi / 180)}
     lines = [f"{n:4s} = {v / units[n][1]:10.4g} +- {s / units[n][1]:.2g} {units[n][0]}"
              for n, v, s in zip(f.names, f.values, f.stderr, strict=True)]
     lines += [f"RMSE {f.rmse:.3g} N"] + [f"warning: {w}" for w in f.warnings]
-    return _emit(args, obj, "\n".join(lines))
+    return _emit(args, fit_dict(f), "\n".join(lines))
 
 
 def _loop(args) -> int:

@@ -20,7 +20,8 @@ def _finite(x):
     return x
 
 
-def _fit_dict(f) -> dict:
+def fit_dict(f) -> dict:
+    """A FitResult as JSON: params, stderr, correlation, rmse, warnings (the schema FitOut)."""
     return {
         "params": {n: float(v) for n, v in zip(f.names, f.values, strict=True)},
         "stderr": {n: float(v) for n, v in zip(f.names, f.stderr, strict=True)},
@@ -52,8 +53,8 @@ def report_dict(rep: LoopReport, *, figures: bool = True) -> dict:
             "evidence": {k: _finite(v) for k, v in info.items() if k != "name"},
         })
     out = {
-        "baseline": _fit_dict(rep.baseline),
-        "final": _fit_dict(rep.final),
+        "baseline": fit_dict(rep.baseline),
+        "final": fit_dict(rep.final),
         "heldout": {"before_rmse": rep.heldout_before.rmse, "after_rmse": rep.heldout_after.rmse,
                     "before": _metrics(rep.heldout_before), "after": _metrics(rep.heldout_after),
                     "n_samples": rep.heldout.n},

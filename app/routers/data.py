@@ -17,7 +17,7 @@ from bifac3_model.supply_identification import (
 
 from ..csv_import import MAX_BYTES, CsvError, parse_csv
 from ..limits import heavy_slot, read_bounded
-from ..report import report_dict, report_html
+from ..report import fit_dict, report_dict, report_html
 from ..schemas import (
     DatasetOut,
     DatasetSummary,
@@ -96,10 +96,7 @@ def fit_data(body: FitIn, request: Request, _slot: None = Depends(heavy_slot)) -
     identifiability warnings; or the paper's sequential procedure."""
     data, g = _dataset(body, request), body.geometry.build()
     f = fit_sequential(data, g) if body.method == "sequential" else fit(data, g)
-    return FitOut(params=dict(zip(f.names, map(float, f.values), strict=True)),
-                  stderr=dict(zip(f.names, map(float, f.stderr), strict=True)),
-                  correlation={"names": list(f.names), "matrix": np.round(f.correlation, 6).tolist()},
-                  rmse=f.rmse, warnings=list(f.warnings))
+    return FitOut(**fit_dict(f))
 
 
 @router.post("/identified/loop", response_model=LoopOut, summary="The measured-data loop",
