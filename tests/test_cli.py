@@ -8,6 +8,8 @@ from app.cli import main
 from benchmarks.serverproc import start_app
 from bifac3_model.effects import Effect
 
+from .helpers import dataset_csv
+
 
 def test_bifac3_serve_starts_and_answers(tmp_path):
     proc, url = start_app(["app.cli", "serve"], str(tmp_path / "db.sqlite3"), capture=True,
@@ -53,8 +55,7 @@ def campaign_csv(tmp_path):
     P = bm.PROTOTYPE
     d, _ = bm.synthetic_campaign(P.geometry, P.identified, [Effect("friction", (15.0,))], seed=1)
     path = tmp_path / "bench.csv"
-    rows = zip(d.t, d.L * 1e3, d.p_c / 1e3, d.p_i / 1e3, d.p_e / 1e3, d.F, strict=True)
-    path.write_text("t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N\n" + "".join(",".join(repr(float(v)) for v in r) + "\n" for r in rows))
+    path.write_text(dataset_csv(d))
     geometry = tmp_path / "g.json"
     geometry.write_text(json.dumps(P.geometry.as_dict()))
     return path, geometry

@@ -5,15 +5,10 @@ from numpy.testing import assert_allclose
 import bifac3_model as bm
 from bifac3_model.effects import Effect
 
+from ..helpers import CANONICAL_HEADER, dataset_csv
 from .conftest import assert_error_names
 
 P = bm.PROTOTYPE
-HEADER = "t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N\n"
-
-
-def to_csv(d: bm.Dataset) -> str:
-    rows = zip(d.t, d.L * 1e3, d.p_c / 1e3, d.p_i / 1e3, d.p_e / 1e3, d.F, strict=True)
-    return HEADER + "".join(",".join(repr(float(v)) for v in r) + "\n" for r in rows)
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +21,7 @@ def upload(client, text, name="bench"):
 
 
 def test_upload_get_delete_dataset(client, friction_data):
-    r = upload(client, to_csv(friction_data))
+    r = upload(client, dataset_csv(friction_data))
     assert r.status_code == 201, r.text
     meta = r.json()
     assert meta["n_samples"] == 598 and meta["modes"]["tension"] == 184 and meta["sweeps"] == 26
@@ -48,7 +43,7 @@ def test_units_in_the_header_are_converted(client):
     assert_allclose(d["F"][0], 100.0)
 
 
-GOOD = HEADER + "".join(f"{i * 0.1},{70 + i * 0.1},0,75,75,{100 + i}\n" for i in range(20))
+GOOD = CANONICAL_HEADER + "".join(f"{i * 0.1},{70 + i * 0.1},0,75,75,{100 + i}\n" for i in range(20))
 
 
 @pytest.mark.parametrize("text, where", [
@@ -59,7 +54,7 @@ GOOD = HEADER + "".join(f"{i * 0.1},{70 + i * 0.1},0,75,75,{100 + i}\n" for i in
     (GOOD.replace("75,75,106", "75,nan,106"), "line 8"),
     (GOOD.replace("F_N", "t_s"), "twice"),
     (GOOD.replace("0,75,75,107", "0,75,75"), "line 9"),
-    (HEADER + "0,70,0,75,75,100\n", "at least 10"),
+    (CANONICAL_HEADER + "0,70,0,75,75,100\n", "at least 10"),
     (GOOD.replace("0,75,75,108", "0,-200,75,108"), "below -1 atm"),
 ])
 def test_bad_csv_names_line_and_column_and_stores_nothing(client, text, where):
@@ -86,13 +81,13 @@ def test_datasets_survive_a_restart(db_path, friction_data):
         warnings.simplefilter("ignore", DeprecationWarning)
         from fastapi.testclient import TestClient
     with TestClient(create_app(Settings(database=db_path))) as c:
-        i = upload(c, to_csv(friction_data)).json()["id"]
+        i = upload(c, dataset_csv(friction_data)).json()["id"]
     with TestClient(create_app(Settings(database=db_path))) as c:
         assert c.get(f"/api/v1/datasets/{i}").json()["n_samples"] == 598
 
 
 def test_loop_over_http_and_the_model_it_returns(client, friction_data):
-    i = upload(client, to_csv(friction_data)).json()["id"]
+    i = upload(client, dataset_csv(friction_data)).json()["id"]
     r = client.post("/api/v1/identified/loop", json={"geometry": P.geometry.as_dict(), "dataset_id": i})
     assert r.status_code == 200, r.text
     rep = r.json()

@@ -10,6 +10,8 @@ from app.csv_import import CsvError, parse_csv
 from app.main import create_app
 from app.settings import Settings
 
+from ..helpers import CANONICAL_HEADER
+
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", DeprecationWarning)
     from fastapi.testclient import TestClient
@@ -57,11 +59,10 @@ def test_expensive_endpoints_answer_503_when_saturated(client, monkeypatch):
 
 
 TEXT = st.text(alphabet=st.sampled_from(list("0123456789.,;-+eE \t\nabcnaNiIf_sLmkPN\r\"")), max_size=400)
-CANONICAL = "t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N\n"
 
 
 @settings(max_examples=400, deadline=None, suppress_health_check=list(HealthCheck))
-@given(st.one_of(TEXT, TEXT.map(lambda t: CANONICAL + t), st.binary(max_size=300)))
+@given(st.one_of(TEXT, TEXT.map(lambda t: CANONICAL_HEADER + t), st.binary(max_size=300)))
 def test_csv_fuzz_never_crashes(content):
     """Any input: a Dataset, or a CsvError that says where - nothing else escapes."""
     try:
@@ -78,7 +79,7 @@ def test_csv_fuzz_never_crashes(content):
 def test_csv_upload_fuzz_imports_all_or_nothing(rows, tmp_path_factory):
     db = str(tmp_path_factory.mktemp("fz") / "f.sqlite3")
     with TestClient(create_app(Settings(database=db))) as c:
-        text = CANONICAL + "".join(",".join(str(v) for v in r) + "\n" for r in rows)
+        text = CANONICAL_HEADER + "".join(",".join(str(v) for v in r) + "\n" for r in rows)
         r = c.post("/api/v1/datasets", content=text.encode(), headers={"content-type": "text/csv"})
         stored = c.get("/api/v1/datasets").json()
         assert r.status_code in (201, 422)

@@ -5,6 +5,7 @@ import re
 import bifac3_model as bm
 from bifac3_model.effects import Effect
 
+from ..helpers import dataset_csv
 from .conftest import screenshot
 
 
@@ -24,8 +25,7 @@ def wait_render(page, key, since):
 def campaign_csv(effects=(), seed=1) -> str:
     P = bm.PROTOTYPE
     d, _ = bm.synthetic_campaign(P.geometry, P.identified, effects, seed=seed)
-    rows = zip(d.t, d.L * 1e3, d.p_c / 1e3, d.p_i / 1e3, d.p_e / 1e3, d.F, strict=True)
-    return "t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N\n" + "".join(",".join(repr(float(v)) for v in r) + "\n" for r in rows)
+    return dataset_csv(d)
 
 
 def test_journey_through_every_stage(page, server, tmp_path):
