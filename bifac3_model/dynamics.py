@@ -37,7 +37,7 @@ from .geometry import Geometry
 from .histories import Constant, History
 from .modes import mode_pressures
 from .validity import ValidityWarning
-from .volumes import DeadVolumes, chamber_volume_derivatives, chamber_volumes
+from .volumes import DeadVolumes, chamber_volumes, chamber_volumes_and_derivatives
 
 CHAMBERS = ("c", "i", "e")
 
@@ -276,8 +276,7 @@ def closed_chamber_stiffness(L, p_c, p_i, p_e, geometry: Geometry, params: Ident
     op = operating_points(L, p_c, p_i, p_e, geometry)
     k_p = regulated_stiffness(op.L, op.p_c, op.p_i, op.p_e, geometry, params)
     grads = pressure_gradient(op.L, op.p_c, op.p_i, op.p_e, geometry, params)
-    V = chamber_volumes(op.L, geometry, supply.dead_volumes)
-    dV = chamber_volume_derivatives(op.L, geometry)
+    V, dV = chamber_volumes_and_derivatives(op.L, geometry, supply.dead_volumes)
     gamma = supply.polytropic_index
     total = k_p
     for grad, p, Vk, dVk in zip(grads, (op.p_c, op.p_i, op.p_e), V, dV, strict=True):
@@ -419,8 +418,7 @@ def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyPar
                 "of simulated time); shorten `duration` or use smoother supply histories")
         P, L, v = y[:3], y[3], y[4]
         L = min(L, L_f)
-        V = chamber_volumes(L, geometry, dead)
-        dV = chamber_volume_derivatives(L, geometry)
+        V, dV = chamber_volumes_and_derivatives(L, geometry, dead)
         dP = pressure_rates(P, supply_at(t), V, dV * v, supply, P_0)
         p = P - P_ATM
         F = _actuator_force(L * one, p[0:1], p[1:2], p[2:3], geometry, params, effects, v)[0]

@@ -113,15 +113,21 @@ def membrane_volume(L, r: float, L_f: float, bulge: int) -> np.ndarray:
     L_f : fibre length [m].   bulge : +1 outwards, -1 inwards.
     """
     L = np.asarray(L, dtype=float)
-    phi = inverse_sinc(L / L_f)
-    # R^2 K = L_f^2/4 * K/phi^2 ;  R^3 J = L_f^3/8 * J/phi^3
-    return np.pi * (r * r * L + bulge * r * L_f**2 / 2 * _k_over_phi2(phi) + L_f**3 / 8 * _j_over_phi3(phi))
+    return _volume(L, inverse_sinc(L / L_f), r, L_f, bulge)
 
 
 def membrane_volume_derivative(L, r: float, L_f: float, bulge: int) -> np.ndarray:
     """dV/dL of :func:`membrane_volume` [m^2]; -> -inf or +inf as L -> L_f."""
     L = np.asarray(L, dtype=float)
-    phi = inverse_sinc(L / L_f)
+    return _volume_derivative(inverse_sinc(L / L_f), r, L_f, bulge)
+
+
+def _volume(L: np.ndarray, phi: np.ndarray, r: float, L_f: float, bulge: int) -> np.ndarray:
+    # R^2 K = L_f^2/4 * K/phi^2 ;  R^3 J = L_f^3/8 * J/phi^3
+    return np.pi * (r * r * L + bulge * r * L_f**2 / 2 * _k_over_phi2(phi) + L_f**3 / 8 * _j_over_phi3(phi))
+
+
+def _volume_derivative(phi: np.ndarray, r: float, L_f: float, bulge: int) -> np.ndarray:
     dV_dphi = np.pi * (bulge * r * L_f**2 / 2 * _dk_over_phi2(phi) + L_f**3 / 8 * _dj_over_phi3(phi))
     with np.errstate(divide="ignore", invalid="ignore"):
         dphi_dL = 1.0 / (L_f * sinc_derivative(phi))
@@ -153,22 +159,27 @@ def chamber_volumes(L, geometry: Geometry, dead: DeadVolumes = DeadVolumes()) ->
     ``dead`` volumes are added to the membrane volumes; see the module notes for the
     membrane shapes assumed.
     """
-    L = as_finite_array("L", L)
-    _check_length_domain(L, geometry.L_f, "L")
-    g = geometry
-    cylinder = np.pi * g.r_i**2 * L
-    V_c = membrane_volume(L, g.r_c, g.L_fc, -1)
-    V_e = membrane_volume(L, g.r_e, g.L_fe, +1) - cylinder
-    V_i = cylinder - V_c
-    return np.stack([V_c + dead.c, V_i + dead.i, V_e + dead.e])
+    return chamber_volumes_and_derivatives(L, geometry, dead)[0]
 
 
 def chamber_volume_derivatives(L, geometry: Geometry) -> np.ndarray:
     """(dV_c/dL, dV_i/dL, dV_e/dL) [m^2], stacked on the first axis."""
+    return chamber_volumes_and_derivatives(L, geometry)[1]
+
+
+def chamber_volumes_and_derivatives(L, geometry: Geometry, dead: DeadVolumes = DeadVolumes()):
+    """(volumes, dV/dL) of the three chambers, as :func:`chamber_volumes` and
+    :func:`chamber_volume_derivatives`, with phi computed once (the simulation needs both at
+    every step)."""
     L = as_finite_array("L", L)
     _check_length_domain(L, geometry.L_f, "L")
     g = geometry
-    d_cyl = np.pi * g.r_i**2
-    dV_c = membrane_volume_derivative(L, g.r_c, g.L_fc, -1)
-    dV_e = membrane_volume_derivative(L, g.r_e, g.L_fe, +1) - d_cyl
-    return np.stack([dV_c, d_cyl - dV_c, dV_e])
+    phi_c = inverse_sinc(L / g.L_fc)
+    phi_e = phi_c if g.L_fe == g.L_fc else inverse_sinc(L / g.L_fe)
+    cylinder, d_cyl = np.pi * g.r_i**2 * L, np.pi * g.r_i**2
+    V_c = _volume(L, phi_c, g.r_c, g.L_fc, -1)
+    V_e = _volume(L, phi_e, g.r_e, g.L_fe, +1) - cylinder
+    dV_c = _volume_derivative(phi_c, g.r_c, g.L_fc, -1)
+    dV_e = _volume_derivative(phi_e, g.r_e, g.L_fe, +1) - d_cyl
+    volumes = np.stack([V_c + dead.c, cylinder - V_c + dead.i, V_e + dead.e])
+    return volumes, np.stack([dV_c, d_cyl - dV_c, dV_e])
