@@ -1,12 +1,16 @@
 # syntax=docker/dockerfile:1
-# Build stage: install the project and its dependencies into /install.
+# Build stage: the locked dependencies (exact versions, every file checked against its sha256),
+# then the project itself with the locked build backend, all into /install.
 FROM python:3.11-slim AS build
 WORKDIR /src
+COPY requirements/app.txt ./requirements/app.txt
+RUN pip install --no-cache-dir --require-hashes --prefix=/install -r requirements/app.txt
 COPY pyproject.toml README.md ./
 COPY bifac3_model ./bifac3_model
 COPY app ./app
 COPY static ./static
-RUN pip install --no-cache-dir --prefix=/install .
+RUN PYTHONPATH=/install/lib/python3.11/site-packages \
+    pip install --no-cache-dir --no-deps --no-build-isolation --prefix=/install .
 
 # Runtime stage: only the installed packages, a non-root user, the database on a volume.
 FROM python:3.11-slim

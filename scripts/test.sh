@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
 # Installs what the test suite needs and runs it: the README's test command.
+#  - Python packages from the lock, requirements/test.txt, into the active virtual environment or
+#    .venv (scripts/venv.sh);
 #  - Debian's chromium drives the dashboard's end-to-end tests (Playwright never downloads a browser);
 #  - wrk drives the short load test;
 #  - PostgreSQL, when it can be installed, runs the store's tests against a real server
@@ -19,14 +21,14 @@ fi
 for tool in chromium wrk; do
     command -v "$tool" >/dev/null 2>&1 || { echo "$tool is missing: install Debian's $tool package" >&2; exit 1; }
 done
-python3 -m pip install --quiet --disable-pip-version-check -e ".[test]"
+. scripts/venv.sh test editable
 
 initdb=$(ls /usr/lib/postgresql/*/bin/initdb 2>/dev/null | tail -n 1 || true)
 unset BIFAC3_TEST_POSTGRES_URL
 if [ -n "$initdb" ] && [ "$(id -u)" = 0 ] && id postgres >/dev/null 2>&1; then
     pgbin=$(dirname "$initdb")
     pgdata=$(mktemp -d)
-    pgport=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+    pgport=$(python -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
     chown postgres "$pgdata"
     if su postgres -c "$pgbin/initdb -D $pgdata -A trust -U postgres" >/dev/null \
         && su postgres -c "$pgbin/pg_ctl -D $pgdata -o '-p $pgport -k $pgdata -c listen_addresses=127.0.0.1' -l $pgdata/log -w start" >/dev/null; then
@@ -40,5 +42,5 @@ else
     echo "PostgreSQL is not available here: the store tests run against SQLite only"
 fi
 
-python3 -m ruff check .
-python3 -m pytest "$@"
+python -m ruff check .
+python -m pytest "$@"

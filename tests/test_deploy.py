@@ -36,6 +36,19 @@ def test_dockerfile_shape():
     assert '"/data"' in _instruction("VOLUME") and "BIFAC3_DATABASE=/data/" in DOCKERFILE
 
 
+def test_dockerfile_installs_the_lock():
+    """The image gets the releases that passed: the app lock with its hashes, then the project alone
+    (no dependency resolution, the locked build backend)."""
+    runs = [line for line in DOCKERFILE.replace("\\\n", " ").splitlines() if line.startswith("RUN ")]
+    lock = [r for r in runs if "-r requirements/app.txt" in r]
+    assert lock and all("--require-hashes" in r for r in lock)
+    project = [r for r in runs if r.rstrip().endswith(" .")]
+    assert project and all("--no-deps" in r and "--no-build-isolation" in r for r in project)
+    assert runs.index(lock[0]) < runs.index(project[0])
+    assert (ROOT / "requirements" / "app.txt").is_file()
+    assert "COPY requirements/app.txt" in DOCKERFILE
+
+
 def test_the_exact_cmd_starts_and_the_healthcheck_passes(tmp_path):
     cmd = json.loads(_instruction("CMD"))
     port = int(cmd[cmd.index("--port") + 1])
