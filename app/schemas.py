@@ -450,6 +450,49 @@ class SimulateOut(BaseModel):
     warnings: list[WarningOut]
 
 
+SampleArray = Annotated[list[Annotated[float, Field(ge=-1e3, le=1e3)]], Field(min_length=2, max_length=MAX_SAMPLES)]
+RecordedPressures = Annotated[list[Pressure], Field(min_length=2, max_length=MAX_SAMPLES)]
+RecordedLengths = Annotated[list[Annotated[float, Field(ge=1e-6, le=10)]], Field(min_length=2, max_length=MAX_SAMPLES)]
+
+
+class ReplayIn(ActuatorIn):
+    """A recorded run's inputs. Input convention: `ps_c`, `ps_i`, `ps_e` and `L` are linear between
+    samples and, before `t[0]`, equal to their value at `t[0]`; the run starts at `t[0]` with the
+    chamber pressures `initial_pressures` (ambient if absent) and the chamber gas at ambient
+    temperature."""
+
+    t: SampleArray = Field(description="Sample times, strictly increasing [s]")
+    L: RecordedLengths = Field(description="Plate distance at each sample (the plate moves as given) [m]")
+    ps_c: RecordedPressures = Field(description="Supply pressure upstream of the central port's valve [Pa gauge]")
+    ps_i: RecordedPressures = Field(description="Supply pressure upstream of the intermediate port's valve [Pa gauge]")
+    ps_e: RecordedPressures = Field(description="Supply pressure upstream of the external port's valve [Pa gauge]")
+    initial_pressures: list[Pressure] | None = Field(
+        None, min_length=3, max_length=3,
+        description="Chamber gauge pressures (c, i, e) at t[0] [Pa]; ambient if absent")
+
+    @model_validator(mode="after")
+    def _same_length(self):
+        n = len(self.t)
+        for name in ("L", "ps_c", "ps_i", "ps_e"):
+            if len(getattr(self, name)) != n:
+                raise ValueError(f"`{name}` has {len(getattr(self, name))} values but `t` has {n}: "
+                                 "one value per sample time")
+        bad = next((k for k in range(1, n) if self.t[k] <= self.t[k - 1]), None)
+        if bad is not None:
+            raise ValueError(f"`t` must be strictly increasing: t[{bad}] = {self.t[bad]!r} s follows "
+                             f"t[{bad - 1}] = {self.t[bad - 1]!r} s")
+        return self
+
+
+class ReplayOut(BaseModel):
+    t: list[float] = Field(description="The sample times, as given [s]")
+    p_c: list[float] = Field(description="Modelled central chamber gauge pressure [Pa]")
+    p_i: list[float] = Field(description="Modelled intermediate chamber gauge pressure [Pa]")
+    p_e: list[float] = Field(description="Modelled external chamber gauge pressure [Pa]")
+    F: list[float] = Field(description="Modelled actuator force, tensile positive [N]")
+    warnings: list[WarningOut]
+
+
 # --- presets ------------------------------------------------------------------------------
 
 

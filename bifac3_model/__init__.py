@@ -12,6 +12,7 @@ from .constants import P_ATM, RHO_N, T_AMBIENT
 from .dataset import Dataset
 from .dynamics import (
     Load,
+    Replay,
     Simulation,
     StepResponse,
     SupplyParameters,
@@ -19,6 +20,7 @@ from .dynamics import (
     mode_supply_pressures,
     natural_frequency,
     pressure_rates,
+    replay,
     settling_time,
     simulate,
     step_response,
@@ -78,6 +80,8 @@ __all__ = [
     "P_ATM",
     "RHO_N",
     "Ramp",
+    "Replay",
+    "replay",
     "ResponseTime",
     "SimplifiedGeometry",
     "Simulation",

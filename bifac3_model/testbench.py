@@ -1,5 +1,6 @@
-"""Synthetic static test bench: sweeps up and down in each mode, realistic sensor noise, and any
-effect of the library injected with parameters the identification loop is not told."""
+"""Synthetic test benches: the static campaign (sweeps up and down in each mode, realistic sensor
+noise, and any effect of the library injected with parameters the identification loop is not
+told) and recorded supply transients (a valve opening onto the ports of a mode)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .dataset import Dataset
+from .dynamics import Replay, SupplyParameters, replay
 from .effects import LIBRARY, augmented_force
+from .errors import InvalidInputError
 from .forces import IdentifiedParameters
 from .geometry import Geometry
 from .modes import mode_pressures
@@ -72,3 +75,60 @@ def synthetic_campaign(geometry: Geometry, params: IdentifiedParameters, effects
         F=F + rng.normal(0, noise.F, L.size),
     )
     return data, np.concatenate(sweep)
+
+
+@dataclass(frozen=True)
+class Transient:
+    """One recorded supply transient as a bench's data logger gives it.
+
+    t [s]; L [m]; p_supply: (p_sc, p_si, p_se) measured upstream of each port's valve [Pa gauge];
+    p_c, p_i, p_e [Pa gauge] and F [N] as measured (noise added); truth: the noise-free model run;
+    noise_p: standard deviation of the pressure noise [Pa].
+    """
+
+    t: np.ndarray
+    L: np.ndarray
+    p_supply: np.ndarray
+    p_c: np.ndarray
+    p_i: np.ndarray
+    p_e: np.ndarray
+    F: np.ndarray
+    truth: Replay
+    noise_p: float
+
+
+def synthetic_transient(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParameters, *,
+                        mode: str, supply_pressure: float, L: float, valve_time: float = 0.010,
+                        ramp_time: float = 0.002, duration: float = 0.3, sample_rate: float = 1000.0,
+                        noise: Noise = Noise(), seed: int = 0) -> Transient:
+    """An isometric step test recorded at ``sample_rate`` [Hz]: the valves of ``mode``'s ports open
+    at ``valve_time`` [s] and the supply pressure upstream of them rises linearly to
+    ``supply_pressure`` [Pa gauge] in ``ramp_time`` [s]; the plate is held at ``L`` [m].
+
+    The truth follows the replay's input convention (:func:`~bifac3_model.dynamics.replay`): the
+    recorded supply pressures are linear between samples, so the ramp's start and end are put on
+    sample times (rounded to the nearest sample), and the run starts at ambient. Noise is added to
+    the measured chamber pressures, supply pressures, L and F, not to the truth's inputs.
+    """
+    for name, value in (("sample_rate", sample_rate), ("duration", duration)):
+        if not value > 0:
+            raise InvalidInputError(name, f"must be positive; got {value!r}")
+    for name, value in (("ramp_time", ramp_time), ("valve_time", valve_time)):
+        if not value >= 0:
+            raise InvalidInputError(name, f"must be >= 0 s; got {value!r}")
+    rng = np.random.default_rng(seed)
+    dt = 1.0 / sample_rate
+    t = np.arange(int(round(duration * sample_rate)) + 1) * dt
+    start = round(valve_time / dt) * dt
+    end = start + max(round(ramp_time / dt), 1) * dt
+    level = np.interp(t, [start, end], [0.0, supply_pressure])
+    ports = np.array(mode_pressures(mode, 1.0))  # 1 where the mode supplies the port
+    p_supply = np.outer(ports, level)
+    Ls = np.full(t.size, float(L))
+    truth = replay(geometry, params, supply, t=t, L=Ls, p_supply=p_supply)
+
+    def noisy(x, sd):
+        return x + rng.normal(0.0, sd, np.shape(x))
+
+    return Transient(t, noisy(Ls, noise.L), noisy(p_supply, noise.p), noisy(truth.p_c, noise.p),
+                     noisy(truth.p_i, noise.p), noisy(truth.p_e, noise.p), noisy(truth.F, noise.F), truth, noise.p)

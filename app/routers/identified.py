@@ -14,6 +14,8 @@ from ..schemas import (
     ErrorResponse,
     IdentifiedCharacteristicsIn,
     IdentifiedCharacteristicsOut,
+    ReplayIn,
+    ReplayOut,
     SimulateIn,
     SimulateOut,
     StepIn,
@@ -69,3 +71,18 @@ def simulate(body: SimulateIn, _slot: None = Depends(heavy_slot)) -> SimulateOut
                        p_c=sim.p_c.tolist(), p_i=sim.p_i.tolist(), p_e=sim.p_e.tolist(),
                        p_sc=sim.p_sc.tolist(), p_si=sim.p_si.tolist(), p_se=sim.p_se.tolist(),
                        warnings=warnings_out(sim.warnings))
+
+
+@router.post("/replay", response_model=ReplayOut, summary="The model driven by a recorded run's inputs")
+def replay(body: ReplayIn, _slot: None = Depends(heavy_slot)) -> ReplayOut:
+    """Chamber pressures and force of the identified model at exactly the recorded times, driven by
+    the recorded supply pressures (upstream of each port's valve) and plate distance: how a
+    recorded transient is compared with the model. Inputs are linear between samples (first-order
+    hold) and equal to their first value before `t[0]`; the chambers start at `initial_pressures`
+    (ambient if absent) with the gas at ambient temperature. Bounded: 5 s of computing time."""
+    g, k, s = body.parts(need_supply=True)
+    r = bm.replay(g, k, s, t=body.t, L=body.L, p_supply=[body.ps_c, body.ps_i, body.ps_e],
+                  initial_pressures=body.initial_pressures, effects=build_effects(body.effects),
+                  max_wall_time=SIMULATION_BUDGET)
+    return ReplayOut(t=r.t.tolist(), p_c=r.p_c.tolist(), p_i=r.p_i.tolist(), p_e=r.p_e.tolist(), F=r.F.tolist(),
+                     warnings=warnings_out(r.warnings))

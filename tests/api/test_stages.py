@@ -157,3 +157,39 @@ def test_simulate_bad_input(client, mutate, field):
             "duration": 0.1, "L0": 0.075}
     mutate(body)
     assert_error_names(client.post("/api/v1/identified/simulate", json=body), field)
+
+
+def test_replay_over_http_closed_chambers_and_a_filling_run(client, geometry):
+    """POST /identified/replay: closed ports keep P V^gamma (closed form) while the plate moves as
+    recorded; an open port driven at constant supply from ambient fills towards that supply."""
+    t = np.linspace(0.0, 0.2, 101)
+    L = 0.0856 * (0.84 + 0.05 * np.sin(2 * np.pi * 5 * t))
+    closed = {"conductance_c": 0, "conductance_i": 0, "conductance_e": 0, "polytropic_index": 1.0}
+    body = {"preset": "prototype", "supply": closed, "t": t.tolist(), "L": L.tolist(), "ps_c": [0.0] * 101,
+            "ps_i": [0.0] * 101, "ps_e": [0.0] * 101, "initial_pressures": [10e3, 30e3, 20e3]}
+    r = client.post("/api/v1/identified/replay", json=body)
+    assert r.status_code == 200, r.text
+    out = r.json()
+    assert out["t"] == t.tolist() and len(out["F"]) == 101
+    V = bm.chamber_volumes(L, bm.PROTOTYPE.geometry)  # no dead volume in this supply; isothermal: P V = const
+    P0 = np.array([10e3, 30e3, 20e3]) + bm.P_ATM
+    expected = P0[:, None] * V[:, :1] / V - bm.P_ATM
+    assert_allclose(np.array([out["p_c"], out["p_i"], out["p_e"]]) + bm.P_ATM, expected + bm.P_ATM, rtol=1e-5)
+
+    fill = dict(body, supply=None, L=[0.072] * 101, ps_i=[75e3] * 101, ps_e=[75e3] * 101, initial_pressures=None)
+    out = client.post("/api/v1/identified/replay", json=fill).json()
+    assert out["p_c"][0] == 0 and max(out["p_c"]) == 0  # the exhausted central port stays at ambient
+    assert 0 < out["p_e"][10] < out["p_e"][-1] <= 75e3 * (1 + 1e-9)
+
+
+@pytest.mark.parametrize(("change", "field"), [
+    ({"L": [0.072] * 3}, "L"),
+    ({"t": [0.0, 0.1, 0.1, 0.2]}, "t"),
+    ({"ps_e": [0.0, 0.0, -2e5, 0.0]}, "ps_e"),
+    ({"L": [0.072, 0.072, 0.09, 0.072]}, "L"),
+    ({"initial_pressures": [0.0, 0.0]}, "initial_pressures"),
+])
+def test_replay_bad_input_names_the_field(client, change, field):
+    body = {"preset": "prototype", "t": [0.0, 0.1, 0.2, 0.3], "L": [0.072] * 4, "ps_c": [0.0] * 4,
+            "ps_i": [0.0] * 4, "ps_e": [0.0] * 4} | change
+    assert_error_names(client.post("/api/v1/identified/replay", json=body), field)

@@ -157,3 +157,144 @@ def test_simulation_inputs_validated(prototype):
         bm.Load(mass=0.0)
     with pytest.raises(ValueError, match="`end`"):
         bm.Ramp(0, 1, 0.5, 0.2)
+
+
+# --- replay of a recorded run: the input convention ------------------------------------------
+
+
+def _eq5_reference(prototype, t_span, supply_at, L_at, dL_dt_at, P_0, t_eval, breakpoints=()):
+    """Eq. (5) integrated on its own, with the exact volumes V(L(t)) at every evaluation (no
+    interpolation), split at the given breakpoints, far tighter than the replay's tolerance."""
+    from scipy.integrate import solve_ivp
+
+    s = prototype.supply
+
+    def rhs(tt, P):
+        V = bm.chamber_volumes(L_at(tt), prototype.geometry, s.dead_volumes)
+        dV = bm.chamber_volume_derivatives(L_at(tt), prototype.geometry) * dL_dt_at(tt)
+        G = bm.port_mass_flow(supply_at(tt) + P_ATM, P, s.conductances, s.critical_pressure_ratio,
+                              s.subsonic_index, s.laminar_ratio)
+        g = s.polytropic_index
+        return g * R_AIR * T_AMBIENT / V * (P / P_0) ** ((g - 1) / g) * G - g * P / V * dV
+
+    cuts = sorted({t_span[0], t_span[1], *breakpoints})
+    out = [P_0]
+    y = P_0
+    for a, b in zip(cuts[:-1], cuts[1:], strict=True):
+        te = t_eval[(t_eval > a) & (t_eval <= b)]
+        sol = solve_ivp(rhs, (a, b), y, t_eval=te, method="Radau", rtol=1e-11, atol=1e-6)
+        out.append(sol.y.T)
+        y = sol.y[:, -1]
+    return np.vstack(out).T - P_ATM
+
+
+def test_replay_of_a_2ms_supply_ramp_sampled_at_1khz(prototype):
+    """A valve's 2 ms ramp to 75 kPa (tension: ports i and e) recorded at 1 kHz and replayed gives
+    the chamber pressures of eq. (5) driven by the true ramp, to the integrator's tolerance; holding
+    each sample instead (zero-order hold) is off by kilopascals."""
+    from scipy.integrate import solve_ivp
+
+    g, s = prototype.geometry, prototype.supply
+    L = 0.84 * g.L_f
+    on = np.array([0.0, 1.0, 1.0])
+    t = np.arange(0, 301) * 1e-3  # 0 .. 0.3 s at 1 kHz
+    ramp = bm.Ramp(0.0, 75e3, 0.010, 0.012)  # starts and ends on samples: its samples are the ramp
+    truth = _eq5_reference(prototype, (0.0, 0.3), lambda tt: on * ramp(tt), lambda tt: L, lambda tt: 0.0,
+                           np.full(3, P_ATM), t, breakpoints=(0.010, 0.012))
+    r = bm.replay(g, prototype.identified, s, t=t, L=np.full(t.size, L), p_supply=np.outer(on, ramp(t)))
+    got = np.array([r.p_c, r.p_i, r.p_e])
+    tolerance = 100 * (bm.dynamics.REPLAY_RTOL * (P_ATM + 75e3) + bm.dynamics.REPLAY_ATOL)  # 0.28 Pa
+    assert np.abs(got - truth).max() < tolerance
+    assert truth[2, -1] > 0.99 * 75e3 and np.abs(truth[0]).max() == 0.0  # it did fill; c stays exhausted
+    assert_allclose(r.F, bm.identified_force(L, r.p_c, r.p_i, r.p_e, g, prototype.identified), rtol=1e-12)
+
+    # zero-order hold of the same samples: the ramp arrives half a sample late on average
+    def zoh(tt, P):
+        k = min(int(np.floor(tt * 1e3 + 1e-9)), t.size - 1)
+        V = bm.chamber_volumes(L, g, s.dead_volumes)
+        return pressure_rates(P, P_ATM + on * ramp(t[k]), V, 0.0, s, np.full(3, P_ATM))
+
+    held = solve_ivp(zoh, (0, 0.3), np.full(3, P_ATM), t_eval=t, method="Radau", rtol=1e-9, atol=1e-4,
+                     max_step=2.5e-4).y - P_ATM
+    assert np.abs(held - truth).max() > 500.0
+
+
+def test_replay_with_the_plate_moving_as_given(prototype):
+    """L recorded while the plate moves (piecewise linear between samples at 1 kHz, the recording's
+    own convention) under a supply ramp: the replay matches eq. (5) with the exact volumes."""
+    g, s = prototype.geometry, prototype.supply
+    t = np.arange(0, 201) * 1e-3
+    knots_t, knots_L = [0.0, 0.05, 0.12, 0.2], [0.80 * g.L_f, 0.92 * g.L_f, 0.86 * g.L_f, 0.86 * g.L_f]
+    L = np.interp(t, knots_t, knots_L)
+    slopes = np.diff(knots_L) / np.diff(knots_t)
+    on = np.array([1.0, 1.0, 0.0])  # compression A
+    ramp = bm.Ramp(0.0, 60e3, 0.020, 0.022)
+    p0 = np.array([5e3, 5e3, 0.0])
+    truth = _eq5_reference(prototype, (0.0, 0.2), lambda tt: on * ramp(tt), lambda tt: np.interp(tt, knots_t, knots_L),
+                           lambda tt: slopes[min(np.searchsorted(knots_t, tt, side="right") - 1, 2)],
+                           p0 + P_ATM, t, breakpoints=(0.02, 0.022, 0.05, 0.12))
+    r = bm.replay(g, prototype.identified, s, t=t, L=L, p_supply=np.outer(on, ramp(t)), initial_pressures=p0)
+    assert np.abs(np.array([r.p_c, r.p_i, r.p_e]) - truth).max() < 0.3
+    assert_allclose([r.p_c[0], r.p_i[0], r.p_e[0]], p0, atol=1e-9)
+
+
+def test_replay_of_closed_chambers_follows_the_polytrope(prototype):
+    """No flow (conductances 0): each chamber keeps its gas, P V^gamma = P_0 V_0^gamma, whatever the
+    plate does - a closed form for dV/dt, the initial state and the start at t[0] != 0."""
+    g = prototype.geometry
+    s = bm.SupplyParameters(0.0, 0.0, 0.0, polytropic_index=1.3, dead_volumes=prototype.supply.dead_volumes)
+    t = 2.0 + np.linspace(0, 0.5, 251)
+    L = g.L_f * (0.85 + 0.08 * np.sin(2 * np.pi * 3 * (t - 2.0)))
+    p0 = np.array([20e3, 40e3, 30e3])
+    r = bm.replay(g, prototype.identified, s, t=t, L=L, p_supply=np.full((3, t.size), 1e5), initial_pressures=p0)
+    V = bm.chamber_volumes(L, g, s.dead_volumes)
+    expected = (p0[:, None] + P_ATM) * (V[:, :1] / V) ** 1.3
+    # absolute pressures, 250 one-sample integrations: the global error bound of REPLAY_METHOD's docs
+    assert_allclose(np.array([r.p_c, r.p_i, r.p_e]) + P_ATM, expected, rtol=1e-5)
+
+
+@pytest.mark.parametrize(("kwargs", "field"), [
+    ({"t": [0.0, 0.0, 0.1]}, "t"),
+    ({"t": [0.0]}, "t"),
+    ({"L": [0.07, 0.07]}, "L"),
+    ({"L": [0.07, 0.2, 0.07]}, "L"),
+    ({"p_supply": np.zeros((2, 3))}, "p_supply"),
+    ({"p_supply": np.full((3, 3), -2e5)}, "p_supply"),
+    ({"initial_pressures": [0.0, 0.0]}, "initial_pressures"),
+    ({"t": [0.0, np.nan, 0.2]}, "t"),
+])
+def test_replay_bad_input_names_the_field(prototype, kwargs, field):
+    args = {"t": [0.0, 0.1, 0.2], "L": [0.07, 0.071, 0.072], "p_supply": np.zeros((3, 3))} | kwargs
+    with pytest.raises(bm.Bifac3Error) as exc:
+        bm.replay(prototype.geometry, prototype.identified, prototype.supply, **args)
+    assert exc.value.argument == field
+
+
+@pytest.mark.parametrize("seed", [11, 12])
+def test_a_noisy_recorded_transient_replayed_with_the_true_model_sits_at_the_noise_floor(prototype, seed):
+    """The synthetic bench records a compression-A step (2 ms valve ramp, 1 kHz, 200 Pa sensor noise
+    on every pressure, supply side included). Replayed from its own noisy records by the true
+    model, the residual is the noise: the chamber's own 200 Pa plus what the supply's noise drives
+    through the port (expected sqrt(1 + a fraction) times 200 Pa); the zero-order hold of the same
+    records is well above it."""
+    from scipy.integrate import solve_ivp
+
+    from bifac3_model.testbench import synthetic_transient
+
+    g, k, s = prototype.geometry, prototype.identified, prototype.supply
+    rec = synthetic_transient(g, k, s, mode="compression_a", supply_pressure=75e3, L=0.84 * g.L_f, seed=seed)
+    assert rec.noise_p == 200.0
+    r = bm.replay(g, k, s, t=rec.t, L=rec.L, p_supply=rec.p_supply)
+    measured = np.array([rec.p_c, rec.p_i])  # the supplied chambers
+    rms = np.sqrt(np.mean((measured - np.array([r.p_c, r.p_i])) ** 2))
+    assert 200.0 <= rms < 1.5 * 200.0
+
+    V = bm.chamber_volumes(rec.L.mean(), g, s.dead_volumes)
+
+    def held(tt, P):
+        j = min(int(np.floor(tt * 1e3 + 1e-9)), rec.t.size - 1)
+        return pressure_rates(P, P_ATM + rec.p_supply[:, j], V, 0.0, s, np.full(3, P_ATM))
+
+    z = solve_ivp(held, (0, rec.t[-1]), np.full(3, P_ATM), t_eval=rec.t, method="LSODA", rtol=1e-8, atol=1e-3,
+                  max_step=1e-3).y[:2] - P_ATM
+    assert np.sqrt(np.mean((measured - z) ** 2)) > 2 * 200.0
