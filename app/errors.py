@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
@@ -34,7 +36,16 @@ COMMON_RESPONSES = {
 """Error answers every endpoint can give, documented once."""
 
 
-def install_error_handlers(app: FastAPI) -> None:
+def install_error_handlers(app: FastAPI, security_headers: Mapping[str, str]) -> None:
+    """Register the handlers; ``security_headers`` go on the 500 answer, which Starlette sends from
+    outside every middleware (so the one that sets them on other answers never sees it)."""
+
+    @app.exception_handler(Exception)
+    async def _internal(_request: Request, _exc: Exception):
+        # the exception itself is logged by Starlette after this answer; its text stays out of it
+        return JSONResponse(status_code=500, headers=dict(security_headers),
+                            content=_detail([], "internal server error", "internal_error"))
+
     @app.exception_handler(PayloadTooLarge)
     async def _too_large(_request: Request, exc: PayloadTooLarge):
         return JSONResponse(status_code=413, content=_detail(["body"], str(exc), "too_large"))

@@ -12,6 +12,7 @@ from fastapi.middleware.cors import CORSMiddleware
 from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 
+from . import api_docs
 from .errors import COMMON_RESPONSES, install_error_handlers
 from .limits import BodyLimit
 from .routers import data, designs, detailed, forces, identified, presets, rapid
@@ -31,9 +32,17 @@ def _static_dir() -> Path:
 STATIC_DIR = _static_dir()
 PLOTLY_JS = Path(plotly.__file__).parent / "package_data" / "plotly.min.js"
 CSP = ("default-src 'self'; img-src 'self' data: blob:; style-src 'self' 'unsafe-inline'; "
-       "frame-ancestors 'none'; base-uri 'self'; form-action 'self'")
-"""Content-Security-Policy: nothing but this origin; no inline script. Plotly sets element styles
-and exports images through data:/blob: URLs, hence style-src 'unsafe-inline' and img-src data: blob:."""
+       "worker-src 'self' blob:; frame-ancestors 'none'; base-uri 'self'; form-action 'self'")
+"""Content-Security-Policy of every answer (dashboard, /docs, /redoc, API, errors): nothing but this
+origin; no inline script. Plotly sets element styles and exports images through data:/blob: URLs,
+hence style-src 'unsafe-inline' and img-src data: blob:; Swagger UI and ReDoc set styles too (ReDoc
+injects <style> elements) and draw icons from data: SVGs, which the same two directives cover.
+ReDoc's search runs in a web worker whose code is in ReDoc's own bundle and which it starts from a
+blob: URL, hence worker-src blob: (only a script already running on the page can make such a URL;
+'self' keeps what default-src allowed)."""
+SECURITY_HEADERS = {"Content-Security-Policy": CSP, "X-Content-Type-Options": "nosniff",
+                    "Referrer-Policy": "no-referrer"}
+"""Headers set on every answer, including the 500 of an unhandled exception."""
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -47,16 +56,17 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         store.close()
 
     application = FastAPI(
+        docs_url=None,  # replaced by api_docs' pages, which need no CDN and no inline script
+        redoc_url=None,
         title="BiFAC3 design explorer",
         version="0.1.0",
         description="Design procedure of the BiFAC3 bi-directional deformable fluid actuator "
         "(Ferraresi, Franco, Quaglia 2014): rapid design (simplified model), detailed design (ideal model), "
         "identified evaluation (identified model, supply dynamics). SI units throughout: m, Pa gauge, N, s, rad.",
-        root_path=settings.root_path,
         lifespan=lifespan,
     )
     application.state.store = store
-    install_error_handlers(application)
+    install_error_handlers(application, SECURITY_HEADERS)
     application.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
     if settings.cors_origins:
         application.add_middleware(CORSMiddleware, allow_origins=settings.cors_origins, allow_methods=["*"],
@@ -69,6 +79,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for module in (forces, rapid, detailed, identified, presets, designs, data):
         application.include_router(module.router, responses=COMMON_RESPONSES)
 
+    application.include_router(api_docs.router)
+
     @application.get("/vendor/plotly.min.js", include_in_schema=False)
     async def plotly_js() -> FileResponse:
         # served from the installed plotly package: no request leaves the machine
@@ -78,14 +90,29 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @application.middleware("http")
     async def security_headers(request, call_next):
         response = await call_next(request)
-        if request.url.path not in ("/docs", "/redoc"):  # Swagger UI loads its own assets
-            response.headers.setdefault("Content-Security-Policy", CSP)
-        response.headers.setdefault("X-Content-Type-Options", "nosniff")
-        response.headers.setdefault("Referrer-Policy", "no-referrer")
+        for name, value in SECURITY_HEADERS.items():
+            response.headers.setdefault(name, value)
         return response
 
     application.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="static")
+    if settings.root_path:
+        application.add_middleware(RootPath, root_path=settings.root_path)
     return application
+
+
+class RootPath:
+    """Serve under a path prefix set by a reverse proxy (BIFAC3_ROOT_PATH): the ASGI root_path of
+    every request, as FastAPI's own (now deprecated) ``root_path`` argument did; the OpenAPI
+    document's server URL and the docs pages' asset URLs carry it."""
+
+    def __init__(self, app, root_path: str):
+        self.app = app
+        self.root_path = root_path
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] in ("http", "websocket"):
+            scope = dict(scope, root_path=self.root_path)
+        return await self.app(scope, receive, send)
 
 
 app = create_app()

@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 from app import limits
 from app.csv_import import CsvError, parse_csv
-from app.main import create_app
+from app.main import CSP, create_app
 from app.settings import Settings
 
 from ..helpers import CANONICAL_HEADER
@@ -24,6 +24,28 @@ def test_security_headers(client):
     assert r.headers["x-content-type-options"] == "nosniff"
     assert r.headers["referrer-policy"] == "no-referrer"
     assert "access-control-allow-origin" not in client.get("/api/v1/health", headers={"Origin": "http://x"}).headers
+
+
+def test_every_answer_carries_the_security_headers(tmp_path):
+    """The same headers on success, 404, 413, 422 and the 500 of an unhandled exception, whose
+    answer Starlette sends from outside the middleware that sets them on the others."""
+    app = create_app(Settings(database=str(tmp_path / "h.sqlite3"), max_body_bytes=100))
+
+    @app.get("/api/v1/boom", include_in_schema=False)
+    def boom():
+        raise RuntimeError("a bug")
+
+    app.router.routes.insert(0, app.router.routes.pop())  # ahead of the static mount on "/"
+    with TestClient(app, raise_server_exceptions=False) as c:
+        answers = [c.get("/api/v1/health"), c.get("/api/v1/designs/nope"), c.get("/no/such/file"),
+                   c.post("/api/v1/forces", content=b" " * 200, headers={"content-type": "application/json"}),
+                   c.post("/api/v1/forces", json={}), c.get("/api/v1/boom")]
+        assert [r.status_code for r in answers] == [200, 404, 404, 413, 422, 500]
+        for r in answers:
+            assert r.headers["content-security-policy"] == CSP, r.status_code
+            assert r.headers["x-content-type-options"] == "nosniff"
+            assert r.headers["referrer-policy"] == "no-referrer"
+        assert answers[-1].json()["detail"][0]["msg"] == "internal server error"  # not the exception's text
 
 
 def test_cors_only_for_configured_origins(tmp_path):

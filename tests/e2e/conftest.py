@@ -45,8 +45,9 @@ def page(browser, server):
     context.close()
 
 
-def screenshot(page, name: str) -> Path:
+def screenshot(page, name: str, **options) -> Path:
+    """The whole page, or what ``options`` of ``page.screenshot`` say (``full_page=False``, ``clip``)."""
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     path = ARTIFACTS / f"{name}.png"
-    page.screenshot(path=str(path), full_page=True)
+    page.screenshot(path=str(path), **{"full_page": True, **options})
     return path
