@@ -1,24 +1,245 @@
-"""Command line: ``bifac3 serve | size | characteristics | step | simulate | fit | loop | export``.
+"""Command line: ``bifac3 serve | size | characteristics | step | simulate | fit | loop | synth | export``.
 
-Inputs in engineering units (mm, kPa, N, kg), outputs in engineering units, ``--json`` for machine
-output (the API's JSON, SI). Every command runs the same code as the corresponding endpoint.
+Inputs in engineering units (lengths always in mm; kPa, N, kg), outputs in engineering units,
+``--json`` for machine output (the API's JSON, SI). Every command runs the same code as the
+corresponding endpoint; units are converted here, with the factors of :mod:`app.units`. A bad
+input is one line on stderr, ``error: OPTION: reason``, and exit code 2.
 """
 
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
+import math
+import re
 import sys
+import textwrap
 from pathlib import Path
 
-from .units import UNITS
+from pydantic import ValidationError
+
+import bifac3_model as bm
+from bifac3_model.effects import LIBRARY
+from bifac3_model.modes import MODES
+
+from .schemas import GeometryIn, IdentifiedIn
+from .units import UNITS, engineering, split_unit
 
 MM, KPA = UNITS["length"]["mm"], UNITS["pressure"]["kPa"]
+DEFAULT_PRESET = "prototype"
+GEOMETRY_KEYS = tuple(GeometryIn.model_fields)
+IDENTIFIED_SI_UNITS = {"k": "N/m", "c_m": "m", "c_e": "rad", "c_c": "rad"}
+"""SI units of the identified parameters, eqs. (18)-(20); shown in their engineering units."""
+SYNTH_DIGITS = 7
+"""Significant digits of the values ``bifac3 synth`` writes: far below the sensor noise."""
+ALL_INTERFACES = ("0.0.0.0", "::", "")
+
+
+class CliError(Exception):
+    """A bad input: printed as one line ``error: OPTION: reason``, exit code 2."""
+
+    def __init__(self, option: str | None, reason: str):
+        self.option, self.reason = option, reason
+        super().__init__(f"{option}: {reason}" if option else reason)
+
+
+# Where a schema field or a library argument came from: (option, SI unit of its value or None).
+_OPTIONS: dict[str, tuple[str, str | None]] = {
+    "preset": ("--preset", None),
+    "tensile_force": ("--tensile-force", "N"),
+    "compressive_force": ("--compressive-force", "N"),
+    "stroke": ("--stroke", "m"),
+    "supply_pressure": ("--pressure", "Pa"),
+    "pressures": ("--pressure", "Pa"),
+    "max_outer_diameter": ("--max-diameter", "m"),
+    "max_length": ("--max-length", "m"),
+    "n_points": ("--points", None),
+    "L": ("--length", "m"),
+    "L0": ("--length", "m"),
+    "mass": ("--mass", "kg"),
+    "stiffness": ("--stiffness", "N/m"),
+    "spring_length": ("--spring-length", "m"),
+    "damping": ("--damping", "N s/m"),
+    "external_force": ("--force", "N"),
+    "supply_pressures": ("--supply", "Pa"),
+    "duration": ("--duration", "s"),
+    "n_samples": ("--samples", None),
+    **{k: (f"--geometry {k}", "m") for k in GEOMETRY_KEYS},
+    **{k: ("--" + k.replace("_", "-"), u) for k, u in IDENTIFIED_SI_UNITS.items()},
+}
+_BOUNDS = {"greater_than_equal": (">=", "ge"), "greater_than": (">", "gt"),
+           "less_than_equal": ("<=", "le"), "less_than": ("<", "lt")}
+
+
+def _library_error(exc: bm.InvalidInputError) -> CliError:
+    if exc.argument in _OPTIONS:
+        return CliError(_OPTIONS[exc.argument][0], exc.reason)
+    return CliError(None, str(exc))
+
+
+def _validation_error(exc: ValidationError) -> CliError:
+    """The first problem of a schema, named by the option the user typed, bounds in its units."""
+    e = exc.errors(include_url=False)[0]
+    cause = (e.get("ctx") or {}).get("error")
+    if isinstance(cause, bm.InvalidInputError):
+        return _library_error(cause)
+    msg = e["msg"].removeprefix("Value error, ")
+    name = next((str(x) for x in reversed(e["loc"]) if str(x) in _OPTIONS), None)
+    if name is None:
+        named = re.search(r"`(\w+)`", msg)
+        name = named.group(1) if named and named.group(1) in _OPTIONS else None
+    if name is None:
+        return CliError(None, msg)
+    option, si_unit = _OPTIONS[name]
+    value = e.get("input")
+    if e["type"] in _BOUNDS and isinstance(value, int | float):
+        unit, factor = engineering(si_unit) if si_unit else ("", 1.0)
+        unit = f" {unit}" if unit else ""
+        op, key = _BOUNDS[e["type"]]
+        msg = f"must be {op} {e['ctx'][key] / factor:.4g}{unit}; got {value / factor:.4g}{unit}"
+    return CliError(option, msg)
+
+
+def _validated(model, **fields):
+    try:
+        return model(**fields)
+    except ValidationError as exc:
+        raise _validation_error(exc) from None
+
+
+# --- values typed on the command line -------------------------------------------------------
+
+
+def _number(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def _supply(text: str) -> tuple[str, float, float]:
+    """``PORT=KPA[@TIME]`` -> (port, kPa, s)."""
+    port, sep, rest = text.partition("=")
+    value, _, at = rest.partition("@")
+    try:
+        if not sep or port not in ("c", "i", "e"):
+            raise argparse.ArgumentTypeError
+        return port, _number(value), _number(at or "0")
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not PORT=KPA[@TIME] with PORT c, i or e, e.g. e=75@0.01") \
+            from None
+
+
+def geometry_si(text: str) -> dict[str, float]:
+    """``--geometry``: a JSON file or an inline JSON object -> r_e, r_i, r_c, L_fe, L_fc [m].
+
+    Keys are bare (mm) or carry a length unit of :data:`app.units.UNITS` as a suffix, the way CSV
+    headers do (``r_e_mm``, ``r_e_m``). A bare geometry whose lengths are all below 1 mm is refused:
+    it is almost certainly in metres (the API's SI export), and read as mm it would be a
+    micro-actuator.
+    """
+    option, units = "--geometry", UNITS["length"]
+    if text.lstrip().startswith("{"):
+        source, raw = "the inline JSON", text
+    else:
+        try:
+            raw = Path(text).read_text()
+        except (OSError, UnicodeDecodeError) as exc:
+            raise CliError(option, f"cannot read {text!r}: {getattr(exc, 'strerror', None) or exc}") from None
+        source = repr(text)
+    try:
+        obj = json.loads(raw)
+    except json.JSONDecodeError as exc:
+        raise CliError(option, f"{source} is not valid JSON ({exc})") from None
+    example = '{"r_e": 65.8, "r_i": 60.1, "r_c": 50.1, "L_fe": 85.6, "L_fc": 85.6} (mm)'
+    if not isinstance(obj, dict):
+        raise CliError(option, f"{source} must be a JSON object such as {example}")
+    values: dict[str, float] = {}
+    bare: dict[str, float] = {}
+    for key, value in obj.items():
+        split = split_unit(key, GEOMETRY_KEYS)
+        if split is None:
+            raise CliError(f"{option} {key}", f"unknown key; the keys are {', '.join(GEOMETRY_KEYS)}, bare (mm) "
+                                              f"or with a unit suffix ({', '.join('r_e_' + u for u in units)})")
+        name, unit = split
+        if unit is not None and unit not in units:
+            raise CliError(f"{option} {key}", f"unknown unit {unit!r} for a length; use one of {', '.join(units)}")
+        if name in values:
+            raise CliError(f"{option} {key}", f"{name} is given twice")
+        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+            raise CliError(f"{option} {key}", f"{json.dumps(value)} is not a number")
+        values[name] = value * units[unit or "mm"]
+        if unit is None:
+            bare[name] = value
+    missing = [k for k in GEOMETRY_KEYS if k not in values]
+    if missing:
+        raise CliError(option, f"{source} lacks {', '.join(missing)} (give all of {', '.join(GEOMETRY_KEYS)})")
+    if bare and all(abs(v) < 1 for v in bare.values()):
+        raise CliError(option, ", ".join(f"{k} = {v:g}" for k, v in bare.items())
+                       + ": every bare length is below 1 mm, so these look like metres (bare keys are mm); "
+                       + "give mm, or metres with the _m suffix (" + ", ".join(k + "_m" for k in bare) + ")")
+    return values
+
+
+def _preset(args) -> str:
+    name = getattr(args, "preset", None) or DEFAULT_PRESET
+    if name not in bm.PRESETS:
+        raise CliError("--preset", f"unknown preset {name!r} (known: {', '.join(bm.PRESETS)})")
+    return name
+
+
+def _actuator(args) -> dict:
+    """ActuatorIn fields: the preset, its geometry replaced by ``--geometry`` if given."""
+    out: dict = {"preset": _preset(args)}
+    if getattr(args, "geometry", None):
+        out["geometry"] = geometry_si(args.geometry)
+        # a new geometry with another actuator's identified and supply parameters: say so, once
+        print(f"note: identified and supply parameters are the {out['preset']!r} preset's (--preset)",
+              file=sys.stderr)
+    return out
+
+
+def _geometry(args) -> GeometryIn:
+    if args.geometry:
+        return _validated(GeometryIn, **geometry_si(args.geometry))
+    return GeometryIn(**bm.PRESETS[_preset(args)].geometry.as_dict())
+
+
+def _unit_label(si_unit: str) -> str:
+    return engineering(si_unit)[0]
+
+
+# --- commands -------------------------------------------------------------------------------
+
+
+def serve_banner(host: str, port: int, database: str) -> list[str]:
+    """What ``bifac3 serve`` prints before it serves: the database and the URLs to open."""
+    from .store import describe_database
+
+    lines = [f"bifac3: database {describe_database(database)} (BIFAC3_DATABASE)"]
+    local = host
+    if host in ALL_INTERFACES:
+        lines.append(f"bifac3: listening on all interfaces ({host or '0.0.0.0'}), port {port}")
+        local = "127.0.0.1"
+    base = f"http://{f'[{local}]' if ':' in local else local}:{port}/"
+    return lines + [f"bifac3: dashboard {base}", f"bifac3: API docs  {base}docs"]
 
 
 def _serve(args) -> int:
     from .serve import serve
+    from .settings import get_settings
 
+    try:
+        database = get_settings().database
+    except ValidationError as exc:
+        e = exc.errors(include_url=False)[0]
+        raise CliError("BIFAC3_" + "_".join(str(x) for x in e["loc"]).upper(), e["msg"]) from None
+    for line in serve_banner(args.host, args.port, database):
+        print(line, flush=True)
     return serve(args.host, args.port, args.workers, **({"access_log": False} if args.no_access_log else {}))
 
 
@@ -30,36 +251,16 @@ def _emit(args, obj, text: str) -> int:
     return 0
 
 
-def _actuator(args) -> dict:
-    out: dict = {}
-    if getattr(args, "preset", None):
-        out["preset"] = args.preset
-    if getattr(args, "geometry", None):
-        out["geometry"] = json.loads(Path(args.geometry).read_text())
-    if not out:
-        out["preset"] = "prototype"
-    return out
-
-
-def _geometry(args):
-    from .schemas import GeometryIn
-
-    if args.geometry:
-        return GeometryIn(**json.loads(Path(args.geometry).read_text()))
-    import bifac3_model as bm
-
-    return GeometryIn(**bm.PRESETS[args.preset or "prototype"].geometry.as_dict())
-
-
 def _size(args) -> int:
     from .routers.rapid import size
     from .schemas import RapidSizeIn
 
-    body = RapidSizeIn(tensile_force=args.tensile_force, stroke=args.stroke * MM,
-                       compressive_force=args.compressive_force, compression_mode=f"compression_{args.mode}",
-                       supply_pressure=args.pressure * KPA,
-                       max_outer_diameter=args.max_diameter * MM if args.max_diameter else None,
-                       max_length=args.max_length * MM if args.max_length else None, criterion=args.criterion)
+    body = _validated(RapidSizeIn, tensile_force=args.tensile_force, stroke=args.stroke * MM,
+                      compressive_force=args.compressive_force, compression_mode=f"compression_{args.mode}",
+                      supply_pressure=args.pressure * KPA,
+                      max_outer_diameter=args.max_diameter * MM if args.max_diameter is not None else None,
+                      max_length=args.max_length * MM if args.max_length is not None else None,
+                      criterion=args.criterion)
     out = size(body)
     rec = out.recommendation
     text = out.message if rec is None else (
@@ -68,7 +269,8 @@ def _size(args) -> int:
         f"outer diameter {rec.outer_diameter / MM:.1f} mm\n  tensile force >= {rec.tensile_force:.1f} N, "
         f"compressive force >= {rec.compressive_force:.1f} N\n  margins: "
         + ", ".join(f"{k} {v:+.1%}" for k, v in rec.margins.items()))
-    return _emit(args, out, text)
+    _emit(args, out, text)
+    return 0 if rec is not None else 1  # nothing feasible: the message says what rules it out
 
 
 def _characteristics(args) -> int:
@@ -78,11 +280,12 @@ def _characteristics(args) -> int:
 
     pressures = [p * KPA for p in args.pressure]
     if args.model == "ideal":
-        out = characteristics(DetailedIn(geometry=_geometry(args), pressures=pressures, n_points=args.points))
+        out = characteristics(_validated(DetailedIn, geometry=_geometry(args), pressures=pressures,
+                                         n_points=args.points))
         head = f"tensile stroke {out.stroke / MM:.2f} mm (rapid estimate {out.rapid_stroke / MM:.2f} mm)"
     else:
-        out = identified_characteristics(IdentifiedCharacteristicsIn(**_actuator(args), pressures=pressures,
-                                                                     n_points=args.points))
+        out = identified_characteristics(_validated(IdentifiedCharacteristicsIn, **_actuator(args),
+                                                    pressures=pressures, n_points=args.points))
         head = "tensile stroke " + ", ".join(f"{s / MM:.2f} mm at {p / KPA:g} kPa"
                                              for s, p in zip(out.strokes, pressures, strict=True))
     lines = [head, "mode           p [kPa]   L [mm]    F [N]"]
@@ -97,7 +300,8 @@ def _step(args) -> int:
     from .routers.identified import step
     from .schemas import StepIn
 
-    out = step(StepIn(**_actuator(args), mode=args.mode, supply_pressure=args.pressure * KPA, L=args.length * MM))
+    out = step(_validated(StepIn, **_actuator(args), mode=args.mode, supply_pressure=args.pressure * KPA,
+                          L=args.length * MM))
     return _emit(args, out, f"{args.mode}, {args.pressure:g} kPa step at L = {args.length:g} mm: "
                             f"t99 = {out.t99 * 1e3:.2f} ms, force {out.F_initial:.1f} -> {out.F_final:.1f} N")
 
@@ -107,13 +311,14 @@ def _simulate(args) -> int:
     from .schemas import SimulateIn
 
     ports = {}
-    for spec in args.supply:
-        port, _, rest = spec.partition("=")
-        value, _, at = rest.partition("@")
-        ports[port] = {"type": "step", "final": float(value) * KPA, "time": float(at or 0)}
-    body = SimulateIn(**_actuator(args), load={"mass": args.mass, "stiffness": args.stiffness / MM,
-                                               "spring_length": args.spring_length * MM, "damping": args.damping,
-                                               "external_force": {"type": "constant", "value": args.force}},
+    for port, kpa, at in args.supply:
+        if port in ports:
+            raise CliError("--supply", f"port {port} is given twice")
+        ports[port] = {"type": "step", "final": kpa * KPA, "time": at}
+    body = _validated(SimulateIn, **_actuator(args),
+                      load={"mass": args.mass, "stiffness": args.stiffness * UNITS["stiffness"]["N/mm"],
+                            "spring_length": args.spring_length * MM, "damping": args.damping,
+                            "external_force": {"type": "constant", "value": args.force}},
                       supply_pressures=ports, duration=args.duration, L0=args.length * MM, n_samples=args.samples)
     out = simulate(body)
     lines = ["t [s]      L [mm]    F [N]   p_c   p_i   p_e [kPa]"]
@@ -124,29 +329,51 @@ def _simulate(args) -> int:
     return _emit(args, out, "\n".join(lines))
 
 
-def _load_data(path: str):
+def _load_data(path: str, option: str = "DATA") -> bm.Dataset:
     from .csv_import import CsvError, parse_csv
 
     try:
         return parse_csv(Path(path).read_bytes())
+    except OSError as exc:
+        raise CliError(f"{option} {path}", f"cannot read it: {exc.strerror or exc}") from None
     except CsvError as exc:
-        raise SystemExit(f"{path}: {exc}") from None
+        raise CliError(f"{option} {path}", str(exc)) from None
+
+
+def _on_data(path: str, func, *args, **kwargs):
+    """Run a library function on measured data; its input errors are about that file."""
+    try:
+        return func(*args, **kwargs)
+    except bm.InvalidInputError as exc:
+        raise CliError(f"DATA {path}", str(exc)) from None
 
 
 def _fit(args) -> int:
-    import numpy as np
-
     from bifac3_model.identification import fit, fit_sequential
 
     from .report import fit_dict
 
-    data, g = _load_data(args.data), _geometry(args).build()
-    f = fit_sequential(data, g) if args.sequential else fit(data, g)
-    units = {"k": ("N/m", 1.0), "c_m": ("mm", MM), "c_e": ("deg", np.pi / 180), "c_c": ("deg", np.pi / 180)}
-    lines = [f"{n:4s} = {v / units[n][1]:10.4g} +- {s / units[n][1]:.2g} {units[n][0]}"
-             for n, v, s in zip(f.names, f.values, f.stderr, strict=True)]
+    g = _geometry(args).build()
+    data = _load_data(args.data)
+    f = _on_data(args.data, fit_sequential if args.sequential else fit, data, g)
+    lines = []
+    for n, v, s in zip(f.names, f.values, f.stderr, strict=True):
+        unit, factor = engineering(IDENTIFIED_SI_UNITS[n])
+        lines.append(f"{n:4s} = {v / factor:10.4g} +- {s / factor:.2g} {unit}")
     lines += [f"RMSE {f.rmse:.3g} N"] + [f"warning: {w}" for w in f.warnings]
     return _emit(args, fit_dict(f), "\n".join(lines))
+
+
+def _estimate(value: float, stderr: float, si_unit: str, with_unit: bool = True) -> str:
+    """``value +- stderr unit`` in the engineering unit of ``si_unit``."""
+    unit, factor = engineering(si_unit)
+    shown = f" {unit}" if with_unit and unit != "-" else ""
+    return f"{value / factor:.4g} +- {stderr / factor:.2g}{shown}"
+
+
+def _effect_units(name: str) -> tuple[str, ...]:
+    """SI units of an effect's parameters (the data-driven correction's terms are forces)."""
+    return LIBRARY[name].units if name in LIBRARY else ()
 
 
 def _loop(args) -> int:
@@ -154,10 +381,15 @@ def _loop(args) -> int:
 
     from .report import report_dict, report_html
 
-    data, g = _load_data(args.data), _geometry(args).build()
-    rep = run_loop(data, g)
+    g = _geometry(args).build()
+    data = _load_data(args.data)
+    heldout = _load_data(args.heldout, "--heldout") if args.heldout else None
+    rep = _on_data(args.data, run_loop, data, g, heldout=heldout)
     if args.html:
-        Path(args.html).write_text(report_html(rep))
+        try:
+            Path(args.html).write_text(report_html(rep))
+        except OSError as exc:
+            raise CliError("--html", f"cannot write {args.html!r}: {exc.strerror or exc}") from None
     d = report_dict(rep, figures=False)
     lines = [d["conclusion"], "",
              "                 RMSE [N]  MAE [N]  max [N]  RMSE [% range]"]
@@ -168,11 +400,112 @@ def _loop(args) -> int:
                          f"{m['rmse_percent']:8.2f}")
     lines.append("")
     for e in d["effects"]:
-        lines.append(f"added {e['name']}: " + ", ".join(f"{p} = {v:.4g} +- {e['stderr'][p]:.2g}"
-                                                       for p, v in e["params"].items()))
+        units = dict(zip(e["params"], _effect_units(e["name"]), strict=False))
+        lines.append(f"added {e['name']}: " + ", ".join(
+            f"{p} = {_estimate(v, e['stderr'][p], units.get(p, 'N'))}" for p, v in e["params"].items()))
+    for n, m in d["parameter_movement"].items():
+        unit = IDENTIFIED_SI_UNITS[n]
+        lines.append(f"moved {n}: {_estimate(m['baseline'], m['baseline_stderr'], unit, with_unit=False)} -> "
+                     f"{_estimate(m['final'], m['final_stderr'], unit)}")
     for name, why in d["rejected"].items():
         lines.append(f"rejected {name}: {why}")
     return _emit(args, d, "\n".join(lines))
+
+
+def _effect_parameters(name: str) -> str:
+    spec = LIBRARY[name]
+    return ", ".join(f"{p} [{_unit_label(u)}]" for p, u in zip(spec.params, spec.units, strict=True))
+
+
+def effects_table() -> str:
+    """The effects ``--effect`` injects, their parameters in the units it takes, and their physics."""
+    lines = [f"{'effect':30s} {'parameters [units of --effect]':32s} kind"]
+    for name, spec in LIBRARY.items():
+        lines.append(f"{name:30s} {_effect_parameters(name):32s} {spec.kind} ({spec.stage})")
+        lines += textwrap.wrap(spec.description, 96, initial_indent="    ", subsequent_indent="    ")
+    return "\n".join(lines)
+
+
+def _effects(specs: list[str]) -> list[bm.Effect]:
+    """``NAME=V1[,V2]`` in engineering units -> library effects (SI)."""
+    effects: dict[str, bm.Effect] = {}
+    for spec in specs:
+        name, sep, rest = spec.partition("=")
+        name = name.strip()
+        if name not in LIBRARY:
+            raise CliError("--effect", f"unknown effect {name!r} (known: {', '.join(LIBRARY)}; "
+                                       "see bifac3 synth --list-effects)")
+        option, lib = f"--effect {name}", LIBRARY[name]
+        texts = rest.split(",") if sep else []
+        if len(texts) != len(lib.params):
+            raise CliError(option, f"takes {len(lib.params)} value(s), {_effect_parameters(name)}; "
+                                   f"got {spec!r}")
+        given, si = [], []
+        for text, p, u in zip(texts, lib.params, lib.units, strict=True):
+            try:
+                value = _number(text)
+            except argparse.ArgumentTypeError as exc:
+                raise CliError(option, f"{p}: {exc}") from None
+            given.append(value)
+            si.append(value * engineering(u)[1])
+        if name in effects:
+            raise CliError(option, "is given twice")
+        try:
+            effects[name] = bm.Effect(name, tuple(si))
+        except bm.InvalidInputError as exc:
+            j = lib.params.index(exc.argument) if exc.argument in lib.params else 0
+            unit, factor = engineering(lib.units[j])
+            lo, hi = lib.bounds[j]
+            raise CliError(option, f"{lib.params[j]} = {given[j]:g} {unit} lies outside its plausible range "
+                                   f"[{lo / factor:g}, {hi / factor:g}] {unit}") from None
+    return list(effects.values())
+
+
+def _synth(args) -> int:
+    from .csv_import import dataset_csv
+
+    if args.list_effects:
+        print(effects_table())
+        return 0
+    geometry = _geometry(args).build()
+    identified = bm.PRESETS[_preset(args)].identified.as_dict()
+    for name, si_unit in IDENTIFIED_SI_UNITS.items():
+        if getattr(args, name) is not None:
+            identified[name] = getattr(args, name) * engineering(si_unit)[1]
+    identified = _validated(IdentifiedIn, **identified).build()
+    effects = _effects(args.effect)
+    noise = {}
+    for option, field, si_unit in (("--noise-force", "F", "N"), ("--noise-length", "L", "m"),
+                                   ("--noise-pressure", "p", "Pa")):
+        value = getattr(args, option[2:].replace("-", "_"))
+        if value < 0:
+            raise CliError(option, f"must be >= 0 (a standard deviation); got {value:g} {_unit_label(si_unit)}")
+        noise[field] = value * engineering(si_unit)[1]
+    pressures = args.pressure or [p / KPA for p in _synth_default("pressures")]
+    for p in pressures:
+        if p <= 0:
+            raise CliError("--pressure", f"must be a positive supply pressure; got {p:g} kPa")
+    modes = tuple(dict.fromkeys(args.mode or _synth_default("modes")))
+    data, sweeps = bm.synthetic_campaign(geometry, identified, effects, pressures=tuple(p * KPA for p in pressures),
+                                         modes=modes, noise=bm.Noise(**noise), seed=args.seed)
+    text = dataset_csv(data, digits=SYNTH_DIGITS)
+    if not args.output:
+        sys.stdout.write(text)
+        return 0
+    try:
+        Path(args.output).write_text(text)
+    except OSError as exc:
+        raise CliError("-o/--output", f"cannot write {args.output!r}: {exc.strerror or exc}") from None
+    injected = "; ".join(f"{e.name} " + ", ".join(
+        f"{p} = {v / engineering(u)[1]:g}" + (f" {_unit_label(u)}" if u != "-" else "")
+        for p, v, u in zip(LIBRARY[e.name].params, e.values, LIBRARY[e.name].units, strict=True)) for e in effects)
+    print(f"{args.output}: {data.t.size} samples in {int(sweeps.max()) + 1} sweeps ({', '.join(modes)} at "
+          f"{', '.join(f'{p:g}' for p in pressures)} kPa), seed {args.seed}; effects: {injected or 'none'}")
+    return 0
+
+
+def _synth_default(name: str):
+    return inspect.signature(bm.synthetic_campaign).parameters[name].default
 
 
 def _export(args) -> int:
@@ -184,96 +517,200 @@ def _export(args) -> int:
     try:
         d = store.get_design(args.design)
     except NotFound:
-        raise SystemExit(f"no design with id {args.design}") from None
+        raise CliError("DESIGN", f"no design with id {args.design!r}") from None
     doc = DesignExport(name=d["name"], content=d["content"]).model_dump_json(indent=2)
     if args.output:
-        Path(args.output).write_text(doc)
+        try:
+            Path(args.output).write_text(doc)
+        except OSError as exc:
+            raise CliError("-o/--output", f"cannot write {args.output!r}: {exc.strerror or exc}") from None
     else:
         print(doc)
     return 0
 
 
+# --- the parser -----------------------------------------------------------------------------
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, with its errors on one line like every other error of the command line."""
+
+    def error(self, message: str):
+        message = re.sub(r"^argument ([^:]+): ", r"\1: ", message)
+        self.exit(2, f"error: {message} (see {self.prog} --help)\n")
+
+
+def _settings_epilog() -> str:
+    from .settings import Settings
+
+    lines = ["environment settings (read when the server starts):"]
+    for name, field in Settings.model_fields.items():
+        default = field.default
+        shown = json.dumps(default) if isinstance(default, list) else (default or "empty")
+        text = f"BIFAC3_{name.upper()}: {(field.description or '').replace('``', '')} (default: {shown})"
+        lines += textwrap.wrap(text, 96, initial_indent="  ", subsequent_indent="      ")
+    lines += textwrap.wrap("FORWARDED_ALLOW_IPS: addresses of reverse proxies whose X-Forwarded-* headers uvicorn "
+                           "trusts (default: 127.0.0.1)", 96, initial_indent="  ", subsequent_indent="      ")
+    return "\n".join(lines)
+
+
+GEOMETRY_HELP = (
+    "the geometry: a JSON file, or an inline JSON object, with " + ", ".join(GEOMETRY_KEYS)
+    + "; bare keys are in mm, or give the unit as a suffix like a CSV header (" + ", ".join(
+        f"r_e_{u}" for u in UNITS["length"]) + "), e.g. '{\"r_e\": 65.8, \"r_i\": 60.1, \"r_c\": 50.1, "
+    "\"L_fe\": 85.6, \"L_fc\": 85.6}'. The API's geometry (SI, bare keys) needs the _m suffix. "
+    "Replaces the preset's geometry")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="bifac3", description="BiFAC3 actuator design explorer")
+    parser = _Parser(prog="bifac3", description="BiFAC3 actuator design explorer. Lengths in mm, pressures in "
+                                                "kPa gauge, forces in N.")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    def command(name, func, help_):
-        p = sub.add_parser(name, help=help_, description=help_)
+    def command(name, func, help_, json_out=True, **kwargs):
+        p = sub.add_parser(name, help=help_, description=help_, **kwargs)
         p.set_defaults(func=func)
-        if name not in ("serve", "export"):
+        if json_out:
             p.add_argument("--json", action="store_true", help="print the API's JSON (SI units)")
         return p
 
-    def actuator(p, preset=True):
-        p.add_argument("--geometry", help="JSON file with r_e, r_i, r_c, L_fe, L_fc [m]")
-        if preset:
-            p.add_argument("--preset", help="a preset, e.g. prototype (the default)")
+    def actuator(p):
+        p.add_argument("--geometry", metavar="FILE|JSON", help=GEOMETRY_HELP)
+        p.add_argument("--preset", help=f"the actuator preset ({', '.join(bm.PRESETS)}); its identified and "
+                                        "supply parameters, and its geometry unless --geometry "
+                                        f"(default: {DEFAULT_PRESET})")
 
-    p = command("serve", _serve, "start the API and dashboard")
-    p.add_argument("--host", default="127.0.0.1")
-    p.add_argument("--port", type=int, default=8000)
-    p.add_argument("--workers", type=int, default=1, help="worker processes, each with its own socket")
-    p.add_argument("--no-access-log", action="store_true")
+    p = command("serve", _serve, "start the API and dashboard", json_out=False, epilog=_settings_epilog(),
+                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address to listen on; 0.0.0.0 or :: for all interfaces (default: %(default)s)")
+    p.add_argument("--port", type=int, default=8000, help="TCP port (default: %(default)s)")
+    p.add_argument("--workers", type=int, default=1,
+                   help="worker processes, each with its own socket (default: %(default)s)")
+    p.add_argument("--no-access-log", action="store_true",
+                   help="do not log every request (default: log them)")
 
-    p = command("size", _size, "rapid design: size (r, L_f) for the application's requirements")
-    p.add_argument("--tensile-force", type=float, required=True, help="[N]")
-    p.add_argument("--stroke", type=float, required=True, help="[mm]")
-    p.add_argument("--compressive-force", type=float, default=0.0, help="[N]")
-    p.add_argument("--mode", choices=("a", "b"), default="a", help="compression mode")
-    p.add_argument("--pressure", type=float, required=True, help="supply pressure [kPa]")
-    p.add_argument("--max-diameter", type=float, help="envelope outer diameter [mm]")
-    p.add_argument("--max-length", type=float, help="envelope length [mm]")
+    p = command("size", _size, "rapid design: size (r, L_f) for the application's requirements; "
+                               "exit code 1 when nothing meets them")
+    p.add_argument("--tensile-force", type=_number, metavar="N", required=True,
+                   help="smallest tensile force over the stroke [N]")
+    p.add_argument("--stroke", type=_number, metavar="MM", required=True, help="working stroke [mm]")
+    p.add_argument("--compressive-force", type=_number, metavar="N", default=0.0,
+                   help="smallest compressive force [N] (default: %(default)s, none)")
+    p.add_argument("--mode", choices=("a", "b"), default="a", help="compression mode (default: %(default)s)")
+    p.add_argument("--pressure", type=_number, metavar="KPA", required=True, help="supply pressure [kPa]")
+    p.add_argument("--max-diameter", type=_number, metavar="MM",
+                   help="envelope outer diameter [mm] (default: no limit)")
+    p.add_argument("--max-length", type=_number, metavar="MM", help="envelope length [mm] (default: no limit)")
     p.add_argument("--criterion", choices=("smallest_diameter", "shortest", "smallest_volume"),
-                   default="smallest_diameter")
+                   default="smallest_diameter", help="which feasible point to recommend (default: %(default)s)")
 
     p = command("characteristics", _characteristics, "static characteristics of the three modes")
     actuator(p)
-    p.add_argument("--model", choices=("ideal", "identified"), default="ideal")
-    p.add_argument("--pressure", type=float, action="append", required=True, help="[kPa], repeatable")
-    p.add_argument("--points", type=int, default=100)
+    p.add_argument("--model", choices=("ideal", "identified"), default="ideal",
+                   help="force model: ideal, eq. (16), from the geometry alone, or identified, eq. (21), with "
+                        "the preset's identified parameters (default: %(default)s)")
+    p.add_argument("--pressure", type=_number, metavar="KPA", action="append", required=True,
+                   help="supply pressure [kPa], repeatable")
+    p.add_argument("--points", type=int, default=100, help="points per curve (default: %(default)s)")
 
     p = command("step", _step, "isometric step response and t99 (Table 1)")
     actuator(p)
-    p.add_argument("--mode", choices=("tension", "compression_a", "compression_b"), required=True)
-    p.add_argument("--pressure", type=float, required=True, help="supply step [kPa]")
-    p.add_argument("--length", type=float, required=True, help="plate distance [mm]")
+    p.add_argument("--mode", choices=tuple(MODES), required=True, help="operating mode (chambers supplied)")
+    p.add_argument("--pressure", type=_number, metavar="KPA", required=True, help="supply step [kPa]")
+    p.add_argument("--length", type=_number, metavar="MM", required=True, help="plate distance [mm]")
 
     p = command("simulate", _simulate, "the actuator driving a mass-spring-damper")
     actuator(p)
-    p.add_argument("--mass", type=float, required=True, help="[kg]")
-    p.add_argument("--stiffness", type=float, default=0.0, help="spring rate [N/mm]")
-    p.add_argument("--spring-length", type=float, default=0.0, help="free length of the spring [mm]")
-    p.add_argument("--damping", type=float, default=0.0, help="[N s/m]")
-    p.add_argument("--force", type=float, default=0.0, help="constant external force, extending [N]")
-    p.add_argument("--supply", action="append", default=[], help="PORT=KPA[@TIME], e.g. e=75@0.01; repeatable")
-    p.add_argument("--duration", type=float, default=0.5, help="[s]")
-    p.add_argument("--length", type=float, required=True, help="initial plate distance [mm]")
-    p.add_argument("--samples", type=int, default=501)
+    p.add_argument("--mass", type=_number, metavar="KG", required=True, help="moving mass [kg]")
+    p.add_argument("--stiffness", type=_number, metavar="N/MM", default=0.0,
+                   help="spring rate [N/mm] (default: %(default)s)")
+    p.add_argument("--spring-length", type=_number, metavar="MM", default=0.0,
+                   help="free length of the spring [mm] (default: %(default)s)")
+    p.add_argument("--damping", type=_number, metavar="N*S/M", default=0.0,
+                   help="viscous damping [N s/m] (default: %(default)s)")
+    p.add_argument("--force", type=_number, metavar="N", default=0.0,
+                   help="constant external force, extending [N] (default: %(default)s)")
+    p.add_argument("--supply", type=_supply, action="append", default=[], metavar="PORT=KPA[@TIME]",
+                   help="supply step of port c, i or e to KPA [kPa] at TIME [s], e.g. e=75@0.01; repeatable; "
+                        "a port not given is exhausted")
+    p.add_argument("--duration", type=_number, metavar="S", default=0.5,
+                   help="simulated time [s] (default: %(default)s)")
+    p.add_argument("--length", type=_number, metavar="MM", required=True, help="initial plate distance [mm]")
+    p.add_argument("--samples", type=int, default=501, help="output samples (default: %(default)s)")
 
+    data_help = "CSV file, header like t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N (other units by suffix)"
     for name, func, help_ in (("fit", _fit, "fit the identified parameters to a CSV campaign"),
                               ("loop", _loop, "the measured-data loop on a CSV campaign")):
         p = command(name, func, help_)
-        p.add_argument("data", help="CSV file, header like t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N")
+        p.add_argument("data", metavar="DATA", help=data_help)
         actuator(p)
         if name == "fit":
             p.add_argument("--sequential", action="store_true", help="the paper's sequential procedure")
         else:
+            p.add_argument("--heldout", metavar="FILE", help="a separate held-out campaign (CSV); default: every "
+                                                             "4th pair of sweeps of DATA is held out")
             p.add_argument("--html", help="also write the readable report to this file")
 
-    p = command("export", _export, "export a saved design as JSON")
-    p.add_argument("design", help="design id")
+    noise = bm.Noise()
+    p = command("synth", _synth, "write a synthetic test-bench campaign (CSV, canonical header) to try the "
+                                 "measured-data loop without a bench", json_out=False)
+    actuator(p)
+    for name, si_unit in IDENTIFIED_SI_UNITS.items():
+        unit, factor = engineering(si_unit)
+        value = getattr(bm.PRESETS[DEFAULT_PRESET].identified, name) / factor
+        p.add_argument("--" + name.replace("_", "-"), type=_number, metavar=unit.upper(),
+                       help=f"identified parameter {name} [{unit}], eqs. (18)-(20) (default: the preset's; "
+                            f"{DEFAULT_PRESET}: {value:.4g})")
+    p.add_argument("--effect", action="append", default=[], metavar="NAME=V1[,V2]",
+                   help="inject an effect the model lacks, values in these units: "
+                        + "; ".join(f"{n}={_effect_parameters(n)}" for n in LIBRARY)
+                        + "; repeatable; see --list-effects")
+    p.add_argument("--list-effects", action="store_true", help="list the effects, their parameters and units")
+    p.add_argument("--noise-force", type=_number, metavar="N", default=noise.F,
+                   help="force noise, standard deviation [N] (default: %(default)s)")
+    p.add_argument("--noise-length", type=_number, metavar="MM", default=noise.L / MM,
+                   help="length noise, standard deviation [mm] (default: %(default)s)")
+    p.add_argument("--noise-pressure", type=_number, metavar="KPA", default=noise.p / KPA,
+                   help="pressure noise, standard deviation [kPa] (default: %(default)s)")
+    p.add_argument("--pressure", type=_number, metavar="KPA", action="append",
+                   help="supply pressure level [kPa], repeatable (default: "
+                        + ", ".join(f"{v / KPA:g}" for v in _synth_default("pressures")) + ")")
+    p.add_argument("--mode", action="append", choices=tuple(MODES),
+                   help="operating mode, repeatable (default: all three)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the noise (default: %(default)s)")
+    p.add_argument("-o", "--output", help="file to write (default: standard output)")
+
+    p = command("export", _export, "export a saved design as JSON", json_out=False)
+    p.add_argument("design", metavar="DESIGN", help="design id")
     p.add_argument("--database", help="database path or URL (default: BIFAC3_DATABASE)")
     p.add_argument("-o", "--output", help="file to write (default: standard output)")
     return parser
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except ValueError as exc:  # pydantic ValidationError and the library's errors
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    except CliError as exc:
+        message = str(exc)
+    except ValidationError as exc:
+        message = str(_validation_error(exc))
+    except bm.ComputeBudgetError as exc:
+        message = f"--duration: {exc}"
+    except bm.InvalidInputError as exc:
+        message = str(_library_error(exc))
+    except bm.SolverError as exc:
+        print(f"error: the computation failed: {_one_line(exc)}", file=sys.stderr)
+        return 1
+    except ValueError as exc:  # any other input the library refused
+        message = str(exc)
+    print(f"error: {_one_line(message)}", file=sys.stderr)
+    return 2
 
 
 if __name__ == "__main__":

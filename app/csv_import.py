@@ -1,6 +1,6 @@
-"""CSV import of static test-bench campaigns.
+"""CSV import (and the one writer) of static test-bench campaigns.
 
-Header: one column per quantity, the unit after the last underscore: ``t_s`` (or ``t_ms``),
+Header: one column per quantity, the unit as a suffix after an underscore: ``t_s`` (or ``t_ms``),
 ``L_mm`` or ``L_m``, ``p_c_kPa`` / ``_Pa`` / ``_bar`` / ``_MPa`` / ``_psi`` (gauge), the same for
 ``p_i`` and ``p_e``, and ``F_N`` / ``_kN`` / ``_lbf``. Canonical: ``t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N``.
 Rows are numbered as lines of the file (the header is line 1). The whole file is parsed and
@@ -11,11 +11,10 @@ from __future__ import annotations
 
 import csv
 import math
-import re
 
 import bifac3_model as bm
 
-from .units import UNITS
+from .units import UNITS, split_unit
 
 MAX_BYTES = 5_000_000
 """Largest CSV accepted [bytes]."""
@@ -23,7 +22,10 @@ MAX_ROWS = 100_000
 """Largest number of samples accepted."""
 
 COLUMNS = {"t": "time", "L": "length", "p_c": "pressure", "p_i": "pressure", "p_e": "pressure", "F": "force"}
-_HEADER = re.compile(r"^(t|L|p_c|p_i|p_e|F)_(.+)$")
+"""Column name -> quantity (its units in :data:`app.units.UNITS`)."""
+CANONICAL_UNITS = {"t": "s", "L": "mm", "p_c": "kPa", "p_i": "kPa", "p_e": "kPa", "F": "N"}
+CANONICAL_HEADER = ",".join(f"{q}_{u}" for q, u in CANONICAL_UNITS.items())
+"""``t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N``"""
 
 
 class CsvError(ValueError):
@@ -33,6 +35,19 @@ class CsvError(ValueError):
         self.row, self.column = row, column
         where = ", ".join(x for x in (f"line {row}" if row else "", f"column {column!r}" if column else "") if x)
         super().__init__(f"{where}: {message}" if where else message)
+
+
+def dataset_csv(data: bm.Dataset, digits: int | None = None) -> str:
+    """``data`` as CSV with the canonical header (s, mm, kPa gauge, N), the format :func:`parse_csv` reads.
+
+    ``digits`` significant digits per value; None writes every float exactly (``repr``), so that
+    the file reads back to the same arrays.
+    """
+    factors = [UNITS[COLUMNS[q]][u] for q, u in CANONICAL_UNITS.items()]
+    columns = [getattr(data, q) / f for q, f in zip(CANONICAL_UNITS, factors, strict=True)]
+    cell = repr if digits is None else (lambda v: f"{v:.{digits}g}")
+    rows = (",".join(cell(float(v)) for v in row) for row in zip(*columns, strict=True))
+    return CANONICAL_HEADER + "\n" + "".join(row + "\n" for row in rows)
 
 
 def parse_csv(content: bytes | str, *, max_bytes: int = MAX_BYTES, max_rows: int = MAX_ROWS) -> bm.Dataset:
@@ -67,10 +82,10 @@ def _parse_rows(reader, max_rows: int) -> bm.Dataset:
         if name in seen:
             raise CsvError(f"the header names {name!r} twice (columns {seen[name] + 1} and {j + 1})", 1, name)
         seen[name] = j
-        m = _HEADER.match(name)
-        if not m:
+        split = split_unit(name, COLUMNS)
+        if split is None or split[1] is None:
             continue
-        quantity, unit = m.group(1), m.group(2)
+        quantity, unit = split
         table = UNITS[COLUMNS[quantity]]
         if unit not in table:
             raise CsvError(f"unknown unit {unit!r} for {quantity}; use one of {', '.join(table)}", 1, name)
@@ -80,7 +95,7 @@ def _parse_rows(reader, max_rows: int) -> bm.Dataset:
     missing = [q for q in COLUMNS if q not in factors]
     if missing:
         raise CsvError("missing column(s) " + ", ".join(f"{q}_<unit>" for q in missing)
-                       + "; the canonical header is t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N", 1)
+                       + f"; the canonical header is {CANONICAL_HEADER}", 1)
     columns: dict[str, list[float]] = {q: [] for q in COLUMNS}
     for line, row in enumerate(reader, start=2):
         if not row or all(not c.strip() for c in row):

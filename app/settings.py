@@ -9,7 +9,7 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
 class Settings(BaseSettings):
-    model_config = SettingsConfigDict(env_prefix="BIFAC3_")
+    model_config = SettingsConfigDict(env_prefix="BIFAC3_", use_attribute_docstrings=True)
 
     database: str = str(Path.home() / ".bifac3" / "bifac3.sqlite3")
     """SQLite file path, or a database URL (``sqlite:///...``, ``postgresql://...``)."""

@@ -10,6 +10,7 @@ concurrency), so two clients cannot silently overwrite each other.
 from __future__ import annotations
 
 import json
+import re
 import sqlite3
 import time
 import uuid
@@ -18,8 +19,8 @@ from pathlib import Path
 
 from sqlalchemy import Column, Integer, MetaData, String, Table, Text, create_engine, event, insert, select, update
 from sqlalchemy import delete as sql_delete
-from sqlalchemy.engine import Engine
-from sqlalchemy.exc import IntegrityError, OperationalError, ProgrammingError
+from sqlalchemy.engine import Engine, make_url
+from sqlalchemy.exc import ArgumentError, IntegrityError, OperationalError, ProgrammingError
 
 metadata = MetaData()
 
@@ -65,6 +66,17 @@ def database_url(setting: str) -> str:
     path = Path(setting).expanduser()
     path.parent.mkdir(parents=True, exist_ok=True)
     return f"sqlite:///{path}"
+
+
+def describe_database(setting: str) -> str:
+    """Where the database of ``setting`` is, for people: the SQLite file's absolute path, or the URL
+    with its password masked. Unlike :func:`database_url` it creates nothing."""
+    if "://" not in setting:
+        return str(Path(setting).expanduser().absolute())
+    try:
+        return make_url(setting).render_as_string(hide_password=True)
+    except ArgumentError:  # not a URL SQLAlchemy reads: still never show what may be a password
+        return re.sub(r"(://[^/@:]*:)[^/@]*@", r"\1***@", setting)
 
 
 def make_engine(setting: str) -> Engine:

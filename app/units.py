@@ -6,6 +6,8 @@ Used by the CSV importer and the command line, and served to the dashboard
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 from bifac3_model.constants import P_ATM
 
 UNITS: dict[str, dict[str, float]] = {
@@ -15,12 +17,30 @@ UNITS: dict[str, dict[str, float]] = {
     "force": {"N": 1.0, "kN": 1e3, "lbf": 4.4482216152605},
     "angle": {"rad": 1.0, "deg": 0.017453292519943295},
     "stiffness": {"N/m": 1.0, "N/mm": 1e3},
+    "cubic_stiffness": {"N/m^3": 1.0, "N/mm^3": 1e9},
+    "pressure_stiffness": {"N/(m Pa)": 1.0, "N/(mm kPa)": 1.0},
     "volume": {"m^3": 1.0, "cm^3": 1e-6},
     "conductance": {"m^3/(s Pa)": 1.0, "dm^3/(s bar)": 1e-8},
     "mass": {"kg": 1.0},
     "damping": {"N s/m": 1.0},
+    "ratio": {"-": 1.0},
 }
 """quantity -> unit -> factor to SI (value_SI = value * factor). Pressures are gauge."""
+
+ENGINEERING: dict[str, tuple[str, str]] = {
+    "s": ("time", "s"),
+    "m": ("length", "mm"),
+    "Pa": ("pressure", "kPa"),
+    "N": ("force", "N"),
+    "rad": ("angle", "deg"),
+    "N/m": ("stiffness", "N/mm"),
+    "N/m^3": ("cubic_stiffness", "N/mm^3"),
+    "N/(m Pa)": ("pressure_stiffness", "N/(mm kPa)"),
+    "kg": ("mass", "kg"),
+    "N s/m": ("damping", "N s/m"),
+    "-": ("ratio", "-"),
+}
+"""SI unit -> (quantity, the unit a mechanical engineer types and reads): what the command line uses."""
 
 ATMOSPHERE = P_ATM
 
@@ -31,3 +51,26 @@ def to_si(value: float, quantity: str, unit: str) -> float:
 
 def from_si(value: float, quantity: str, unit: str) -> float:
     return value / UNITS[quantity][unit]
+
+
+def engineering(si_unit: str) -> tuple[str, float]:
+    """The engineering unit for values in ``si_unit`` and its factor to SI (value_SI = value * factor)."""
+    quantity, unit = ENGINEERING[si_unit]
+    return unit, UNITS[quantity][unit]
+
+
+def split_unit(name: str, names: Iterable[str]) -> tuple[str, str | None] | None:
+    """Split a name with a unit suffix, ``p_c_kPa`` -> ``("p_c", "kPa")``, ``r_e_mm`` -> ``("r_e", "mm")``.
+
+    ``names`` are the known bare names; a bare name gives ``(name, None)``; a name that neither is
+    nor starts with a known name followed by ``_`` gives None. The unit is not checked here (look it
+    up in :data:`UNITS`). The longest matching name wins, so ``p_c`` is never read as ``p`` + ``c_...``.
+    """
+    names = sorted(names, key=len, reverse=True)
+    if name in names:
+        return name, None
+    for base in names:
+        if name.startswith(base + "_") and len(name) > len(base) + 1:
+            return base, name[len(base) + 1:]
+    return None
+

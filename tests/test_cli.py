@@ -1,25 +1,69 @@
 import json
+import re
 
 import httpx
+import numpy as np
 import pytest
+from numpy.testing import assert_allclose
 
 import bifac3_model as bm
-from app.cli import main
+from app.cli import build_parser, main, serve_banner
+from app.csv_import import parse_csv
 from benchmarks.serverproc import start_app
 from bifac3_model.effects import Effect
 
 from .helpers import dataset_csv
 
+P = bm.PROTOTYPE
+# The prototype of section 6 of the paper, typed by hand in both units (not read from the code).
+PROTOTYPE_M = {"r_e": 0.0658, "r_i": 0.0601, "r_c": 0.0501, "L_fe": 0.0856, "L_fc": 0.0856}
+PROTOTYPE_MM = {"r_e": 65.8, "r_i": 60.1, "r_c": 50.1, "L_fe": 85.6, "L_fc": 85.6}
 
-def test_bifac3_serve_starts_and_answers(tmp_path):
-    proc, url = start_app(["app.cli", "serve"], str(tmp_path / "db.sqlite3"), capture=True,
-                          env={"PATH": "/usr/bin:/bin"})
+
+def test_bifac3_serve_starts_answers_and_says_where(tmp_path):
+    db = str(tmp_path / "db.sqlite3")
+    proc, url = start_app(["app.cli", "serve"], db, capture=True, env={"PATH": "/usr/bin:/bin"})
     try:
         assert httpx.get(url + "/api/v1/health", timeout=2).json() == {"status": "ok"}
         assert "BiFAC3" in httpx.get(url + "/", timeout=2).text
     finally:
         proc.terminate()
-        proc.wait(10)
+        out = proc.communicate(timeout=10)[0]
+    lines = out.splitlines()
+    banner = [line for line in lines if line.startswith("bifac3: ")]
+    assert f"bifac3: database {db} (BIFAC3_DATABASE)" in banner, out
+    assert any(line.endswith(f" {url}/") and "dashboard" in line for line in banner), out
+    assert any(line.endswith(f" {url}/docs") and "API" in line for line in banner), out
+    started = next(i for i, line in enumerate(lines) if "Uvicorn running" in line or "Started server" in line)
+    assert all(lines.index(line) < started for line in banner), "printed before serving"
+
+
+@pytest.mark.parametrize("host", ["0.0.0.0", "::"])
+def test_serve_banner_all_interfaces_and_masked_password(host):
+    lines = serve_banner(host, 8123, "postgresql+psycopg://alice:s3cret@db.example:5432/bifac3")
+    text = "\n".join(lines)
+    assert "all interfaces" in text and f"({host})" in text
+    assert any(line.endswith(" http://127.0.0.1:8123/") for line in lines), text
+    assert any(line.endswith(" http://127.0.0.1:8123/docs") for line in lines), text
+    assert "s3cret" not in text and "alice" in text and "db.example:5432/bifac3" in text
+
+
+def test_serve_help_describes_every_option_and_the_environment(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["serve", "--help"])
+    assert exc.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    serve = build_parser()._subparsers._group_actions[0].choices["serve"]
+    options = {a.option_strings[-1]: a for a in serve._actions if a.option_strings and a.dest != "help"}
+    assert set(options) == {"--host", "--port", "--workers", "--no-access-log"}
+    for option, action in options.items():
+        assert action.help, option
+        assert " ".join((action.help % {"default": action.default}).split()) in text, option
+    for option, default in (("--host", "127.0.0.1"), ("--port", "8000"), ("--workers", "1")):
+        assert f"(default: {default})" in " ".join((options[option].help % {"default": default}).split())
+    for variable in ("BIFAC3_DATABASE", "BIFAC3_ROOT_PATH", "BIFAC3_CORS_ORIGINS", "BIFAC3_MAX_BODY_BYTES",
+                     "BIFAC3_MAX_HEAVY_REQUESTS"):
+        assert variable in text, variable
 
 
 def run_json(capsys, *argv):
@@ -33,6 +77,31 @@ def test_size_same_numbers_as_the_api(capsys, client_factory):
     api = client_factory().post("/api/v1/rapid/size", json={"tensile_force": 500, "stroke": 0.015,
                                                             "compressive_force": 300, "supply_pressure": 3e5}).json()
     assert out["recommendation"] == api["recommendation"]
+
+
+# Nothing can be feasible, from the simplified model's closed forms with r <= D/2 (the outer diameter
+# is 2 (r + sag) >= 2 r):
+# * compression A pushes with the central chamber on the plate, F = p pi r^2 (eq. 14), so at most p pi D^2/4;
+# * tension (p_i = p_e = p, p_c = 0), eq. (12): F = 2 pi r L_f p cos(phi)/phi = 2 pi r p L cot(phi) with
+#   sin(phi)/phi = L/L_f <= 0.95 over the stroke, so phi > 0.5 (sinc 0.5 = 0.959) and cot(phi) < 1/phi < 2:
+#   F < 4 pi r p L_max <= 2 pi D p max_length.
+D, MAX_LENGTH, PRESSURE = 0.050, 0.100, 100e3
+
+
+@pytest.mark.parametrize("requirement, bound", [
+    (["--tensile-force", "0", "--compressive-force"], PRESSURE * np.pi * D**2 / 4),
+    (["--max-length", f"{MAX_LENGTH / 1e-3:g}", "--tensile-force"], 2 * np.pi * D * PRESSURE * MAX_LENGTH),
+], ids=["compression A", "tension"])
+def test_size_exits_1_when_nothing_is_feasible_and_says_why(capsys, requirement, bound):
+    required = 20 * bound
+    argv = ["size", *requirement, f"{required:.0f}", "--stroke", "10", "--pressure", f"{PRESSURE / 1e3:g}",
+            "--max-diameter", f"{D / 1e-3:g}"]
+    assert main(argv) == 1
+    out = capsys.readouterr().out
+    assert out.startswith("No actuator meets every requirement"), out
+    assert any(why in out for why in ("force reaches at most", "outer diameter must be", "length must be")), out
+    assert main([*argv, "--json"]) == 1
+    assert json.loads(capsys.readouterr().out)["recommendation"] is None
 
 
 def test_step_and_characteristics(capsys):
@@ -50,14 +119,51 @@ def test_simulate(capsys):
     assert abs(out["F"][-1] - 200) < 5
 
 
+def _geometry_arg(tmp_path, kind):
+    if kind == "mm file":
+        spec = json.dumps(PROTOTYPE_MM)
+    elif kind == "m file, suffixed":
+        spec = json.dumps({f"{k}_m": v for k, v in PROTOTYPE_M.items()})
+    elif kind == "mixed units":
+        spec = json.dumps({"r_e_mm": 65.8, "r_i": 60.1, "r_c_m": 0.0501, "L_fe": 85.6, "L_fc_mm": 85.6})
+    else:
+        return json.dumps(PROTOTYPE_MM)  # inline
+    path = tmp_path / "g.json"
+    path.write_text(spec)
+    return str(path)
+
+
+@pytest.mark.parametrize("kind", ["mm file", "m file, suffixed", "mixed units", "inline JSON"])
+def test_geometry_in_mm_or_with_suffixes_is_the_preset(capsys, client_factory, tmp_path, kind):
+    out = run_json(capsys, "characteristics", "--pressure", "75", "--geometry", _geometry_arg(tmp_path, kind))
+    api = client_factory().post("/api/v1/detailed/characteristics",
+                                json={"geometry": PROTOTYPE_M, "pressures": [75e3]}).json()
+    assert_allclose(out["stroke"], api["stroke"], rtol=1e-9)
+    for mode in ("tension", "compression_a", "compression_b"):
+        assert_allclose(out["curves"][mode][0]["F"], api["curves"][mode][0]["F"], rtol=1e-9, atol=1e-9)
+    ident = run_json(capsys, "step", "--geometry", _geometry_arg(tmp_path, kind), "--mode", "tension",
+                     "--pressure", "75", "--length", "75.3")
+    preset = client_factory().post("/api/v1/identified/step", json={"preset": "prototype", "mode": "tension",
+                                                                     "supply_pressure": 75e3, "L": 0.0753}).json()
+    assert_allclose(ident["F_final"], preset["F_final"], rtol=1e-9)
+
+
+def test_geometry_in_metres_without_suffix_is_refused(capsys, tmp_path):
+    path = tmp_path / "si.json"
+    path.write_text(json.dumps(PROTOTYPE_M))  # what the API gives: SI, bare keys
+    assert main(["loop", "no-need-to-read.csv", "--geometry", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error: --geometry")
+    assert "metres" in err and "r_e_m" in err and "mm" in err
+
+
 @pytest.fixture
 def campaign_csv(tmp_path):
-    P = bm.PROTOTYPE
     d, _ = bm.synthetic_campaign(P.geometry, P.identified, [Effect("friction", (15.0,))], seed=1)
     path = tmp_path / "bench.csv"
     path.write_text(dataset_csv(d))
     geometry = tmp_path / "g.json"
-    geometry.write_text(json.dumps(P.geometry.as_dict()))
+    geometry.write_text(json.dumps({f"{k}_m": v for k, v in P.geometry.as_dict().items()}))
     return path, geometry
 
 
@@ -67,6 +173,8 @@ def test_loop_cli_prints_the_report_and_its_json(capsys, campaign_csv, tmp_path)
     assert main(["loop", str(data), "--geometry", str(geometry), "--html", str(html)]) == 0
     text = capsys.readouterr().out
     assert "added friction" in text and "held-out" in text and "rejected" in text
+    F_fr = re.search(r"added friction: F_fr = ([-\d.]+) \+- [\d.e-]+ N\n", text)
+    assert F_fr and abs(float(F_fr.group(1)) - 15) < 1.5, text
     assert "Effects added" in html.read_text()
     out = run_json(capsys, "loop", str(data), "--geometry", str(geometry))
     assert [e["name"] for e in out["effects"]] == ["friction"]
@@ -77,15 +185,124 @@ def test_fit_cli(capsys, campaign_csv):
     data, geometry = campaign_csv
     out = run_json(capsys, "fit", str(data), "--geometry", str(geometry), "--sequential")
     assert abs(out["params"]["k"] - 7800) < 300
+    assert main(["fit", str(data), "--geometry", str(geometry), "--sequential"]) == 0
+    text = capsys.readouterr().out
+    k = re.search(r"^k += +([\d.]+) \+- [\d.e-]+ N/mm$", text, re.M)  # 7800 N/m is 7.8 N/mm
+    c_e = re.search(r"^c_e += +([\d.]+) \+- [\d.e-]+ deg$", text, re.M)  # 6.5 degrees in the preset
+    assert k and abs(float(k.group(1)) - 7.8) < 0.3, text
+    assert c_e and abs(float(c_e.group(1)) - 6.5) < 0.5, text
 
 
-def test_bad_input_is_an_error_message_not_a_traceback(capsys, tmp_path):
+BAD_CSV = "t_s,L_mm\n1,2\n"
+
+
+@pytest.mark.parametrize("argv, names", [
+    (["characteristics", "--preset", "nope", "--pressure", "75"], "--preset"),
+    (["step", "--preset", "nope", "--mode", "tension", "--pressure", "75", "--length", "75"], "--preset"),
+    (["size", "--tensile-force", "500", "--stroke", "-1", "--pressure", "300"], "--stroke"),
+    (["size", "--tensile-force", "500", "--stroke", "15", "--pressure", "0"], "--pressure"),
+    (["size", "--tensile-force", "abc", "--stroke", "15", "--pressure", "300"], "--tensile-force"),
+    (["size", "--stroke", "15", "--pressure", "300"], "--tensile-force"),
+    (["characteristics", "--pressure", "0"], "--pressure"),
+    (["characteristics", "--pressure", "75", "--points", "3"], "--points"),
+    (["step", "--mode", "tension", "--pressure", "75", "--length", "200"], "--length"),
+    (["simulate", "--mass", "5", "--length", "75", "--supply", "e=abc"], "--supply"),
+    (["simulate", "--mass", "5", "--length", "75", "--supply", "x=75"], "--supply"),
+    (["simulate", "--mass", "-1", "--length", "75"], "--mass"),
+    (["simulate", "--mass", "5", "--length", "75", "--duration", "100"], "--duration"),
+    (["characteristics", "--pressure", "75", "--geometry", '{"r_e": 65.8,'], "--geometry"),
+    (["characteristics", "--pressure", "75", "--geometry", "{TMP}/missing.json"], "--geometry"),
+    (["characteristics", "--pressure", "75", "--geometry", '{"r_e": 65.8, "r_i": 60.1, "r_c": 50.1, "L_fe": 85.6}'],
+     "--geometry"),
+    (["characteristics", "--pressure", "75", "--geometry",
+      '{"r_e": 65.8, "r_i": 60.1, "r_c": 50.1, "L_fe": 85.6, "L_fc": 85.6, "r_x": 1}'], "--geometry r_x"),
+    (["characteristics", "--pressure", "75", "--geometry",
+      '{"r_e": "big", "r_i": 60.1, "r_c": 50.1, "L_fe": 85.6, "L_fc": 85.6}'], "--geometry r_e"),
+    (["characteristics", "--pressure", "75", "--geometry",
+      '{"r_e_ft": 1, "r_i": 60.1, "r_c": 50.1, "L_fe": 85.6, "L_fc": 85.6}'], "--geometry r_e_ft"),
+    (["characteristics", "--pressure", "75", "--geometry",
+      '{"r_e": 65.8, "r_i": 70, "r_c": 50.1, "L_fe": 85.6, "L_fc": 85.6}'], "--geometry r_i"),
+    (["characteristics", "--pressure", "75", "--geometry",
+      '{"r_e": 0.05, "r_i": 60.1, "r_c": 50.1, "L_fe": 85.6, "L_fc": 85.6}'], "--geometry r_e"),
+    (["loop", "{TMP}/missing.csv"], "missing.csv"),
+    (["fit", "{TMP}/bad.csv"], "bad.csv"),
+    (["loop", "{TMP}/good.csv", "--heldout", "{TMP}/missing.csv"], "--heldout"),
+    (["synth", "--effect", "nope=1"], "--effect"),
+    (["synth", "--effect", "friction=1,2"], "--effect friction"),
+    (["synth", "--effect", "friction=abc"], "--effect friction"),
+    (["synth", "--effect", "friction=1e9"], "--effect friction"),
+    (["synth", "--k", "-1"], "--k"),
+    (["synth", "--noise-force", "-1"], "--noise-force"),
+    (["synth", "--pressure", "-5"], "--pressure"),
+    (["synth", "--mode", "sideways"], "--mode"),
+    (["export", "no-such-id", "--database", "{TMP}/e.sqlite3"], "no-such-id"),
+])
+def test_errors_are_one_line_naming_the_option(capsys, tmp_path, argv, names):
+    (tmp_path / "bad.csv").write_text(BAD_CSV)
+    (tmp_path / "good.csv").write_text(dataset_csv(bm.synthetic_campaign(P.geometry, P.identified)[0]))
+    argv = [a.replace("{TMP}", str(tmp_path)) for a in argv]
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # argparse's own errors
+        code = exc.code
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert err.count("\n") == 1 and err.endswith("\n"), err
+    assert err.startswith("error: ") and names in err, err
+    assert "Traceback" not in err and "pydantic.dev" not in err, err
+
+
+def test_bad_csv_names_the_file_and_the_problem(capsys, tmp_path):
     bad = tmp_path / "bad.csv"
-    bad.write_text("t_s,L_mm\n1,2\n")
-    with pytest.raises(SystemExit, match="missing column"):
-        main(["loop", str(bad)])
-    assert main(["size", "--tensile-force", "500", "--stroke", "-1", "--pressure", "300"]) == 2
-    assert "stroke" in capsys.readouterr().err
+    bad.write_text(BAD_CSV)
+    assert main(["loop", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert str(bad) in err and "missing column" in err and "p_c_<unit>" in err
+
+
+def test_synth_then_loop_finds_the_friction_put_in(capsys, tmp_path):
+    path = tmp_path / "bench.csv"
+    assert main(["synth", "--effect", "friction=15", "-o", str(path)]) == 0
+    assert str(path) in capsys.readouterr().out
+    out = run_json(capsys, "loop", str(path), "--preset", "prototype")
+    assert [e["name"] for e in out["effects"]] == ["friction"]
+    F_fr, se = out["effects"][0]["params"]["F_fr"], out["effects"][0]["stderr"]["F_fr"]
+    assert 0 < se < 1 and abs(F_fr - 15) <= 3 * se, (F_fr, se)
+
+
+def test_synth_writes_the_synthetic_campaign_in_engineering_units(capsys, tmp_path):
+    path = tmp_path / "bench.csv"
+    argv = ["synth", "--k", "8", "--c-m", "4", "--c-e", "5", "--c-c", "12", "--noise-force", "1",
+            "--noise-length", "0.01", "--noise-pressure", "0.1", "--pressure", "30", "--pressure", "60",
+            "--mode", "tension", "--mode", "compression_b", "--seed", "3",
+            "--effect", "pressure_sensor_c=1.5,0.02", "--effect", "nonlinear_stiffness=0.02"]
+    assert main([*argv, "-o", str(path)]) == 0
+    capsys.readouterr()
+    # the same in SI, typed by hand: 8 N/mm, 4 mm, 5 and 12 deg, 10 um, 0.1 kPa, 1.5 kPa, 0.02 N/mm^3
+    expected, _ = bm.synthetic_campaign(
+        P.geometry, bm.IdentifiedParameters(k=8000.0, c_m=0.004, c_e=np.radians(5), c_c=np.radians(12)),
+        [Effect("pressure_sensor_c", (1500.0, 0.02)), Effect("nonlinear_stiffness", (2e7,))],
+        pressures=(30e3, 60e3), modes=("tension", "compression_b"), noise=bm.Noise(F=1.0, L=1e-5, p=100.0), seed=3)
+    text = path.read_text()
+    assert text.startswith("t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N\n")
+    got = parse_csv(text)
+    for q in ("t", "L", "p_c", "p_i", "p_e", "F"):
+        # 7 significant digits are printed: half a unit in the 7th digit is 5e-7 of the value
+        assert_allclose(getattr(got, q), getattr(expected, q), rtol=5.0001e-7, atol=1e-12, err_msg=q)
+    assert main(argv) == 0  # without -o: the same file on standard output
+    assert capsys.readouterr().out == text
+
+
+def test_synth_lists_the_effects_with_their_units(capsys):
+    assert main(["synth", "--list-effects"]) == 0
+    rows = {line.split()[0]: line for line in capsys.readouterr().out.splitlines() if line and line[0] != " "}
+    assert "F_fr [N]" in rows["friction"]
+    assert "k3 [N/mm^3]" in rows["nonlinear_stiffness"]
+    for c in "cie":
+        assert "offset [kPa], gain [-]" in rows[f"pressure_sensor_{c}"]
+    assert "gain [-]" in rows["load_cell_gain"] and "offset [N]" in rows["load_cell_offset"]
+    assert "k_ip [N/(mm kPa)]" in rows["intermediate_axial_stiffness"]
+    assert "E_h [kPa]" in rows["circumferential_stretch"]
 
 
 def test_export(capsys, tmp_path, client_factory):
@@ -99,7 +316,7 @@ def test_export(capsys, tmp_path, client_factory):
 
 
 def test_every_command_has_help(capsys):
-    for cmd in ("serve", "size", "characteristics", "step", "simulate", "fit", "loop", "export"):
+    for cmd in ("serve", "size", "characteristics", "step", "simulate", "fit", "loop", "synth", "export"):
         with pytest.raises(SystemExit) as exc:
             main([cmd, "--help"])
         assert exc.value.code == 0
