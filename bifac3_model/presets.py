@@ -13,7 +13,8 @@ from .supply_identification import ResponseTime
 from .volumes import DeadVolumes
 
 TABLE_1 = (
-    # (mode, L/L_f, t99 [s]) - response to a 75 kPa supply step, section 7
+    # (mode, L/L_f, t99 [s]) - response to a 75 kPa supply step, section 7: the paper's simulations of
+    # the prototype (its identified model), not measurements
     ("tension", 0.84, 0.060), ("tension", 0.88, 0.056), ("tension", 0.92, 0.050),
     ("compression_a", 0.84, 0.043), ("compression_a", 0.88, 0.042), ("compression_a", 0.92, 0.041),
     ("compression_b", 0.84, 0.061), ("compression_b", 0.88, 0.057), ("compression_b", 0.92, 0.051),

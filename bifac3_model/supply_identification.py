@@ -1,7 +1,8 @@
 """Identification of the supply-side parameters from measured response times.
 
 The paper gives no port conductances, critical ratio, dead volumes or polytropic index,
-only the response times of Table 1. :func:`fit_supply_to_response_times` finds the supply
+only the response times of Table 1 (which it simulated with its identified model; a bench's
+measured response times are used the same way). :func:`fit_supply_to_response_times` finds the supply
 parameters whose simulated isometric step responses reproduce a set of measured t99 values,
 by bounded nonlinear least squares on log(t99_model / t99_measured) (relative errors, so
 every cell weighs the same).
