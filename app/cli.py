@@ -333,11 +333,16 @@ def _load_data(path: str, option: str = "DATA") -> bm.Dataset:
     from .csv_import import CsvError, parse_csv
 
     try:
-        return parse_csv(Path(path).read_bytes())
+        data = parse_csv(Path(path).read_bytes())
     except OSError as exc:
         raise CliError(f"{option} {path}", f"cannot read it: {exc.strerror or exc}") from None
     except CsvError as exc:
         raise CliError(f"{option} {path}", str(exc)) from None
+    if isinstance(data, bm.TransientDataset):
+        raise CliError(f"{option} {path}", f"holds recorded transients ({len(data.runs())} runs: it has a run or ps_* "
+                                           "column); fit and loop need a static campaign "
+                                           "(t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N)")
+    return data
 
 
 def _on_data(path: str, func, *args, **kwargs):

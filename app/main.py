@@ -15,7 +15,7 @@ from fastapi.staticfiles import StaticFiles
 from . import api_docs
 from .errors import COMMON_RESPONSES, install_error_handlers
 from .limits import BodyLimit
-from .routers import data, designs, detailed, forces, identified, presets, rapid
+from .routers import data, designs, detailed, forces, identified, presets, rapid, supply
 from .settings import Settings, get_settings
 from .store import Store
 
@@ -76,7 +76,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def health() -> dict[str, str]:
         return {"status": "ok"}
 
-    for module in (forces, rapid, detailed, identified, presets, designs, data):
+    for module in (forces, rapid, detailed, identified, presets, designs, data, supply):
         application.include_router(module.router, responses=COMMON_RESPONSES)
 
     application.include_router(api_docs.router)

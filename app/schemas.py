@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
 
 import bifac3_model as bm
 
@@ -34,7 +34,15 @@ class ErrorResponse(BaseModel):
 
 MIN_GAUGE = -bm.P_ATM + 1000.0
 """Lowest gauge pressure accepted: 1 kPa absolute."""
-Pressure = Annotated[float, Field(ge=MIN_GAUGE, le=1e8, description="Gauge pressure [Pa]")]
+MAX_GAUGE = 1e8
+"""Highest gauge pressure accepted [Pa]."""
+MIN_LENGTH, MAX_LENGTH = 1e-6, 10.0
+"""Range of a plate distance accepted [m]."""
+MAX_RECORDED_TIME = 1e3
+"""Largest magnitude of a sample time of a recorded run [s]."""
+MAX_CAMPAIGN_VALUE = 1e9
+"""Largest magnitude of a time [s] or force [N] of a static campaign."""
+Pressure = Annotated[float, Field(ge=MIN_GAUGE, le=MAX_GAUGE, description="Gauge pressure [Pa]")]
 
 
 # --- actuator description -----------------------------------------------------------------
@@ -124,6 +132,51 @@ class EffectIn(Strict):
 Effects = Annotated[list[EffectIn], Field(default_factory=list, max_length=20)]
 
 
+class SupplyEffectIn(Strict):
+    """A supply-side effect (bifac3_model.supply_effects.SUPPLY_LIBRARY) with its parameter values [SI]."""
+
+    name: str = Field(description="Supply effect name, e.g. 'valve_e', 'tubing_i', 'leak_c', 'heat_exchange'")
+    params: dict[str, Annotated[float, Field(ge=-1e13, le=1e13)]] = Field(
+        description="Parameter values by name: times [s], volumes [m^3], conductances [m^3/(s Pa)], "
+                    "ratio [-], resistance [Pa s/kg]")
+
+    @model_validator(mode="after")
+    def _known(self):
+        self.build()
+        return self
+
+    def build(self):
+        from bifac3_model.supply_effects import SUPPLY_LIBRARY, SupplyEffect
+
+        if self.name not in SUPPLY_LIBRARY:
+            raise ValueError(f"`name` {self.name!r} is not a known supply effect; known: {', '.join(SUPPLY_LIBRARY)}")
+        spec = SUPPLY_LIBRARY[self.name]
+        unknown = set(self.params) - set(spec.params)
+        missing = [q for q in spec.params if q not in self.params]
+        if unknown or missing:
+            raise ValueError(f"`params` of {self.name} must be exactly {', '.join(spec.params)}; "
+                             f"missing {missing}, unknown {sorted(unknown)}")
+        return SupplyEffect(self.name, tuple(self.params[q] for q in spec.params))
+
+
+def _unique_supply_effects(items: list[SupplyEffectIn]) -> list[SupplyEffectIn]:
+    names = [e.name for e in items]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise ValueError(f"names {twice} more than once")
+    return items
+
+
+SupplyEffects = Annotated[list[SupplyEffectIn], Field(default_factory=list, max_length=20,
+                                                      description="Supply-side effects (valves, tubes, leaks, heat "
+                                                                  "exchange...) added to the supply model"),
+                          AfterValidator(_unique_supply_effects)]
+
+
+def build_supply_effects(items: list[SupplyEffectIn]) -> tuple:
+    return tuple(e.build() for e in items)
+
+
 def build_effects(effects: list[EffectIn]) -> tuple[bm.Effect, ...]:
     return tuple(e.build() for e in effects)
 
@@ -171,7 +224,8 @@ def warnings_out(warnings) -> list[WarningOut]:
 # --- forces -------------------------------------------------------------------------------
 
 FloatArray = Annotated[list[float], Field(min_length=1, max_length=MAX_POINTS)]
-LengthArray = Annotated[list[Annotated[float, Field(ge=1e-6, le=10)]], Field(min_length=1, max_length=MAX_POINTS)]
+LengthArray = Annotated[list[Annotated[float, Field(ge=MIN_LENGTH, le=MAX_LENGTH)]],
+                        Field(min_length=1, max_length=MAX_POINTS)]
 PressureArray = Annotated[list[Pressure], Field(min_length=1, max_length=MAX_POINTS)]
 
 
@@ -338,6 +392,7 @@ class IdentifiedCharacteristicsOut(BaseModel):
 
 
 class StepIn(ActuatorIn):
+    supply_effects: SupplyEffects
     mode: Literal["tension", "compression_a", "compression_b"]
     supply_pressure: float = Field(ge=MIN_GAUGE, le=1e7, description="Supply step from ambient [Pa gauge]")
     L: float = Field(ge=1e-6, le=10, description="Fixed plate distance [m]")
@@ -425,6 +480,7 @@ class LoadIn(Strict):
 
 
 class SimulateIn(ActuatorIn):
+    supply_effects: SupplyEffects
     load: LoadIn
     supply_pressures: dict[Literal["c", "i", "e"], HistoryIn] = Field(
         description="Supply pressure history per port [Pa gauge]; a missing port is exhausted")
@@ -450,9 +506,11 @@ class SimulateOut(BaseModel):
     warnings: list[WarningOut]
 
 
-SampleArray = Annotated[list[Annotated[float, Field(ge=-1e3, le=1e3)]], Field(min_length=2, max_length=MAX_SAMPLES)]
+SampleArray = Annotated[list[Annotated[float, Field(ge=-MAX_RECORDED_TIME, le=MAX_RECORDED_TIME)]],
+                        Field(min_length=2, max_length=MAX_SAMPLES)]
 RecordedPressures = Annotated[list[Pressure], Field(min_length=2, max_length=MAX_SAMPLES)]
-RecordedLengths = Annotated[list[Annotated[float, Field(ge=1e-6, le=10)]], Field(min_length=2, max_length=MAX_SAMPLES)]
+RecordedLengths = Annotated[list[Annotated[float, Field(ge=MIN_LENGTH, le=MAX_LENGTH)]],
+                            Field(min_length=2, max_length=MAX_SAMPLES)]
 
 
 class ReplayIn(ActuatorIn):
@@ -461,6 +519,7 @@ class ReplayIn(ActuatorIn):
     chamber pressures `initial_pressures` (ambient if absent) and the chamber gas at ambient
     temperature."""
 
+    supply_effects: SupplyEffects
     t: SampleArray = Field(description="Sample times, strictly increasing [s]")
     L: RecordedLengths = Field(description="Plate distance at each sample (the plate moves as given) [m]")
     ps_c: RecordedPressures = Field(description="Supply pressure upstream of the central port's valve [Pa gauge]")
@@ -567,25 +626,45 @@ class DataIn(Strict):
                 raise ValueError(f"`{name}` has {len(getattr(self, name))} values but `t` has {n}")
         if n < 10:
             raise ValueError(f"`t` has {n} samples; at least 10 are needed")
-        if any(abs(v) > 1e9 for v in self.F) or any(abs(v) > 1e9 for v in self.t):
-            raise ValueError("`F` and `t` must be below 1e9 in magnitude")
+        if any(abs(v) > MAX_CAMPAIGN_VALUE for v in self.F) or any(abs(v) > MAX_CAMPAIGN_VALUE for v in self.t):
+            raise ValueError(f"`F` and `t` must be below {MAX_CAMPAIGN_VALUE:g} in magnitude")
         return self
 
     def build(self) -> bm.Dataset:
         return bm.Dataset(**self.model_dump())
 
 
+DatasetKind = Literal["static", "transient"]
+
+
+class RunSummary(BaseModel):
+    run: int = Field(description="Run id, as in the file's `run` column")
+    mode: str = Field(description="Operating mode, from which ports the run supplies (tension, compression_a, "
+                                  "compression_b; exhausted when none, other for a pattern no mode has)")
+    n_samples: int = Field(description="Samples of the run")
+    duration: float = Field(description="Time from the run's first sample to its last [s]")
+
+
 class DatasetSummary(BaseModel):
     id: str
     name: str
-    n_samples: int
+    kind: DatasetKind = Field(description="'static': a campaign of (quasi-)static sweeps, for the fit and the "
+                                          "measured-data loop; 'transient': recorded supply transients in runs")
+    n_samples: int = Field(description="Samples, all runs together for a transient dataset")
     created_at: str
+    modes: dict[str, int] = Field(description="Samples per operating mode: static, detected from each sample's "
+                                              "pressures; transient, the mode of the sample's run")
+    sweeps: int | None = Field(None, description="Number of detected sweeps (static datasets; null for transient)")
+    n_runs: int | None = Field(None, description="Number of runs (transient datasets; null for static)")
+    runs: list[RunSummary] | None = Field(None, description="Each run in file order: id, mode, samples, duration "
+                                                            "(transient datasets; null for static)")
 
 
 class DatasetOut(DatasetSummary):
-    data: dict[str, list[float]] = Field(description="SI arrays t [s], L [m], p_c, p_i, p_e [Pa gauge], F [N]")
-    modes: dict[str, int] = Field(description="Samples per detected operating mode")
-    sweeps: int = Field(description="Number of detected sweeps")
+    data: dict[str, list[int] | list[float]] = Field(
+        description="SI arrays: t [s] (restarting in each run of a transient dataset), L [m], p_c, p_i, p_e "
+                    "[Pa gauge], F [N]; transient datasets also have run (the integer run id of each sample) and "
+                    "ps_c, ps_i, ps_e, the supply pressures upstream of each port's valve [Pa gauge]")
 
 
 class MeasuredIn(Strict):

@@ -1,10 +1,11 @@
-"""Persistent store of designs (and, later, datasets), through SQLAlchemy Core.
+"""Persistent store of designs and datasets, through SQLAlchemy Core.
 
 The database setting is a SQLite file path (the default, embedded) or a database URL. Every
 write is one transaction; SQLite runs in WAL mode with synchronous=FULL so that an acknowledged
 write survives a crash, and a busy timeout so that concurrent writers queue instead of failing.
 Updates can carry the version they were based on: a stale one is refused (optimistic
-concurrency), so two clients cannot silently overwrite each other.
+concurrency), so two clients cannot silently overwrite each other. A database made by an earlier
+version is brought up to date when it is opened (columns added since are added, with their default).
 """
 
 from __future__ import annotations
@@ -17,7 +18,21 @@ import uuid
 from datetime import UTC, datetime
 from pathlib import Path
 
-from sqlalchemy import Column, Integer, MetaData, String, Table, Text, create_engine, event, insert, select, update
+from sqlalchemy import (
+    Column,
+    Integer,
+    MetaData,
+    String,
+    Table,
+    Text,
+    create_engine,
+    event,
+    insert,
+    inspect,
+    select,
+    text,
+    update,
+)
 from sqlalchemy import delete as sql_delete
 from sqlalchemy.engine import Engine, make_url
 from sqlalchemy.exc import ArgumentError, IntegrityError, OperationalError, ProgrammingError
@@ -44,7 +59,14 @@ datasets = Table(
     Column("n_samples", Integer, nullable=False),
     Column("data", Text, nullable=False),
     Column("created_at", String(40), nullable=False),
+    # added after the first release (see ADDED_COLUMNS): rows stored before have the default
+    Column("kind", String(20), nullable=False, server_default="static"),
+    Column("summary", Text, nullable=True),
 )
+
+ADDED_COLUMNS = {"datasets": {"kind": "VARCHAR(20) NOT NULL DEFAULT 'static'", "summary": "TEXT"}}
+"""Columns added to a table after it was first released, with their SQL type and default, added to a
+database made earlier when it is opened. ``summary`` is then NULL: the caller computes it again."""
 
 
 class NotFound(LookupError):
@@ -122,6 +144,22 @@ class Store:
                 if attempt == 49:
                     raise
                 time.sleep(0.1)
+        self._add_missing_columns()
+
+    def _add_missing_columns(self) -> None:
+        for table, added in ADDED_COLUMNS.items():
+            for name, ddl in added.items():
+                if name in self._columns(table):
+                    continue
+                try:
+                    with self.engine.begin() as conn:
+                        conn.execute(text(f"ALTER TABLE {table} ADD COLUMN {name} {ddl}"))
+                except (OperationalError, ProgrammingError):
+                    if name not in self._columns(table):  # not just another worker adding it first
+                        raise
+
+    def _columns(self, table: str) -> set[str]:
+        return {c["name"] for c in inspect(self.engine).get_columns(table)}
 
     def close(self) -> None:
         self.engine.dispose()
@@ -175,26 +213,44 @@ class Store:
 
     # --- datasets: SI arrays, written in one transaction (all or nothing) ------------------
 
-    def create_dataset(self, name: str, arrays: dict[str, list[float]]) -> dict:
-        row = {"id": str(uuid.uuid4()), "name": name, "n_samples": len(arrays["t"]),
-               "data": json.dumps(arrays, allow_nan=False), "created_at": _now()}
+    def create_dataset(self, name: str, arrays: dict[str, list], kind: str = "static",
+                       summary: dict | None = None) -> dict:
+        """Store ``arrays`` (SI lists, ``t`` among them) of a ``kind`` ('static' or 'transient') dataset
+        with its ``summary`` (free-form JSON); returns the row without the arrays."""
+        row = {"id": str(uuid.uuid4()), "name": name, "n_samples": len(arrays["t"]), "kind": kind,
+               "data": json.dumps(arrays, allow_nan=False),
+               "summary": None if summary is None else json.dumps(summary, allow_nan=False), "created_at": _now()}
         with self.engine.begin() as conn:
             conn.execute(insert(datasets).values(**row))
-        return {k: v for k, v in row.items() if k != "data"}
+        return {k: v for k, v in row.items() if k != "data"} | {"summary": summary}
 
     def list_datasets(self) -> list[dict]:
-        cols = [datasets.c.id, datasets.c.name, datasets.c.n_samples, datasets.c.created_at]
+        """Every dataset without its arrays, newest first; ``summary`` None for one stored before summaries were."""
+        cols = [datasets.c.id, datasets.c.name, datasets.c.kind, datasets.c.n_samples, datasets.c.summary,
+                datasets.c.created_at]
         with self.engine.connect() as conn:
             rows = conn.execute(select(*cols).order_by(datasets.c.created_at.desc())).all()
-        return [dict(r._mapping) for r in rows]
+        return [self._dataset_row(r) for r in rows]
 
     def get_dataset(self, dataset_id: str) -> dict:
         with self.engine.connect() as conn:
             row = conn.execute(select(datasets).where(datasets.c.id == dataset_id)).first()
         if row is None:
             raise NotFound(dataset_id, "dataset")
-        d = dict(row._mapping)
+        d = self._dataset_row(row)
         d["data"] = json.loads(d["data"])
+        return d
+
+    def set_dataset_summary(self, dataset_id: str, summary: dict) -> None:
+        """Keep the summary computed again for a dataset stored without one (a no-op once it is deleted)."""
+        with self.engine.begin() as conn:
+            conn.execute(update(datasets).where(datasets.c.id == dataset_id)
+                         .values(summary=json.dumps(summary, allow_nan=False)))
+
+    @staticmethod
+    def _dataset_row(row) -> dict:
+        d = dict(row._mapping)
+        d["summary"] = None if d["summary"] is None else json.loads(d["summary"])
         return d
 
     def delete_dataset(self, dataset_id: str) -> None:

@@ -9,7 +9,7 @@ ones ``P_*``. Equation numbers in docstrings refer to the paper.
 """
 
 from .constants import P_ATM, RHO_N, T_AMBIENT
-from .dataset import Dataset
+from .dataset import Dataset, TransientDataset, TransientRun
 from .dynamics import (
     Load,
     Replay,
@@ -47,12 +47,16 @@ from .identification import LoopReport, fit, fit_sequential, residual_diagnostic
 from .modes import MODES, mode_pressures
 from .presets import PRESETS, PROTOTYPE, TABLE_1
 from .supply_identification import ResponseTime, fit_supply_to_response_times
-from .testbench import Noise, synthetic_campaign
+from .testbench import Noise, synthetic_campaign, synthetic_transient, synthetic_transient_campaign
 from .validity import ValidityWarning, check_validity
 from .volumes import DeadVolumes, chamber_volume_derivatives, chamber_volumes, membrane_volume
 
 __all__ = [
     "synthetic_campaign",
+    "synthetic_transient",
+    "synthetic_transient_campaign",
+    "TransientDataset",
+    "TransientRun",
     "Noise",
     "run_loop",
     "residual_diagnostics",

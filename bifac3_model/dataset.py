@@ -1,4 +1,5 @@
-"""Measured static test-bench data: samples in time order, with their mode, direction and sweep."""
+"""Measured test-bench data: static campaigns (samples in time order, with their mode, direction and
+sweep) and recorded supply transients (runs of step tests, each with its supply pressures)."""
 
 from __future__ import annotations
 
@@ -6,7 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InvalidInputError, as_finite_array
+from .errors import InvalidInputError, as_finite_array, as_gauge_pressure
+from .modes import MODES
 
 MODE_NAMES = ("exhausted", "tension", "compression_a", "compression_b", "other")
 
@@ -161,3 +163,198 @@ class Dataset:
                 ids[ids == s] = ids[np.flatnonzero(ids == s)[0] - 1] if np.flatnonzero(ids == s)[0] > 0 else s
         _, ids = np.unique(ids, return_inverse=True)
         return ids
+
+
+# --- recorded supply transients ----------------------------------------------------------
+
+TRANSIENT_FIELDS = ("run", "t", "L", "p_c", "p_i", "p_e", "F", "ps_c", "ps_i", "ps_e")
+"""Keys of :meth:`TransientDataset.as_dict`: the run id, then the arrays, as the CSV columns name them."""
+MAX_RUN_ID = 2**31 - 1
+"""Largest run id accepted (ids are non-negative integers)."""
+SUPPLIED_FRACTION = 0.03
+"""A port counts as supplied in a run when its supply pressure exceeds this fraction of the run's
+largest supply pressure [-] ..."""
+SUPPLIED_FLOOR = 2e3
+"""... and this gauge pressure [Pa] (well above a transducer's noise), as for the static modes."""
+
+_ARRAYS = TRANSIENT_FIELDS[1:]
+_PRESSURES = ("p_c", "p_i", "p_e", "ps_c", "ps_i", "ps_e")
+
+
+def supplied_mode(p_supply) -> str:
+    """Operating mode (:data:`~bifac3_model.modes.MODES`) of a run from which ports it supplies.
+
+    ``p_supply``: gauge supply pressures (p_sc, p_si, p_se) upstream of each port's valve, shape
+    (3, n) [Pa]. A port is supplied when its largest supply pressure exceeds SUPPLIED_FRACTION of the
+    run's largest and SUPPLIED_FLOOR; 'exhausted' when none is, 'other' for a pattern no mode has.
+    """
+    peak = np.abs(np.asarray(p_supply, dtype=float)).reshape(3, -1).max(axis=1)
+    on = tuple(bool(x) for x in peak > max(SUPPLIED_FRACTION * peak.max(), SUPPLIED_FLOOR))
+    if not any(on):
+        return "exhausted"
+    return next((m for m, f in MODES.items() if tuple(x > 0 for x in f) == on), "other")
+
+
+@dataclass(frozen=True)
+class TransientRun:
+    """One recorded run of a :class:`TransientDataset` (arrays in SI, time as recorded).
+
+    Attributes
+    ----------
+    run : its id.  t [s], L [m], p_c, p_i, p_e [Pa gauge], F [N] : the samples.
+    ps_c, ps_i, ps_e : supply pressures upstream of each port's valve [Pa gauge].
+    """
+
+    run: int
+    t: np.ndarray
+    L: np.ndarray
+    p_c: np.ndarray
+    p_i: np.ndarray
+    p_e: np.ndarray
+    F: np.ndarray
+    ps_c: np.ndarray
+    ps_i: np.ndarray
+    ps_e: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return self.t.size
+
+    @property
+    def p_supply(self) -> np.ndarray:
+        """(p_sc, p_si, p_se), shape (3, n) [Pa gauge]: the ``p_supply`` of :func:`~bifac3_model.dynamics.replay`."""
+        return np.vstack([self.ps_c, self.ps_i, self.ps_e])
+
+    @property
+    def mode(self) -> str:
+        """The run's operating mode, from which ports it supplies (:func:`supplied_mode`)."""
+        return supplied_mode(self.p_supply)
+
+    @property
+    def duration(self) -> float:
+        """t[-1] - t[0] [s]."""
+        return float(self.t[-1] - self.t[0])
+
+
+@dataclass(frozen=True)
+class TransientDataset:
+    """Recorded supply transients (step tests sampled at ~1 kHz), one or more runs, SI units.
+
+    The samples of each run are contiguous and in time order; time restarts in each run.
+
+    Attributes
+    ----------
+    run_ids : run id of each sample (non-negative integers).
+    t [s], L [m], p_c, p_i, p_e [Pa gauge], F [N] : the samples.
+    ps_c, ps_i, ps_e : supply pressure measured upstream of each port's valve [Pa gauge].
+
+    Raises :class:`~bifac3_model.errors.InvalidInputError` naming the field when the arrays differ
+    in length or hold a non-finite value, when there is no run, a run has fewer than 2 samples or
+    reappears after another run, time does not increase strictly within a run, a pressure is at or
+    below vacuum, or L <= 0.
+    """
+
+    run_ids: np.ndarray
+    t: np.ndarray
+    L: np.ndarray
+    p_c: np.ndarray
+    p_i: np.ndarray
+    p_e: np.ndarray
+    F: np.ndarray
+    ps_c: np.ndarray
+    ps_i: np.ndarray
+    ps_e: np.ndarray
+
+    def __post_init__(self) -> None:
+        run = _run_ids(self.run_ids)
+        n = run.size
+        arrays = {}
+        for name in _ARRAYS:
+            a = as_finite_array(name, getattr(self, name))
+            if a.ndim != 1 or a.size != n:
+                raise InvalidInputError(name, f"has shape {a.shape}; it must hold one value per sample ({n}, "
+                                              "as `run_ids`)")
+            arrays[name] = a
+        if n == 0:
+            raise InvalidInputError("run_ids", "is empty: at least one run of at least 2 samples is needed")
+        for name in _PRESSURES:
+            as_gauge_pressure(name, arrays[name])
+        if (arrays["L"] <= 0).any():
+            k = int(np.flatnonzero(arrays["L"] <= 0)[0])
+            raise InvalidInputError("L", f"must be positive; got {float(arrays['L'][k])!r} m at index {k}")
+        starts = np.concatenate([[0], np.flatnonzero(np.diff(run) != 0) + 1])
+        ids = run[starts]
+        _, first = np.unique(ids, return_index=True)
+        if first.size < ids.size:  # an id met again in a later block
+            j = int(np.setdiff1d(np.arange(ids.size), first)[0])
+            raise InvalidInputError("run_ids", f"run {int(ids[j])} reappears at index {int(starts[j])} after run "
+                                               f"{int(ids[j - 1])}: the samples of a run must be contiguous")
+        lengths = np.diff(np.append(starts, n))
+        if (lengths < 2).any():
+            j = int(np.flatnonzero(lengths < 2)[0])
+            raise InvalidInputError("run_ids", f"run {int(ids[j])} has a single sample (index {int(starts[j])}); "
+                                               "every run needs at least 2")
+        t = arrays["t"]
+        backwards = (np.diff(t) <= 0) & (np.diff(run) == 0)
+        if backwards.any():
+            k = int(np.flatnonzero(backwards)[0]) + 1
+            raise InvalidInputError("t", f"must be strictly increasing within a run; in run {int(run[k])}, "
+                                         f"t[{k}] = {float(t[k])!r} s follows {float(t[k - 1])!r} s")
+        object.__setattr__(self, "run_ids", run)
+        for name, a in arrays.items():
+            object.__setattr__(self, name, a)
+        # not a field: where each run lies, in order of appearance
+        object.__setattr__(self, "_slices", {int(i): slice(int(a), int(a + m))
+                                             for i, a, m in zip(ids, starts, lengths, strict=True)})
+
+    @property
+    def n(self) -> int:
+        """Number of samples, all runs together."""
+        return self.t.size
+
+    def runs(self) -> list[int]:
+        """Run ids in order of appearance."""
+        return list(self._slices)
+
+    def run(self, run_id: int) -> TransientRun:
+        """The samples of one run."""
+        if run_id not in self._slices:
+            shown = ", ".join(str(i) for i in self.runs()[:20]) + (", ..." if len(self._slices) > 20 else "")
+            raise InvalidInputError("run_id", f"= {run_id!r} is not a run of this dataset; its runs are {shown}")
+        s = self._slices[run_id]
+        return TransientRun(int(run_id), *(getattr(self, name)[s] for name in _ARRAYS))
+
+    def p_supply(self, run_id: int) -> np.ndarray:
+        """Supply pressures (p_sc, p_si, p_se) of one run, shape (3, n) [Pa gauge], for
+        :func:`~bifac3_model.dynamics.replay`."""
+        return self.run(run_id).p_supply
+
+    def run_modes(self) -> dict[int, str]:
+        """Run id -> operating mode, from which ports the run supplies (:func:`supplied_mode`)."""
+        return {i: self.run(i).mode for i in self.runs()}
+
+    def as_dict(self) -> dict[str, list]:
+        """Plain lists keyed as the CSV columns: ``run`` (ints), then t, L, p_c, ..., ps_e (SI floats)."""
+        return {"run": self.run_ids.tolist()} | {name: getattr(self, name).tolist() for name in _ARRAYS}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> TransientDataset:
+        """The inverse of :meth:`as_dict`."""
+        missing = [k for k in TRANSIENT_FIELDS if k not in data]
+        if missing:
+            raise InvalidInputError(missing[0], "is missing: a transient dataset has " + ", ".join(TRANSIENT_FIELDS))
+        return cls(data["run"], *(data[name] for name in _ARRAYS))
+
+
+def _run_ids(value) -> np.ndarray:
+    """Run ids as int64: non-negative integers up to MAX_RUN_ID (integral floats accepted)."""
+    raw = np.asarray(value)
+    ids = as_finite_array("run_ids", raw) if raw.dtype.kind not in "iub" else raw.astype(float)
+    if ids.ndim != 1:
+        raise InvalidInputError("run_ids", f"must be a 1-D array, one id per sample; got shape {ids.shape}")
+    bad = (ids != np.round(ids)) | (ids < 0) | (ids > MAX_RUN_ID)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise InvalidInputError("run_ids", f"must hold integers from 0 to {MAX_RUN_ID}; "
+                                           f"got {float(ids[k])!r} at index {k}")
+    return ids.astype(np.int64)

@@ -36,6 +36,7 @@ from .forces import NO_CORRECTION, IdentifiedParameters, OperatingPoints, _force
 from .geometry import Geometry
 from .histories import Constant, History
 from .modes import mode_pressures
+from .supply_effects import SupplySystem
 from .validity import ValidityWarning
 from .volumes import DeadVolumes, chamber_volumes, chamber_volumes_and_derivatives
 
@@ -172,6 +173,10 @@ class StepResponse:
         return iter((self.t, self.F))
 
 
+STEP_RISE_TIME = 1e-7
+"""Rise time standing for the supply step when a step response goes through :func:`replay` [s]."""
+
+
 def settling_time(t: np.ndarray, F: np.ndarray, F_initial: float, F_final: float, band: float = 0.01) -> float:
     """Time after which |F - F_final| stays within ``band`` |F_final - F_initial| [s].
 
@@ -202,7 +207,7 @@ def _actuator_force(L, p_c, p_i, p_e, geometry, params, effects=(), v=0.0) -> np
 
 def step_response(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParameters, *,
                   mode: str, supply_pressure: float, L: float, duration: float | None = None,
-                  n_samples: int = 3001, method: str = "LSODA", effects=()) -> StepResponse:
+                  n_samples: int = 3001, method: str = "LSODA", effects=(), supply_effects=()) -> StepResponse:
     """Isometric response of the force to a supply step from ambient (Table 1).
 
     At t = 0 every chamber is at ambient pressure and the ports of ``mode`` step to
@@ -211,6 +216,9 @@ def step_response(geometry: Geometry, params: IdentifiedParameters, supply: Supp
     within 1 %. The volumes are constant, so the chambers are three independent scalar ODEs;
     ``LSODA`` switches to its implicit BDF branch when the laminar region makes them stiff.
     ``effects`` - physical effects of :mod:`bifac3_model.effects` added to the force.
+    ``supply_effects`` - supply-side effects (:mod:`bifac3_model.supply_effects`): the response is
+    then a :func:`replay` of the step, the supply pressure rising in STEP_RISE_TIME from 0 (the
+    valves' state at rest is closed) so that a valve's dead time delays it.
     """
     p_s = float(as_gauge_pressure("supply_pressure", supply_pressure))
     auto = duration is None
@@ -229,10 +237,20 @@ def step_response(geometry: Geometry, params: IdentifiedParameters, supply: Supp
     def rhs(_t, P):
         return pressure_rates(P, P_supply, V, 0.0, supply, P_0)
 
+    def run(t_eval):
+        if not supply_effects:
+            return _solve(rhs, (0.0, duration), P_0, t_eval, method=method, rtol=1e-8, atol=1e-3)[:2]
+        t_in = np.insert(t_eval, 1, STEP_RISE_TIME)
+        level = np.where(t_in > 0, 1.0, 0.0)
+        r = replay(geometry, params, supply, t=t_in, L=np.full(t_in.size, L), p_supply=np.outer(p_supply, level),
+                   supply_effects=supply_effects)
+        keep = np.arange(t_in.size) != 1
+        return t_in[keep], np.array([r.p_c, r.p_i, r.p_e])[:, keep] + P_ATM
+
     n_solve = max(n_samples, 3001)  # t99 is located on at least 3001 samples, whatever is returned
     while True:
         t_eval = np.linspace(0.0, duration, n_solve)
-        t, P, _ = _solve(rhs, (0.0, duration), P_0, t_eval, method=method, rtol=1e-8, atol=1e-3)
+        t, P = run(t_eval)
         p = P - P_ATM
         F = _actuator_force(np.full_like(t, L), p[0], p[1], p[2], geometry, params, effects)
         F_initial = float(F[0])
@@ -367,7 +385,8 @@ SHORTEST_REDUCED_LENGTH = 0.05
 def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParameters, load: Load, *,
              supply_pressures: dict[str, History], duration: float, L0: float, v0: float = 0.0,
              initial_pressures: tuple[float, float, float] | None = None, n_samples: int = 1001,
-             method: str = "Radau", max_wall_time: float | None = None, effects=()) -> Simulation:
+             method: str = "Radau", max_wall_time: float | None = None, effects=(),
+             supply_effects=()) -> Simulation:
     """Simulate the actuator driving ``load`` under supply-pressure histories.
 
     Parameters
@@ -378,10 +397,13 @@ def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyPar
     initial_pressures : gauge chamber pressures at t = 0 [Pa]; default ambient.
     max_wall_time : computing-time budget [s]; :class:`ComputeBudgetError` past it.
     effects : physical effects added to the force (friction uses the plate velocity).
+    supply_effects : supply-side effects (:mod:`bifac3_model.supply_effects`), their states at
+        rest at t = 0 (valves passing the supply pressure of t = 0, tubes at their chamber's
+        pressure, gas at ambient temperature); a valve's dead time reads the history earlier.
 
-    States (P_c, P_i, P_e, L, v) are integrated with an implicit method. The run stops early,
-    with a ``left_domain`` warning, if L reaches L_f (fibres straight) or
-    SHORTEST_REDUCED_LENGTH * L_f.
+    States (P_c, P_i, P_e, the supply effects' states, L, v) are integrated with an implicit
+    method. The run stops early, with a ``left_domain`` warning, if L reaches L_f (fibres
+    straight) or SHORTEST_REDUCED_LENGTH * L_f.
     """
     from .validity import _warning, check_validity
 
@@ -405,9 +427,11 @@ def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyPar
     P_0 = p0 + P_ATM
     dead = supply.dead_volumes
     one = np.ones(1)
+    system = SupplySystem(supply, supply_effects)
+    n = system.n_states  # index of L in the state vector; v follows
 
-    def supply_at(t):
-        return np.array([h(t) for h in histories], dtype=float) + P_ATM
+    def supply_at(t):  # what each valve receives: its history, dead_time earlier
+        return np.array([h(t - d) for h, d in zip(histories, system.dead_times, strict=True)], dtype=float) + P_ATM
 
     deadline = None if max_wall_time is None else time.perf_counter() + max_wall_time
 
@@ -416,39 +440,40 @@ def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyPar
             raise ComputeBudgetError(
                 f"the simulation needs more than {max_wall_time:g} s of computing time (stopped at t = {t:.4g} s "
                 "of simulated time); shorten `duration` or use smoother supply histories")
-        P, L, v = y[:3], y[3], y[4]
+        L, v = y[n], y[n + 1]
         L = min(L, L_f)
         V, dV = chamber_volumes_and_derivatives(L, geometry, dead)
-        dP = pressure_rates(P, supply_at(t), V, dV * v, supply, P_0)
-        p = P - P_ATM
+        dy = system.rates(y[:n], supply_at(t), V, dV * v, P_0)
+        p = y[:3] - P_ATM
         F = _actuator_force(L * one, p[0:1], p[1:2], p[2:3], geometry, params, effects, v)[0]
         a = (load.external_force(t) - F - load.stiffness * (L - load.spring_length) - load.damping * v) / load.mass
-        return np.concatenate([dP, [v, a]])
+        return np.concatenate([dy, [v, a]])
 
     def reached_full_length(_t, y):
-        return y[3] - L_f * (1 - 1e-9)
+        return y[n] - L_f * (1 - 1e-9)
 
     def reached_shortest(_t, y):
-        return y[3] - L_min
+        return y[n] - L_min
 
     reached_full_length.terminal = reached_shortest.terminal = True
 
-    breaks = sorted({b for h in (*histories, load.external_force) for b in h.breakpoints})
+    breaks = {b for h in (*histories, load.external_force) for b in h.breakpoints}
+    breaks |= {b + d for h, d in zip(histories, system.dead_times, strict=True) if d > 0 for b in h.breakpoints}
     t_eval = np.linspace(0.0, duration, n_samples)
-    y0 = np.concatenate([P_0, [L0, v0]])
-    t, y, stop = _solve(rhs, (0.0, duration), y0, t_eval, breakpoints=breaks,
-                        events=[reached_full_length, reached_shortest], method=method, rtol=1e-6,
-                        atol=np.array([1.0, 1.0, 1.0, 1e-9, 1e-7]))
+    y0 = np.concatenate([system.initial_state(P_0, supply_at(0.0)), [L0, v0]])
+    atol = np.concatenate([np.full(3, 1.0), np.full(n - 3, 1.0), [1e-9, 1e-7]])  # Pa, K or Pa, m, m/s
+    t, y, stop = _solve(rhs, (0.0, duration), y0, t_eval, breakpoints=sorted(breaks),
+                        events=[reached_full_length, reached_shortest], method=method, rtol=1e-6, atol=atol)
     p = y[:3] - P_ATM
-    L = np.minimum(y[3], L_f)
-    F = _actuator_force(L, p[0], p[1], p[2], geometry, params, effects, y[4])
+    L = np.minimum(y[n], L_f)
+    F = _actuator_force(L, p[0], p[1], p[2], geometry, params, effects, y[n + 1])
     warnings = list(check_validity(L, p[0], p[1], p[2], geometry, params))
     if stop is not None:
-        end = "its fibre length L_f (fibres straight)" if y[3, -1] >= L_min * 1.5 else "the shortest modelled length"
+        end = "its fibre length L_f (fibres straight)" if y[n, -1] >= L_min * 1.5 else "the shortest modelled length"
         warnings.append(_warning("left_domain", f"the motion reached {end} at t = {stop:.4g} s; the simulation "
                                  "stops there", np.ones(1, dtype=bool)))
     supplies = np.array([h(t) for h in histories], dtype=float).reshape(3, -1)
-    return Simulation(t, L, y[4], F, p[0], p[1], p[2], supplies[0], supplies[1], supplies[2], tuple(warnings))
+    return Simulation(t, L, y[n + 1], F, p[0], p[1], p[2], supplies[0], supplies[1], supplies[2], tuple(warnings))
 
 
 # --- replay of a recorded run --------------------------------------------------------------
@@ -492,7 +517,7 @@ def _slope_changes(t: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 
 def replay(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParameters, *, t, L, p_supply,
-           initial_pressures=None, effects=(), max_wall_time: float | None = None) -> Replay:
+           initial_pressures=None, effects=(), supply_effects=(), max_wall_time: float | None = None) -> Replay:
     """Chamber pressures and force of the model driven by a recorded run's inputs.
 
     Input convention (fixed, so that a recording and the model are comparable):
@@ -512,6 +537,10 @@ def replay(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParam
     t : sample times, strictly increasing [s].  L : plate distance at each sample [m].
     p_supply : gauge supply pressures (p_sc, p_si, p_se), shape (3, len(t)) [Pa].
     effects : physical effects added to the force (friction takes dL/dt).
+    supply_effects : supply-side effects (:mod:`bifac3_model.supply_effects`); their states start
+        at rest at ``t[0]``: tubes at their chamber's pressure, valves passing ``p_supply[:, 0]``.
+        A valve's dead time reads the supply pressure dead_time earlier, so before ``t[0]`` it
+        reads ``p_supply[:, 0]``.
     max_wall_time : computing-time budget [s]; :class:`ComputeBudgetError` past it.
 
     Notes
@@ -539,7 +568,12 @@ def replay(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParam
     L = as_finite_array("L", L)
     if L.shape != t.shape:
         raise InvalidInputError("L", f"must have one value per time ({t.size}); got {L.size}")
-    V_s, dV_s = chamber_volumes_and_derivatives(L, geometry, supply.dead_volumes)  # validates every L
+    short = L < SHORTEST_REDUCED_LENGTH * geometry.L_f
+    if short.any():
+        k = int(np.flatnonzero(short)[0])
+        raise ModelDomainError("L", f"[{k}] = {L[k]!r} m is shorter than the shortest modelled length "
+                               f"{SHORTEST_REDUCED_LENGTH:g} L_f = {SHORTEST_REDUCED_LENGTH * geometry.L_f:.4g} m")
+    V_s, dV_s = chamber_volumes_and_derivatives(L, geometry, supply.dead_volumes)  # validates every L <= L_f
     ps = as_gauge_pressure("p_supply", p_supply)
     if ps.shape != (3, t.size):
         raise InvalidInputError("p_supply", f"must be 3 rows of {t.size} supply pressures; got shape {ps.shape}")
@@ -548,10 +582,12 @@ def replay(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParam
         raise InvalidInputError("initial_pressures", f"must be 3 gauge pressures (c, i, e); got {p0.size}")
     P_0 = p0 + P_ATM
     P_s = ps + P_ATM
+    system = SupplySystem(supply, supply_effects)
+    delayed = np.flatnonzero(system.dead_times > 0)
     velocity = np.diff(L) / np.diff(t)
     deadline = None if max_wall_time is None else time.perf_counter() + max_wall_time
 
-    def rhs(time_now, P, first=0, last=t.size - 2):
+    def rhs(time_now, y, first, last):
         if deadline is not None and time.perf_counter() > deadline:
             raise ComputeBudgetError(
                 f"the replay needs more than {max_wall_time:g} s of computing time (stopped at t = {time_now:.4g} s); "
@@ -566,20 +602,42 @@ def replay(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParam
         V = ((2 * s3 - 3 * s2 + 1) * V_s[:, k] + (s3 - 2 * s2 + s) * m0 + (3 * s2 - 2 * s3) * V_s[:, k + 1]
              + (s3 - s2) * m1)
         dV_dt = ((6 * s2 - 6 * s) * (V_s[:, k] - V_s[:, k + 1]) + (3 * s2 - 4 * s + 1) * m0 + (3 * s2 - 2 * s) * m1) / h
-        return pressure_rates(P, P_s[:, k] + s * (P_s[:, k + 1] - P_s[:, k]), V, dV_dt, supply, P_0)
+        supply_now = P_s[:, k] + s * (P_s[:, k + 1] - P_s[:, k])
+        for j in delayed:  # linear between samples, the first sample's value before t[0]
+            supply_now[j] = np.interp(time_now - system.dead_times[j], t, P_s[j])
+        return system.rates(y, supply_now, V, dV_dt, P_0)
 
     bends = set(_slope_changes(t, L).tolist())
     for row in ps:
         bends.update(_slope_changes(t, row).tolist())
-    cuts = [0, *sorted(bends), t.size - 1]
+    cut_times = {t[0], t[-1], *t[sorted(bends)]}
+    for j in delayed:  # where a delayed input bends
+        bent = [0, *sorted(set(_slope_changes(t, ps[j]).tolist()))]
+        cut_times.update(x for x in t[bent] + system.dead_times[j] if t[0] < x < t[-1])
+    # a dead-time cut that falls (to rounding) on a sample or another cut would make a segment of
+    # almost no length, which LSODA refuses: merge cuts closer than a millionth of a sample interval
+    close = 1e-6 * float(np.diff(t).min())
+    cuts = []
+    for x in sorted(cut_times):
+        if not cuts or x - cuts[-1] > close:
+            cuts.append(x)
+    cuts[-1] = t[-1]
+    y = system.initial_state(P_0, P_s[:, 0])
     P = np.empty((3, t.size))
     P[:, 0] = P_0
     for a, b in zip(cuts[:-1], cuts[1:], strict=True):
-        sol = solve_ivp(rhs, (t[a], t[b]), P[:, a], method=REPLAY_METHOD, t_eval=t[a:b + 1], args=(a, b - 1),
+        first = int(np.searchsorted(t, a, side="right")) - 1
+        last = max(int(np.searchsorted(t, b, side="left")) - 1, first)
+        inside = np.flatnonzero((t > a) & (t <= b))
+        # output at the samples inside, and at b itself to carry the state on (b may be a dead-time cut)
+        t_out = t[inside] if inside.size and t[inside[-1]] == b else np.append(t[inside], b)
+        sol = solve_ivp(rhs, (a, b), y, method=REPLAY_METHOD, t_eval=t_out, args=(first, last),
                         rtol=REPLAY_RTOL, atol=REPLAY_ATOL)
         if sol.status < 0:
-            raise SolverError(f"the LSODA integrator failed at t = {sol.t[-1]:.6g} s: {sol.message}")
-        P[:, a:b + 1] = sol.y
+            raise SolverError(f"the {REPLAY_METHOD} integrator failed between t = {a:.6g} s and {b:.6g} s: "
+                              f"{sol.message}")
+        P[:, inside] = sol.y[:3, :inside.size]
+        y = sol.y[:, -1]
     p = P - P_ATM
     F = _actuator_force(L, p[0], p[1], p[2], geometry, params, effects, np.append(velocity, velocity[-1]))
     warnings = tuple(check_validity(L, p[0], p[1], p[2], geometry, params))

@@ -1,14 +1,16 @@
 """Synthetic test benches: the static campaign (sweeps up and down in each mode, realistic sensor
 noise, and any effect of the library injected with parameters the identification loop is not
-told) and recorded supply transients (a valve opening onto the ports of a mode)."""
+told) and recorded supply transients (a valve opening onto the ports of a mode), alone or as a
+campaign of runs."""
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
 
-from .dataset import Dataset
+from .dataset import Dataset, TransientDataset
 from .dynamics import Replay, SupplyParameters, replay
 from .effects import LIBRARY, augmented_force
 from .errors import InvalidInputError
@@ -100,14 +102,15 @@ class Transient:
 def synthetic_transient(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParameters, *,
                         mode: str, supply_pressure: float, L: float, valve_time: float = 0.010,
                         ramp_time: float = 0.002, duration: float = 0.3, sample_rate: float = 1000.0,
-                        noise: Noise = Noise(), seed: int = 0) -> Transient:
+                        noise: Noise = Noise(), seed: int = 0, supply_effects=()) -> Transient:
     """An isometric step test recorded at ``sample_rate`` [Hz]: the valves of ``mode``'s ports open
     at ``valve_time`` [s] and the supply pressure upstream of them rises linearly to
     ``supply_pressure`` [Pa gauge] in ``ramp_time`` [s]; the plate is held at ``L`` [m].
 
     The truth follows the replay's input convention (:func:`~bifac3_model.dynamics.replay`): the
     recorded supply pressures are linear between samples, so the ramp's start and end are put on
-    sample times (rounded to the nearest sample), and the run starts at ambient. Noise is added to
+    sample times (rounded to the nearest sample), and the run starts at ambient. ``supply_effects``
+    (:mod:`bifac3_model.supply_effects`) are part of the truth, unknown to whoever fits it. Noise is added to
     the measured chamber pressures, supply pressures, L and F, not to the truth's inputs.
     """
     for name, value in (("sample_rate", sample_rate), ("duration", duration)):
@@ -125,10 +128,43 @@ def synthetic_transient(geometry: Geometry, params: IdentifiedParameters, supply
     ports = np.array(mode_pressures(mode, 1.0))  # 1 where the mode supplies the port
     p_supply = np.outer(ports, level)
     Ls = np.full(t.size, float(L))
-    truth = replay(geometry, params, supply, t=t, L=Ls, p_supply=p_supply)
+    truth = replay(geometry, params, supply, t=t, L=Ls, p_supply=p_supply, supply_effects=supply_effects)
 
     def noisy(x, sd):
         return x + rng.normal(0.0, sd, np.shape(x))
 
     return Transient(t, noisy(Ls, noise.L), noisy(p_supply, noise.p), noisy(truth.p_c, noise.p),
                      noisy(truth.p_i, noise.p), noisy(truth.p_e, noise.p), noisy(truth.F, noise.F), truth, noise.p)
+
+
+def synthetic_transient_campaign(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParameters, *,
+                                 modes=("tension", "compression_a", "compression_b"), supply_pressures=(75e3,),
+                                 reduced_lengths=(0.84, 0.88, 0.92), repeats: int = 1, sample_rate: float = 1000.0,
+                                 duration: float = 0.3, noise: Noise = Noise(), seed: int = 0,
+                                 **transient_kwargs) -> TransientDataset:
+    """A campaign of recorded supply transients: one :func:`synthetic_transient` run per (mode,
+    supply pressure [Pa gauge], L/L_f [-], repeat), in that nesting order, run ids 0, 1, 2, ...
+
+    The defaults are the cells of Table 1 (75 kPa steps at L/L_f = 0.84, 0.88, 0.92 in each mode).
+    Each run has its own noise (seeds drawn from ``seed``), so repeats differ by their noise only.
+    ``transient_kwargs`` (``valve_time``, ``ramp_time``, ...) go to every :func:`synthetic_transient`.
+    """
+    if isinstance(repeats, bool) or not isinstance(repeats, int | np.integer) or repeats < 1:
+        raise InvalidInputError("repeats", f"must be a positive integer; got {repeats!r}")
+    for name, values in (("modes", modes), ("supply_pressures", supply_pressures),
+                         ("reduced_lengths", reduced_lengths)):
+        if len(values) == 0:
+            raise InvalidInputError(name, "is empty: the campaign would have no run")
+    cells = list(itertools.product(modes, supply_pressures, reduced_lengths, range(int(repeats))))
+    seeds = np.random.SeedSequence(seed).generate_state(len(cells))
+    columns: dict[str, list[np.ndarray]] = {k: [] for k in ("run", "t", "L", "p_c", "p_i", "p_e", "F", "ps")}
+    for run, ((mode, pressure, x, _), run_seed) in enumerate(zip(cells, seeds, strict=True)):
+        rec = synthetic_transient(geometry, params, supply, mode=mode, supply_pressure=pressure, L=x * geometry.L_f,
+                                  duration=duration, sample_rate=sample_rate, noise=noise, seed=int(run_seed),
+                                  **transient_kwargs)
+        columns["run"].append(np.full(rec.t.size, run))
+        for name in ("t", "L", "p_c", "p_i", "p_e", "F"):
+            columns[name].append(getattr(rec, name))
+        columns["ps"].append(rec.p_supply)
+    ps = np.concatenate(columns.pop("ps"), axis=1)
+    return TransientDataset(*(np.concatenate(columns[k]) for k in columns), ps_c=ps[0], ps_i=ps[1], ps_e=ps[2])

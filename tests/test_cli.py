@@ -321,3 +321,13 @@ def test_every_command_has_help(capsys):
             main([cmd, "--help"])
         assert exc.value.code == 0
         assert "usage: bifac3 " + cmd in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("command", ["fit", "loop"])
+def test_a_transient_file_is_refused_by_fit_and_loop(capsys, tmp_path, command):
+    path = tmp_path / "steps.csv"
+    path.write_text(dataset_csv(bm.synthetic_transient_campaign(P.geometry, P.identified, P.supply,
+                                                                reduced_lengths=(0.88,)), digits=7))
+    assert main([command, str(path), "--preset", "prototype"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and str(path) in err and "3 runs" in err and "static campaign" in err, err

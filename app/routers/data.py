@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from fastapi import APIRouter, Depends, Query, Request, Response
+from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import HTMLResponse, JSONResponse
 
 import bifac3_model as bm
@@ -15,10 +16,11 @@ from bifac3_model.supply_identification import (
     fit_supply_to_step,
 )
 
-from ..csv_import import MAX_BYTES, CsvError, parse_csv
+from ..csv_import import CANONICAL_HEADER, MAX_BYTES, CsvError, parse_csv
 from ..limits import heavy_slot, read_bounded
 from ..report import fit_dict, report_dict, report_html
 from ..schemas import (
+    DatasetKind,
     DatasetOut,
     DatasetSummary,
     ErrorResponse,
@@ -30,30 +32,69 @@ from ..schemas import (
     SupplyFitIn,
     SupplyFitOut,
 )
+from ..store import NotFound
 from ..units import UNITS
 
 router = APIRouter(prefix="/api/v1", tags=["measured data"], responses={422: {"model": ErrorResponse}})
 
 
-def _summary(d: bm.Dataset) -> dict:
+def _kind(d: bm.Dataset | bm.TransientDataset) -> DatasetKind:
+    return "transient" if isinstance(d, bm.TransientDataset) else "static"
+
+
+def _build(row: dict) -> bm.Dataset | bm.TransientDataset:
+    """The library's dataset of a stored row."""
+    if row["kind"] == "transient":
+        return bm.TransientDataset.from_dict(row["data"])
+    return bm.Dataset(**row["data"])
+
+
+def _summary(d: bm.Dataset | bm.TransientDataset) -> dict:
+    """What the dataset lists show of it, by kind (the fields of DatasetSummary after `kind`)."""
+    if isinstance(d, bm.TransientDataset):
+        runs = [d.run(i) for i in d.runs()]
+        modes: dict[str, int] = {}
+        for r in runs:
+            modes[r.mode] = modes.get(r.mode, 0) + r.n
+        return {"modes": dict(sorted(modes.items())), "n_runs": len(runs),
+                "runs": [{"run": r.run, "mode": r.mode, "n_samples": r.n, "duration": r.duration} for r in runs]}
     modes, counts = np.unique(d.modes(), return_counts=True)
     return {"modes": {str(m): int(c) for m, c in zip(modes, counts, strict=True)}, "sweeps": int(d.sweeps().max() + 1)}
+
+
+def _stored_summary(store, row: dict) -> dict:
+    """The row's summary; computed again (and kept) for a dataset stored before summaries were."""
+    if row["summary"] is not None:
+        return row["summary"]
+    full = row if "data" in row else store.get_dataset(row["id"])
+    summary = _summary(_build(full))
+    store.set_dataset_summary(row["id"], summary)
+    return summary
+
+
+def _store_upload(store, name: str, body: bytes):
+    data = parse_csv(body)
+    arrays, summary = data.as_dict(), _summary(data)
+    return store.create_dataset(name, arrays, kind=_kind(data), summary=summary), arrays
 
 
 @router.post("/datasets", response_model=DatasetOut, status_code=201, summary="Upload a CSV campaign",
              responses={413: {"model": ErrorResponse}},
              openapi_extra={"requestBody": {"required": True, "content": {"text/csv": {"schema": {"type": "string"}}}}})
 async def upload(request: Request, name: str = Query("dataset", min_length=1, max_length=200)) -> DatasetOut:
-    """The body is the CSV file (header `t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N`; other units by suffix:
-    see GET /api/v1/units). At most 5 MB and 100 000 samples. The whole file is checked before it is
-    stored: an error (which names the line and column) stores nothing."""
+    """The body is the CSV file: a static campaign (header `t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N`), or
+    recorded supply transients (header `run,t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N,ps_c_kPa,ps_i_kPa,ps_e_kPa`:
+    `run` the integer id of each sample's run, time restarting in each run, `ps_*` the supply pressure
+    upstream of each port's valve); other units by suffix: see GET /api/v1/units. At most 5 MB and
+    100 000 samples (20 001 per run). The whole file is checked before it is stored: an error (which
+    names the line and column) stores nothing."""
     body = await read_bounded(request, MAX_BYTES)
-    try:
-        data = parse_csv(body)
+    try:  # parsing 100 000 rows is CPU work, the write waits on the disk: off the event loop
+        row, arrays = await run_in_threadpool(_store_upload, request.app.state.store, name, body)
     except CsvError as exc:
         return _csv_error(exc)
-    row = request.app.state.store.create_dataset(name, data.as_dict())
-    return DatasetOut(**row, data=data.as_dict(), **_summary(data))
+    summary = row.pop("summary")
+    return DatasetOut(**row, **summary, data=arrays)
 
 
 def _csv_error(exc: CsvError):
@@ -63,16 +104,24 @@ def _csv_error(exc: CsvError):
 
 @router.get("/datasets", response_model=list[DatasetSummary], summary="Stored datasets")
 def list_datasets(request: Request) -> list[DatasetSummary]:
-    return [DatasetSummary(**d) for d in request.app.state.store.list_datasets()]
+    """Newest first: kind, samples and a summary that fits the kind (static: samples per mode and
+    sweeps; transient: runs, each with its mode, samples and duration)."""
+    store, out = request.app.state.store, []
+    for row in store.list_datasets():
+        try:
+            summary = _stored_summary(store, row)
+        except NotFound:  # deleted since it was listed
+            continue
+        out.append(DatasetSummary(**({k: v for k, v in row.items() if k != "summary"} | summary)))
+    return out
 
 
 @router.get("/datasets/{dataset_id}", response_model=DatasetOut, summary="One dataset, SI arrays",
             responses={404: {"model": ErrorResponse}})
 def get_dataset(dataset_id: str, request: Request) -> DatasetOut:
-    d = request.app.state.store.get_dataset(dataset_id)
-    data = bm.Dataset(**d["data"])
-    return DatasetOut(id=d["id"], name=d["name"], n_samples=d["n_samples"], created_at=d["created_at"],
-                      data=d["data"], **_summary(data))
+    store = request.app.state.store
+    d = store.get_dataset(dataset_id)
+    return DatasetOut(**({k: v for k, v in d.items() if k != "summary"} | _stored_summary(store, d)))
 
 
 @router.delete("/datasets/{dataset_id}", status_code=204, summary="Delete a dataset",
@@ -82,11 +131,18 @@ def delete_dataset(dataset_id: str, request: Request) -> Response:
     return Response(status_code=204)
 
 
-def _dataset(body: MeasuredIn, request: Request, dataset_id: str | None = None) -> bm.Dataset:
-    key = dataset_id or body.dataset_id
-    if key is not None:
-        return bm.Dataset(**request.app.state.store.get_dataset(key)["data"])
-    return body.data.build()
+def _dataset(body: MeasuredIn, request: Request, field: str = "dataset_id") -> bm.Dataset:
+    """The static campaign of ``field`` (a stored dataset's id), or the inline data."""
+    key = getattr(body, field)
+    if key is None:
+        return body.data.build()
+    row = request.app.state.store.get_dataset(key)
+    if row["kind"] != "static":
+        runs = (row["summary"] or {}).get("n_runs")
+        raise bm.InvalidInputError(field, f"= {key!r} is a transient dataset (recorded supply transients"
+                                          + (f", {runs} runs" if runs else "") + "): the fit and the measured-data "
+                                          f"loop need a static campaign (CSV header {CANONICAL_HEADER})")
+    return _build(row)
 
 
 @router.post("/identified/fit", response_model=FitOut, summary="Fit the identified parameters to data",
@@ -106,7 +162,7 @@ def loop(body: LoopIn, request: Request, format: str = Query("json", pattern="^(
     """Fit, residual diagnostics, trace to a missing effect, add it, repeat; report the error before
     and after on training and held-out data. `format=html` returns the readable report page."""
     data, g = _dataset(body, request), body.geometry.build()
-    heldout = _dataset(body, request, body.heldout_dataset_id) if body.heldout_dataset_id else None
+    heldout = _dataset(body, request, "heldout_dataset_id") if body.heldout_dataset_id else None
     rep = run_loop(data, g, heldout=heldout, candidates=body.candidates, alpha=body.alpha)
     if format == "html":
         return HTMLResponse(report_html(rep),

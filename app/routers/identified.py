@@ -22,6 +22,7 @@ from ..schemas import (
     StepOut,
     build_effects,
     build_history,
+    build_supply_effects,
     warnings_out,
 )
 from .detailed import curve_out
@@ -50,7 +51,8 @@ def step(body: StepIn) -> StepOut:
     `L`; the response is simulated until the force has settled within 1 % (at most 19.2 s)."""
     g, k, s = body.parts(need_supply=True)
     r = bm.step_response(g, k, s, mode=body.mode, supply_pressure=body.supply_pressure, L=body.L,
-                         n_samples=body.n_samples, effects=build_effects(body.effects))
+                         n_samples=body.n_samples, effects=build_effects(body.effects),
+                         supply_effects=build_supply_effects(body.supply_effects))
     return StepOut(t=r.t.tolist(), F=r.F.tolist(), p_c=r.p_c.tolist(), p_i=r.p_i.tolist(), p_e=r.p_e.tolist(),
                    t99=r.t99, F_initial=r.F_initial, F_final=r.F_final)
 
@@ -66,7 +68,8 @@ def simulate(body: SimulateIn, _slot: None = Depends(heavy_slot)) -> SimulateOut
     sim = bm.simulate(g, k, s, load, supply_pressures={p: build_history(h) for p, h in body.supply_pressures.items()},
                       duration=body.duration, L0=body.L0, v0=body.v0,
                       initial_pressures=tuple(body.initial_pressures) if body.initial_pressures else None,
-                      n_samples=body.n_samples, max_wall_time=SIMULATION_BUDGET, effects=build_effects(body.effects))
+                      n_samples=body.n_samples, max_wall_time=SIMULATION_BUDGET, effects=build_effects(body.effects),
+                      supply_effects=build_supply_effects(body.supply_effects))
     return SimulateOut(t=sim.t.tolist(), L=sim.L.tolist(), v=sim.v.tolist(), F=sim.F.tolist(),
                        p_c=sim.p_c.tolist(), p_i=sim.p_i.tolist(), p_e=sim.p_e.tolist(),
                        p_sc=sim.p_sc.tolist(), p_si=sim.p_si.tolist(), p_se=sim.p_se.tolist(),
@@ -83,6 +86,6 @@ def replay(body: ReplayIn, _slot: None = Depends(heavy_slot)) -> ReplayOut:
     g, k, s = body.parts(need_supply=True)
     r = bm.replay(g, k, s, t=body.t, L=body.L, p_supply=[body.ps_c, body.ps_i, body.ps_e],
                   initial_pressures=body.initial_pressures, effects=build_effects(body.effects),
-                  max_wall_time=SIMULATION_BUDGET)
+                  supply_effects=build_supply_effects(body.supply_effects), max_wall_time=SIMULATION_BUDGET)
     return ReplayOut(t=r.t.tolist(), p_c=r.p_c.tolist(), p_i=r.p_i.tolist(), p_e=r.p_e.tolist(), F=r.F.tolist(),
                      warnings=warnings_out(r.warnings))

@@ -297,7 +297,8 @@ async function refreshDatasets() {
   for (const d of list) {
     const o = document.createElement("option");
     o.value = d.id;
-    o.textContent = `${d.name} (${d.n_samples} samples)`;
+    o.textContent = d.kind === "transient" ? `${d.name} (${d.n_runs} recorded transients)`
+      : `${d.name} (${d.n_samples} samples)`;
     sel.appendChild(o);
   }
   sel.value = state.datasetId || "";
@@ -310,6 +311,12 @@ async function uploadFile(file) {
     const d = await api.postText(`api/v1/datasets?name=${encodeURIComponent(file.name)}`, text);
     state.datasetId = d.id;
     await refreshDatasets();
+    if (d.kind === "transient") {
+      // the static loop fits force sweeps; recorded supply transients go to the supply loop (to come)
+      status(`Stored ${d.name}: ${d.n_runs} recorded transients, ${d.n_samples} samples. The loop on this page ` +
+             "fits static force campaigns; replay transients with POST /api/v1/identified/replay.");
+      return;
+    }
     status(`Stored ${d.name}: ${d.n_samples} samples, ${d.sweeps} sweeps.`);
     await runLoop();
   } catch (err) {

@@ -5,7 +5,7 @@ from numpy.testing import assert_allclose
 import bifac3_model as bm
 from bifac3_model.effects import Effect
 
-from ..helpers import CANONICAL_HEADER, dataset_csv
+from ..helpers import CANONICAL_HEADER, TRANSIENT_HEADER, dataset_csv
 from .conftest import assert_error_names
 
 P = bm.PROTOTYPE
@@ -170,3 +170,261 @@ def test_effects_and_units_listing(client):
     assert eff["friction"]["params"] == {"F_fr": "N"}
     units = client.get("/api/v1/units").json()
     assert units["pressure"]["kPa"] == 1000.0 and units["length"]["mm"] == 1e-3
+
+
+# --- recorded transients --------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def transients():
+    """Six runs: the three modes, 75 kPa at L/L_f = 0.88, twice each (run ids 0-5 in that order)."""
+    return bm.synthetic_transient_campaign(P.geometry, P.identified, P.supply, reduced_lengths=(0.88,), repeats=2,
+                                           seed=2)
+
+
+def _cells(text):
+    """The CSV's printed values, read with the csv module: header, then rows of strings."""
+    import csv
+
+    rows = list(csv.reader(text.splitlines()))
+    return rows[0], rows[1:]
+
+
+def test_transient_round_trip_csv_upload_get_csv(client, transients):
+    text = dataset_csv(transients, digits=7)
+    assert text.startswith(TRANSIENT_HEADER)
+    r = upload(client, text, "steps")
+    assert r.status_code == 201, r.text
+    got = client.get(f"/api/v1/datasets/{r.json()['id']}").json()
+    assert got["kind"] == "transient"
+    data = got["data"]
+    header, rows = _cells(text)
+    # the printed cells, converted by hand: s, mm -> m, kPa -> Pa, N
+    to_si = {"t_s": 1.0, "L_mm": 1e-3, "F_N": 1.0} | {h: 1e3 for h in header if h.endswith("_kPa")}
+    assert data["run"] == [int(row[0]) for row in rows]
+    for j, h in enumerate(header[1:], start=1):
+        key = h.rsplit("_", 1)[0]
+        assert_allclose(data[key], [float(row[j]) * to_si[h] for row in rows], rtol=1e-15, atol=0, err_msg=h)
+        # ... which are the campaign's arrays to the 7 printed digits (half a unit of the 7th: 5e-7)
+        assert_allclose(data[key], getattr(transients, key), rtol=5.0001e-7, atol=0, err_msg=h)
+    # and the stored dataset writes the same file again
+    assert dataset_csv(bm.TransientDataset.from_dict(data), digits=7) == text
+
+
+def test_transient_exact_round_trip(client, transients):
+    got = client.get(f"/api/v1/datasets/{upload(client, dataset_csv(transients)).json()['id']}").json()["data"]
+    for key in ("t", "L", "p_c", "F", "ps_c", "ps_e"):
+        assert_allclose(got[key], getattr(transients, key), rtol=2.3e-16, atol=0, err_msg=key)  # one rounding
+
+
+def test_transient_kind_and_summary_in_the_answer_the_list_and_get(client, transients, friction_data):
+    static = upload(client, dataset_csv(friction_data), "sweeps").json()
+    meta = upload(client, dataset_csv(transients, digits=7), "steps").json()
+    # the campaign's cells, written down: 6 runs of 0.3 s at 1 kHz, two per mode in nesting order
+    runs = [{"run": i, "mode": m, "n_samples": 301, "duration": pytest.approx(0.3, rel=1e-12)}
+            for i, m in enumerate(["tension"] * 2 + ["compression_a"] * 2 + ["compression_b"] * 2)]
+    expected = {"kind": "transient", "n_samples": 6 * 301, "n_runs": 6, "sweeps": None, "runs": runs,
+                "modes": {"tension": 602, "compression_a": 602, "compression_b": 602}}
+    listed = {d["id"]: d for d in client.get("/api/v1/datasets").json()}
+    for answer in (meta, client.get(f"/api/v1/datasets/{meta['id']}").json(), listed[meta["id"]]):
+        assert {k: answer[k] for k in expected} == expected
+    assert listed[static["id"]]["kind"] == "static"
+    assert listed[static["id"]]["sweeps"] == 26 and listed[static["id"]]["modes"]["tension"] == 184
+    assert listed[static["id"]]["n_runs"] is None and listed[static["id"]]["runs"] is None
+    assert "data" not in listed[meta["id"]]
+
+
+def test_static_endpoints_refuse_a_transient_dataset(client, transients, friction_data):
+    transient = upload(client, dataset_csv(transients, digits=7)).json()["id"]
+    static = upload(client, dataset_csv(friction_data)).json()["id"]
+    g = P.geometry.as_dict()
+    for path, body, field in (
+        ("/api/v1/identified/loop", {"dataset_id": transient}, "dataset_id"),
+        ("/api/v1/identified/fit", {"dataset_id": transient}, "dataset_id"),
+        ("/api/v1/identified/loop", {"dataset_id": static, "heldout_dataset_id": transient}, "heldout_dataset_id"),
+    ):
+        r = client.post(path, json={"geometry": g} | body)
+        detail = assert_error_names(r, field)["detail"][0]
+        assert detail["loc"] == ["body", field]
+        assert "transient dataset" in detail["msg"] and "6 runs" in detail["msg"] and "static campaign" in detail["msg"]
+
+
+def _row(run=0, t=0.0, L=70.0, p=75.0, F=100.0, ps=75.0):
+    return f"{run},{t},{L},{p},{p},0,{F},{ps},{ps},0\n"
+
+
+GOOD_TRANSIENT = TRANSIENT_HEADER + "".join(_row(0, k * 0.001) for k in range(4)) + "".join(
+    _row(1, k * 0.001) for k in range(3))
+"""Run 0 on lines 2-5, run 1 on lines 6-8."""
+
+
+def _replace_line(text, line, row):
+    lines = text.splitlines(keepends=True)
+    lines[line - 1] = row
+    return "".join(lines)
+
+
+@pytest.mark.parametrize("text, words", [
+    (GOOD_TRANSIENT.replace(",ps_e_kPa", "").replace(",0\n", "\n"), ["line 1", "ps_e_<unit>", "missing"]),
+    (GOOD_TRANSIENT.replace("run,", "", 1), ["line 1", "'run'", "missing"]),
+    (GOOD_TRANSIENT.replace(",ps_c_kPa", ",ps_c_kg"), ["line 1", "'ps_c_kg'", "unknown unit"]),
+    (TRANSIENT_HEADER, ["line 1", "'run'", "at least one run"]),
+    (GOOD_TRANSIENT + _row(2, 0.0), ["line 9", "'run'", "run 2 has a single sample"]),
+    (GOOD_TRANSIENT + _row(0, 0.5) + _row(0, 0.6), ["line 9", "'run'", "run 0 reappears after run 1",
+                                                    "start at line 2"]),
+    (_replace_line(GOOD_TRANSIENT, 4, _row(0, 0.0005)), ["line 4", "'t_s'", "goes backwards within run 0"]),
+    (_replace_line(GOOD_TRANSIENT, 4, _row(0, 0.001)), ["line 4", "'t_s'", "repeats within run 0"]),
+    (_replace_line(GOOD_TRANSIENT, 7, _row("1.5", 0.001)), ["line 7", "'run'", "not an integer"]),
+    (_replace_line(GOOD_TRANSIENT, 7, _row("one", 0.001)), ["line 7", "'run'", "not an integer"]),
+    (_replace_line(GOOD_TRANSIENT, 7, _row("-1", 0.001)), ["line 7", "'run'", "[0, "]),
+    (_replace_line(GOOD_TRANSIENT, 3, _row(0, 0.001, ps="nan")), ["line 3", "'ps_c_kPa'", "finite"]),
+    (_replace_line(GOOD_TRANSIENT, 3, _row(0, 0.001, F="inf")), ["line 3", "'F_N'", "finite"]),
+    (_replace_line(GOOD_TRANSIENT, 5, _row(0, 0.003, ps="abc")), ["line 5", "'ps_c_kPa'", "not a number"]),
+    # the JSON schemas' bounds: L in [1e-6, 10] m, pressures in [-1 atm + 1 kPa, 1e8 Pa], |t| <= 1e3 s
+    (_replace_line(GOOD_TRANSIENT, 3, _row(0, 0.001, L=10000.5)), ["line 3", "'L_mm'", "[0.001, 10000] mm"]),
+    (_replace_line(GOOD_TRANSIENT, 3, _row(0, 0.001, L=0)), ["line 3", "'L_mm'", "plate distance"]),
+    (_replace_line(GOOD_TRANSIENT, 3, _row(0, 0.001, ps=-100.5)), ["line 3", "'ps_c_kPa'", "below -1 atm + 1 kPa"]),
+    (_replace_line(GOOD_TRANSIENT, 3, _row(0, 0.001, p=-200)), ["line 3", "'p_c_kPa'", "below -1 atm"]),
+    (_replace_line(GOOD_TRANSIENT, 3, _row(0, 0.001, ps=100001)), ["line 3", "'ps_c_kPa'", "above"]),
+    (_replace_line(GOOD_TRANSIENT, 5, _row(0, 1000.5)), ["line 5", "'t_s'", "[-1000, 1000] s"]),
+    (_replace_line(GOOD_TRANSIENT, 5, _row(0, 0.003)[:-3] + "\n"), ["line 5", "fields"]),
+])
+def test_bad_transient_csv_names_line_and_column_and_stores_nothing(client, friction_data, text, words):
+    before = upload(client, dataset_csv(friction_data)).json()["id"]
+    r = upload(client, text)
+    assert r.status_code == 422, r.text
+    msg = r.json()["detail"][0]["msg"]
+    for w in words:
+        assert w in msg, msg
+    assert [d["id"] for d in client.get("/api/v1/datasets").json()] == [before]
+
+
+def test_the_good_transient_file_is_accepted(client):
+    """The file the cases above spoil is itself valid: two runs of 4 and 3 samples supplying the
+    central and intermediate ports (compression A)."""
+    r = upload(client, GOOD_TRANSIENT)
+    assert r.status_code == 201, r.text
+    assert [(x["run"], x["n_samples"], x["mode"]) for x in r.json()["runs"]] == [(0, 4, "compression_a"),
+                                                                                (1, 3, "compression_a")]
+    assert r.json()["runs"][0]["duration"] == pytest.approx(0.003, rel=1e-12)
+
+
+@pytest.mark.parametrize("column, value, accepted", [
+    ("L_m", "10", True), ("L_m", "10.000001", False),
+    ("L_m", "1e-6", True), ("L_m", "9.99e-7", False),
+    ("ps_c_Pa", "-100325", True), ("ps_c_Pa", "-100325.01", False),
+    ("ps_c_Pa", "1e8", True), ("ps_c_Pa", "1.0000001e8", False),
+    ("t_s", "1000", True), ("t_s", "1000.001", False),
+])
+def test_the_bounds_are_the_json_apis(client, column, value, accepted):
+    """Just inside and just outside each bound, on line 3: the CSV import and the JSON schema of
+    POST /identified/replay (the endpoint that takes a recorded run) agree."""
+    from pydantic import ValidationError
+
+    from app.schemas import ReplayIn
+
+    header = ["run", "t_s", "L_m", "p_c_kPa", "p_i_kPa", "p_e_kPa", "F_N", "ps_c_Pa", "ps_i_kPa", "ps_e_kPa"]
+    rows = [{"t_s": "999.5", "L_m": "0.075", "ps_c_Pa": "0"}, {"t_s": "999.51", "L_m": "0.075", "ps_c_Pa": "0"}]
+    rows[1][column] = value
+    csv_text = ",".join(header) + "\n" + "".join(",".join(r.get(h, "0") for h in header) + "\n" for r in rows)
+    r = upload(client, csv_text)
+    assert r.status_code == (201 if accepted else 422), r.text
+    if not accepted:
+        assert "line 3" in r.json()["detail"][0]["msg"] and repr(column) in r.json()["detail"][0]["msg"]
+    replay = {"preset": "prototype", "t": [float(r["t_s"]) for r in rows], "L": [float(r["L_m"]) for r in rows],
+              "ps_c": [float(r["ps_c_Pa"]) for r in rows], "ps_i": [0.0, 0.0], "ps_e": [0.0, 0.0]}
+    try:
+        ReplayIn.model_validate(replay)
+    except ValidationError as exc:
+        assert not accepted, exc
+        assert {e["type"] for e in exc.errors()} <= {"less_than_equal", "greater_than_equal"}, exc
+    else:
+        assert accepted
+
+
+def test_a_run_longer_than_the_replay_takes_is_refused(client):
+    from app.schemas import MAX_SAMPLES
+
+    rows = "".join(_row(3, k * 1e-3) for k in range(MAX_SAMPLES + 1))
+    r = upload(client, TRANSIENT_HEADER + rows)
+    assert r.status_code == 422
+    msg = r.json()["detail"][0]["msg"]
+    assert f"line {MAX_SAMPLES + 2}" in msg and "'run'" in msg and str(MAX_SAMPLES) in msg
+    assert client.get("/api/v1/datasets").json() == []
+    ok = upload(client, TRANSIENT_HEADER + "".join(_row(3, k * 1e-3) for k in range(MAX_SAMPLES)))
+    assert ok.status_code == 201 and ok.json()["runs"][0]["n_samples"] == MAX_SAMPLES
+
+
+def test_static_files_get_the_json_bounds_too(client):
+    for text, where in ((GOOD.replace("0.8,70.8,", "0.8,10000.5,"), ["line 10", "'L_mm'", "[0.001, 10000] mm"]),
+                        (GOOD.replace("0,75,75,105", "0,2e5,75,105"), ["line 7", "'p_i_kPa'", "above"]),
+                        (GOOD.replace("0,75,75,106", "0,75,75,2e9"), ["line 8", "'F_N'", "force"])):
+        r = upload(client, text)
+        assert r.status_code == 422, r.text
+        for w in where:
+            assert w in r.json()["detail"][0]["msg"], r.text
+    assert client.get("/api/v1/datasets").json() == []
+
+
+def test_a_database_of_the_previous_version_serves_its_datasets_with_kind_and_summary(db_path, friction_data):
+    """A SQLite file whose datasets table predates `kind` and `summary`: it opens, its dataset is
+    static with the summary of the campaign (computed once, then kept), and transients can be added."""
+    import json
+    import sqlite3
+    import warnings
+
+    from app.main import create_app
+    from app.settings import Settings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        from fastapi.testclient import TestClient
+    with sqlite3.connect(db_path) as conn:  # the previous version's table, as it created it
+        conn.execute("CREATE TABLE datasets (id VARCHAR(36) NOT NULL, name VARCHAR(200) NOT NULL, "
+                     "n_samples INTEGER NOT NULL, data TEXT NOT NULL, created_at VARCHAR(40) NOT NULL, PRIMARY KEY (id))")
+        conn.execute("INSERT INTO datasets VALUES (?, ?, ?, ?, ?)",
+                     ("old-1", "bench 2024", friction_data.n, json.dumps(friction_data.as_dict()),
+                      "2024-01-01T00:00:00.000+00:00"))
+    with TestClient(create_app(Settings(database=db_path))) as c:
+        [old] = c.get("/api/v1/datasets").json()
+        # the campaign's layout (test_upload_get_delete_dataset): 26 sweeps, 184 tension samples
+        assert old["kind"] == "static" and old["sweeps"] == 26 and old["modes"]["tension"] == 184
+        assert old["n_samples"] == 598 and old["runs"] is None
+        got = c.get("/api/v1/datasets/old-1").json()
+        assert got["sweeps"] == 26 and got["data"]["L"] == friction_data.L.tolist()
+        assert upload(c, GOOD_TRANSIENT).status_code == 201
+        assert sorted(d["kind"] for d in c.get("/api/v1/datasets").json()) == ["static", "transient"]
+    with sqlite3.connect(db_path) as conn:
+        kept = conn.execute("SELECT kind, summary FROM datasets WHERE id = 'old-1'").fetchone()
+    assert kept[0] == "static" and json.loads(kept[1])["sweeps"] == 26
+
+
+def test_the_documented_transient_example_reads_as_documented(client):
+    """docs/measured_data.md's example file: two runs of 2 samples, tension then compression A."""
+    from pathlib import Path
+
+    doc = (Path(__file__).parents[2] / "docs" / "measured_data.md").read_text()
+    start = doc.index("    " + TRANSIENT_HEADER)
+    block = doc[start:doc.index("\n\n", start)]
+    text = "".join(line[4:] + "\n" for line in block.splitlines())
+    assert text.count("\n") == 5
+    r = upload(client, text)
+    assert r.status_code == 201, r.text
+    assert [(x["run"], x["mode"], x["n_samples"]) for x in r.json()["runs"]] == [(0, "tension", 2),
+                                                                                (1, "compression_a", 2)]
+
+
+def test_transient_units_any_order_and_extra_columns(client):
+    header = "note,ps_e_Pa,ps_i_psi,ps_c_bar,F_kN,p_e_MPa,p_i_kPa,p_c_kPa,L_m,t_ms,run"
+    rows = "".join(f"x,0,10,0.75,0.1,0.01,{20 + k},{30 + k},0.075,{k},7\n" for k in range(3))
+    d = client.get(f"/api/v1/datasets/{upload(client, header + chr(10) + rows).json()['id']}").json()
+    assert d["kind"] == "transient" and d["runs"] == [{"run": 7, "mode": "compression_a", "n_samples": 3,
+                                                       "duration": pytest.approx(2e-3, rel=1e-12)}]
+    data = d["data"]
+    assert data["run"] == [7, 7, 7] and "note" not in data
+    assert_allclose(data["t"], [0.0, 1e-3, 2e-3], rtol=1e-15)
+    assert_allclose(data["ps_c"], 0.75e5, rtol=1e-15)
+    assert_allclose(data["ps_i"], 10 * 6894.757293168361, rtol=1e-15)
+    assert_allclose(data["p_e"], 1e4, rtol=1e-15)
+    assert_allclose(data["p_c"], [30e3, 31e3, 32e3], rtol=1e-15)
+    assert_allclose(data["F"], 100.0, rtol=1e-15)

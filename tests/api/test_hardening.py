@@ -9,8 +9,9 @@ from app import limits
 from app.csv_import import CsvError, parse_csv
 from app.main import CSP, create_app
 from app.settings import Settings
+from bifac3_model import TransientDataset
 
-from ..helpers import CANONICAL_HEADER
+from ..helpers import CANONICAL_HEADER, TRANSIENT_HEADER
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", DeprecationWarning)
@@ -115,3 +116,62 @@ def test_csv_upload_fuzz_imports_all_or_nothing(rows, tmp_path_factory):
 def test_non_json_bodies_are_4xx(client, path):
     r = client.post(path, content=b"\xff\xfe\x00", headers={"content-type": "application/json"})
     assert 400 <= r.status_code < 500
+
+
+TRANSIENT_TEXT = st.text(alphabet=st.sampled_from(list("0123456789.,;-+eE \t\nnaNiIf_sLmkPrunps\r\"")), max_size=400)
+
+
+@settings(max_examples=400, deadline=None, suppress_health_check=list(HealthCheck))
+@given(st.one_of(TRANSIENT_TEXT.map(lambda t: TRANSIENT_HEADER + t),
+                 TRANSIENT_TEXT.map(lambda t: "run,ps_c_kPa," + t),
+                 st.binary(max_size=300).map(lambda b: TRANSIENT_HEADER.encode() + b)))
+def test_transient_csv_fuzz_never_crashes(content):
+    """Any body after a transient header: a TransientDataset whose runs hold at least 2 samples,
+    or a CsvError that says where - nothing else escapes."""
+    try:
+        d = parse_csv(content if isinstance(content, bytes) else content.encode())
+    except CsvError as exc:
+        assert str(exc)
+    else:
+        assert isinstance(d, TransientDataset)
+        assert all(d.run(i).n >= 2 for i in d.runs())
+
+
+def _transient_file(rows, fault):
+    """A transient file from drawn rows (change of run id, time step, L, pressures, F): the run id
+    mostly stays, sometimes moves on (or back: a run reappearing), time accumulates within a run, so
+    that many files are valid; ``fault`` (row, column, text), if any, spoils one cell."""
+    lines, t, run = [], 0.0, 0
+    for k, (change, step, *values) in enumerate(rows):
+        run = max(run + change, 0)
+        t = 0.0 if k == 0 or change else t + step
+        lines.append([str(v) for v in (run, t, *values)])
+    if fault is not None and lines:
+        row, column, text = fault
+        lines[row % len(lines)][column] = text
+    return TRANSIENT_HEADER + "".join(",".join(cells) + "\n" for cells in lines)
+
+
+KPA = st.floats(-50.0, 500.0)
+ROW = st.tuples(st.sampled_from([0, 0, 0, 0, 0, 1, 1, -1]), st.sampled_from([1e-3, 1e-3, 1e-3, 1e-3, 0.0, -1e-3]), st.floats(10.0, 100.0),
+                KPA, KPA, KPA, st.floats(-1e3, 1e3), KPA, KPA, KPA)
+FAULT = st.one_of(st.none(), st.tuples(st.integers(0, 30), st.integers(0, 9), st.sampled_from(
+    ["x", "nan", "inf", "", "1.5", "-1", "-200", "1e9", "0", "2000", "1e-12"])))
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=list(HealthCheck))
+@given(rows=st.lists(ROW, min_size=0, max_size=25), fault=FAULT)
+def test_transient_upload_fuzz_imports_all_or_nothing(rows, fault, tmp_path_factory):
+    db = str(tmp_path_factory.mktemp("tz") / "t.sqlite3")
+    with TestClient(create_app(Settings(database=db))) as c:
+        r = c.post("/api/v1/datasets", content=_transient_file(rows, fault).encode(),
+                   headers={"content-type": "text/csv"})
+        stored = c.get("/api/v1/datasets").json()
+        assert r.status_code in (201, 422), r.text
+        if r.status_code == 201:
+            assert len(stored) == 1 and stored[0]["kind"] == "transient"
+            assert stored[0]["n_samples"] == len(rows) == sum(x["n_samples"] for x in stored[0]["runs"])
+            assert stored[0]["n_runs"] == 1 + sum(1 for change, *_ in rows[1:] if change)
+            TransientDataset.from_dict(c.get(f"/api/v1/datasets/{stored[0]['id']}").json()["data"])
+        else:
+            assert stored == [] and r.json()["detail"][0]["msg"]

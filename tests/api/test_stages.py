@@ -193,3 +193,36 @@ def test_replay_bad_input_names_the_field(client, change, field):
     body = {"preset": "prototype", "t": [0.0, 0.1, 0.2, 0.3], "L": [0.072] * 4, "ps_c": [0.0] * 4,
             "ps_i": [0.0] * 4, "ps_e": [0.0] * 4} | change
     assert_error_names(client.post("/api/v1/identified/replay", json=body), field)
+
+
+def test_supply_effects_over_http(client):
+    """A 5 ms valve dead time on the supplied ports delays /identified/step's t99 by 5 ms; replay of
+    a constant supply from ambient is the step (the replay convention), with the effect too."""
+    effects = [{"name": "valve_i", "params": {"dead_time": 0.005, "opening_time": 1e-5}},
+               {"name": "valve_e", "params": {"dead_time": 0.005, "opening_time": 1e-5}}]
+    base = {"preset": "prototype", "mode": "tension", "supply_pressure": 75e3, "L": 0.84 * 0.0856, "n_samples": 301}
+    plain = client.post("/api/v1/identified/step", json=base).json()
+    late = client.post("/api/v1/identified/step", json=base | {"supply_effects": effects}).json()
+    assert 0.005 - 2e-6 <= late["t99"] - plain["t99"] <= 0.005 + 1.2e-5
+    listing = client.get("/api/v1/supply/effects").json()
+    assert listing["valve_e"]["params"] == {"dead_time": "s", "opening_time": "s"}
+    replay = client.post("/api/v1/identified/replay", json={
+        "preset": "prototype", "t": plain["t"], "L": [0.84 * 0.0856] * 301, "ps_c": [0.0] * 301,
+        "ps_i": [75e3] * 301, "ps_e": [75e3] * 301}).json()
+    assert np.abs(np.array(replay["p_e"]) - plain["p_e"]).max() < 0.5
+
+
+@pytest.mark.parametrize(("effect", "field"), [
+    ({"name": "valve_x", "params": {}}, "valve_x"),
+    ({"name": "valve_e", "params": {"dead_time": 0.001}}, "opening_time"),
+    ({"name": "leak_c", "params": {"conductance": -1.0}}, "conductance"),
+])
+def test_bad_supply_effects_name_the_problem(client, effect, field):
+    body = {"preset": "prototype", "mode": "tension", "supply_pressure": 75e3, "L": 0.07, "supply_effects": [effect]}
+    assert_error_names(client.post("/api/v1/identified/step", json=body), field)
+
+
+def test_a_supply_effect_named_twice_is_refused(client):
+    e = {"name": "leak_c", "params": {"conductance": 1e-10}}
+    body = {"preset": "prototype", "mode": "tension", "supply_pressure": 75e3, "L": 0.07, "supply_effects": [e, e]}
+    assert_error_names(client.post("/api/v1/identified/step", json=body), "leak_c")

@@ -1,36 +1,41 @@
 """The store on every database backend available here: SQLite always; PostgreSQL when the test
 command could start one (BIFAC3_TEST_POSTGRES_URL, set by scripts/test.sh)."""
 
+import json
 import os
 import threading
 import uuid
 
 import pytest
+from sqlalchemy import Column, Integer, MetaData, String, Table, Text, create_engine, insert, inspect, text
 
-from app.store import NotFound, Store, VersionConflict
+from app.store import NotFound, Store, VersionConflict, make_engine
 
 BACKENDS = ["sqlite"] + (["postgresql"] if os.environ.get("BIFAC3_TEST_POSTGRES_URL") else [])
 
 
 @pytest.fixture(params=BACKENDS)
-def store(request, tmp_path):
+def empty_database(request, tmp_path):
+    """The setting of an empty database on each backend (a SQLite file path, or a PostgreSQL URL)."""
     if request.param == "sqlite":
-        s = Store(str(tmp_path / "s.sqlite3"))
-    else:
-        from sqlalchemy import create_engine, text
+        yield str(tmp_path / "s.sqlite3")
+        return
+    base = os.environ["BIFAC3_TEST_POSTGRES_URL"]
+    name = "t" + uuid.uuid4().hex[:12]
+    admin = create_engine(base, isolation_level="AUTOCOMMIT")
+    with admin.connect() as c:
+        c.execute(text(f"CREATE DATABASE {name}"))
+    yield base.rsplit("/", 1)[0] + "/" + name
+    with admin.connect() as c:
+        c.execute(text(f"DROP DATABASE {name} WITH (FORCE)"))
+    admin.dispose()
 
-        base = os.environ["BIFAC3_TEST_POSTGRES_URL"]
-        name = "t" + uuid.uuid4().hex[:12]
-        admin = create_engine(base, isolation_level="AUTOCOMMIT")
-        with admin.connect() as c:
-            c.execute(text(f"CREATE DATABASE {name}"))
-        s = Store(base.rsplit("/", 1)[0] + "/" + name)
+
+@pytest.fixture
+def store(empty_database):
+    s = Store(empty_database)
     yield s
     s.close()
-    if request.param == "postgresql":
-        with admin.connect() as c:
-            c.execute(text(f"DROP DATABASE {name}"))
-        admin.dispose()
 
 
 def test_backend_in_use(store):
@@ -57,6 +62,80 @@ def test_datasets_roundtrip(store):
     store.delete_dataset(d["id"])
     with pytest.raises(NotFound):
         store.delete_dataset(d["id"])
+
+
+def test_transient_datasets_keep_their_kind_summary_and_integer_runs(store):
+    arrays = {"run": [3, 3, 7, 7], "t": [0.0, 1e-3, 0.0, 1e-3]} | {
+        k: [0.5, 1.5, 2.5, 3.5] for k in ("L", "p_c", "p_i", "p_e", "F", "ps_c", "ps_i", "ps_e")}
+    summary = {"modes": {"tension": 4}, "n_runs": 2, "runs": [{"run": 3, "mode": "tension"}]}
+    static = store.create_dataset("sweeps", {k: [float(i) for i in range(20)] for k in ("t", "L", "F")})
+    d = store.create_dataset("steps", arrays, kind="transient", summary=summary)
+    assert d["kind"] == "transient" and d["n_samples"] == 4 and d["summary"] == summary
+    got = store.get_dataset(d["id"])
+    assert got["data"] == arrays and all(type(i) is int for i in got["data"]["run"])
+    assert got["kind"] == "transient" and got["summary"] == summary
+    listed = {x["id"]: x for x in store.list_datasets()}
+    assert listed[d["id"]]["kind"] == "transient" and listed[d["id"]]["summary"] == summary
+    assert "data" not in listed[d["id"]]
+    assert listed[static["id"]]["kind"] == "static" and listed[static["id"]]["summary"] is None
+    store.set_dataset_summary(static["id"], {"sweeps": 1})
+    assert store.get_dataset(static["id"])["summary"] == {"sweeps": 1}
+
+
+def _previous_version_database(setting: str, arrays: dict) -> None:
+    """The datasets table as the version before dataset kinds made it (no `kind`, no `summary`), with
+    one dataset in it."""
+    old = MetaData()
+    table = Table("datasets", old, Column("id", String(36), primary_key=True),
+                  Column("name", String(200), nullable=False), Column("n_samples", Integer, nullable=False),
+                  Column("data", Text, nullable=False), Column("created_at", String(40), nullable=False))
+    engine = make_engine(setting)
+    old.create_all(engine)
+    with engine.begin() as c:
+        c.execute(insert(table).values(id="old-1", name="from before", n_samples=len(arrays["t"]),
+                                       data=json.dumps(arrays), created_at="2024-01-01T00:00:00.000+00:00"))
+    engine.dispose()
+
+
+def test_a_database_of_the_previous_version_opens_and_gains_the_columns(empty_database):
+    arrays = {k: [float(i) for i in range(12)] for k in ("t", "L", "p_c", "p_i", "p_e", "F")}
+    _previous_version_database(empty_database, arrays)
+    s = Store(empty_database)
+    try:
+        columns = {c["name"]: c for c in inspect(s.engine).get_columns("datasets")}
+        assert {"kind", "summary"} <= set(columns) and not columns["kind"]["nullable"]
+        old = s.get_dataset("old-1")
+        assert old["kind"] == "static" and old["summary"] is None and old["data"] == arrays
+        new = s.create_dataset("new", arrays | {"run": [0] * 12}, kind="transient", summary={"n_runs": 1})
+        assert {d["id"]: d["kind"] for d in s.list_datasets()} == {"old-1": "static", new["id"]: "transient"}
+    finally:
+        s.close()
+    Store(empty_database).close()  # opening it again finds nothing to add
+
+
+def test_workers_opening_an_old_database_together_all_start(empty_database):
+    """Several workers upgrade the same old database at once: one adds each column, the others see
+    it added and start."""
+    _previous_version_database(empty_database, {"t": [0.0]})
+    errors, stores = [], []
+
+    def open_store():
+        try:
+            stores.append(Store(empty_database))
+        except Exception as exc:  # surfaced below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=open_store) for _ in range(6)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for s in stores:
+        s.close()
+    assert not errors and len(stores) == 6
+    s = Store(empty_database)
+    assert s.get_dataset("old-1")["kind"] == "static"
+    s.close()
 
 
 def test_concurrent_versioned_updates_lose_nothing(store):

@@ -258,6 +258,7 @@ def test_replay_of_closed_chambers_follows_the_polytrope(prototype):
     ({"t": [0.0]}, "t"),
     ({"L": [0.07, 0.07]}, "L"),
     ({"L": [0.07, 0.2, 0.07]}, "L"),
+    ({"L": [0.07, 0.001, 0.07]}, "L"),  # shorter than the shortest modelled length, 0.05 L_f
     ({"p_supply": np.zeros((2, 3))}, "p_supply"),
     ({"p_supply": np.full((3, 3), -2e5)}, "p_supply"),
     ({"initial_pressures": [0.0, 0.0]}, "initial_pressures"),
