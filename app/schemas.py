@@ -483,7 +483,20 @@ class SimulateIn(ActuatorIn):
     supply_effects: SupplyEffects
     load: LoadIn
     supply_pressures: dict[Literal["c", "i", "e"], HistoryIn] = Field(
-        description="Supply pressure history per port [Pa gauge]; a missing port is exhausted")
+        description="Supply pressure history per port [Pa gauge, above -1 atm]; a missing port is exhausted")
+
+    @model_validator(mode="after")
+    def _above_vacuum(self):
+        for port, h in self.supply_pressures.items():
+            d = h.model_dump()
+            values = d.get("values") or [d[k] for k in ("value", "initial", "final") if k in d]
+            if h.type == "sine":
+                values = [d["mean"] - abs(d["amplitude"])]
+            low = [v for v in values if v < MIN_GAUGE]
+            if low:
+                raise ValueError(f"`supply_pressures.{port}` reaches {min(low):g} Pa gauge, below -1 atm + 1 kPa "
+                                 f"({MIN_GAUGE:g} Pa): the absolute pressure would be (nearly) zero or negative")
+        return self
     duration: float = Field(gt=0, le=MAX_SIMULATED_TIME, description="Simulated time [s]")
     L0: float = Field(ge=1e-6, le=10, description="Initial plate distance [m]")
     v0: float = Field(0.0, gt=-100, lt=100, description="Initial dL/dt [m/s]")

@@ -129,7 +129,11 @@ def _solve(rhs, t_span, y0, t_eval, breakpoints=(), events=None, method="Radau",
         seg_eval = t_eval[(t_eval >= a) & (t_eval <= b)] if t_eval is not None else None
         if seg_eval is not None and ts and seg_eval.size and seg_eval[0] == ts[-1][-1]:
             seg_eval = seg_eval[1:]
-        sol = solve_ivp(rhs, (a, b), y, method=method, t_eval=seg_eval, events=events, **options)
+        try:
+            sol = solve_ivp(rhs, (a, b), y, method=method, t_eval=seg_eval, events=events, **options)
+        except ValueError as exc:  # scipy's own check of a state that became infinite or NaN
+            raise SolverError(f"the {method} integrator failed between t = {a:.6g} s and {b:.6g} s: {exc} (the "
+                              "inputs drive the model out of its range: check the forces and pressures)") from None
         if sol.status < 0:
             raise SolverError(f"the {method} integrator failed at t = {sol.t[-1]:.6g} s: {sol.message}")
         ts.append(sol.t)
@@ -228,6 +232,9 @@ def step_response(geometry: Geometry, params: IdentifiedParameters, supply: Supp
     if not 10 <= n_samples <= 200_001:
         raise InvalidInputError("n_samples", f"must lie in [10, 200001]; got {n_samples!r}")
     p_supply = mode_supply_pressures(mode, p_s)
+    if float(L) < SHORTEST_REDUCED_LENGTH * geometry.L_f:
+        raise ModelDomainError("L", f"= {float(L)!r} m is shorter than the shortest modelled length "
+                               f"{SHORTEST_REDUCED_LENGTH:g} L_f = {SHORTEST_REDUCED_LENGTH * geometry.L_f:.4g} m")
     V = chamber_volumes(L, geometry, supply.dead_volumes)  # validates L
     L = float(L)
     P_supply = p_supply + P_ATM

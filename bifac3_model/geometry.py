@@ -284,13 +284,13 @@ def _check_length_domain(L: np.ndarray, L_f: float, argument: str) -> None:
     if (L <= 0).any():
         bad = L <= 0
         raise ModelDomainError(
-            argument, f"must be a positive plate distance; got {L[bad].flat[0]!r} m{first_index(bad)}"
+            argument, f"must be a positive plate distance; got {float(L[bad].flat[0])!r} m{first_index(bad)}"
         )
     if (L > L_f).any():
         bad = L > L_f
         raise ModelDomainError(
             argument,
-            f"= {L[bad].flat[0]!r} m{first_index(bad)} exceeds the fibre length L_f = {L_f!r} m: "
+            f"= {float(L[bad].flat[0])!r} m{first_index(bad)} exceeds the fibre length L_f = {float(L_f)!r} m: "
             "inextensible fibres cannot be longer than straight (L <= L_f)",
         )
 

@@ -141,6 +141,16 @@ def _covariance(J: np.ndarray, residuals: np.ndarray, n_params: int):
     return cov, cond
 
 
+def check_lengths(data: Dataset, geometry: Geometry, name: str = "data") -> None:
+    """Raise :class:`ModelDomainError` naming the first sample whose plate distance lies outside the
+    model (L <= 0 or L > L_f): a fit to it would compare the data with no model at all."""
+    bad = (data.L <= 0) | (data.L > geometry.L_f)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise ModelDomainError("L", f"of {name} sample {k + 1} = {float(data.L[k]) * 1e3:.6g} mm lies outside the "
+                               f"model (0 < L <= L_f = {geometry.L_f * 1e3:.6g} mm); {int(bad.sum())} samples do")
+
+
 def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, initial=None,
         fixed: dict[str, float] | None = None, noise: tuple[float, float] | None = None,
         multistart: bool = False) -> FitResult:
@@ -153,6 +163,7 @@ def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, i
     typical scale, and keep the best fit: |dp| in eq. (9) makes the least-squares surface kinked
     where a pressure difference is near zero, with local minima on either side.
     """
+    check_lengths(data, geometry)
     if multistart:
         names = template.names()
         scales, _ = template.scales_bounds(geometry)
@@ -300,6 +311,7 @@ def fit_sequential(data: Dataset, geometry: Geometry) -> FitResult:
     as the paper states. Each step is a bounded least-squares fit on its own subset; the standard
     errors are those of the final joint linearisation at the sequential estimate.
     """
+    check_lengths(data, geometry)
     modes = data.modes()
     need = {"exhausted": "k and c_m", "compression_b": "c_e", "tension": "c_c"}
     for mode, what in need.items():
@@ -657,6 +669,9 @@ def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = Non
     with as many terms achieves and ``support_fraction`` of what the full data-driven correction
     achieves; otherwise it would be claiming structure it does not explain.
     """
+    check_lengths(data, geometry)
+    if heldout is not None:
+        check_lengths(heldout, geometry, "held-out")
     if heldout is None:
         mask = split_heldout(data)
         if mask.all() or not mask.any():

@@ -176,9 +176,15 @@ def supply_fit(body: SupplyFitIn, _slot: None = Depends(heavy_slot)) -> SupplyFi
     g, k, s = body.parts()
     if body.response_times is not None:
         tests = [ResponseTime(r.mode, r.supply_pressure, r.L, r.t99) for r in body.response_times]
-        f = fit_supply_to_response_times(g, k, tests, fixed={"critical_pressure_ratio": 0.5, "polytropic_index": 1.4,
-                                                             "subsonic_index": 0.5}
-                                         if len(tests) < 7 else None)
+        try:
+            f = fit_supply_to_response_times(g, k, tests, fixed={"critical_pressure_ratio": 0.5,
+                                                                 "polytropic_index": 1.4, "subsonic_index": 0.5}
+                                             if len(tests) < 7 else None)
+        except bm.InvalidInputError as exc:  # the library's names for the API's fields
+            if exc.argument in ("tests", "L"):
+                raise bm.InvalidInputError("response_times" if exc.argument == "tests" else "response_times.L",
+                                           exc.reason.replace("tests", "response times")) from None
+            raise
         return SupplyFitOut(supply=f.supply.as_dict(), free=list(f.free), relative_error=f.relative_error.tolist(),
                             message=f.message)
     st = body.step

@@ -226,3 +226,51 @@ def test_a_supply_effect_named_twice_is_refused(client):
     e = {"name": "leak_c", "params": {"conductance": 1e-10}}
     body = {"preset": "prototype", "mode": "tension", "supply_pressure": 75e3, "L": 0.07, "supply_effects": [e, e]}
     assert_error_names(client.post("/api/v1/identified/step", json=body), "leak_c")
+
+
+@pytest.mark.parametrize("history", [
+    {"type": "constant", "value": -2e5},
+    {"type": "step", "final": -150e3},
+    {"type": "ramp", "initial": 0.0, "final": -2e5, "start": 0.0, "end": 0.01},
+    {"type": "sine", "mean": 0.0, "amplitude": 1.5e5, "frequency": 10.0},
+    {"type": "table", "times": [0.0, 0.01], "values": [0.0, -1e6]},
+])
+def test_simulate_refuses_supply_pressures_below_vacuum(client, history):
+    body = {"preset": "prototype", "load": {"mass": 1.0}, "supply_pressures": {"e": history}, "duration": 0.05,
+            "L0": 0.075}
+    assert_error_names(client.post("/api/v1/identified/simulate", json=body), "supply_pressures.e")
+
+
+def test_a_huge_external_force_is_a_422_not_a_500(client):
+    """5 MN on 5 kg: the solver's state leaves the finite numbers; the answer says so (422)."""
+    body = {"preset": "prototype", "load": {"mass": 5, "external_force": {"type": "constant", "value": 5e6}},
+            "supply_pressures": {}, "duration": 0.1, "L0": 0.075}
+    r = client.post("/api/v1/identified/simulate", json=body)
+    assert r.status_code == 422, r.text
+    assert "integrator" in r.text
+
+
+def test_step_refuses_a_plate_distance_below_the_modelled_range(client):
+    body = {"preset": "prototype", "mode": "tension", "supply_pressure": 75e3, "L": 0.001}
+    assert_error_names(client.post("/api/v1/identified/step", json=body), "L")
+
+
+def test_fit_refuses_data_beyond_the_fibre_length(client):
+    """86-88 mm on L_f = 85.6 mm: no model there; the fit says which sample, instead of answering RMSE 1e9."""
+    n = 20
+    data = {"t": list(range(n)), "L": np.linspace(0.086, 0.088, n).tolist(), "p_c": [0.0] * n, "p_i": [5e4] * n,
+            "p_e": [5e4] * n, "F": [100.0] * n}
+    geometry = {"r_e": 0.0658, "r_i": 0.0601, "r_c": 0.0501, "L_fe": 0.0856, "L_fc": 0.0856}
+    r = client.post("/api/v1/identified/fit", json={"geometry": geometry, "data": data})
+    body = assert_error_names(r, "L")
+    assert "sample 1" in str(body) and "85.6 mm" in str(body)
+
+
+def test_supply_fit_errors_name_the_api_fields(client):
+    one = {"mode": "tension", "supply_pressure": 75e3, "L": 0.072, "t99": 0.056}
+    r = client.post("/api/v1/identified/supply-fit", json={"preset": "prototype", "response_times": [one]})
+    assert_error_names(r, "response_times")
+    assert "tests" not in r.text
+    far = [dict(one, L=0.09)] * 9
+    assert_error_names(client.post("/api/v1/identified/supply-fit", json={"preset": "prototype",
+                                                                          "response_times": far}), "response_times.L")
