@@ -6,7 +6,9 @@ A 0.3 s compression-A step recorded at 1 kHz (prototype, 75 kPa, L/L_f = 0.84, 2
 1. noise-free records (the inputs bend at two samples: three integrations);
 2. the synthetic bench's noisy records (200 Pa on every pressure, the supply side included: the
    inputs bend at every sample, one integration per sample interval);
-3. the same noisy run with a valve and a tube on each supplied port (more states, dead-time cuts).
+3. the same noisy run with a valve and a tube on each supplied port (more states, dead-time cuts);
+4. 24 noisy runs (Table 1's nine cells, repeated) replayed together by batch_replay.replay_batch
+   (TR-BDF2, 4 substeps per sample), per run.
 Baseline in the same run: bm.step_response of the same test (one integration, no sampled input).
 Target (supply-loop issue): a 0.3 s run at 1 kHz replayed in <= 20 ms.
 """
@@ -21,7 +23,8 @@ import time
 import numpy as np
 
 import bifac3_model as bm
-from bifac3_model.supply_effects import SupplyEffect
+from bifac3_model.batch_replay import replay_batch
+from bifac3_model.supply_effects import SupplyEffect, SupplySystem
 from bifac3_model.testbench import Noise, synthetic_transient
 
 TARGET = 0.020
@@ -61,6 +64,17 @@ def main() -> None:
         m = _median(f, args.repeat)
         print(f"replay, {label}: {m * 1e3:.1f} ms = {m / base:.1f} x the baseline, {m / TARGET:.1f} x the "
               f"{TARGET * 1e3:.0f} ms target")
+    cells = [(mode, x) for mode in ("tension", "compression_a", "compression_b") for x in (0.84, 0.88, 0.92)]
+    runs = [synthetic_transient(g, k, s, mode=mode, supply_pressure=75e3, L=x * g.L_f, seed=j)
+            for j, (mode, x) in enumerate((cells * 3)[:24])]
+    system = SupplySystem.stack([SupplySystem(s)] * len(runs))
+    dead = np.tile([s.dead_volumes.c, s.dead_volumes.i, s.dead_volumes.e], (len(runs), 1))
+    m = _median(lambda: replay_batch(g, system, dead, t=np.stack([r.t for r in runs]),
+                                     L=np.stack([np.full(r.t.size, r.L.mean()) for r in runs]),
+                                     p_supply=np.stack([r.p_supply for r in runs])), max(1, args.repeat // 2))
+    per_run = m / len(runs)
+    print(f"batch replay of {len(runs)} noisy runs: {m * 1e3:.0f} ms, {per_run * 1e3:.1f} ms per run = "
+          f"{per_run / base:.1f} x the baseline, {per_run / TARGET:.1f} x the {TARGET * 1e3:.0f} ms target")
 
 
 if __name__ == "__main__":

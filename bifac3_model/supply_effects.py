@@ -127,10 +127,12 @@ class SupplySystem:
     ``heat_exchange``, the three gas temperatures [K]; then the absolute pressure of each tube
     [Pa] and the absolute pressure passed by each valve [Pa], in port order, for the ports that
     have one. :meth:`rates` is eq. (5) (or the energy balance) with every effect's flows.
+
+    :meth:`stack` makes one system of many parameter sets with the same effects (a leading batch
+    axis on every state and parameter), for integrating many runs or parameter sets at once.
     """
 
     def __init__(self, supply, effects=()):
-        self.supply = supply
         by_name: dict[str, SupplyEffect] = {}
         for e in effects:
             if not isinstance(e, SupplyEffect):
@@ -140,6 +142,9 @@ class SupplySystem:
             by_name[e.name] = e
         self.effects = tuple(by_name.values())
         p = {n: e.values for n, e in by_name.items()}
+        self.conductances = supply.conductances
+        self.b, self.m, self.r_lam = supply.critical_pressure_ratio, supply.subsonic_index, supply.laminar_ratio
+        self.gamma = supply.polytropic_index
         self.heat_time_constant = p["heat_exchange"][0] if "heat_exchange" in p else None
         self.tubed = [k for k, port in enumerate(PORTS) if f"tubing_{port}" in p]
         self.tube_volume = np.array([p[f"tubing_{PORTS[k]}"][0] for k in self.tubed])
@@ -152,35 +157,63 @@ class SupplySystem:
         self.leak_ie = p["leak_ie"][0] if "leak_ie" in p else 0.0
         self.exhaust_ratio = np.array([p[f"exhaust_{port}"][0] if f"exhaust_{port}" in p else 1.0 for port in PORTS])
         self.droop = np.array([p[f"droop_{port}"][0] if f"droop_{port}" in p else 0.0 for port in PORTS])
-        self._has_exhaust = bool((self.exhaust_ratio != 1.0).any())
-        self._has_leak = bool(self.leak.any())
+        self._layout()
+
+    def _layout(self) -> None:
+        self._has_exhaust = bool(np.any(self.exhaust_ratio != 1.0))
+        self._has_leak = bool(np.any(self.leak))
+        self._has_cross_leak = bool(np.any(self.leak_ci) or np.any(self.leak_ie))
+        self._has_droop = bool(np.any(self.droop))
         heat = 3 if self.heat_time_constant is not None else 0
         self._T = slice(3, 3 + heat)
         self._tube = slice(3 + heat, 3 + heat + len(self.tubed))
         self._valve = slice(self._tube.stop, self._tube.stop + len(self.valved))
         self.n_states = self._valve.stop
 
+    @classmethod
+    def stack(cls, systems) -> SupplySystem:
+        """One system of B parameter sets: every parameter gets a leading axis of length B (scalars
+        become (B, 1)), and states, inputs and volumes are then (B, ...) arrays. The systems must
+        carry the same effects (the same state layout)."""
+        systems = list(systems)
+        first = systems[0]
+        names = [e.name for e in first.effects]
+        if any([e.name for e in s.effects] != names for s in systems):
+            raise InvalidInputError("systems", "must all carry the same supply effects, in the same order")
+        out = object.__new__(cls)
+        out.effects, out.tubed, out.valved = first.effects, first.tubed, first.valved
+
+        def col(name):
+            return np.array([np.atleast_1d(np.asarray(getattr(s, name), dtype=float)) for s in systems])
+
+        for name in ("conductances", "b", "m", "r_lam", "gamma", "tube_volume", "tube_conductance", "dead_times",
+                     "opening_time", "leak", "leak_ci", "leak_ie", "exhaust_ratio", "droop"):
+            setattr(out, name, col(name))
+        out.heat_time_constant = None if first.heat_time_constant is None else col("heat_time_constant")
+        out._layout()
+        return out
+
     def initial_state(self, P_0: np.ndarray, P_supply_0: np.ndarray) -> np.ndarray:
         """At rest: ambient temperature, tubes at their chamber's pressure, valves passing the supply
-        pressure of the first sample (absolute pressures [Pa])."""
-        y = np.empty(self.n_states)
-        y[:3] = P_0
-        y[self._T] = T_AMBIENT
-        y[self._tube] = P_0[self.tubed]
-        y[self._valve] = P_supply_0[self.valved]
+        pressure of the first sample (absolute pressures [Pa]; (..., 3) arrays)."""
+        P_0 = np.asarray(P_0, dtype=float)
+        y = np.empty(P_0.shape[:-1] + (self.n_states,))
+        y[..., :3] = P_0
+        y[..., self._T] = T_AMBIENT
+        y[..., self._tube] = P_0[..., self.tubed]
+        y[..., self._valve] = np.asarray(P_supply_0, dtype=float)[..., self.valved]
         return y
 
     def _orifice(self, P_up_side, P_down_side, conductance):
-        s = self.supply
-        return port_mass_flow(P_up_side, P_down_side, conductance, s.critical_pressure_ratio, s.subsonic_index,
-                              s.laminar_ratio)
+        return port_mass_flow(P_up_side, P_down_side, conductance, self.b, self.m, self.r_lam)
 
     def _port_flow(self, P_upstream, P_node, conductance):
         """Flow through the ports into their nodes, with the exhaust ratio and the supply droop."""
         C = np.where(P_upstream >= P_node, conductance, conductance * self.exhaust_ratio) if self._has_exhaust \
             else conductance
-        if not self.droop.any():
+        if not self._has_droop:
             return self._orifice(P_upstream, P_node, C)
+
         def residual(G):  # the droop acts on filling flow only: an exhausting port does not draw on the supply
             return self._orifice(np.maximum(P_upstream - self.droop * np.maximum(G, 0.0), 1.0), P_node, C) - G
 
@@ -198,45 +231,45 @@ class SupplySystem:
     def rates(self, y, P_supply, V, dV_dt, P_0) -> np.ndarray:
         """dy/dt for chamber volumes V and their rates dV_dt [m^3, m^3/s], the absolute supply
         pressures ``P_supply`` the valves receive (already delayed by their dead times) and the
-        chambers' reference pressures ``P_0`` of eq. (5) [Pa]."""
-        s = self.supply
-        P = y[:3]
+        chambers' reference pressures ``P_0`` of eq. (5) [Pa]. Arrays (..., n) or (..., 3)."""
+        P = y[..., :3]
         node = P  # what each port feeds: its tube, or the chamber itself
         if self.tubed:
             node = P.copy()
-            node[self.tubed] = y[self._tube]
+            node[..., self.tubed] = y[..., self._tube]
         upstream = P_supply
         if self.valved:
             upstream = np.array(P_supply, dtype=float)
-            upstream[self.valved] = y[self._valve]
-        G_port = self._port_flow(upstream, node, s.conductances)
+            upstream[..., self.valved] = y[..., self._valve]
+        G_port = self._port_flow(upstream, node, self.conductances)
         G_in = G_port
         if self.tubed:
-            G_tube = self._orifice(y[self._tube], P[self.tubed], self.tube_conductance)
+            G_tube = self._orifice(y[..., self._tube], P[..., self.tubed], self.tube_conductance)
             G_in = G_port.copy()
-            G_in[self.tubed] = G_tube
+            G_in[..., self.tubed] = G_tube
         if self._has_leak:
-            G_in = G_in - self._orifice(P, np.full(3, P_ATM), self.leak)
-        if self.leak_ci or self.leak_ie:
-            g_ci = self._orifice(P[0], P[1], self.leak_ci)  # from c into i (negative: i into c)
-            g_ie = self._orifice(P[1], P[2], self.leak_ie)
-            G_in = G_in + np.array([-g_ci, g_ci - g_ie, g_ie])
+            G_in = G_in - self._orifice(P, np.full(P.shape, P_ATM), self.leak)
+        if self._has_cross_leak:
+            leak_ci, leak_ie = self.leak_ci, self.leak_ie  # scalars, or (B, 1) when stacked
+            g_ci = self._orifice(P[..., 0:1], P[..., 1:2], leak_ci)[..., 0]  # from c into i (negative: i into c)
+            g_ie = self._orifice(P[..., 1:2], P[..., 2:3], leak_ie)[..., 0]
+            G_in = G_in + np.stack([-g_ci, g_ci - g_ie, g_ie], axis=-1)
         dy = np.empty_like(y)
         if self.heat_time_constant is None:
-            gamma = s.polytropic_index
-            dy[:3] = (gamma * R_AIR * T_AMBIENT / V * (P / P_0) ** ((gamma - 1.0) / gamma) * G_in
-                      - gamma * P / V * dV_dt)
+            gamma = self.gamma
+            dy[..., :3] = (gamma * R_AIR * T_AMBIENT / V * (P / P_0) ** ((gamma - 1.0) / gamma) * G_in
+                           - gamma * P / V * dV_dt)
         else:
-            gamma, tau, T = ADIABATIC_INDEX, self.heat_time_constant, y[self._T]
+            gamma, tau, T = ADIABATIC_INDEX, self.heat_time_constant, y[..., self._T]
             g_in, g_out = np.maximum(G_in, 0.0), np.maximum(-G_in, 0.0)
-            dP = gamma * R_AIR * (T_AMBIENT * g_in - T * g_out) / V - gamma * P * dV_dt / V + P * (T_AMBIENT - T) / (
-                T * tau)
-            dy[:3] = dP
-            dy[self._T] = T * (dP / P + dV_dt / V - G_in * R_AIR * T / (P * V))
+            dP = (gamma * R_AIR * (T_AMBIENT * g_in - T * g_out) / V - gamma * P * dV_dt / V
+                  + P * (T_AMBIENT - T) / (T * tau))
+            dy[..., :3] = dP
+            dy[..., self._T] = T * (dP / P + dV_dt / V - G_in * R_AIR * T / (P * V))
         if self.tubed:
-            dy[self._tube] = R_AIR * T_AMBIENT / self.tube_volume * (G_port[self.tubed] - G_tube)
+            dy[..., self._tube] = R_AIR * T_AMBIENT / self.tube_volume * (G_port[..., self.tubed] - G_tube)
         if self.valved:
-            dy[self._valve] = (np.asarray(P_supply)[self.valved] - y[self._valve]) / self.opening_time
+            dy[..., self._valve] = (np.asarray(P_supply)[..., self.valved] - y[..., self._valve]) / self.opening_time
         return dy
 
 

@@ -203,3 +203,51 @@ def test_step_and_simulate_take_supply_effects(prototype):
             for fx in ((), (SupplyEffect("valve_e", (0.005, 1e-5)),))]
     shifted = np.interp(sims[1].t, sims[0].t + 0.005, sims[0].p_e)
     assert np.abs(sims[1].p_e - shifted)[sims[1].t > 0.02].max() < 0.01 * 75e3
+
+
+def test_batch_replay_agrees_with_the_adaptive_replay(prototype):
+    """Nine noisy recorded steps (three modes, three lengths) replayed together by TR-BDF2 with 8
+    substeps per sample agree with the adaptive replay of each (a different integrator of the same
+    equations) far below the bench's 200 Pa noise; with a valve, a tube and a cross leak too; and
+    the error falls as the substep shrinks (second order: about 4x from 4 to 8 substeps, allowing
+    for the kinks of noisy inputs)."""
+    from bifac3_model.batch_replay import replay_batch
+    from bifac3_model.testbench import synthetic_transient
+
+    g, k, s = prototype.geometry, prototype.identified, prototype.supply
+    cells = [(m, x) for m in ("tension", "compression_a", "compression_b") for x in (0.84, 0.88, 0.92)]
+    recs = [synthetic_transient(g, k, s, mode=m, supply_pressure=75e3, L=x * g.L_f, seed=j, duration=0.1)
+            for j, (m, x) in enumerate(cells)]
+    dead = np.tile([s.dead_volumes.c, s.dead_volumes.i, s.dead_volumes.e], (len(recs), 1))
+    t = np.stack([r.t for r in recs])
+    L = np.stack([np.full(r.t.size, r.L.mean()) for r in recs])
+    ps = np.stack([r.p_supply for r in recs])
+    for effects, rms_bound in (((), 15.0), ((SupplyEffect("valve_e", (0.003, 0.002)), SupplyEffect("tubing_i", (2e-5, 3e-8)),
+                                               SupplyEffect("leak_ci", (1e-10,))), 20.0)):
+        system = SupplySystem.stack([SupplySystem(s, effects)] * len(recs))
+        exact = np.array([[r.p_c, r.p_i, r.p_e] for r in
+                          (bm.replay(g, k, s, t=t[j], L=L[j], p_supply=ps[j], supply_effects=effects)
+                           for j in range(len(recs)))])
+        errors = {m: replay_batch(g, system, dead, t=t, L=L, p_supply=ps, substeps=m) - exact for m in (4, 8)}
+        rms = {m: float(np.sqrt(np.mean(e**2))) for m, e in errors.items()}
+        assert rms[8] < rms_bound and np.abs(errors[8]).max() < 100.0
+        assert rms[8] < 0.6 * rms[4]
+
+
+def test_stacked_systems_give_each_member_its_own_parameters(prototype):
+    """A batch of two members with different conductances: each member's rates equal its own
+    system's rates (the batch axis carries the parameters)."""
+    s = prototype.supply
+    other = bm.SupplyParameters(2 * s.conductance_c, s.conductance_i, 0.5 * s.conductance_e,
+                                dead_volumes=s.dead_volumes)
+    fx = (SupplyEffect("leak_ci", (1e-10,)), SupplyEffect("exhaust_e", (0.5,)))
+    single = [SupplySystem(s, fx), SupplySystem(other, fx)]
+    both = SupplySystem.stack(single)
+    y = np.array([[150e3, 120e3, 180e3], [110e3, 160e3, 101325.0]])
+    P_s = np.array([[P_ATM, 175e3, 175e3], [175e3, 175e3, P_ATM]])
+    V, dV = np.full((2, 3), 2e-4), np.array([[1e-4, -1e-4, 0.0], [0.0, 2e-4, -2e-4]])
+    batch = both.rates(y, P_s, V, dV, np.full((2, 3), P_ATM))
+    for j in range(2):
+        assert_allclose(batch[j], single[j].rates(y[j], P_s[j], V[j], dV[j], np.full(3, P_ATM)), rtol=1e-12)
+    with pytest.raises(bm.InvalidInputError):
+        SupplySystem.stack([SupplySystem(s, fx), SupplySystem(s, ())])
