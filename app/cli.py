@@ -3,18 +3,23 @@
 Inputs in engineering units (lengths always in mm; kPa, N, kg), outputs in engineering units,
 ``--json`` for machine output (the API's JSON, SI). Every command runs the same code as the
 corresponding endpoint; units are converted here, with the factors of :mod:`app.units`. A bad
-input is one line on stderr, ``error: OPTION: reason``, and exit code 2.
+input is one line on stderr, ``error: OPTION: reason``, and exit code 2; a computation that failed
+(or, for ``size``, found nothing feasible) exits with 1. Notes (``note: ...``, standard error) are
+printed only when the command succeeded, after its result.
 """
 
 from __future__ import annotations
 
 import argparse
+import errno
+import importlib.metadata
 import inspect
 import json
 import math
 import re
 import sys
 import textwrap
+import tomllib
 from pathlib import Path
 
 from pydantic import ValidationError
@@ -34,6 +39,11 @@ IDENTIFIED_SI_UNITS = {"k": "N/m", "c_m": "m", "c_e": "rad", "c_c": "rad"}
 SYNTH_DIGITS = 7
 """Significant digits of the values ``bifac3 synth`` writes: far below the sensor noise."""
 ALL_INTERFACES = ("0.0.0.0", "::", "")
+MAX_PORT = 65535
+DATABASE_VARIABLE = "BIFAC3_DATABASE"
+NEGATIVE_NUMBER = re.compile(r"-(\d+\.?\d*|\.\d+)(e[+-]?\d+)?|-(inf|infinity|nan)", re.IGNORECASE)
+"""A command-line word that is a negative number, which argparse would take for an option when it
+has an exponent (``-1e5``) or is not a plain decimal."""
 
 
 class CliError(Exception):
@@ -121,6 +131,22 @@ def _number(text: str) -> float:
     return value
 
 
+def _integer(lowest: int, highest: int | None = None, what: str = "an integer"):
+    """An argparse type: an integer in [lowest, highest], refused with the range it must lie in."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < lowest or (highest is not None and value > highest):
+            bounds = f">= {lowest}" if highest is None else f"from {lowest} to {highest}"
+            raise argparse.ArgumentTypeError(f"must be {what} {bounds}; got {text}")
+        return value
+
+    return parse
+
+
 def _supply(text: str) -> tuple[str, float, float]:
     """``PORT=KPA[@TIME]`` -> (port, kPa, s)."""
     port, sep, rest = text.partition("=")
@@ -128,10 +154,13 @@ def _supply(text: str) -> tuple[str, float, float]:
     try:
         if not sep or port not in ("c", "i", "e"):
             raise argparse.ArgumentTypeError
-        return port, _number(value), _number(at or "0")
+        kpa, time = _number(value), _number(at or "0")
     except argparse.ArgumentTypeError:
         raise argparse.ArgumentTypeError(f"{text!r} is not PORT=KPA[@TIME] with PORT c, i or e, e.g. e=75@0.01") \
             from None
+    if time < 0:
+        raise argparse.ArgumentTypeError(f"the time after @ must be >= 0 s; got {time:g} s ({text!r})")
+    return port, kpa, time
 
 
 def geometry_si(text: str) -> dict[str, float]:
@@ -143,7 +172,10 @@ def geometry_si(text: str) -> dict[str, float]:
     micro-actuator.
     """
     option, units = "--geometry", UNITS["length"]
-    if text.lstrip().startswith("{"):
+    if not text.strip():
+        raise CliError(option, "is empty; give a JSON file or an inline JSON object of lengths "
+                               f"({', '.join(GEOMETRY_KEYS)})")
+    if text.lstrip()[0] in "{[":  # JSON, not a file name
         source, raw = "the inline JSON", text
     else:
         try:
@@ -157,7 +189,9 @@ def geometry_si(text: str) -> dict[str, float]:
         raise CliError(option, f"{source} is not valid JSON ({exc})") from None
     example = '{"r_e": 65.8, "r_i": 60.1, "r_c": 50.1, "L_fe": 85.6, "L_fc": 85.6} (mm)'
     if not isinstance(obj, dict):
-        raise CliError(option, f"{source} must be a JSON object such as {example}")
+        kind = {list: "an array", str: "a string", bool: "a boolean", type(None): "null"}.get(type(obj), "a number")
+        raise CliError(option, f"must be a JSON object of lengths ({', '.join(GEOMETRY_KEYS)}), e.g. {example}; "
+                               f"{source} is {kind}")
     values: dict[str, float] = {}
     bare: dict[str, float] = {}
     for key, value in obj.items():
@@ -195,16 +229,25 @@ def _preset(args) -> str:
 def _actuator(args) -> dict:
     """ActuatorIn fields: the preset, its geometry replaced by ``--geometry`` if given."""
     out: dict = {"preset": _preset(args)}
-    if getattr(args, "geometry", None):
+    if getattr(args, "geometry", None) is not None:
         out["geometry"] = geometry_si(args.geometry)
-        # a new geometry with another actuator's identified and supply parameters: say so, once
-        print(f"note: identified and supply parameters are the {out['preset']!r} preset's (--preset)",
-              file=sys.stderr)
+        # a new geometry with another actuator's identified and supply parameters: say so, once the
+        # command has succeeded (before an error it would make the error two lines)
+        _note(args, f"identified and supply parameters are the {out['preset']!r} preset's (--preset)")
     return out
 
 
+def _note(args, text: str) -> None:
+    """Keep a note for :func:`main` to print after the result of a command that succeeded."""
+    notes = getattr(args, "notes", None)
+    if notes is None:
+        notes = args.notes = []
+    if text not in notes:
+        notes.append(text)
+
+
 def _geometry(args) -> GeometryIn:
-    if args.geometry:
+    if args.geometry is not None:
         return _validated(GeometryIn, **geometry_si(args.geometry))
     return GeometryIn(**bm.PRESETS[_preset(args)].geometry.as_dict())
 
@@ -216,11 +259,16 @@ def _unit_label(si_unit: str) -> str:
 # --- commands -------------------------------------------------------------------------------
 
 
-def serve_banner(host: str, port: int, database: str) -> list[str]:
-    """What ``bifac3 serve`` prints before it serves: the database and the URLs to open."""
+def _database_source(from_environment: bool) -> str:
+    return f"from {DATABASE_VARIABLE}" if from_environment else f"default; set {DATABASE_VARIABLE} to change"
+
+
+def serve_banner(host: str, port: int, database: str, *, from_environment: bool) -> list[str]:
+    """What ``bifac3 serve`` prints before it serves: the database (and whether it is the one
+    ``BIFAC3_DATABASE`` gives or the default) and the URLs to open."""
     from .store import describe_database
 
-    lines = [f"bifac3: database {describe_database(database)} (BIFAC3_DATABASE)"]
+    lines = [f"bifac3: database {describe_database(database)} ({_database_source(from_environment)})"]
     local = host
     if host in ALL_INTERFACES:
         lines.append(f"bifac3: listening on all interfaces ({host or '0.0.0.0'}), port {port}")
@@ -229,16 +277,29 @@ def serve_banner(host: str, port: int, database: str) -> list[str]:
     return lines + [f"bifac3: dashboard {base}", f"bifac3: API docs  {base}docs"]
 
 
-def _serve(args) -> int:
-    from .serve import serve
+def _settings():
+    """The environment settings; a bad one is an error naming its variable."""
     from .settings import get_settings
 
     try:
-        database = get_settings().database
+        return get_settings()
     except ValidationError as exc:
         e = exc.errors(include_url=False)[0]
         raise CliError("BIFAC3_" + "_".join(str(x) for x in e["loc"]).upper(), e["msg"]) from None
-    for line in serve_banner(args.host, args.port, database):
+
+
+def _serve(args) -> int:
+    from .serve import check_address, serve
+
+    settings = _settings()
+    try:  # refused here, in one line, rather than by every worker with a traceback
+        check_address(args.host, args.port)
+    except OSError as exc:
+        option = "--port" if isinstance(exc, PermissionError) or exc.errno == errno.EADDRINUSE else "--host"
+        raise CliError(option, f"cannot listen on {args.host or '0.0.0.0'} port {args.port}: "
+                               f"{exc.strerror or exc}") from None
+    from_environment = "database" in settings.model_fields_set
+    for line in serve_banner(args.host, args.port, settings.database, from_environment=from_environment):
         print(line, flush=True)
     return serve(args.host, args.port, args.workers, **({"access_log": False} if args.no_access_log else {}))
 
@@ -314,6 +375,9 @@ def _simulate(args) -> int:
     for port, kpa, at in args.supply:
         if port in ports:
             raise CliError("--supply", f"port {port} is given twice")
+        if at >= args.duration > 0:  # a step the simulation never reaches (a bad duration is refused below)
+            raise CliError("--supply", f"the step at {at:g} s comes {'at' if at == args.duration else 'after'} the "
+                                       f"end of the simulation (--duration {args.duration:g} s)")
         ports[port] = {"type": "step", "final": kpa * KPA, "time": at}
     body = _validated(SimulateIn, **_actuator(args),
                       load={"mass": args.mass, "stiffness": args.stiffness * UNITS["stiffness"]["N/mm"],
@@ -513,16 +577,57 @@ def _synth_default(name: str):
     return inspect.signature(bm.synthetic_campaign).parameters[name].default
 
 
+def _without_link(text: str) -> str:
+    """SQLAlchemy's message without its "(Background on this error at: URL)"."""
+    return re.sub(r"\s*\(Background on this error at: [^)]*\)", "", str(text))
+
+
+def _read_design(setting: str, design_id: str) -> dict:
+    """The design ``design_id`` of the database ``setting``, which is never created nor written to."""
+    from sqlalchemy.exc import ArgumentError, DBAPIError, SQLAlchemyError
+
+    from .store import NoDatabase, Store, describe_database
+
+    where = describe_database(setting)
+    try:
+        store = Store(setting, read_only=True)
+        try:
+            return store.get_design(design_id)
+        finally:
+            store.close()
+    except NoDatabase as exc:
+        raise CliError("--database", str(exc)) from None
+    except ImportError as exc:  # the driver of a database URL
+        hint = "; install the postgres extra: pip install 'bifac3[postgres]'" if "postgres" in setting else ""
+        raise CliError("--database", f"{where}: its Python driver is not installed ({exc}){hint}") from None
+    except ArgumentError as exc:  # not a URL SQLAlchemy reads, or a dialect it does not know
+        raise CliError("--database", f"{where}: not a database SQLAlchemy can open ({_without_link(exc)})") from None
+    except DBAPIError as exc:  # cannot connect, not a database, no permission
+        raise CliError("--database", f"cannot read {where}: {exc.orig}") from None
+    except SQLAlchemyError as exc:
+        raise CliError("--database", f"cannot read {where}: {_without_link(exc)}") from None
+
+
 def _export(args) -> int:
     from .schemas import DesignExport
-    from .settings import get_settings
-    from .store import NotFound, Store
+    from .store import NotFound, describe_database
 
-    store = Store(args.database or get_settings().database)
+    if args.database is not None:
+        setting, source = args.database, ""
+    else:
+        settings = _settings()
+        from_environment = "database" in settings.model_fields_set
+        setting = settings.database
+        source = f" ({'from' if from_environment else 'the default; give --database or set'} {DATABASE_VARIABLE})"
     try:
-        d = store.get_design(args.design)
+        d = _read_design(setting, args.design)
     except NotFound:
-        raise CliError("DESIGN", f"no design with id {args.design!r}") from None
+        raise CliError("DESIGN", f"no design with id {args.design!r} in {describe_database(setting)}{source}") \
+            from None
+    except CliError as exc:
+        if source:  # not typed: say where the database came from
+            raise CliError(exc.option, exc.reason + source) from None
+        raise
     doc = DesignExport(name=d["name"], content=d["content"]).model_dump_json(indent=2)
     if args.output:
         try:
@@ -538,11 +643,76 @@ def _export(args) -> int:
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse, with its errors on one line like every other error of the command line."""
+    """argparse, with its errors on one line like every other error of the command line, pointing
+    to the help of the subcommand, and negative numbers taken as values (``--force -1e5``)."""
 
     def error(self, message: str):
         message = re.sub(r"^argument ([^:]+): ", r"\1: ", message)
         self.exit(2, f"error: {message} (see {self.prog} --help)\n")
+
+    def parse_args(self, args=None, namespace=None):
+        namespace, extras = self.parse_known_args(args, namespace)
+        if extras:  # reported by the subcommand's parser, whose --help lists what it takes
+            self._command_parser(namespace).error(f"unrecognized arguments: {' '.join(extras)}")
+        return namespace
+
+    def parse_known_args(self, args=None, namespace=None):
+        words = list(sys.argv[1:] if args is None else args)
+        return super().parse_known_args(self._negative_values_attached(words), namespace)
+
+    def _subparsers_actions(self) -> list:
+        return [a for a in self._actions if isinstance(a.choices, dict) and a.option_strings == []]
+
+    def _command_parser(self, namespace) -> argparse.ArgumentParser:
+        for action in self._subparsers_actions():
+            parser = action.choices.get(getattr(namespace, action.dest, None))
+            if isinstance(parser, _Parser):
+                return parser._command_parser(namespace)
+        return self
+
+    def _options_with_one_value(self) -> set[str]:
+        options: set[str] = set()
+        for action in self._actions:
+            if action in self._subparsers_actions():
+                for parser in action.choices.values():
+                    options |= parser._options_with_one_value()
+            elif action.option_strings and action.nargs is None:
+                options.update(action.option_strings)
+        return options
+
+    def _negative_values_attached(self, words: list[str]) -> list[str]:
+        """``--force -1e5`` as ``--force=-1e5``: argparse takes a word that starts with ``-`` for an
+        option unless it is a plain negative decimal (``-1``, ``-0.5``), and then says the option
+        "expected one argument"."""
+        options, out, k = self._options_with_one_value(), [], 0
+        while k < len(words):
+            word = words[k]
+            if word == "--":
+                out += words[k:]
+                break
+            if word in options and k + 1 < len(words) and NEGATIVE_NUMBER.fullmatch(words[k + 1]):
+                out.append(f"{word}={words[k + 1]}" if word.startswith("--") else word + words[k + 1])
+                k += 2
+            else:
+                out.append(word)
+                k += 1
+        return out
+
+
+def package_version() -> str:
+    """The installed package's version; in a source tree that is not installed, pyproject.toml's."""
+    try:
+        return importlib.metadata.version("bifac3")
+    except importlib.metadata.PackageNotFoundError:
+        pass
+    version = getattr(sys.modules.get(__package__ or ""), "__version__", None)
+    if version:
+        return str(version)
+    try:
+        with open(Path(__file__).resolve().parents[1] / "pyproject.toml", "rb") as f:
+            return str(tomllib.load(f)["project"]["version"])
+    except (OSError, KeyError, tomllib.TOMLDecodeError):
+        return "unknown"
 
 
 def _settings_epilog() -> str:
@@ -570,6 +740,7 @@ GEOMETRY_HELP = (
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="bifac3", description="BiFAC3 actuator design explorer. Lengths in mm, pressures in "
                                                 "kPa gauge, forces in N.")
+    parser.add_argument("--version", action="version", version=f"bifac3 {package_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     def command(name, func, help_, json_out=True, **kwargs):
@@ -589,8 +760,9 @@ def build_parser() -> argparse.ArgumentParser:
                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--host", default="127.0.0.1",
                    help="address to listen on; 0.0.0.0 or :: for all interfaces (default: %(default)s)")
-    p.add_argument("--port", type=int, default=8000, help="TCP port (default: %(default)s)")
-    p.add_argument("--workers", type=int, default=1,
+    p.add_argument("--port", type=_integer(1, MAX_PORT, "a TCP port"), default=8000,
+                   help=f"TCP port, 1 to {MAX_PORT} (default: %(default)s)")
+    p.add_argument("--workers", type=_integer(1), default=1,
                    help="worker processes, each with its own socket (default: %(default)s)")
     p.add_argument("--no-access-log", action="store_true",
                    help="do not log every request (default: log them)")
@@ -683,7 +855,7 @@ def build_parser() -> argparse.ArgumentParser:
                         + ", ".join(f"{v / KPA:g}" for v in _synth_default("pressures")) + ")")
     p.add_argument("--mode", action="append", choices=tuple(MODES),
                    help="operating mode, repeatable (default: all three)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the noise (default: %(default)s)")
+    p.add_argument("--seed", type=_integer(0), default=0, help="seed of the noise, >= 0 (default: %(default)s)")
     p.add_argument("-o", "--output", help="file to write (default: standard output)")
 
     p = command("export", _export, "export a saved design as JSON", json_out=False)
@@ -699,8 +871,12 @@ def _one_line(text: str) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    args.notes = []
     try:
-        return args.func(args)
+        code = args.func(args)
+        for note in args.notes if code == 0 else ():
+            print(f"note: {note}", file=sys.stderr)
+        return code
     except CliError as exc:
         message = str(exc)
     except ValidationError as exc:

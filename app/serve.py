@@ -18,6 +18,7 @@ import time
 import uvicorn
 
 APP = "app.main:app"
+MAX_PORT = 65535
 
 
 def _bind(host: str, port: int) -> socket.socket:
@@ -32,6 +33,20 @@ def _bind(host: str, port: int) -> socket.socket:
     return sock
 
 
+def check_address(host: str, port: int) -> None:
+    """Raise OSError (address in use, not this machine's, name unknown, port not allowed) unless a
+    server could listen on ``host``:``port`` now.
+
+    Without SO_REUSEPORT, so that another server already listening there (another ``bifac3 serve``
+    too) is found: with it the workers would share its port and a worker that cannot bind would be
+    restarted forever.
+    """
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM, socket.IPPROTO_TCP) as sock:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # a port in TIME_WAIT is free
+        sock.bind((host, port))
+
+
 def _worker(host: str, port: int, options: dict) -> None:
     config = uvicorn.Config(APP, host=host, port=port, proxy_headers=True, **options)
     uvicorn.Server(config).run(sockets=[_bind(host, port)])
@@ -39,6 +54,11 @@ def _worker(host: str, port: int, options: dict) -> None:
 
 def serve(host: str = "127.0.0.1", port: int = 8000, workers: int = 1, **options) -> int:
     """Run the application; ``options`` go to uvicorn.Config (e.g. access_log=False)."""
+    if not 1 <= port <= MAX_PORT:
+        raise ValueError(f"`port` must be 1 to {MAX_PORT}; got {port}")
+    if workers < 1:
+        raise ValueError(f"`workers` must be >= 1; got {workers}")
+    check_address(host, port)
     if workers <= 1 or not hasattr(socket, "SO_REUSEPORT"):
         uvicorn.run(APP, host=host, port=port, workers=workers, proxy_headers=True, **options)
         return 0

@@ -6,6 +6,7 @@ write survives a crash, and a busy timeout so that concurrent writers queue inst
 Updates can carry the version they were based on: a stale one is refused (optimistic
 concurrency), so two clients cannot silently overwrite each other. A database made by an earlier
 version is brought up to date when it is opened (columns added since are added, with their default).
+A store opened with ``read_only=True`` (``bifac3 export``) creates, migrates and writes nothing.
 """
 
 from __future__ import annotations
@@ -75,6 +76,10 @@ class NotFound(LookupError):
         super().__init__(key)
 
 
+class NoDatabase(LookupError):
+    """A store opened read-only found no bifac3 database: the sentence says where and why."""
+
+
 class VersionConflict(RuntimeError):
     def __init__(self, current: int):
         self.current = current
@@ -101,7 +106,48 @@ def describe_database(setting: str) -> str:
         return re.sub(r"(://[^/@:]*:)[^/@]*@", r"\1***@", setting)
 
 
-def make_engine(setting: str) -> Engine:
+def sqlite_file(setting: str) -> Path | None:
+    """The file of a SQLite ``setting`` (a path, or a ``sqlite://`` URL naming a file); None for any
+    other database, an in-memory one, or a URL SQLAlchemy cannot read."""
+    if "://" not in setting:
+        return Path(setting).expanduser()
+    try:
+        url = make_url(setting)
+    except ArgumentError:
+        return None
+    if url.get_backend_name() != "sqlite" or url.database in (None, "", ":memory:") \
+            or url.database.startswith("file:"):
+        return None
+    return Path(url.database).expanduser()
+
+
+def _read_only_engine(setting: str) -> Engine:
+    path = sqlite_file(setting)
+    if path is None:  # a server: reading creates nothing
+        return create_engine(setting, pool_pre_ping=True)
+    path = path.absolute()
+    if path.is_dir():
+        raise NoDatabase(f"{path} is a directory, not a database")
+    if not path.exists():  # checked before opening: SQLite would create an empty database
+        raise NoDatabase(f"no database at {path}")
+    # mode=rw never creates the file; query_only refuses any write. Not mode=ro: a read-only
+    # connection to a WAL database leaves its -wal and -shm files behind, a read-write one removes
+    # them when it closes.
+    uri = f"{path.as_uri()}?mode=rw"
+
+    def connect():
+        conn = sqlite3.connect(uri, uri=True, timeout=30, check_same_thread=False)
+        conn.execute("PRAGMA query_only=ON")
+        return conn
+
+    return create_engine("sqlite://", creator=connect)
+
+
+def make_engine(setting: str, read_only: bool = False) -> Engine:
+    """The engine of ``setting``; ``read_only`` for one that never creates the database nor
+    writes to it (a missing SQLite file raises :class:`NoDatabase`)."""
+    if read_only:
+        return _read_only_engine(setting)
     url = database_url(setting)
     if url.startswith("sqlite"):
         engine = create_engine(url, connect_args={"check_same_thread": False, "timeout": 30})
@@ -132,10 +178,25 @@ def _now() -> str:
 
 
 class Store:
-    """Designs store; all methods are safe to call from concurrent threads."""
+    """Designs store; all methods are safe to call from concurrent threads.
 
-    def __init__(self, setting: str):
-        self.engine = make_engine(setting)
+    ``read_only`` opens an existing database without creating or migrating anything (only the
+    readers may be called); one without the designs table raises :class:`NoDatabase`.
+    """
+
+    def __init__(self, setting: str, read_only: bool = False):
+        self.engine = make_engine(setting, read_only)
+        if read_only:
+            try:
+                found = inspect(self.engine).has_table(designs.name)
+            except BaseException:
+                self.engine.dispose()
+                raise
+            if not found:
+                self.engine.dispose()
+                raise NoDatabase(f"{describe_database(setting)} has no table of designs: it is not a bifac3 "
+                                 "database")
+            return
         for attempt in range(50):  # workers starting together race to create the tables
             try:
                 metadata.create_all(self.engine)

@@ -1,15 +1,26 @@
+import importlib.metadata
 import json
 import re
+import socket
+import sqlite3
+import sys
+import tomllib
+from pathlib import Path
 
 import httpx
 import numpy as np
 import pytest
+import sqlalchemy
 from numpy.testing import assert_allclose
 
+import app.serve
+import app.settings
 import bifac3_model as bm
 from app.cli import build_parser, main, serve_banner
 from app.csv_import import parse_csv
-from benchmarks.serverproc import start_app
+from app.settings import Settings
+from app.store import designs, metadata
+from benchmarks.serverproc import free_port, start_app
 from bifac3_model.effects import Effect
 
 from .helpers import dataset_csv
@@ -31,7 +42,7 @@ def test_bifac3_serve_starts_answers_and_says_where(tmp_path):
         out = proc.communicate(timeout=10)[0]
     lines = out.splitlines()
     banner = [line for line in lines if line.startswith("bifac3: ")]
-    assert f"bifac3: database {db} (BIFAC3_DATABASE)" in banner, out
+    assert f"bifac3: database {db} (from BIFAC3_DATABASE)" in banner, out
     assert any(line.endswith(f" {url}/") and "dashboard" in line for line in banner), out
     assert any(line.endswith(f" {url}/docs") and "API" in line for line in banner), out
     started = next(i for i, line in enumerate(lines) if "Uvicorn running" in line or "Started server" in line)
@@ -40,7 +51,8 @@ def test_bifac3_serve_starts_answers_and_says_where(tmp_path):
 
 @pytest.mark.parametrize("host", ["0.0.0.0", "::"])
 def test_serve_banner_all_interfaces_and_masked_password(host):
-    lines = serve_banner(host, 8123, "postgresql+psycopg://alice:s3cret@db.example:5432/bifac3")
+    lines = serve_banner(host, 8123, "postgresql+psycopg://alice:s3cret@db.example:5432/bifac3",
+                         from_environment=True)
     text = "\n".join(lines)
     assert "all interfaces" in text and f"({host})" in text
     assert any(line.endswith(" http://127.0.0.1:8123/") for line in lines), text
@@ -235,7 +247,7 @@ BAD_CSV = "t_s,L_mm\n1,2\n"
     (["synth", "--noise-force", "-1"], "--noise-force"),
     (["synth", "--pressure", "-5"], "--pressure"),
     (["synth", "--mode", "sideways"], "--mode"),
-    (["export", "no-such-id", "--database", "{TMP}/e.sqlite3"], "no-such-id"),
+    (["export", "no-such-id", "--database", "{TMP}/e.sqlite3"], "--database"),
 ])
 def test_errors_are_one_line_naming_the_option(capsys, tmp_path, argv, names):
     (tmp_path / "bad.csv").write_text(BAD_CSV)
@@ -331,3 +343,271 @@ def test_a_transient_file_is_refused_by_fit_and_loop(capsys, tmp_path, command):
     assert main([command, str(path), "--preset", "prototype"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and str(path) in err and "3 runs" in err and "static campaign" in err, err
+
+
+# --- the tester's findings: each test below fails without its fix ---------------------------
+
+
+def _cli(capsys, argv):
+    """(exit code, stdout, stderr) of ``bifac3 ARGV``, argparse's own exits included."""
+    try:
+        code = main(argv)
+    except SystemExit as exc:
+        code = exc.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def assert_one_line_error(err: str, option: str) -> None:
+    assert err.count("\n") == 1 and err.startswith(f"error: {option}: "), err
+    for leak in ("Traceback", "http://", "https://", "sqlalche.me"):
+        assert leak not in err, err
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in folder.iterdir()}
+
+
+@pytest.mark.parametrize("form", ["path", "sqlite URL"])
+def test_export_never_creates_a_database(capsys, tmp_path, form):
+    path = tmp_path / "none.sqlite3"
+    code, _, err = _cli(capsys, ["export", "some-id", "--database",
+                                 str(path) if form == "path" else f"sqlite:///{path}"])
+    assert code == 2
+    assert err == f"error: --database: no database at {path}\n"
+    assert list(tmp_path.iterdir()) == []
+
+
+def _rollback_journal_database(path: Path) -> str:
+    """A bifac3 database as an older version made it (no WAL), with one design; its id."""
+    engine = sqlalchemy.create_engine(f"sqlite:///{path}")
+    metadata.create_all(engine)
+    with engine.begin() as conn:
+        conn.execute(designs.insert().values(id="d1", name="old", content='{"notes": "n"}', version=1,
+                                             created_at="2024-01-01T00:00:00Z", updated_at="2024-01-01T00:00:00Z"))
+    engine.dispose()
+    assert sqlite3.connect(path).execute("PRAGMA journal_mode").fetchone() == ("delete",)
+    return "d1"
+
+
+def test_export_reads_the_database_without_changing_it(capsys, tmp_path):
+    path = tmp_path / "db.sqlite3"
+    design = _rollback_journal_database(path)
+    before = _files(tmp_path)
+    out = tmp_path / "out"
+    out.mkdir()
+    code, _, err = _cli(capsys, ["export", design, "--database", str(path), "-o", str(out / "d.json")])
+    assert code == 0, err
+    assert json.loads((out / "d.json").read_text())["name"] == "old"
+    code, _, err = _cli(capsys, ["export", "no-such-id", "--database", str(path)])
+    assert code == 2 and err == f"error: DESIGN: no design with id 'no-such-id' in {path}\n", err
+    (out / "d.json").unlink()
+    out.rmdir()
+    assert _files(tmp_path) == before  # not switched to WAL, no -wal or -shm left behind
+
+
+def test_export_of_a_file_that_is_not_a_database(capsys, tmp_path):
+    path = tmp_path / "passwd"
+    path.write_text("root:x:0:0:root:/root:/bin/bash\n")
+    before = _files(tmp_path)
+    code, _, err = _cli(capsys, ["export", "some-id", "--database", str(path)])
+    assert code == 2
+    assert_one_line_error(err, "--database")
+    assert str(path) in err and "file is not a database" in err, err
+    assert _files(tmp_path) == before
+
+
+def test_export_of_a_sqlite_database_of_another_application(capsys, tmp_path):
+    path = tmp_path / "other.sqlite3"
+    sqlite3.connect(path).execute("CREATE TABLE t (x)").connection.close()
+    code, _, err = _cli(capsys, ["export", "some-id", "--database", str(path)])
+    assert code == 2
+    assert_one_line_error(err, "--database")
+    assert "not a bifac3 database" in err, err
+
+
+def test_export_from_a_server_that_cannot_be_reached(capsys):
+    pytest.importorskip("psycopg")
+    url = f"postgresql+psycopg://bifac3@127.0.0.1:{free_port()}/bifac3"  # nothing listens there
+    code, _, err = _cli(capsys, ["export", "some-id", "--database", url])
+    assert code == 2
+    assert_one_line_error(err, "--database")
+    assert url in err and "Connection refused" in err, err
+
+
+def test_export_without_the_database_driver(capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "psycopg", None)  # what `import psycopg` gives when it is not installed
+    code, _, err = _cli(capsys, ["export", "some-id", "--database", "postgresql+psycopg://bifac3@db.example/bifac3"])
+    assert code == 2
+    assert_one_line_error(err, "--database")
+    assert "driver is not installed" in err and "psycopg" in err and "bifac3[postgres]" in err, err
+
+
+@pytest.mark.parametrize("from_environment, says", [
+    (True, "(from BIFAC3_DATABASE)"), (False, "(the default; give --database or set BIFAC3_DATABASE)")])
+def test_export_says_which_database_it_looked_in(capsys, monkeypatch, tmp_path, from_environment, says):
+    path = tmp_path / "db.sqlite3"
+    _rollback_journal_database(path)
+    settings = (Settings(database=str(path)) if from_environment
+                else Settings.model_construct(_fields_set=set(), database=str(path)))
+    monkeypatch.setattr(app.settings, "get_settings", lambda: settings)
+    code, _, err = _cli(capsys, ["export", "no-such-id"])
+    assert code == 2
+    assert err == f"error: DESIGN: no design with id 'no-such-id' in {path} {says}\n"
+    path.unlink()
+    code, _, err = _cli(capsys, ["export", "no-such-id"])
+    assert code == 2
+    assert err == f"error: --database: no database at {path} {says}\n"
+
+
+@pytest.fixture
+def served(monkeypatch):
+    """Replaces the server by a recorder: what ``bifac3 serve`` would have served."""
+    calls = []
+    monkeypatch.setattr(app.serve, "serve", lambda *a, **kw: calls.append((a, kw)) or 0)
+    return calls
+
+
+@pytest.mark.parametrize("argv, option", [
+    (["--port", "99999"], "--port"), (["--port", "65536"], "--port"), (["--port", "0"], "--port"),
+    (["--port", "-1"], "--port"), (["--port", "http"], "--port"), (["--workers", "0"], "--workers"),
+    (["--workers", "-2"], "--workers"),
+])
+def test_serve_refuses_a_bad_port_or_number_of_workers(capsys, served, argv, option):
+    code, out, err = _cli(capsys, ["serve", *argv])
+    assert code == 2 and served == [] and out == ""
+    assert_one_line_error(err, option)
+
+
+def test_serve_refuses_a_port_in_use(capsys, served):
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        code, out, err = _cli(capsys, ["serve", "--port", str(port)])
+    assert code == 2 and served == [] and out == ""
+    assert_one_line_error(err, "--port")
+    assert f"port {port}" in err and "in use" in err, err
+
+
+def test_serve_refuses_a_port_out_of_range_when_called_directly():
+    with pytest.raises(ValueError, match="port"):
+        app.serve.serve("127.0.0.1", 70000)
+
+
+@pytest.mark.parametrize("from_environment, says", [
+    (True, "(from BIFAC3_DATABASE)"), (False, "(default; set BIFAC3_DATABASE to change)")])
+def test_serve_banner_says_whether_the_database_is_the_default(capsys, monkeypatch, served, tmp_path,
+                                                               from_environment, says):
+    path = str(tmp_path / "db.sqlite3")
+    settings = (Settings(database=path) if from_environment
+                else Settings.model_construct(_fields_set=set(), database=path))
+    monkeypatch.setattr(app.settings, "get_settings", lambda: settings)
+    code, out, _ = _cli(capsys, ["serve", "--port", str(free_port())])
+    assert code == 0 and len(served) == 1
+    assert f"bifac3: database {path} {says}\n" in out, out
+
+
+def test_supply_time_is_a_time(capsys):
+    code, _, err = _cli(capsys, ["simulate", "--mass", "5", "--length", "75", "--supply", "e=75@-1"])
+    assert code == 2
+    assert_one_line_error(err, "--supply")
+    assert "the time after @ must be >= 0 s; got -1 s" in err and "kPa" not in err, err
+
+
+@pytest.mark.parametrize("at, when", [("6", "after"), ("0.2", "at")])
+def test_supply_step_after_the_end_of_the_simulation(capsys, at, when):
+    code, out, err = _cli(capsys, ["simulate", "--mass", "5", "--length", "75", "--supply", f"i=75@{at}",
+                                   "--duration", "0.2"])
+    assert code == 2 and out == ""
+    assert err == (f"error: --supply: the step at {at} s comes {when} the end of the simulation "
+                   "(--duration 0.2 s)\n")
+
+
+def test_a_supply_step_before_the_end_is_simulated(capsys):
+    out = run_json(capsys, "simulate", "--mass", "5", "--damping", "2000", "--supply", "e=75@0.19",
+                   "--length", "75", "--duration", "0.2", "--samples", "21")
+    assert out["p_e"][0] == 0 and out["p_e"][-1] > 0
+
+
+GEOMETRY_MM = json.dumps(PROTOTYPE_MM)
+
+
+def test_the_preset_note_comes_only_after_a_result(capsys):
+    code, out, err = _cli(capsys, ["step", "--geometry", GEOMETRY_MM, "--mode", "tension", "--pressure", "75",
+                                   "--length", "200"])
+    assert code == 2 and out == ""
+    assert_one_line_error(err, "--length")  # the error alone: no note before it
+    code, out, err = _cli(capsys, ["step", "--geometry", GEOMETRY_MM, "--mode", "tension", "--pressure", "75",
+                                   "--length", "75.3"])
+    assert code == 0 and "t99 =" in out
+    assert err == "note: identified and supply parameters are the 'prototype' preset's (--preset)\n"
+
+
+def test_unrecognised_arguments_point_to_the_subcommand_help(capsys):
+    code, _, err = _cli(capsys, ["synth", "--bogus"])
+    assert code == 2
+    assert err == "error: unrecognized arguments: --bogus (see bifac3 synth --help)\n"
+
+
+@pytest.mark.parametrize("spec, kind", [("[1,2,3]", "an array"), (" [65.8]", "an array"), ('"r_e"', "a file"),
+                                        ("65.8", "a file")])
+def test_geometry_that_is_not_a_json_object(capsys, tmp_path, spec, kind):
+    argv = ["characteristics", "--pressure", "75", "--geometry"]
+    if kind == "a file":  # a file holding JSON that is not an object
+        (tmp_path / "g.json").write_text(spec)
+        spec = str(tmp_path / "g.json")
+    code, _, err = _cli(capsys, [*argv, spec])
+    assert code == 2
+    assert_one_line_error(err, "--geometry")
+    assert "must be a JSON object of lengths (r_e, r_i, r_c, L_fe, L_fc)" in err, err
+    assert "No such file" not in err
+
+
+@pytest.mark.parametrize("empty", ["", "  "])
+def test_an_empty_geometry_is_refused(capsys, empty):
+    code, out, err = _cli(capsys, ["step", "--geometry", empty, "--mode", "tension", "--pressure", "75",
+                                   "--length", "75.3"])
+    assert code == 2 and out == ""
+    assert_one_line_error(err, "--geometry")
+    assert "empty" in err
+
+
+def test_seed_error_names_the_option(capsys):
+    code, _, err = _cli(capsys, ["synth", "--seed", "-1"])
+    assert code == 2
+    assert_one_line_error(err, "--seed")
+    assert ">= 0" in err and "-1" in err
+
+
+@pytest.mark.parametrize("text, value", [("-1e5", -1e5), ("-2.5E+3", -2.5e3), ("-1.", -1.0), ("-.5", -0.5),
+                                         ("-7", -7.0), ("-3e-2", -0.03)])
+def test_negative_numbers_are_values(text, value):
+    args = build_parser().parse_args(["simulate", "--mass", "5", "--length", "75", "--force", text,
+                                      "--stiffness", text])
+    assert args.force == value and args.stiffness == value
+    assert build_parser().parse_args(["synth", "--noise-force", text]).noise_force == value
+
+
+def test_a_negative_number_reaches_the_option_check(capsys):
+    code, _, err = _cli(capsys, ["synth", "--noise-force", "-1e-3"])
+    assert code == 2
+    assert_one_line_error(err, "--noise-force")
+    assert "must be >= 0" in err and "expected one argument" not in err, err
+
+
+def _pyproject_version() -> str:
+    with open(Path(__file__).resolve().parents[1] / "pyproject.toml", "rb") as f:
+        return tomllib.load(f)["project"]["version"]
+
+
+@pytest.mark.parametrize("installed", [True, False])
+def test_version(capsys, monkeypatch, installed):
+    if not installed:  # a source tree: the version of pyproject.toml
+        def not_installed(name):
+            raise importlib.metadata.PackageNotFoundError(name)
+
+        monkeypatch.setattr(importlib.metadata, "version", not_installed)
+    code, out, _ = _cli(capsys, ["--version"])
+    assert code == 0
+    assert out == f"bifac3 {_pyproject_version()}\n"
