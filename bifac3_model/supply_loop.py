@@ -120,128 +120,128 @@ def fit_supply_to_runs(data: TransientDataset, geometry: Geometry, start: Supply
     return best
 
 
-def _fit(data, geometry, start, free, supply_effects, free_effects, runs, substeps, max_evaluations):
-    base = start.as_dict()
-    free = tuple(free)
-    unknown = [n for n in free if n not in _BASE_BOUNDS]
-    if unknown:
-        raise InvalidInputError("free", f"names unknown supply parameters {unknown}; known: {', '.join(_BASE_BOUNDS)}")
-    effects = tuple(supply_effects)
-    free_effects = tuple(e.name for e in effects) if free_effects is None else tuple(free_effects)
-    names, lower, upper, logs = list(free), [], [], []
-    for n in free:
-        lo, hi = _BASE_BOUNDS[n]
-        lower.append(lo)
-        upper.append(hi)
-        logs.append(n in _LOG)
-    slots = []  # (effect index, parameter index) of each free effect parameter
-    for j, e in enumerate(effects):
-        if e.name not in free_effects:
-            continue
-        spec = SUPPLY_LIBRARY[e.name]
-        for q, (pname, unit, (lo, hi)) in enumerate(zip(spec.params, spec.units, spec.bounds, strict=True)):
-            names.append(f"{e.name}.{pname}")
-            logs.append(unit in _LOG_UNITS)
-            lower.append(max(lo, 1e-12) if unit in _LOG_UNITS else lo)
-            upper.append(hi)
-            slots.append((j, q))
-    logs = np.array(logs)
-    lower, upper = np.array(lower, dtype=float), np.array(upper, dtype=float)
-    x0 = np.array([base[n] for n in free] + [effects[j].values[q] for j, q in slots], dtype=float)
-    x0 = np.clip(x0, lower, upper)
+class _Problem:
+    """A supply fit's parameter vector - the free supply parameters, then the free effects'
+    parameters, in SI units - and its model: :meth:`model` replays every run under each row of a
+    (M, p) array of parameter sets, in one batch."""
 
-    def to_x(v):
-        return np.where(logs, np.log(np.maximum(v, 1e-300)), v)
+    def __init__(self, data, geometry, start, free, supply_effects, free_effects, runs, substeps):
+        self.base = start.as_dict()
+        self.free = tuple(free)
+        unknown = [n for n in self.free if n not in _BASE_BOUNDS]
+        if unknown:
+            raise InvalidInputError("free", f"names unknown supply parameters {unknown}; known: "
+                                    f"{', '.join(_BASE_BOUNDS)}")
+        self.effects = tuple(supply_effects)
+        free_effects = tuple(e.name for e in self.effects) if free_effects is None else tuple(free_effects)
+        names, lower, upper, logs = list(self.free), [], [], []
+        for n in self.free:
+            lower.append(_BASE_BOUNDS[n][0])
+            upper.append(_BASE_BOUNDS[n][1])
+            logs.append(n in _LOG)
+        self.slots = []  # (effect index, parameter index) of each free effect parameter
+        for j, e in enumerate(self.effects):
+            if e.name not in free_effects:
+                continue
+            spec = SUPPLY_LIBRARY[e.name]
+            for q, (pname, unit, (lo, hi)) in enumerate(zip(spec.params, spec.units, spec.bounds, strict=True)):
+                names.append(f"{e.name}.{pname}")
+                logs.append(unit in _LOG_UNITS)
+                lower.append(max(lo, 1e-12) if unit in _LOG_UNITS else lo)
+                upper.append(hi)
+                self.slots.append((j, q))
+        self.names = tuple(names)
+        self.logs = np.array(logs, dtype=bool)
+        self.lower, self.upper = np.array(lower, dtype=float), np.array(upper, dtype=float)
+        v0 = [self.base[n] for n in self.free] + [self.effects[j].values[q] for j, q in self.slots]
+        self.v0 = np.clip(np.array(v0, dtype=float), self.lower, self.upper)
+        run_ids = list(data.runs()) if runs is None else list(runs)
+        if not run_ids:
+            raise InvalidInputError("runs", "is empty: nothing to fit")
+        recs = [data.run(r) for r in run_ids]
+        sizes = {r.n for r in recs}
+        if len(sizes) != 1:
+            raise InvalidInputError("runs", f"must have the same number of samples for a joint fit; got "
+                                    f"{sorted(sizes)}")
+        self.t = np.stack([r.t for r in recs])
+        self.L = np.stack([np.full(r.n, r.L.mean()) if np.ptp(r.L) < ISOMETRIC_SPREAD else r.L for r in recs])
+        self.ps = np.stack([r.p_supply for r in recs])
+        self.measured = np.stack([np.vstack([r.p_c, r.p_i, r.p_e]) for r in recs])  # (R, 3, N)
+        self.noise = max(pressure_noise(data), 1.0)
+        self.R = len(recs)
+        self.geometry, self.substeps = geometry, substeps
+        self.evaluations = 0
 
-    def from_x(x):
-        return np.where(logs, np.exp(x), x)
+    def to_x(self, v):
+        return np.where(self.logs, np.log(np.maximum(v, 1e-300)), v)
 
-    run_ids = list(data.runs()) if runs is None else list(runs)
-    if not run_ids:
-        raise InvalidInputError("runs", "is empty: nothing to fit")
-    recs = [data.run(r) for r in run_ids]
-    sizes = {r.n for r in recs}
-    if len(sizes) != 1:
-        raise InvalidInputError("runs", f"must have the same number of samples for a joint fit; got {sorted(sizes)}")
-    t = np.stack([r.t for r in recs])
-    L = np.stack([np.full(r.n, r.L.mean()) if np.ptp(r.L) < ISOMETRIC_SPREAD else r.L for r in recs])
-    ps = np.stack([r.p_supply for r in recs])
-    measured = np.stack([np.vstack([r.p_c, r.p_i, r.p_e]) for r in recs])  # (R, 3, N)
-    noise = max(pressure_noise(data), 1.0)
-    R = len(recs)
-    evaluations = 0
+    def from_x(self, x):
+        return np.where(self.logs, np.exp(x), x)
 
-    def members(vs: np.ndarray):
-        """Systems, dead volumes for parameter sets vs (M, p): M x R members."""
+    def parts(self, v):
+        """(supply parameters, supply effects) of one parameter vector."""
+        supply = _supply_from(dict(self.base) | dict(zip(self.free, v[:len(self.free)], strict=True)))
+        values = [list(e.values) for e in self.effects]
+        for (j, q), val in zip(self.slots, v[len(self.free):], strict=True):
+            values[j][q] = val
+        return supply, tuple(SupplyEffect(e.name, tuple(vals)) for e, vals in zip(self.effects, values, strict=True))
+
+    def model(self, vs: np.ndarray) -> np.ndarray:
+        """Gauge chamber pressures (M, R, 3, N) [Pa] under each row of vs (M, p)."""
+        self.evaluations += len(vs)
         systems, dead = [], []
         for v in vs:
-            d = dict(base) | dict(zip(free, v[:len(free)], strict=True))
-            supply = _supply_from(d)
-            values = [list(e.values) for e in effects]
-            for (j, q), val in zip(slots, v[len(free):], strict=True):
-                values[j][q] = val
-            system = SupplySystem(supply, tuple(SupplyEffect(e.name, tuple(vals))
-                                                for e, vals in zip(effects, values, strict=True)))
-            systems += [system] * R
-            dead += [[supply.dead_volumes.c, supply.dead_volumes.i, supply.dead_volumes.e]] * R
-        return SupplySystem.stack(systems), np.array(dead)
-
-    def model(vs: np.ndarray) -> np.ndarray:
-        nonlocal evaluations
-        evaluations += len(vs)
-        system, dead = members(vs)
+            supply, effects = self.parts(v)
+            systems += [SupplySystem(supply, effects)] * self.R
+            dead += [[supply.dead_volumes.c, supply.dead_volumes.i, supply.dead_volumes.e]] * self.R
         M = len(vs)
-        p = replay_batch(geometry, system, dead, t=np.tile(t, (M, 1)), L=np.tile(L, (M, 1)),
-                         p_supply=np.tile(ps, (M, 1, 1)), substeps=substeps)
-        return p.reshape(M, R, 3, -1)
+        p = replay_batch(self.geometry, SupplySystem.stack(systems), np.array(dead), t=np.tile(self.t, (M, 1)),
+                         L=np.tile(self.L, (M, 1)), p_supply=np.tile(self.ps, (M, 1, 1)), substeps=self.substeps)
+        return p.reshape(M, self.R, 3, -1)
 
+    def scaled(self, pressures) -> np.ndarray:
+        return ((pressures - self.measured) / self.noise).ravel()
+
+
+def _fit(data, geometry, start, free, supply_effects, free_effects, runs, substeps, max_evaluations):
+    pb = _Problem(data, geometry, start, free, supply_effects, free_effects, runs, substeps)
     cache: dict = {}
 
     def residuals(x):
         key = x.tobytes()
         if key not in cache:
             cache.clear()
-            cache[key] = ((model(from_x(x)[None])[0] - measured) / noise).ravel()
+            cache[key] = pb.scaled(pb.model(pb.from_x(x)[None])[0])
         return cache[key]
 
     def jacobian(x):
-        h = 1e-4 * np.maximum(np.abs(x), 1.0) * np.where(logs, 1.0, 1.0)
+        h = 1e-4 * np.maximum(np.abs(x), 1.0)
+        hi = pb.to_x(pb.upper)
         xs = np.array([x] + [x + np.eye(x.size)[k] * h[k] for k in range(x.size)])
-        xs[1:] = np.minimum(xs[1:], to_x(upper))  # stay inside the box (step back where needed)
-        out = model(from_x(xs))
-        f0 = ((out[0] - measured) / noise).ravel()
+        back = xs[1:].diagonal() > hi  # at the upper bound: step back instead
+        for k in np.flatnonzero(back):
+            xs[k + 1, k] = x[k] - h[k]
+        out = pb.model(pb.from_x(xs))
+        f0 = pb.scaled(out[0])
         J = np.empty((f0.size, x.size))
         for k in range(x.size):
-            step = xs[k + 1, k] - x[k]
-            if step == 0.0:
-                xb = x.copy()
-                xb[k] -= h[k]
-                fb = ((model(from_x(xb[None]))[0] - measured) / noise).ravel()
-                J[:, k] = (f0 - fb) / h[k]
-            else:
-                J[:, k] = (((out[k + 1] - measured) / noise).ravel() - f0) / step
+            J[:, k] = (pb.scaled(out[k + 1]) - f0) / (xs[k + 1, k] - x[k])
         return J
 
-    sol = least_squares(residuals, to_x(x0), jac=jacobian, bounds=(to_x(lower), to_x(upper)), method="trf",
-                        x_scale="jac", max_nfev=max_evaluations)
-    values = from_x(sol.x)
-    J = sol.jac
+    sol = least_squares(residuals, pb.to_x(pb.v0), jac=jacobian, bounds=(pb.to_x(pb.lower), pb.to_x(pb.upper)),
+                        method="trf", x_scale="jac", max_nfev=max_evaluations)
+    values = pb.from_x(sol.x)
     dof = max(sol.fun.size - values.size, 1)
     s2 = 2 * sol.cost / dof
     try:
-        cov = np.linalg.inv(J.T @ J) * s2
-        stderr_x = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+        stderr_x = np.sqrt(np.clip(np.diag(np.linalg.inv(sol.jac.T @ sol.jac) * s2), 0.0, None))
     except np.linalg.LinAlgError:
         stderr_x = np.full(values.size, np.inf)
-    stderr = np.where(logs, values * stderr_x, stderr_x)  # delta method for the log-space ones
-    d = dict(base) | dict(zip(free, values[:len(free)], strict=True))
-    fitted_values = [list(e.values) for e in effects]
-    for (j, q), val in zip(slots, values[len(free):], strict=True):
-        fitted_values[j][q] = val
-    fitted_effects = tuple(SupplyEffect(e.name, tuple(v)) for e, v in zip(effects, fitted_values, strict=True))
-    rmse = float(np.sqrt(np.mean((sol.fun * noise) ** 2)))
-    return SupplyRunsFit(_supply_from(d), fitted_effects, tuple(names), values, stderr, rmse, noise,
-                         bool(sol.success), str(sol.message), evaluations)
+    stderr = np.where(pb.logs, values * stderr_x, stderr_x)  # delta method for the log-space ones
+    supply, effects = pb.parts(values)
+    rmse = float(np.sqrt(np.mean((sol.fun * pb.noise) ** 2)))
+    return SupplyRunsFit(supply, effects, pb.names, values, stderr, rmse, pb.noise, bool(sol.success),
+                         str(sol.message), pb.evaluations)
 
 
 def heldout_rmse(data: TransientDataset, geometry: Geometry, supply: SupplyParameters, supply_effects=(),
@@ -257,3 +257,4 @@ def heldout_rmse(data: TransientDataset, geometry: Geometry, supply: SupplyParam
                      substeps=substeps)
     measured = np.stack([np.vstack([r.p_c, r.p_i, r.p_e]) for r in recs])
     return float(np.sqrt(np.mean((p - measured) ** 2)))
+
