@@ -13,10 +13,14 @@ The input convention is the replay's: inputs linear between samples, their first
 first sample, chambers at their initial pressures and ambient temperature at the first sample; the
 volumes follow the same cubic Hermite interpolant of V(L(t)) between samples.
 
-Accuracy: second order in the substep; against :func:`replay` (measured, prototype, 75 kPa steps
-with 200 Pa of input noise): about 12 Pa RMS and 50 Pa at worst with 4 substeps per 1 ms sample,
-about 5 Pa RMS with 8 - far below a bench's noise, and meant for fitting; report figures with
-:func:`replay`.
+Accuracy: second order in the substep where the flow function is smooth (the laminar segment's
+corner at r_lam, crossed again and again by a chamber following a noisy supply, costs some of
+it); against :func:`replay` (measured, prototype, 75 kPa steps with 200 Pa of input noise):
+about 17 Pa RMS and 100 Pa at worst with 4 substeps per 1 ms sample, about 7 Pa RMS with 8 -
+below a bench's noise, meant for fitting; report figures with :func:`replay`. Each stage's
+simplified Newton iteration runs until converged (NEWTON_TOLERANCE), which a stiff tube or valve
+needs; a state far stiffer than the sampling (a tube of 1e-8 m^3) still defeats it, and the
+replay then raises :class:`SolverError` rather than return non-finite pressures.
 """
 
 from __future__ import annotations
@@ -24,13 +28,30 @@ from __future__ import annotations
 import numpy as np
 
 from .constants import P_ATM
-from .errors import InvalidInputError
+from .errors import InvalidInputError, SolverError
 from .geometry import Geometry
 from .supply_effects import SupplySystem
 from .volumes import chamber_volumes_and_derivatives
 
 TRBDF2_GAMMA = 2.0 - np.sqrt(2.0)
 """Fraction of the substep taken by TR-BDF2's trapezoidal stage (the L-stable choice)."""
+
+
+NEWTON_TOLERANCE = 1e-7
+"""Relative size of the last Newton correction at which a stage is taken as solved [-]."""
+MAX_NEWTON_ITERATIONS = 12
+
+
+def _newton(residual, W, z, iterations: int):
+    """At least ``iterations`` simplified-Newton corrections with the matrix W, more (up to
+    MAX_NEWTON_ITERATIONS) until the largest correction is below NEWTON_TOLERANCE of the state:
+    a stiff node (a small tube, a fast valve) needs more than the usual two."""
+    for k in range(MAX_NEWTON_ITERATIONS):
+        dz = np.linalg.solve(W, residual(z)[:, :, None])[:, :, 0]
+        z = z - dz
+        if k + 1 >= iterations and np.max(np.abs(dz) / np.maximum(np.abs(z), 1.0)) < NEWTON_TOLERANCE:
+            break
+    return z
 
 
 def replay_batch(geometry: Geometry, system: SupplySystem, dead_volumes, *, t, L, p_supply, initial_pressures=None,
@@ -98,27 +119,36 @@ def replay_batch(geometry: Geometry, system: SupplySystem, dead_volumes, *, t, L
     y = system.initial_state(P_0, P_s[:, :, 0])
     out = np.empty((B, 3, N))
     out[:, :, 0] = y[:, :3]
-    for k in range(N - 1):
-        h = (steps[:, k] / substeps)[:, None]
-        for j in range(substeps):
-            s0, sg, s1 = j / substeps, (j + g) / substeps, (j + 1) / substeps
-            u0, ug, u1 = inputs(k, s0), inputs(k, sg), inputs(k, s1)
-            f0 = system.rates(y, u0[0], u0[1], u0[2], P_0)
-            J = np.empty((B, n, n))
-            for col in range(n):
-                delta = 1e-7 * np.maximum(np.abs(y[:, col]), 1.0)
-                yp = y.copy()
-                yp[:, col] += delta
-                J[:, :, col] = (system.rates(yp, u0[0], u0[1], u0[2], P_0) - f0) / delta[:, None]
-            W = eye - d * h[:, :, None] * J
-            yg = y + g * h * f0
-            for _ in range(newton_iterations):
-                r = yg - y - d * h * (f0 + system.rates(yg, ug[0], ug[1], ug[2], P_0))
-                yg = yg - np.linalg.solve(W, r[:, :, None])[:, :, 0]
-            y1 = yg + (yg - y) * (1.0 - g) / g
-            for _ in range(newton_iterations):
-                r = y1 - c1 * yg + c2 * y - d * h * system.rates(y1, u1[0], u1[1], u1[2], P_0)
-                y1 = y1 - np.linalg.solve(W, r[:, :, None])[:, :, 0]
-            y = y1
-        out[:, :, k + 1] = y[:, :3]
+    # a member whose state leaves the physical range (negative pressure) is caught below as non-finite
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        for k in range(N - 1):
+            h = (steps[:, k] / substeps)[:, None]
+            for j in range(substeps):
+                s0, sg, s1 = j / substeps, (j + g) / substeps, (j + 1) / substeps
+                u0, ug, u1 = inputs(k, s0), inputs(k, sg), inputs(k, s1)
+                f0 = system.rates(y, u0[0], u0[1], u0[2], P_0)
+                J = np.empty((B, n, n))
+                for col in range(n):
+                    delta = 1e-7 * np.maximum(np.abs(y[:, col]), 1.0)
+                    yp = y.copy()
+                    yp[:, col] += delta
+                    J[:, :, col] = (system.rates(yp, u0[0], u0[1], u0[2], P_0) - f0) / delta[:, None]
+                W = eye - d * h[:, :, None] * J
+                y0, step_h = y, h
+
+                def trapezoid(z, y0=y0, step_h=step_h, f0=f0, ug=ug):
+                    return z - y0 - d * step_h * (f0 + system.rates(z, ug[0], ug[1], ug[2], P_0))
+
+                yg = _newton(trapezoid, W, y0 + g * step_h * f0, newton_iterations)
+
+                def bdf2(z, y0=y0, yg=yg, step_h=step_h, u1=u1):
+                    return z - c1 * yg + c2 * y0 - d * step_h * system.rates(z, u1[0], u1[1], u1[2], P_0)
+
+                y = _newton(bdf2, W, yg + (yg - y0) * (1.0 - g) / g, newton_iterations)
+            if not np.isfinite(y).all():
+                bad = np.flatnonzero(~np.isfinite(y).all(axis=1))
+                raise SolverError(f"the batch replay left the finite numbers at t = {t[bad[0], k + 1]:.6g} s "
+                                  f"for members {bad[:10].tolist()}: a state too stiff for {substeps} substeps per "
+                                  "sample (a tube or valve far faster than the sampling); use the adaptive replay")
+            out[:, :, k + 1] = y[:, :3]
     return out - P_ATM

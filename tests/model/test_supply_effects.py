@@ -251,3 +251,26 @@ def test_stacked_systems_give_each_member_its_own_parameters(prototype):
         assert_allclose(batch[j], single[j].rates(y[j], P_s[j], V[j], dV[j], np.full(3, P_ATM)), rtol=1e-12)
     with pytest.raises(bm.InvalidInputError):
         SupplySystem.stack([SupplySystem(s, fx), SupplySystem(s, ())])
+
+
+def test_batch_replay_of_a_stiff_tube(prototype):
+    """A small tube (1 cm^3, conductance 1e-6) is far faster than the sampling: the converged Newton
+    iteration keeps it right (the chamber never exceeds its supply); an absurdly stiff one
+    (1e-8 m^3) is a SolverError, not NaN pressures."""
+    from bifac3_model.batch_replay import replay_batch
+    from bifac3_model.testbench import Noise, synthetic_transient
+
+    g, k, s = prototype.geometry, prototype.identified, prototype.supply
+    r = synthetic_transient(g, k, s, mode="tension", supply_pressure=75e3, L=0.88 * g.L_f, duration=0.1,
+                            noise=Noise(0, 0, 0))
+    dead = np.array([[s.dead_volumes.c, s.dead_volumes.i, s.dead_volumes.e]])
+    args = dict(t=r.t[None], L=r.L[None], p_supply=r.p_supply[None])
+    small = SupplySystem.stack([SupplySystem(s, (SupplyEffect("tubing_e", (1e-6, 1e-6)),))])
+    p = replay_batch(g, small, dead, **args)
+    assert p.max() <= 75e3 * 1.001
+    exact = bm.replay(g, k, s, t=r.t, L=r.L, p_supply=r.p_supply, supply_effects=(SupplyEffect("tubing_e", (1e-6, 1e-6)),))
+    assert np.abs(p[0, 2] - exact.p_e).max() < 500.0
+    noisy = synthetic_transient(g, k, s, mode="tension", supply_pressure=75e3, L=0.88 * g.L_f, duration=0.1, seed=7)
+    absurd = SupplySystem.stack([SupplySystem(s, (SupplyEffect("tubing_e", (1e-8, 1e-5)),))])
+    with pytest.raises(bm.SolverError, match="stiff"):
+        replay_batch(g, absurd, dead, t=noisy.t[None], L=noisy.L[None], p_supply=noisy.p_supply[None])
