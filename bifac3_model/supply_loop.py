@@ -25,7 +25,7 @@ from scipy.optimize import least_squares
 from .batch_replay import replay_batch
 from .dataset import TransientDataset
 from .dynamics import SupplyParameters
-from .errors import InvalidInputError
+from .errors import InvalidInputError, SolverError
 from .geometry import Geometry
 from .supply_effects import SUPPLY_LIBRARY, SupplyEffect, SupplySystem
 from .volumes import DeadVolumes
@@ -258,3 +258,177 @@ def heldout_rmse(data: TransientDataset, geometry: Geometry, supply: SupplyParam
     measured = np.stack([np.vstack([r.p_c, r.p_i, r.p_e]) for r in recs])
     return float(np.sqrt(np.mean((p - measured) ** 2)))
 
+
+
+# --- the loop: which supply effect does the data need? ----------------------------------------
+
+EFFECT_NULL = {"valve": (0.0, 1e-5), "tubing": (1e-6, 1e-6), "leak": (1e-12,), "heat_exchange": (1e3,),
+               "exhaust": (1.0,), "droop": (0.0,)}
+"""Parameter values at which each kind of supply effect (nearly) vanishes, where its score is taken
+(a tube of 1 cm^3 rather than none: a vanishing tube is too stiff for the batch replay)."""
+EFFECT_PROBE = {"valve": (1e-4, 1e-4), "tubing": (2e-6, 5e-7), "leak": (1e-11,), "heat_exchange": (2.0,),
+                "exhaust": (0.9,), "droop": (1e7,)}
+"""A small step of each parameter away from EFFECT_NULL: the finite difference of the score."""
+EFFECT_START = {"valve": (2e-3, 2e-3), "tubing": (1e-5, 3e-8), "leak": (1e-10,), "heat_exchange": (0.1,),
+                "exhaust": (0.5,), "droop": (1e8,)}
+"""Starting values of each kind's parameters when it is fitted."""
+
+
+def _kind(name: str) -> str:
+    return "heat_exchange" if name == "heat_exchange" else name.split("_")[0]
+
+
+@dataclass(frozen=True)
+class SupplyLoopReport:
+    """Result of :func:`run_supply_loop`.
+
+    baseline, final : the fits before and after the effects were added.
+    heldout_before, heldout_after : RMS chamber-pressure error on the held-out runs [Pa].
+    noise : the pressure noise [Pa].  effects : names added, in order.  evidence : name -> (score
+    statistic, p-value, held-out RMSE with it [Pa]).  rejected : name -> reason.  conclusion : text.
+    train_runs, heldout_runs : the split (by run).
+    """
+
+    baseline: SupplyRunsFit
+    final: SupplyRunsFit
+    heldout_before: float
+    heldout_after: float
+    noise: float
+    effects: tuple[str, ...]
+    evidence: dict
+    rejected: dict
+    conclusion: str
+    train_runs: tuple[int, ...]
+    heldout_runs: tuple[int, ...]
+
+
+def candidate_effects(data: TransientDataset, runs) -> list[str]:
+    """The supply effects the runs can show: valves, tubes and droop on the ports they supply,
+    exhaust ratios on ports they exhaust from pressure, leaks, heat exchange."""
+    supplied, exhausted = set(), set()
+    for run in runs:
+        r = data.run(run)
+        ps = r.p_supply
+        chamber = np.vstack([r.p_c, r.p_i, r.p_e])
+        for k, port in enumerate("cie"):
+            if ps[k].max() > 2e3:
+                supplied.add(port)
+            if (chamber[k] - ps[k]).max() > 5e3:
+                exhausted.add(port)
+    names = [f"{kind}_{p}" for kind in ("valve", "tubing", "droop") for p in "cie" if p in supplied]
+    names += [f"exhaust_{p}" for p in "cie" if p in exhausted]
+    names += [f"leak_{p}" for p in "cie" if p in supplied] + ["leak_ci", "leak_ie", "heat_exchange"]
+    return names
+
+
+def _exact_residual(data, geometry, fit: SupplyRunsFit, runs, noise) -> np.ndarray:
+    """Scaled residual of ``fit`` on ``runs`` from the adaptive replay (free of the batch replay's
+    small, systematic integration error, which a score test would take for an effect)."""
+    from .dynamics import replay
+    from .presets import PROTOTYPE
+
+    out = []
+    for run in runs:
+        r = data.run(run)
+        L = np.full(r.n, r.L.mean()) if np.ptp(r.L) < ISOMETRIC_SPREAD else r.L
+        rep = replay(geometry, PROTOTYPE.identified, fit.supply, t=r.t, L=L, p_supply=r.p_supply,
+                     supply_effects=fit.supply_effects)
+        out.append(np.vstack([rep.p_c - r.p_c, rep.p_i - r.p_i, rep.p_e - r.p_e]))
+    return (np.stack(out) / noise).ravel()
+
+
+def _score(data, geometry, fit: SupplyRunsFit, free, name, runs, substeps, residual):
+    """Lagrange-multiplier (score) statistic of adding effect ``name`` to ``fit`` at its null values,
+    the fitted parameters projected out, and its chi-square p-value."""
+    from scipy.stats import chi2
+
+    kind = _kind(name)
+    null, probe = np.array(EFFECT_NULL[kind]), np.array(EFFECT_PROBE[kind])
+    pb = _Problem(data, geometry, fit.supply, free, (*fit.supply_effects, SupplyEffect(name, tuple(null))), None,
+                  runs, substeps)
+    v0 = pb.v0.copy()
+    n_c = null.size
+    steps = np.concatenate([1e-3 * np.abs(v0[:-n_c]) + 1e-300, probe - null])
+    vs = np.array([v0] + [v0 + np.eye(v0.size)[k] * steps[k] for k in range(v0.size)])
+    out = pb.model(vs)
+    f0 = pb.scaled(out[0])
+    J = np.column_stack([(pb.scaled(out[k + 1]) - f0) / steps[k] for k in range(v0.size)])
+    J_base, J_c = J[:, :-n_c], J[:, -n_c:]
+    Q = J_c - J_base @ np.linalg.lstsq(J_base, J_c, rcond=None)[0]
+    r = -residual  # the score is along -J^T r for r = model - data
+    s2 = float(residual @ residual) / max(residual.size - v0.size, 1)
+    g = Q.T @ r
+    stat = float(g @ np.linalg.lstsq(Q.T @ Q, g, rcond=None)[0] / s2)
+    return stat, float(chi2.sf(stat, n_c))
+
+
+def run_supply_loop(data: TransientDataset, geometry: Geometry, start: SupplyParameters, *, heldout_runs=None,
+                    candidates=None, alpha: float = 1e-3, min_gain: float = 0.1, max_effects: int = 3,
+                    substeps: int = 4) -> SupplyLoopReport:
+    """Fit the supply side to recorded runs, find which named supply effect the residual needs, add
+    it, repeat (the static loop's discipline, on transients).
+
+    The runs are split by run: ``heldout_runs`` (default every 4th) are never fitted. The baseline
+    fits the conductances of the ports the training runs supply and b. Each round scores every
+    candidate (:func:`candidate_effects`) at its null values - a Lagrange-multiplier test, the
+    residual from the adaptive replay, the fitted parameters projected out; the most significant
+    (p < ``alpha``) is fitted with everything else free, and kept only if it removes at least
+    ``min_gain`` of the held-out error in excess of the noise; otherwise it is rejected with that
+    reason and the next is tried.
+    """
+    runs = list(data.runs())
+    held = list(runs[3::4] if heldout_runs is None else heldout_runs)
+    train = [r for r in runs if r not in held]
+    if not held or not train:
+        raise InvalidInputError("heldout_runs", f"must leave runs on both sides of the split; {len(runs)} runs")
+    supplied = [p for p in "cie" if any(data.run(r).p_supply["cie".index(p)].max() > 2e3 for r in train)]
+    free = tuple(f"conductance_{p}" for p in supplied) + ("critical_pressure_ratio",)
+    baseline = fit_supply_to_runs(data, geometry, start, free=free, runs=train, substeps=substeps)
+    noise = baseline.noise
+    current, current_held = baseline, heldout_rmse(data, geometry, baseline.supply, runs=held)
+    before = current_held
+    names = list(candidates) if candidates is not None else candidate_effects(data, train)
+    unknown = [n for n in names if n not in SUPPLY_LIBRARY]
+    if unknown:
+        raise InvalidInputError("candidates", f"names unknown supply effects {unknown}")
+    added, evidence, rejected = [], {}, {}
+    while len(added) < max_effects:
+        open_names = [n for n in names if n not in added and n not in rejected]
+        if not open_names:
+            break
+        residual = _exact_residual(data, geometry, current, train, noise)
+        scores = {}
+        for n in list(open_names):
+            try:
+                scores[n] = _score(data, geometry, current, free, n, train, substeps, residual)
+            except SolverError as exc:
+                rejected[n] = f"could not be scored: {exc}"
+                open_names.remove(n)
+        significant = sorted((n for n in open_names if scores[n][1] < alpha), key=lambda n: -scores[n][0])
+        for n in open_names:
+            if n not in significant:
+                rejected[n] = f"not significant (score p = {scores[n][1]:.2g})"
+        accepted = False
+        for n in significant:
+            trial_effects = (*current.supply_effects, SupplyEffect(n, EFFECT_START[_kind(n)]))
+            trial = _fit(data, geometry, current.supply, free, trial_effects, None, train, substeps, 60)
+            trial_held = heldout_rmse(data, geometry, trial.supply, trial.supply_effects, runs=held)
+            gain = (current_held - trial_held) / max(current_held - noise, 1e-9)
+            if gain >= min_gain:
+                added.append(n)
+                evidence[n] = (scores[n][0], scores[n][1], trial_held)
+                current, current_held = trial, trial_held
+                accepted = True
+                break
+            rejected[n] = (f"significant (score p = {scores[n][1]:.2g}) but removes {gain:.0%} of the held-out "
+                           f"error above the noise ({current_held:.0f} -> {trial_held:.0f} Pa), less than "
+                           f"{min_gain:.0%}")
+        if not accepted:
+            break
+    if added:
+        text = (f"Added {', '.join(added)}: held-out RMS pressure error {before:.0f} -> {current_held:.0f} Pa "
+                f"(noise {noise:.0f} Pa).")
+    else:
+        text = f"No supply effect is needed: held-out RMS pressure error {before:.0f} Pa (noise {noise:.0f} Pa)."
+    return SupplyLoopReport(baseline, current, before, current_held, noise, tuple(added), evidence, rejected, text,
+                            tuple(train), tuple(held))

@@ -47,3 +47,30 @@ def test_fit_inputs_are_checked(prototype):
     with pytest.raises(bm.InvalidInputError) as exc:
         fit_supply_to_runs(data, prototype.geometry, prototype.supply, runs=[])
     assert exc.value.argument == "runs"
+
+
+@pytest.mark.parametrize("injected", [None, ("leak_c", (2e-8,))])
+def test_the_supply_loop_names_a_leak_and_adds_nothing_when_nothing_is_there(prototype, injected):
+    """Six recorded steps (compression A and B, three lengths, 0.1 s) of the prototype, one held
+    out... with a leak of the central chamber to the atmosphere (2e-8 m^3/(s Pa): a 1 kPa sag of a
+    75 kPa steady state) the loop names leak_c, finds its conductance within 3 % and brings the
+    held-out error to within 1.3 x the noise; without it, it adds nothing. Candidates: a valve,
+    a tube and a leak on the central port, and heat exchange (the full list costs minutes)."""
+    from bifac3_model.supply_effects import SupplyEffect
+    from bifac3_model.supply_loop import run_supply_loop
+
+    g, k, s = prototype.geometry, prototype.identified, prototype.supply
+    effects = () if injected is None else (SupplyEffect(*injected),)
+    data = synthetic_transient_campaign(g, k, s, modes=("compression_a", "compression_b"), duration=0.1, seed=7,
+                                        supply_effects=effects)
+    report = run_supply_loop(data, g, s, candidates=("valve_c", "tubing_c", "leak_c", "heat_exchange"))
+    assert set(report.train_runs).isdisjoint(report.heldout_runs) and report.heldout_runs
+    if injected is None:
+        assert report.effects == ()
+        assert report.heldout_after < 1.3 * report.noise
+    else:
+        assert report.effects == ("leak_c",)
+        fitted = dict(zip(report.final.names, report.final.values, strict=True))["leak_c.conductance"]
+        assert fitted == pytest.approx(2e-8, rel=0.03)
+        assert report.heldout_before > 2 * report.noise and report.heldout_after < 1.3 * report.noise
+        assert "leak_c" in report.conclusion
