@@ -97,6 +97,16 @@ class SupplyIn(Strict):
         return bm.SupplyParameters(**d, dead_volumes=dead)
 
 
+def _exact_params(name: str, params: dict[str, float], names: tuple[str, ...]) -> tuple[float, ...]:
+    """An effect's parameter values in its library's order; exactly its parameters, by name."""
+    unknown = set(params) - set(names)
+    missing = [q for q in names if q not in params]
+    if unknown or missing:
+        raise ValueError(f"`params` of {name} must be exactly {', '.join(names)}; "
+                         f"missing {missing}, unknown {sorted(unknown)}")
+    return tuple(params[q] for q in names)
+
+
 class EffectIn(Strict):
     """An effect of the library (GET /api/v1/effects) with its parameter values [SI]."""
 
@@ -120,13 +130,7 @@ class EffectIn(Strict):
             return bm.Effect(self.name, tuple(self.params[t] for t in self.terms), tuple(self.terms))
         if self.name not in LIBRARY:
             raise ValueError(f"`name` {self.name!r} is not a known effect; known: {', '.join(LIBRARY)}, {DATA_DRIVEN}")
-        spec = LIBRARY[self.name]
-        unknown = set(self.params) - set(spec.params)
-        missing = [p for p in spec.params if p not in self.params]
-        if unknown or missing:
-            raise ValueError(f"`params` of {self.name} must be exactly {', '.join(spec.params)}; "
-                             f"missing {missing}, unknown {sorted(unknown)}")
-        return bm.Effect(self.name, tuple(self.params[p] for p in spec.params))
+        return bm.Effect(self.name, _exact_params(self.name, self.params, LIBRARY[self.name].params))
 
 
 Effects = Annotated[list[EffectIn], Field(default_factory=list, max_length=20)]
@@ -150,13 +154,7 @@ class SupplyEffectIn(Strict):
 
         if self.name not in SUPPLY_LIBRARY:
             raise ValueError(f"`name` {self.name!r} is not a known supply effect; known: {', '.join(SUPPLY_LIBRARY)}")
-        spec = SUPPLY_LIBRARY[self.name]
-        unknown = set(self.params) - set(spec.params)
-        missing = [q for q in spec.params if q not in self.params]
-        if unknown or missing:
-            raise ValueError(f"`params` of {self.name} must be exactly {', '.join(spec.params)}; "
-                             f"missing {missing}, unknown {sorted(unknown)}")
-        return SupplyEffect(self.name, tuple(self.params[q] for q in spec.params))
+        return SupplyEffect(self.name, _exact_params(self.name, self.params, SUPPLY_LIBRARY[self.name].params))
 
 
 def _unique_supply_effects(items: list[SupplyEffectIn]) -> list[SupplyEffectIn]:

@@ -271,20 +271,3 @@ class SupplySystem:
         if self.valved:
             dy[..., self._valve] = (np.asarray(P_supply)[..., self.valved] - y[..., self._valve]) / self.opening_time
         return dy
-
-
-def supply_effects_from_dicts(items) -> tuple[SupplyEffect, ...]:
-    """[{name, params: {param: value}}] (the API's and a report's form) -> SupplyEffect objects."""
-    out = []
-    for k, item in enumerate(items):
-        name = item.get("name")
-        if name not in SUPPLY_LIBRARY:
-            raise InvalidInputError(f"supply_effects[{k}].name", f"{name!r} is not a known supply effect; known: "
-                                    f"{', '.join(SUPPLY_LIBRARY)}")
-        spec = SUPPLY_LIBRARY[name]
-        params = item.get("params", {})
-        missing = [p for p in spec.params if p not in params]
-        if missing or set(params) - set(spec.params):
-            raise InvalidInputError(f"supply_effects[{k}].params", f"{name} takes {', '.join(spec.params)}")
-        out.append(SupplyEffect(name, tuple(params[p] for p in spec.params)))
-    return tuple(out)

@@ -247,17 +247,8 @@ def _fit(data, geometry, start, free, supply_effects, free_effects, runs, subste
 def heldout_rmse(data: TransientDataset, geometry: Geometry, supply: SupplyParameters, supply_effects=(),
                  runs=None, substeps: int = 8) -> float:
     """RMS chamber-pressure error [Pa] of a supply model on ``runs`` (default all) of ``data``."""
-    run_ids = list(data.runs()) if runs is None else list(runs)
-    recs = [data.run(r) for r in run_ids]
-    t = np.stack([r.t for r in recs])
-    L = np.stack([np.full(r.n, r.L.mean()) if np.ptp(r.L) < ISOMETRIC_SPREAD else r.L for r in recs])
-    system = SupplySystem.stack([SupplySystem(supply, tuple(supply_effects))] * len(recs))
-    dead = np.tile([supply.dead_volumes.c, supply.dead_volumes.i, supply.dead_volumes.e], (len(recs), 1))
-    p = replay_batch(geometry, system, dead, t=t, L=L, p_supply=np.stack([r.p_supply for r in recs]),
-                     substeps=substeps)
-    measured = np.stack([np.vstack([r.p_c, r.p_i, r.p_e]) for r in recs])
-    return float(np.sqrt(np.mean((p - measured) ** 2)))
-
+    pb = _Problem(data, geometry, supply, (), supply_effects, (), runs, substeps)
+    return float(np.sqrt(np.mean((pb.model(pb.v0[None])[0] - pb.measured) ** 2)))
 
 
 # --- the loop: which supply effect does the data need? ----------------------------------------

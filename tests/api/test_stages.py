@@ -216,6 +216,7 @@ def test_supply_effects_over_http(client):
     ({"name": "valve_x", "params": {}}, "valve_x"),
     ({"name": "valve_e", "params": {"dead_time": 0.001}}, "opening_time"),
     ({"name": "leak_c", "params": {"conductance": -1.0}}, "conductance"),
+    ({"name": "leak_c", "params": {"C": 1e-9}}, "must be exactly conductance"),
 ])
 def test_bad_supply_effects_name_the_problem(client, effect, field):
     body = {"preset": "prototype", "mode": "tension", "supply_pressure": 75e3, "L": 0.07, "supply_effects": [effect]}

@@ -7,7 +7,7 @@ from scipy.integrate import solve_ivp
 
 import bifac3_model as bm
 from bifac3_model.constants import P_ATM, R_AIR, RHO_N, T_AMBIENT
-from bifac3_model.supply_effects import SUPPLY_LIBRARY, SupplyEffect, SupplySystem, supply_effects_from_dicts
+from bifac3_model.supply_effects import SUPPLY_LIBRARY, SupplyEffect, SupplySystem
 
 
 @pytest.fixture
@@ -179,9 +179,6 @@ def test_supply_effects_are_validated():
         SupplyEffect("valve_c", (-1e-3, 1e-3))
     with pytest.raises(bm.InvalidInputError, match="not a known supply effect"):
         SupplyEffect("valve_x", (0.0, 1e-3))
-    with pytest.raises(bm.InvalidInputError) as exc:
-        supply_effects_from_dicts([{"name": "leak_c", "params": {"C": 1e-9}}])
-    assert exc.value.argument == "supply_effects[0].params"
     assert {s.name for s in SUPPLY_LIBRARY.values()} >= {"valve_c", "tubing_i", "leak_e", "leak_ci", "leak_ie",
                                                          "heat_exchange", "exhaust_c", "droop_e"}
 
