@@ -31,7 +31,7 @@ from .constants import P_ATM
 from .errors import InvalidInputError, SolverError
 from .geometry import Geometry
 from .supply_effects import SupplySystem
-from .volumes import chamber_volumes_and_derivatives
+from .volumes import chamber_volumes_and_derivatives, volumes_between_samples
 
 TRBDF2_GAMMA = 2.0 - np.sqrt(2.0)
 """Fraction of the substep taken by TR-BDF2's trapezoidal stage (the L-stable choice)."""
@@ -94,13 +94,8 @@ def replay_batch(geometry: Geometry, system: SupplySystem, dead_volumes, *, t, L
     def inputs(k: int, s: float):
         """Supply (B, 3), volumes and their rates (B, 3) at t_k + s h_k (0 <= s <= 1)."""
         h = steps[:, k][:, None]
-        m0 = dV_s[:, :, k] * (velocity[:, k][:, None] * h)
-        m1 = dV_s[:, :, k + 1] * (velocity[:, k][:, None] * h)
-        s2, s3 = s * s, s * s * s
-        V = ((2 * s3 - 3 * s2 + 1) * V_s[:, :, k] + (s3 - 2 * s2 + s) * m0 + (3 * s2 - 2 * s3) * V_s[:, :, k + 1]
-             + (s3 - s2) * m1)
-        dV = ((6 * s2 - 6 * s) * (V_s[:, :, k] - V_s[:, :, k + 1]) + (3 * s2 - 4 * s + 1) * m0
-              + (3 * s2 - 2 * s) * m1) / h
+        V, dV = volumes_between_samples(V_s[:, :, k], V_s[:, :, k + 1], dV_s[:, :, k], dV_s[:, :, k + 1],
+                                        velocity[:, k][:, None] * h, s, h)
         if not delayed:
             return P_s[:, :, k] + s * (P_s[:, :, k + 1] - P_s[:, :, k]), V, dV
         when = (t[:, k] + s * steps[:, k])[:, None] - delays  # (B, 3)

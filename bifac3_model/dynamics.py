@@ -38,7 +38,7 @@ from .histories import Constant, History
 from .modes import mode_pressures
 from .supply_effects import SupplySystem
 from .validity import ValidityWarning
-from .volumes import DeadVolumes, chamber_volumes, chamber_volumes_and_derivatives
+from .volumes import DeadVolumes, chamber_volumes, chamber_volumes_and_derivatives, volumes_between_samples
 
 CHAMBERS = ("c", "i", "e")
 
@@ -604,11 +604,7 @@ def replay(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParam
         k = min(max(int(np.searchsorted(t, time_now, side="right")) - 1, first), last)
         h = t[k + 1] - t[k]
         s = (time_now - t[k]) / h
-        m0, m1 = dV_s[:, k] * (velocity[k] * h), dV_s[:, k + 1] * (velocity[k] * h)
-        s2, s3 = s * s, s * s * s
-        V = ((2 * s3 - 3 * s2 + 1) * V_s[:, k] + (s3 - 2 * s2 + s) * m0 + (3 * s2 - 2 * s3) * V_s[:, k + 1]
-             + (s3 - s2) * m1)
-        dV_dt = ((6 * s2 - 6 * s) * (V_s[:, k] - V_s[:, k + 1]) + (3 * s2 - 4 * s + 1) * m0 + (3 * s2 - 2 * s) * m1) / h
+        V, dV_dt = volumes_between_samples(V_s[:, k], V_s[:, k + 1], dV_s[:, k], dV_s[:, k + 1], velocity[k] * h, s, h)
         supply_now = P_s[:, k] + s * (P_s[:, k + 1] - P_s[:, k])
         for j in delayed:  # linear between samples, the first sample's value before t[0]
             supply_now[j] = np.interp(time_now - system.dead_times[j], t, P_s[j])

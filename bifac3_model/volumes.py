@@ -183,3 +183,15 @@ def chamber_volumes_and_derivatives(L, geometry: Geometry, dead: DeadVolumes = D
     dV_e = _volume_derivative(phi_e, g.r_e, g.L_fe, +1) - d_cyl
     volumes = np.stack([V_c + dead.c, cylinder - V_c + dead.i, V_e + dead.e])
     return volumes, np.stack([dV_c, d_cyl - dV_c, dV_e])
+
+
+def volumes_between_samples(V_0, V_1, dV_dL_0, dV_dL_1, delta_L, s, h):
+    """(V, dV/dt) at the fraction ``s`` in [0, 1] of a sample interval of ``h`` [s] over which the
+    plate distance changes linearly by ``delta_L`` [m]: the cubic Hermite interpolant of V(L(t))
+    through the exact volumes V_0, V_1 [m^3] and rates dV/dL (times delta_L) at both samples. Its
+    error is of order delta_L^4 d^4V/dL^4 / 384; at the samples it is exact. Arrays broadcast."""
+    m0, m1 = dV_dL_0 * delta_L, dV_dL_1 * delta_L
+    s2, s3 = s * s, s * s * s
+    V = (2 * s3 - 3 * s2 + 1) * V_0 + (s3 - 2 * s2 + s) * m0 + (3 * s2 - 2 * s3) * V_1 + (s3 - s2) * m1
+    dV_dt = ((6 * s2 - 6 * s) * (V_0 - V_1) + (3 * s2 - 4 * s + 1) * m0 + (3 * s2 - 2 * s) * m1) / h
+    return V, dV_dt
