@@ -67,6 +67,11 @@ class SupplyRunsFit:
     n_evaluations: int
 
 
+def replayed_length(run) -> np.ndarray:
+    """The plate distance a run is replayed with: its mean when it spans less than ISOMETRIC_SPREAD."""
+    return np.full(run.n, run.L.mean()) if np.ptp(run.L) < ISOMETRIC_SPREAD else run.L
+
+
 def pressure_noise(data: TransientDataset) -> float:
     """Noise of the pressure readings [Pa]: the median absolute second difference within runs over
     all three chambers, / (0.6745 sqrt 6) - white noise of standard deviation s has second
@@ -164,7 +169,7 @@ class _Problem:
             raise InvalidInputError("runs", f"must have the same number of samples for a joint fit; got "
                                     f"{sorted(sizes)}")
         self.t = np.stack([r.t for r in recs])
-        self.L = np.stack([np.full(r.n, r.L.mean()) if np.ptp(r.L) < ISOMETRIC_SPREAD else r.L for r in recs])
+        self.L = np.stack([replayed_length(r) for r in recs])
         self.ps = np.stack([r.p_supply for r in recs])
         self.measured = np.stack([np.vstack([r.p_c, r.p_i, r.p_e]) for r in recs])  # (R, 3, N)
         self.noise = max(pressure_noise(data), 1.0)
@@ -321,8 +326,7 @@ def _exact_residual(data, geometry, fit: SupplyRunsFit, runs, noise) -> np.ndarr
     out = []
     for run in runs:
         r = data.run(run)
-        L = np.full(r.n, r.L.mean()) if np.ptp(r.L) < ISOMETRIC_SPREAD else r.L
-        rep = replay(geometry, PROTOTYPE.identified, fit.supply, t=r.t, L=L, p_supply=r.p_supply,
+        rep = replay(geometry, PROTOTYPE.identified, fit.supply, t=r.t, L=replayed_length(r), p_supply=r.p_supply,
                      supply_effects=fit.supply_effects)
         out.append(np.vstack([rep.p_c - r.p_c, rep.p_i - r.p_i, rep.p_e - r.p_e]))
     return (np.stack(out) / noise).ravel()
