@@ -29,7 +29,7 @@ from bifac3_model.effects import LIBRARY
 from bifac3_model.modes import MODES
 
 from .schemas import GeometryIn, IdentifiedIn
-from .units import UNITS, engineering, split_unit
+from .units import ENGINEERING, UNITS, engineering, split_unit
 
 MM, KPA = UNITS["length"]["mm"], UNITS["pressure"]["kPa"]
 DEFAULT_PRESET = "prototype"
@@ -163,18 +163,13 @@ def _supply(text: str) -> tuple[str, float, float]:
     return port, kpa, time
 
 
-def geometry_si(text: str) -> dict[str, float]:
-    """``--geometry``: a JSON file or an inline JSON object -> r_e, r_i, r_c, L_fe, L_fc [m].
-
-    Keys are bare (mm) or carry a length unit of :data:`app.units.UNITS` as a suffix, the way CSV
-    headers do (``r_e_mm``, ``r_e_m``). A bare geometry whose lengths are all below 1 mm is refused:
-    it is almost certainly in metres (the API's SI export), and read as mm it would be a
-    micro-actuator.
-    """
-    option, units = "--geometry", UNITS["length"]
+def _json_option(text: str, option: str, keys: dict[str, str], example: str) -> tuple[dict, dict, str]:
+    """A JSON file or inline JSON object of ``keys`` (name -> quantity of :data:`app.units.UNITS`),
+    each bare (in the quantity's engineering unit) or with a unit suffix like a CSV header. Returns
+    the SI values, the bare values as typed, and where they came from."""
+    names = ", ".join(keys)
     if not text.strip():
-        raise CliError(option, "is empty; give a JSON file or an inline JSON object of lengths "
-                               f"({', '.join(GEOMETRY_KEYS)})")
+        raise CliError(option, f"is empty; give a JSON file or an inline JSON object of {names}")
     if text.lstrip()[0] in "{[":  # JSON, not a file name
         source, raw = "the inline JSON", text
     else:
@@ -187,36 +182,66 @@ def geometry_si(text: str) -> dict[str, float]:
         obj = json.loads(raw)
     except json.JSONDecodeError as exc:
         raise CliError(option, f"{source} is not valid JSON ({exc})") from None
-    example = '{"r_e": 65.8, "r_i": 60.1, "r_c": 50.1, "L_fe": 85.6, "L_fc": 85.6} (mm)'
     if not isinstance(obj, dict):
         kind = {list: "an array", str: "a string", bool: "a boolean", type(None): "null"}.get(type(obj), "a number")
-        raise CliError(option, f"must be a JSON object of lengths ({', '.join(GEOMETRY_KEYS)}), e.g. {example}; "
-                               f"{source} is {kind}")
+        raise CliError(option, f"must be a JSON object of {names}, e.g. {example}; {source} is {kind}")
     values: dict[str, float] = {}
     bare: dict[str, float] = {}
     for key, value in obj.items():
-        split = split_unit(key, GEOMETRY_KEYS)
+        split = split_unit(key, keys)
         if split is None:
-            raise CliError(f"{option} {key}", f"unknown key; the keys are {', '.join(GEOMETRY_KEYS)}, bare (mm) "
-                                              f"or with a unit suffix ({', '.join('r_e_' + u for u in units)})")
+            first = next(iter(keys))
+            raise CliError(f"{option} {key}", f"unknown key; the keys are {names}, bare (in "
+                                              + ", ".join(f"{n} {_default_unit(q)}" for n, q in keys.items())
+                                              + f") or with a unit suffix (like {first}_"
+                                              f"{next(iter(UNITS[keys[first]]))})")
         name, unit = split
+        units = UNITS[keys[name]]
         if unit is not None and unit not in units:
-            raise CliError(f"{option} {key}", f"unknown unit {unit!r} for a length; use one of {', '.join(units)}")
+            raise CliError(f"{option} {key}", f"unknown unit {unit!r} for {name}; use one of {', '.join(units)}")
         if name in values:
             raise CliError(f"{option} {key}", f"{name} is given twice")
         if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
             raise CliError(f"{option} {key}", f"{json.dumps(value)} is not a number")
-        values[name] = value * units[unit or "mm"]
+        values[name] = value * units[unit or _default_unit(keys[name])]
         if unit is None:
             bare[name] = value
-    missing = [k for k in GEOMETRY_KEYS if k not in values]
+    missing = [k for k in keys if k not in values]
     if missing:
-        raise CliError(option, f"{source} lacks {', '.join(missing)} (give all of {', '.join(GEOMETRY_KEYS)})")
+        raise CliError(option, f"{source} lacks {', '.join(missing)} (give all of {names})")
+    return values, bare, source
+
+
+def _default_unit(quantity: str) -> str:
+    """The engineering unit of a quantity (what a bare value is in)."""
+    return next(u for q, u in ENGINEERING.values() if q == quantity)
+
+
+def geometry_si(text: str) -> dict[str, float]:
+    """``--geometry``: a JSON file or an inline JSON object -> r_e, r_i, r_c, L_fe, L_fc [m].
+
+    Keys are bare (mm) or carry a length unit of :data:`app.units.UNITS` as a suffix, the way CSV
+    headers do (``r_e_mm``, ``r_e_m``). A bare geometry whose lengths are all below 1 mm is refused:
+    it is almost certainly in metres (the API's SI export), and read as mm it would be a
+    micro-actuator.
+    """
+    example = '{"r_e": 65.8, "r_i": 60.1, "r_c": 50.1, "L_fe": 85.6, "L_fc": 85.6} (mm)'
+    values, bare, _ = _json_option(text, "--geometry", dict.fromkeys(GEOMETRY_KEYS, "length"), example)
     if bare and all(abs(v) < 1 for v in bare.values()):
-        raise CliError(option, ", ".join(f"{k} = {v:g}" for k, v in bare.items())
+        raise CliError("--geometry", ", ".join(f"{k} = {v:g}" for k, v in bare.items())
                        + ": every bare length is below 1 mm, so these look like metres (bare keys are mm); "
                        + "give mm, or metres with the _m suffix (" + ", ".join(k + "_m" for k in bare) + ")")
     return values
+
+
+IDENTIFIED_QUANTITIES = {"k": "stiffness", "c_m": "length", "c_e": "angle", "c_c": "angle"}
+
+
+def identified_si(text: str) -> dict[str, float]:
+    """``--identified``: a JSON file or inline JSON object -> k [N/m], c_m [m], c_e, c_c [rad];
+    bare keys in N/mm, mm and degrees, or with a unit suffix (``k_N/m``, ``c_e_rad``)."""
+    example = '{"k": 7.06, "c_m": 8.6, "c_e": -2.4, "c_c": 3.1} (N/mm, mm, deg)'
+    return _json_option(text, "--identified", IDENTIFIED_QUANTITIES, example)[0]
 
 
 def _preset(args) -> str:
@@ -476,6 +501,97 @@ def _loop(args) -> int:
         unit = IDENTIFIED_SI_UNITS[n]
         lines.append(f"moved {n}: {_estimate(m['baseline'], m['baseline_stderr'], unit, with_unit=False)} -> "
                      f"{_estimate(m['final'], m['final_stderr'], unit)}")
+    for name, why in d["rejected"].items():
+        lines.append(f"rejected {name}: {why}")
+    return _emit(args, d, "\n".join(lines))
+
+
+SUPPLY_SHOWN = {"s": ("ms", 1e-3)}
+"""Supply-side quantities shown in other units than ENGINEERING's (valve times in ms)."""
+
+
+def _supply_value(value: float, si_unit: str, stderr: float | None = None) -> str:
+    unit, factor = SUPPLY_SHOWN.get(si_unit) or engineering(si_unit)
+    shown = "" if unit == "-" else f" {unit}"
+    if stderr is None:
+        return f"{value / factor:.4g}{shown}"
+    return f"{value / factor:.4g} +- {stderr / factor:.2g}{shown}"
+
+
+def _supply_param_unit(name: str) -> str:
+    """SI unit of a supply-loop parameter name (``conductance_c``, ``leak_c.conductance``...)."""
+    from bifac3_model.supply_effects import SUPPLY_LIBRARY
+
+    if "." in name:
+        effect, param = name.split(".", 1)
+        spec = SUPPLY_LIBRARY[effect]
+        return spec.units[spec.params.index(param)]
+    return "m^3/(s Pa)" if name.startswith("conductance") else "m^3" if name.startswith("dead_volume") else "-"
+
+
+def _supply_loop(args) -> int:
+    from bifac3_model.supply_loop import run_supply_loop
+
+    from .csv_import import CsvError, parse_csv
+    from .report import supply_report_dict
+
+    g = _geometry(args).build()
+    preset = bm.PRESETS[_preset(args)]
+    identified = bm.IdentifiedParameters(**identified_si(args.identified)) if args.identified else preset.identified
+    if args.identified is None:
+        _note(args, f"the forces use the {_preset(args)!r} preset's identified parameters (--identified)")
+    try:
+        data = parse_csv(Path(args.data).read_bytes())
+    except OSError as exc:
+        raise CliError(f"DATA {args.data}", f"cannot read it: {exc.strerror or exc}") from None
+    except CsvError as exc:
+        raise CliError(f"DATA {args.data}", str(exc)) from None
+    if not isinstance(data, bm.TransientDataset):
+        raise CliError(f"DATA {args.data}", "is a static campaign; the supply loop needs recorded transients (CSV "
+                                            "header run,t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N,ps_c_kPa,ps_i_kPa,"
+                                            "ps_e_kPa)")
+    from bifac3_model.supply_effects import SUPPLY_LIBRARY
+
+    unknown = [c for c in args.candidate or () if c not in SUPPLY_LIBRARY]
+    if unknown:
+        raise CliError("--candidate", f"unknown supply effects {unknown}; known: {', '.join(SUPPLY_LIBRARY)}")
+    last = [-1.0]
+
+    def progress(fraction, message):
+        if args.progress and fraction - last[0] >= 0.05:
+            last[0] = fraction
+            print(f"[{fraction:4.0%}] {message}", file=sys.stderr)
+
+    rep = _on_data(args.data, run_supply_loop, data, g, preset.supply, identified, heldout_runs=args.heldout_run,
+                   candidates=args.candidate, progress=progress)
+    d = supply_report_dict(rep, figures=bool(args.figures))
+    if args.figures:
+        import plotly.io as pio
+
+        from .plots import supply_loop_figures
+
+        try:
+            Path(args.figures).write_text("".join(pio.to_html(f, full_html=i == 0, include_plotlyjs=(i == 0))
+                                                  for i, f in enumerate(supply_loop_figures(rep).values())))
+        except OSError as exc:
+            raise CliError("--figures", f"cannot write {args.figures!r}: {exc.strerror or exc}") from None
+        d.pop("figures", None)
+    h = d["heldout"]
+    lines = [d["conclusion"], "",
+             f"held-out runs {', '.join(map(str, h['runs']))}: RMS pressure error {h['before_rmse'] / KPA:.3g} -> "
+             f"{h['after_rmse'] / KPA:.3g} kPa (noise {h['noise'] / KPA:.3g} kPa); RMS force error "
+             f"{h['force_before_rmse']:.3g} -> {h['force_after_rmse']:.3g} N", ""]
+    for label, part in (("baseline", d["baseline"]), ("final", d["final"])):
+        lines.append(f"{label}: " + ", ".join(
+            f"{n} = {_supply_value(v, _supply_param_unit(n), part['stderr'][n])}" for n, v in part["params"].items()
+            if "." not in n))
+    for e in d["effects"]:
+        units = dict(zip(SUPPLY_LIBRARY[e["name"]].params, SUPPLY_LIBRARY[e["name"]].units, strict=True))
+        lines.append(f"added {e['name']}: " + ", ".join(f"{p} = {_supply_value(v, units[p], e['stderr'][p])}"
+                                                         for p, v in e["params"].items())
+                     + f" (score p = {e['evidence']['p_value']:.2g})")
+    if d["correction"]:
+        lines.append(f"added a {d['correction']['label']}")
     for name, why in d["rejected"].items():
         lines.append(f"rejected {name}: {why}")
     return _emit(args, d, "\n".join(lines))
@@ -828,6 +944,21 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--heldout", metavar="FILE", help="a separate held-out campaign (CSV); default: every "
                                                              "4th pair of sweeps of DATA is held out")
             p.add_argument("--html", help="also write the readable report to this file")
+
+    p = command("supply-loop", _supply_loop, "the supply loop on recorded transients: fit the ports, find the "
+                                             "supply effects the records show (valves, tubes, leaks...)")
+    p.add_argument("data", metavar="DATA", help="CSV of recorded runs, header like run,t_s,L_mm,p_c_kPa,p_i_kPa,"
+                                                "p_e_kPa,F_N,ps_c_kPa,ps_i_kPa,ps_e_kPa (other units by suffix)")
+    actuator(p)
+    p.add_argument("--identified", metavar="FILE|JSON", help="the identified parameters for the forces: a JSON file "
+                                                            "or inline object of k [N/mm], c_m [mm], c_e, c_c [deg] "
+                                                            "(unit suffixes as --geometry); default: the preset's")
+    p.add_argument("--heldout-run", type=_integer(0), action="append", metavar="RUN",
+                   help="a run id held out of the fits, repeatable (default: every 4th run)")
+    p.add_argument("--candidate", action="append", metavar="EFFECT",
+                   help="restrict the candidate supply effects, repeatable (default: all the runs can show)")
+    p.add_argument("--figures", metavar="FILE", help="also write the figures (measured vs model per run) as HTML")
+    p.add_argument("--progress", action="store_true", help="report progress on standard error")
 
     noise = bm.Noise()
     p = command("synth", _synth, "write a synthetic test-bench campaign (CSV, canonical header) to try the "

@@ -15,7 +15,8 @@ from fastapi.staticfiles import StaticFiles
 from . import api_docs
 from .errors import COMMON_RESPONSES, install_error_handlers
 from .limits import BodyLimit
-from .routers import data, designs, detailed, forces, identified, presets, rapid, supply
+from .jobs import JobRunner
+from .routers import data, designs, detailed, forces, identified, jobs, presets, rapid, supply
 from .settings import Settings, get_settings
 from .store import Store
 
@@ -49,10 +50,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or get_settings()
 
     store = Store(settings.database)
+    runner = JobRunner(store, settings.max_jobs, settings.max_queued_jobs)
 
     @asynccontextmanager
     async def lifespan(_application: FastAPI):
         yield
+        runner.shutdown()
         store.close()
 
     application = FastAPI(
@@ -66,6 +69,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         lifespan=lifespan,
     )
     application.state.store = store
+    application.state.jobs = runner
     install_error_handlers(application, SECURITY_HEADERS)
     application.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
     if settings.cors_origins:
@@ -76,7 +80,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def health() -> dict[str, str]:
         return {"status": "ok"}
 
-    for module in (forces, rapid, detailed, identified, presets, designs, data, supply):
+    for module in (forces, rapid, detailed, identified, presets, designs, data, supply, jobs):
         application.include_router(module.router, responses=COMMON_RESPONSES)
 
     application.include_router(api_docs.router)

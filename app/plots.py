@@ -92,3 +92,67 @@ def diagnostics_figure(rep: LoopReport) -> go.Figure:
 def loop_figures(rep: LoopReport) -> dict[str, go.Figure]:
     return {"measured_vs_model": measured_vs_model(rep), "residuals": residuals_before_after(rep),
             "residual_structure": residual_structure(rep), "diagnostics": diagnostics_figure(rep)}
+
+
+# --- the supply loop ------------------------------------------------------------------------
+
+CHAMBER_COLOURS = {"c": "#d62728", "i": "#1f77b4", "e": "#2ca02c"}
+CHAMBER_NAMES = {"c": "central", "i": "intermediate", "e": "external"}
+MAX_PLOTTED_SAMPLES = 600
+"""Samples per run drawn in the transient overlays (longer runs are thinned evenly)."""
+
+
+def _run_label(p) -> str:
+    return f"run {p.run}" + (" (held out)" if p.heldout else "")
+
+
+def supply_transients(rep) -> go.Figure:
+    """Measured vs model chamber pressures of every run, one run shown at a time (a menu picks it)."""
+    fig = go.Figure()
+    per_run = 9
+    for j, p in enumerate(rep.predictions):
+        step = max(1, -(-p.t.size // MAX_PLOTTED_SAMPLES))
+        t_ms = p.t[::step] * 1e3
+        for k, port in enumerate("cie"):
+            colour, name = CHAMBER_COLOURS[port], f"p_{port} ({CHAMBER_NAMES[port]})"
+            fig.add_scatter(x=t_ms, y=p.measured[k, ::step] / 1e3, mode="markers", name=f"{name}, measured",
+                            marker={"color": colour, "size": 3, "symbol": ["circle", "square", "diamond"][k]},
+                            visible=j == 0, legendgroup=port)
+            fig.add_scatter(x=t_ms, y=p.baseline[k, ::step] / 1e3, mode="lines", name=f"{name}, baseline model",
+                            line={"color": colour, "dash": "dot", "width": 1.5}, visible=j == 0, legendgroup=port)
+            fig.add_scatter(x=t_ms, y=p.final[k, ::step] / 1e3, mode="lines", name=f"{name}, final model",
+                            line={"color": colour, "width": 2}, visible=j == 0, legendgroup=port)
+    n = len(rep.predictions)
+    buttons = [{"label": _run_label(p), "method": "update",
+                "args": [{"visible": [i // per_run == j for i in range(per_run * n)]},
+                         {"title": f"Chamber pressures, {_run_label(p)}: measured (markers), baseline (dotted), "
+                                   "final model (solid)"}]} for j, p in enumerate(rep.predictions)]
+    fig.update_layout(updatemenus=[{"buttons": buttons, "direction": "down", "x": 0.0, "xanchor": "left", "y": 1.12,
+                                    "yanchor": "bottom", "showactive": True}])
+    fig.update_xaxes(title="time [ms]")
+    fig.update_yaxes(title="gauge pressure [kPa]")
+    first = _run_label(rep.predictions[0]) if rep.predictions else ""
+    _layout(fig, f"Chamber pressures, {first}: measured (markers), baseline (dotted), final model (solid)")
+    fig.update_layout(margin={"t": 110})
+    return fig
+
+
+def supply_run_errors(rep) -> go.Figure:
+    """RMS chamber-pressure error of every run, baseline and final; held-out runs hatched."""
+    labels = [_run_label(p) for p in rep.predictions]
+
+    def rms(p, which):
+        return float(np.sqrt(np.mean((getattr(p, which) - p.measured) ** 2))) / 1e3
+
+    fig = go.Figure()
+    fig.add_bar(x=labels, y=[rms(p, "baseline") for p in rep.predictions], name="baseline model",
+                marker={"color": "#ff7f0e", "pattern": {"shape": ["/" if p.heldout else "" for p in rep.predictions]}})
+    fig.add_bar(x=labels, y=[rms(p, "final") for p in rep.predictions], name="final model",
+                marker={"color": "#1f77b4", "pattern": {"shape": ["/" if p.heldout else "" for p in rep.predictions]}})
+    fig.add_hline(y=rep.noise / 1e3, line_dash="dash", annotation_text="pressure noise")
+    fig.update_yaxes(title="RMS pressure error [kPa]")
+    return _layout(fig, "RMS chamber-pressure error per run (hatched: held out)")
+
+
+def supply_loop_figures(rep) -> dict[str, go.Figure]:
+    return {"transients": supply_transients(rep), "run_errors": supply_run_errors(rep)}

@@ -11,7 +11,7 @@ import plotly.io as pio
 
 from bifac3_model.identification import BASE, LoopReport
 
-from .plots import loop_figures
+from .plots import loop_figures, supply_loop_figures
 
 
 def _finite(x):
@@ -127,3 +127,58 @@ def report_html(rep: LoopReport) -> str:
 <h2>Warnings</h2><ul>{''.join(f'<li>{html.escape(w)}</li>' for w in d['final']['warnings']) or '<li>none</li>'}</ul>
 <h2>Plots</h2>{plots}
 </body></html>"""
+
+
+# --- the supply loop ------------------------------------------------------------------------
+
+
+def _supply_fit_part(f) -> dict:
+    return {"params": {n: float(v) for n, v in zip(f.names, f.values, strict=True)},
+            "stderr": {n: _finite(float(v)) for n, v in zip(f.names, f.stderr, strict=True)}, "rmse": f.rmse}
+
+
+def supply_model_dict(fit) -> dict:
+    """The supply side a loop found, ready for the `supply` and `supply_effects` of /identified/*."""
+    return {"supply": fit.supply.as_dict(), "supply_effects": [e.as_dict() for e in fit.supply_effects]}
+
+
+def supply_report_dict(rep, *, figures: bool = True) -> dict:
+    """A SupplyLoopReport as JSON (the schema SupplyLoopOut)."""
+    se = rep.stderr()
+    effects = []
+    for e in rep.final.supply_effects:
+        if e.name not in rep.effects:
+            continue
+        ev = rep.evidence[e.name]
+        effects.append({"name": e.name, "params": e.params,
+                        "stderr": {q: _finite(float(se[f"{e.name}.{q}"])) for q in e.params},
+                        "evidence": {"score": ev["score"], "p_value": ev["p_value"],
+                                     "heldout_rmse": ev["heldout_rmse"], "equivalent": list(ev["equivalent"])}})
+    correction = None
+    if rep.correction is not None:
+        c = rep.correction
+        correction = {"label": c.label, "terms": list(c.terms),
+                      "coefficients": {port: [float(v) for v in c.coefficients[k]] for k, port in
+                                       enumerate(("p_c", "p_i", "p_e"))},
+                      "heldout_before_rmse": c.heldout_before, "heldout_after_rmse": c.heldout_after}
+    runs = [{"run": p.run, "heldout": p.heldout,
+             "baseline_rmse": float(np.sqrt(np.mean((p.baseline - p.measured) ** 2))),
+             "final_rmse": float(np.sqrt(np.mean((p.final - p.measured) ** 2)))} for p in rep.predictions]
+    out = {
+        "baseline": _supply_fit_part(rep.baseline),
+        "final": _supply_fit_part(rep.final),
+        "heldout": {"before_rmse": rep.heldout_before, "after_rmse": rep.heldout_after, "noise": rep.noise,
+                    "force_before_rmse": rep.force_before, "force_after_rmse": rep.force_after,
+                    "runs": list(rep.heldout_runs)},
+        "train_runs": list(rep.train_runs),
+        "effects": effects,
+        "rejected": dict(rep.rejected),
+        "correction": correction,
+        "rounds": [{n: {"score": s, "p_value": p} for n, (s, p) in r.items()} for r in rep.rounds],
+        "conclusion": rep.conclusion,
+        "model": supply_model_dict(rep.final),
+        "runs": runs,
+    }
+    if figures:
+        out["figures"] = {k: json.loads(pio.to_json(f)) for k, f in supply_loop_figures(rep).items()}
+    return json.loads(json.dumps(out, default=_finite, allow_nan=True).replace("NaN", "null"))

@@ -21,6 +21,10 @@ class Settings(BaseSettings):
     """Largest request body [bytes]; larger ones get 413."""
     max_heavy_requests: int = 2
     """Fits, loops and simulations running at once per worker; more get 503 with Retry-After."""
+    max_jobs: int = 1
+    """Jobs (POST /api/v1/jobs/...) running at once per worker; the others wait in its queue."""
+    max_queued_jobs: int = 4
+    """Jobs queued or running per worker; more get 503 with Retry-After."""
 
 
 @lru_cache

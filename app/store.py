@@ -65,6 +65,25 @@ datasets = Table(
     Column("summary", Text, nullable=True),
 )
 
+jobs = Table(
+    "jobs",
+    metadata,
+    Column("id", String(36), primary_key=True),
+    Column("kind", String(40), nullable=False),
+    Column("status", String(20), nullable=False),
+    Column("fraction", Text, nullable=False, server_default="0"),
+    Column("message", Text, nullable=False, server_default=""),
+    Column("result", Text, nullable=True),
+    Column("error", Text, nullable=True),
+    Column("cancel", Integer, nullable=False, server_default="0"),
+    Column("created_at", String(40), nullable=False),
+    Column("updated_at", String(40), nullable=False),
+    Column("heartbeat", Text, nullable=False, server_default="0"),
+)
+"""Long work (loops) run in the background: status, progress, result or error, and a cancel flag
+that the running job reads. Any worker can answer for any job: the state is here, not in memory."""
+
+
 ADDED_COLUMNS = {"datasets": {"kind": "VARCHAR(20) NOT NULL DEFAULT 'static'", "summary": "TEXT"}}
 """Columns added to a table after it was first released, with their SQL type and default, added to a
 database made earlier when it is opened. ``summary`` is then NULL: the caller computes it again."""
@@ -74,6 +93,9 @@ class NotFound(LookupError):
     def __init__(self, key: str, what: str = "design"):
         self.what = what
         super().__init__(key)
+
+
+JOB_FIELDS = ("status", "fraction", "message", "result", "error", "cancel", "heartbeat")
 
 
 class NoDatabase(LookupError):
@@ -318,3 +340,63 @@ class Store:
         with self.engine.begin() as conn:
             if conn.execute(sql_delete(datasets).where(datasets.c.id == dataset_id)).rowcount != 1:
                 raise NotFound(dataset_id, "dataset")
+
+    # --- jobs ----------------------------------------------------------------------------------
+
+    def create_job(self, kind: str) -> dict:
+        now = _now()
+        row = {"id": str(uuid.uuid4()), "kind": kind, "status": "queued", "fraction": "0", "message": "queued",
+               "result": None, "error": None, "cancel": 0, "created_at": now, "updated_at": now,
+               "heartbeat": repr(time.time())}
+        with self.engine.begin() as conn:
+            conn.execute(insert(jobs).values(**row))
+        return self._job_row(row)
+
+    def update_job(self, job_id: str, *, only_if_active: bool = False, **fields) -> bool:
+        """Set ``fields`` (of JOB_FIELDS; result and error as JSON-able objects); with
+        ``only_if_active``, only while the job is queued or running. True if a row changed."""
+        unknown = set(fields) - set(JOB_FIELDS)
+        if unknown:
+            raise ValueError(f"unknown job fields {sorted(unknown)}")
+        values = {k: (json.dumps(v, allow_nan=False) if k in ("result", "error") and v is not None else v)
+                  for k, v in fields.items()}
+        if "fraction" in values:
+            values["fraction"] = repr(float(values["fraction"]))
+        values["updated_at"] = _now()
+        values["heartbeat"] = repr(time.time())
+        stmt = update(jobs).where(jobs.c.id == job_id)
+        if only_if_active:
+            stmt = stmt.where(jobs.c.status.in_(("queued", "running")))
+        with self.engine.begin() as conn:
+            return conn.execute(stmt.values(**values)).rowcount == 1
+
+    def get_job(self, job_id: str, with_result: bool = True) -> dict:
+        cols = list(jobs.c) if with_result else [c for c in jobs.c if c.name != "result"]
+        with self.engine.connect() as conn:
+            row = conn.execute(select(*cols).where(jobs.c.id == job_id)).first()
+        if row is None:
+            raise NotFound(job_id, "job")
+        return self._job_row(dict(row._mapping))
+
+    def list_jobs(self) -> list[dict]:
+        """Every job without its result, newest first."""
+        cols = [c for c in jobs.c if c.name != "result"]
+        with self.engine.connect() as conn:
+            rows = conn.execute(select(*cols).order_by(jobs.c.created_at.desc())).all()
+        return [self._job_row(dict(r._mapping)) for r in rows]
+
+    def delete_job(self, job_id: str) -> None:
+        with self.engine.begin() as conn:
+            if conn.execute(sql_delete(jobs).where(jobs.c.id == job_id)).rowcount != 1:
+                raise NotFound(job_id, "job")
+
+    @staticmethod
+    def _job_row(d: dict) -> dict:
+        d = dict(d)
+        for k in ("result", "error"):
+            if isinstance(d.get(k), str):
+                d[k] = json.loads(d[k])
+        d["fraction"] = float(d["fraction"])
+        d["heartbeat"] = float(d["heartbeat"])
+        d["cancel"] = bool(d["cancel"])
+        return d

@@ -21,6 +21,7 @@ UNITS: dict[str, dict[str, float]] = {
     "pressure_stiffness": {"N/(m Pa)": 1.0, "N/(mm kPa)": 1.0},
     "volume": {"m^3": 1.0, "cm^3": 1e-6},
     "conductance": {"m^3/(s Pa)": 1.0, "dm^3/(s bar)": 1e-8},
+    "flow_resistance": {"Pa s/kg": 1.0, "kPa s/g": 1e6},
     "mass": {"kg": 1.0},
     "damping": {"N s/m": 1.0},
     "ratio": {"-": 1.0},
@@ -37,6 +38,9 @@ ENGINEERING: dict[str, tuple[str, str]] = {
     "N/m^3": ("cubic_stiffness", "N/mm^3"),
     "N/(m Pa)": ("pressure_stiffness", "N/(mm kPa)"),
     "kg": ("mass", "kg"),
+    "m^3": ("volume", "cm^3"),
+    "m^3/(s Pa)": ("conductance", "dm^3/(s bar)"),
+    "Pa s/kg": ("flow_resistance", "kPa s/g"),
     "N s/m": ("damping", "N s/m"),
     "-": ("ratio", "-"),
 }

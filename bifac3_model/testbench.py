@@ -102,10 +102,13 @@ class Transient:
 def synthetic_transient(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParameters, *,
                         mode: str, supply_pressure: float, L: float, valve_time: float = 0.010,
                         ramp_time: float = 0.002, duration: float = 0.3, sample_rate: float = 1000.0,
-                        noise: Noise = Noise(), seed: int = 0, supply_effects=()) -> Transient:
+                        noise: Noise = Noise(), seed: int = 0, supply_effects=(),
+                        release_time: float | None = None) -> Transient:
     """An isometric step test recorded at ``sample_rate`` [Hz]: the valves of ``mode``'s ports open
     at ``valve_time`` [s] and the supply pressure upstream of them rises linearly to
-    ``supply_pressure`` [Pa gauge] in ``ramp_time`` [s]; the plate is held at ``L`` [m].
+    ``supply_pressure`` [Pa gauge] in ``ramp_time`` [s]; the plate is held at ``L`` [m]. With a
+    ``release_time`` [s] the valves switch back to exhaust then: the pressure upstream of them falls
+    to ambient in ``ramp_time`` and the chambers empty through their ports.
 
     The truth follows the replay's input convention (:func:`~bifac3_model.dynamics.replay`): the
     recorded supply pressures are linear between samples, so the ramp's start and end are put on
@@ -119,12 +122,19 @@ def synthetic_transient(geometry: Geometry, params: IdentifiedParameters, supply
     for name, value in (("ramp_time", ramp_time), ("valve_time", valve_time)):
         if not value >= 0:
             raise InvalidInputError(name, f"must be >= 0 s; got {value!r}")
+    if release_time is not None and not valve_time + ramp_time < release_time < duration:
+        raise InvalidInputError("release_time", f"must fall after the supply has risen ({valve_time + ramp_time:g} s) "
+                                f"and before the end ({duration:g} s); got {release_time!r}")
     rng = np.random.default_rng(seed)
     dt = 1.0 / sample_rate
     t = np.arange(int(round(duration * sample_rate)) + 1) * dt
     start = round(valve_time / dt) * dt
     end = start + max(round(ramp_time / dt), 1) * dt
-    level = np.interp(t, [start, end], [0.0, supply_pressure])
+    if release_time is None:
+        level = np.interp(t, [start, end], [0.0, supply_pressure])
+    else:
+        fall = max(round(release_time / dt) * dt, end + dt)
+        level = np.interp(t, [start, end, fall, fall + (end - start)], [0.0, supply_pressure, supply_pressure, 0.0])
     ports = np.array(mode_pressures(mode, 1.0))  # 1 where the mode supplies the port
     p_supply = np.outer(ports, level)
     Ls = np.full(t.size, float(L))

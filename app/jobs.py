@@ -1,0 +1,123 @@
+"""Long work as jobs: started by one request, followed and cancelled by others.
+
+A job's state lives in the store (:data:`app.store.jobs`), so any worker answers for any job. Each
+worker runs its own jobs in a small thread pool (``max_jobs`` at once, ``max_queued_jobs`` waiting;
+more are refused with 503). The work gets a ``progress(fraction, message)`` callable: it records
+the progress (at most every PROGRESS_INTERVAL) and raises :class:`JobCancelled` once the job's
+cancel flag is set (``DELETE /api/v1/jobs/{id}``) or the worker is shutting down, so a cancelled
+job stops at its next progress report instead of running on after its client left.
+
+States: queued -> running -> done | failed | cancelled; a running job whose worker stopped
+answering for STALE_AFTER seconds is reported ``interrupted``.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+import traceback
+from concurrent.futures import ThreadPoolExecutor
+
+import bifac3_model as bm
+
+from .store import Store
+
+PROGRESS_INTERVAL = 0.5
+"""Seconds between two writes of a job's progress (and two reads of its cancel flag)."""
+STALE_AFTER = 120.0
+"""A running job not heard of for this long [s] has lost its worker."""
+ACTIVE = ("queued", "running")
+
+
+class JobCancelled(Exception):
+    """Raised inside a job's work by its progress callable when the job is to stop."""
+
+
+class Busy(Exception):
+    """Too many jobs queued in this worker."""
+
+
+class JobRunner:
+    def __init__(self, store: Store, max_jobs: int = 1, max_queued: int = 4):
+        self.store = store
+        self.max_queued = max_queued
+        self._pool = ThreadPoolExecutor(max_workers=max_jobs, thread_name_prefix="bifac3-job")
+        self._stopping = threading.Event()
+        self._lock = threading.Lock()
+        self._pending: set[str] = set()
+
+    def submit(self, kind: str, work) -> dict:
+        """Start ``work(progress) -> result dict`` as a job of ``kind``; its row, status queued."""
+        with self._lock:
+            if len(self._pending) >= self.max_queued:
+                raise Busy(f"{len(self._pending)} jobs are already queued or running in this worker")
+            row = self.store.create_job(kind)
+            self._pending.add(row["id"])
+        self._pool.submit(self._run, row["id"], work)
+        return row
+
+    def _run(self, job_id: str, work) -> None:
+        try:
+            if (self._stopping.is_set() or self.store.get_job(job_id, with_result=False)["cancel"]
+                    or not self.store.update_job(job_id, only_if_active=True, status="running", message="started")):
+                self.store.update_job(job_id, only_if_active=True, status="cancelled", message="cancelled before "
+                                      "it started")
+                return
+            last = [0.0]
+
+            def progress(fraction: float, message: str) -> None:
+                if self._stopping.is_set():
+                    raise JobCancelled("the server is shutting down")
+                now = time.monotonic()
+                if now - last[0] < PROGRESS_INTERVAL:
+                    return
+                last[0] = now
+                if self.store.get_job(job_id, with_result=False)["cancel"]:
+                    raise JobCancelled("cancelled by request")
+                self.store.update_job(job_id, only_if_active=True, fraction=min(max(fraction, 0.0), 1.0),
+                                      message=message)
+
+            try:
+                result = work(progress)
+            except JobCancelled as exc:
+                self.store.update_job(job_id, status="cancelled", message=str(exc))
+            except bm.InvalidInputError as exc:
+                self.store.update_job(job_id, status="failed", message="invalid input",
+                                      error={"loc": ["body", exc.argument], "msg": str(exc), "type": "value_error"})
+            except bm.SolverError as exc:
+                self.store.update_job(job_id, status="failed", message="the solver failed",
+                                      error={"loc": [], "msg": str(exc), "type": "solver_error"})
+            except Exception as exc:  # noqa: BLE001 - a job's failure is reported in the job, never lost
+                traceback.print_exc()
+                self.store.update_job(job_id, status="failed", message="internal error",
+                                      error={"loc": [], "msg": f"internal error ({type(exc).__name__})",
+                                             "type": "internal_error"})
+            else:
+                self.store.update_job(job_id, status="done", fraction=1.0, message="done", result=result)
+        finally:
+            with self._lock:
+                self._pending.discard(job_id)
+
+    def cancel(self, job_id: str) -> dict:
+        """Ask an active job to stop; its row."""
+        self.store.update_job(job_id, only_if_active=True, cancel=1, message="cancelling")
+        return self.store.get_job(job_id, with_result=False)
+
+    def shutdown(self) -> None:
+        """Stop: running jobs end at their next progress report, queued ones never start."""
+        self._stopping.set()
+        with self._lock:
+            pending = list(self._pending)
+        for job_id in pending:
+            self.store.update_job(job_id, only_if_active=True, cancel=1, message="the server is shutting down")
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        for job_id in pending:  # those cancelled before they ran
+            self.store.update_job(job_id, only_if_active=True, status="cancelled",
+                                  message="the server stopped before it ran")
+
+
+def public_status(row: dict) -> str:
+    """The status to show: a running job whose worker has gone silent is ``interrupted``."""
+    if row["status"] in ACTIVE and time.time() - row["heartbeat"] > STALE_AFTER:
+        return "interrupted"
+    return row["status"]
