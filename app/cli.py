@@ -579,7 +579,7 @@ def _supply_loop(args) -> int:
     h = d["heldout"]
     lines = [d["conclusion"], "",
              f"held-out runs {', '.join(map(str, h['runs']))}: RMS pressure error {h['before_rmse'] / KPA:.3g} -> "
-             f"{h['after_rmse'] / KPA:.3g} kPa (noise {h['noise'] / KPA:.3g} kPa); RMS force error "
+             f"{h['after_rmse'] / KPA:.3g} kPa (noise floor {h['noise_floor'] / KPA:.3g} kPa); RMS force error "
              f"{h['force_before_rmse']:.3g} -> {h['force_after_rmse']:.3g} N", ""]
     for label, part in (("baseline", d["baseline"]), ("final", d["final"])):
         lines.append(f"{label}: " + ", ".join(
@@ -589,7 +589,7 @@ def _supply_loop(args) -> int:
         units = dict(zip(SUPPLY_LIBRARY[e["name"]].params, SUPPLY_LIBRARY[e["name"]].units, strict=True))
         lines.append(f"added {e['name']}: " + ", ".join(f"{p} = {_supply_value(v, units[p], e['stderr'][p])}"
                                                          for p, v in e["params"].items())
-                     + f" (score p = {e['evidence']['p_value']:.2g})")
+                     + f" (likelihood-ratio p = {e['evidence']['p_value']:.2g})")
     if d["correction"]:
         lines.append(f"added a {d['correction']['label']}")
     for name, why in d["rejected"].items():

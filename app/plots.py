@@ -149,7 +149,7 @@ def supply_run_errors(rep) -> go.Figure:
                 marker={"color": "#ff7f0e", "pattern": {"shape": ["/" if p.heldout else "" for p in rep.predictions]}})
     fig.add_bar(x=labels, y=[rms(p, "final") for p in rep.predictions], name="final model",
                 marker={"color": "#1f77b4", "pattern": {"shape": ["/" if p.heldout else "" for p in rep.predictions]}})
-    fig.add_hline(y=rep.noise / 1e3, line_dash="dash", annotation_text="pressure noise")
+    fig.add_hline(y=rep.noise_floor / 1e3, line_dash="dash", annotation_text="noise floor")
     fig.update_yaxes(title="RMS pressure error [kPa]")
     return _layout(fig, "RMS chamber-pressure error per run (hatched: held out)")
 

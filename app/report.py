@@ -152,7 +152,7 @@ def supply_report_dict(rep, *, figures: bool = True) -> dict:
         ev = rep.evidence[e.name]
         effects.append({"name": e.name, "params": e.params,
                         "stderr": {q: _finite(float(se[f"{e.name}.{q}"])) for q in e.params},
-                        "evidence": {"score": ev["score"], "p_value": ev["p_value"],
+                        "evidence": {"statistic": ev["statistic"], "p_value": ev["p_value"],
                                      "heldout_rmse": ev["heldout_rmse"], "equivalent": list(ev["equivalent"])}})
     correction = None
     if rep.correction is not None:
@@ -168,13 +168,14 @@ def supply_report_dict(rep, *, figures: bool = True) -> dict:
         "baseline": _supply_fit_part(rep.baseline),
         "final": _supply_fit_part(rep.final),
         "heldout": {"before_rmse": rep.heldout_before, "after_rmse": rep.heldout_after, "noise": rep.noise,
+                    "noise_floor": rep.noise_floor,
                     "force_before_rmse": rep.force_before, "force_after_rmse": rep.force_after,
                     "runs": list(rep.heldout_runs)},
         "train_runs": list(rep.train_runs),
         "effects": effects,
         "rejected": dict(rep.rejected),
         "correction": correction,
-        "rounds": [{n: {"score": s, "p_value": p} for n, (s, p) in r.items()} for r in rep.rounds],
+        "rounds": [{n: {"statistic": s, "p_value": p} for n, (s, p) in r.items()} for r in rep.rounds],
         "conclusion": rep.conclusion,
         "model": supply_model_dict(rep.final),
         "runs": runs,

@@ -892,13 +892,16 @@ class SupplyEffectOut(BaseModel):
     name: str
     params: dict[str, float]
     stderr: dict[str, float | None]
-    evidence: dict[str, Any] = Field(description="score statistic, p_value, heldout_rmse [Pa], equivalent effects")
+    evidence: dict[str, Any] = Field(description="likelihood-ratio statistic, its p_value, the held-out RMS pressure "
+                                                 "error with the effect [Pa], the effects that explain the data as well")
 
 
 class SupplyHeldoutOut(BaseModel):
     before_rmse: float = Field(description="RMS chamber-pressure error of the baseline on the held-out runs [Pa]")
     after_rmse: float = Field(description="... of the final model (with the correction, if any) [Pa]")
-    noise: float = Field(description="Pressure noise of the records [Pa]")
+    noise: float = Field(description="Noise of the pressure readings [Pa]")
+    noise_floor: float = Field(description="Held-out error the true model would make: the pressure readings' noise "
+                                           "and the supply readings' noise carried through the model [Pa]")
     force_before_rmse: float = Field(description="RMS force error of the baseline on the held-out runs [N]")
     force_after_rmse: float = Field(description="... of the final model [N]")
     runs: list[int]
@@ -917,8 +920,8 @@ class SupplyLoopOut(BaseModel):
     effects: list[SupplyEffectOut]
     rejected: dict[str, str]
     correction: dict[str, Any] | None = Field(description="The data-driven correction (no physical claim), or null")
-    rounds: list[dict[str, dict[str, float]]] = Field(description="Per round, each candidate's score statistic and "
-                                                                  "p-value")
+    rounds: list[dict[str, dict[str, float]]] = Field(description="Per round, each candidate's likelihood-ratio "
+                                                                  "statistic and p-value")
     conclusion: str
     model: SupplyModelOut
     runs: list[dict[str, Any]] | None = Field(None, description="Per run: held out or not, RMS pressure error of "

@@ -209,6 +209,29 @@ def _actuator_force(L, p_c, p_i, p_e, geometry, params, effects=(), v=0.0) -> np
                            direction=direction_from_velocity(v))
 
 
+def steady_pressures(supply: SupplyParameters, supply_effects, P_supply, V) -> np.ndarray:
+    """Absolute chamber pressures [Pa] at rest under constant absolute supply pressures ``P_supply``
+    and volumes ``V`` with ``supply_effects``: where every state's rate vanishes. Without effects
+    that is the supply pressures; a leak holds its chamber below them, a leak across a clamp puts
+    an exhausted chamber between its neighbours."""
+    from scipy.optimize import root
+
+    system = SupplySystem(supply, supply_effects)
+    P_supply = np.asarray(P_supply, dtype=float)
+    P_0 = np.full(3, P_ATM)
+    y0 = system.initial_state(P_supply, P_supply)
+    scale = np.maximum(np.abs(y0), 1.0)
+
+    def residual(x):
+        y = x * scale
+        return system.rates(y, P_supply, V, np.zeros(3), P_0) / P_ATM
+
+    sol = root(residual, y0 / scale, method="hybr", options={"xtol": 1e-12})
+    if not sol.success or not np.all(np.isfinite(sol.x)):
+        raise SolverError(f"no steady state of the supply with {[e.name for e in supply_effects]}: {sol.message}")
+    return sol.x[:3] * scale[:3]
+
+
 def step_response(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParameters, *,
                   mode: str, supply_pressure: float, L: float, duration: float | None = None,
                   n_samples: int = 3001, method: str = "LSODA", effects=(), supply_effects=()) -> StepResponse:
@@ -222,7 +245,9 @@ def step_response(geometry: Geometry, params: IdentifiedParameters, supply: Supp
     ``effects`` - physical effects of :mod:`bifac3_model.effects` added to the force.
     ``supply_effects`` - supply-side effects (:mod:`bifac3_model.supply_effects`): the response is
     then a :func:`replay` of the step, the supply pressure rising in STEP_RISE_TIME from 0 (the
-    valves' state at rest is closed) so that a valve's dead time delays it.
+    valves' state at rest is closed) so that a valve's dead time delays it, and the final force is
+    the one at the supply's steady state (:func:`steady_pressures`: a leak keeps its chamber below
+    the supply pressure).
     """
     p_s = float(as_gauge_pressure("supply_pressure", supply_pressure))
     auto = duration is None
@@ -239,7 +264,8 @@ def step_response(geometry: Geometry, params: IdentifiedParameters, supply: Supp
     L = float(L)
     P_supply = p_supply + P_ATM
     P_0 = np.full(3, P_ATM)
-    F_final = float(_actuator_force(np.array([L]), *p_supply[:, None], geometry, params, effects)[0])
+    p_final = steady_pressures(supply, supply_effects, P_supply, V) - P_ATM if supply_effects else p_supply
+    F_final = float(_actuator_force(np.array([L]), *p_final[:, None], geometry, params, effects)[0])
 
     def rhs(_t, P):
         return pressure_rates(P, P_supply, V, 0.0, supply, P_0)

@@ -12,7 +12,7 @@ same batch. Conductances, dead volumes and the effects' volumes, conductances an
 fitted in log space (positive, over decades); b, gamma and ratios linearly.
 
 The loop (:func:`run_supply_loop`) then asks which named supply effect
-(:mod:`bifac3_model.supply_effects`) the residual needs: score tests at each effect's null values,
+(:mod:`bifac3_model.supply_effects`) the residual needs: a likelihood-ratio screen of every candidate,
 the best candidates fitted and judged on held-out runs, equivalent explanations named, and a
 labelled data-driven correction for what no named effect explains.
 """
@@ -33,8 +33,12 @@ from .supply_effects import SUPPLY_LIBRARY, SupplyEffect, SupplySystem
 from .volumes import DeadVolumes
 
 ISOMETRIC_SPREAD = 1e-4
-"""A run whose recorded L spans less than this [m] is replayed at its mean L: a displacement
-reading's noise would otherwise be taken for plate motion (volume changes)."""
+"""A run whose recorded L spans less than this [m], or less than ISOMETRIC_NOISE_SPANS times the
+noise of its own L readings, is replayed at its mean L: a displacement reading's noise would
+otherwise be taken for plate motion (volume changes that move the pressures)."""
+ISOMETRIC_NOISE_SPANS = 12.0
+"""White noise of standard deviation s spans about 6 s over a few hundred samples; a plate that
+moves spans far more than its readings' noise."""
 
 _BASE_BOUNDS = {
     "conductance_c": (1e-10, 1e-6), "conductance_i": (1e-10, 1e-6), "conductance_e": (1e-10, 1e-6),
@@ -70,8 +74,12 @@ class SupplyRunsFit:
 
 
 def replayed_length(run) -> np.ndarray:
-    """The plate distance a run is replayed with: its mean when it spans less than ISOMETRIC_SPREAD."""
-    return np.full(run.n, run.L.mean()) if np.ptp(run.L) < ISOMETRIC_SPREAD else run.L
+    """The plate distance a run is replayed with: its mean when the run is isometric (it spans less
+    than ISOMETRIC_SPREAD, or than ISOMETRIC_NOISE_SPANS times its readings' noise)."""
+    spread = np.ptp(run.L)
+    if spread < ISOMETRIC_SPREAD or (run.n >= 3 and spread < ISOMETRIC_NOISE_SPANS * _median_noise([run.L])):
+        return np.full(run.n, run.L.mean())
+    return run.L
 
 
 def pressure_noise(data: TransientDataset) -> float:
@@ -280,22 +288,27 @@ def heldout_rmse(data: TransientDataset, geometry: Geometry, supply: SupplyParam
 
 # --- the loop: which supply effect does the data need? ----------------------------------------
 
-EFFECT_NULL = {"valve": (0.0, 1e-5), "tubing": (1e-6, 1e-6), "leak": (1e-12,), "heat_exchange": (1e3,),
-               "exhaust": (1.0,), "droop": (0.0,)}
-"""Parameter values at which each kind of supply effect (nearly) vanishes, where its score is taken
-(a tube of 1 cm^3 rather than none: a vanishing tube is too stiff for the batch replay)."""
-EFFECT_PROBE = {"valve": (1e-4, 1e-4), "tubing": (2e-6, 5e-7), "leak": (1e-11,), "heat_exchange": (2.0,),
-                "exhaust": (0.9,), "droop": (1e7,)}
-"""A small step of each parameter away from EFFECT_NULL: the finite difference of the score."""
-EFFECT_START = {"valve": (2e-3, 2e-3), "tubing": (1e-5, 3e-8), "leak": (1e-10,), "heat_exchange": (0.1,),
-                "exhaust": (0.5,), "droop": (1e8,)}
-"""Starting values of each kind's parameters when it is fitted."""
+START_GRID = {
+    "valve": tuple((d, o) for d in (0.0, 2e-3, 5e-3) for o in (5e-4, 2e-3, 5e-3)),
+    "tubing": tuple((v, c) for v in (3e-6, 1e-5, 3e-5, 1e-4) for c in (2e-8, 5e-8, 2e-7)),
+    "leak": ((1e-10,), (3e-9,), (1e-8,), (3e-8,)),
+    "heat_exchange": ((0.01,), (0.03,), (0.1,), (0.3,), (1.0,)),
+    "exhaust": ((0.3,), (0.6,), (1.5,), (3.0,)),
+    "droop": ((1e6,), (3e6,), (1e7,), (3e7,)),
+}
+"""Starting values tried for each kind of effect before it is fitted (the best one is kept): a
+tube's fit has local minima in its volume, a valve's in its dead time."""
 EXACT_SUBSTEPS = 16
-"""Substeps per sample of the batch replay whose residuals the score tests and the report use
+"""Substeps per sample of the batch replay of the polished final fit and the report
 (second order: about 1 Pa RMS from the adaptive replay where 4 substeps give 17 Pa)."""
 EQUIVALENT_MARGIN = 0.05
 """Two effects explain the data equally well when their held-out errors differ by less than this
 fraction of the larger one's excess over the noise."""
+EXPLAINED = 1.05
+"""The loop adds nothing more once the held-out error is within this factor of the noise floor."""
+MIN_ABSOLUTE_GAIN = 0.01
+"""...and an effect must lower the held-out error by at least this fraction of the floor (below
+that, a held-out gain is the noise of the split, not the effect)."""
 TRIALS_PER_ROUND = 3
 """The most significant candidates of a round that are fitted and compared on held-out runs."""
 
@@ -356,11 +369,12 @@ class SupplyLoopReport:
     baseline, final : the fits before and after the effects were added.
     heldout_before, heldout_after : RMS chamber-pressure error on the held-out runs [Pa] (after:
     with the correction, if one was added).  force_before, force_after : RMS force error on them [N].
-    noise : the pressure noise [Pa].  effects : names added, in order.  evidence : name -> dict
-    (score statistic, p-value, held-out RMSE with it [Pa], equivalent explanations).
+    noise : the pressure readings' noise [Pa].  noise_floor : the held-out error the true model
+    would make [Pa] (:func:`noise_floor`).  effects : names added, in order.  evidence : name -> dict
+    (likelihood-ratio statistic, p-value, held-out RMSE with it [Pa], equivalent explanations).
     rejected : name -> reason.  correction : the data-driven correction, or None.
     equivalents : name added -> the effects that explain the data as well.  rounds : per round, the
-    score (statistic, p) of every candidate.  conclusion : text.  train_runs, heldout_runs : the
+    likelihood-ratio screen (statistic, p) of every candidate.  conclusion : text.  train_runs, heldout_runs : the
     split (by run).  predictions : every run, measured and modelled.
     """
 
@@ -371,6 +385,7 @@ class SupplyLoopReport:
     force_before: float
     force_after: float
     noise: float
+    noise_floor: float
     effects: tuple[str, ...]
     evidence: dict
     rejected: dict
@@ -405,36 +420,86 @@ def candidate_effects(data: TransientDataset, runs) -> list[str]:
     return names
 
 
-def _exact_residual(data, geometry, fit: SupplyRunsFit, runs) -> np.ndarray:
-    """Scaled residual of ``fit`` on ``runs`` from the batch replay at EXACT_SUBSTEPS (free of the
-    fitting replay's small, systematic integration error, which a score test would take for an effect)."""
+def _median_noise(rows) -> float:
+    """Standard deviation of white noise on smooth signals: the median absolute second difference /
+    (0.6745 sqrt 6) (a smooth signal's second differences nearly cancel; the median ignores the few
+    samples of a fast fill or a valve switching)."""
+    d = np.concatenate([np.diff(row, 2) for row in rows])
+    return float(np.median(np.abs(d - np.median(d))) / (0.6745 * np.sqrt(6.0)))
+
+
+def noise_floor(data: TransientDataset, geometry: Geometry, fit: SupplyRunsFit, runs, noise: float,
+                seed: int = 0) -> float:
+    """The RMS pressure error [Pa] the true model would make on ``runs``: the pressure readings'
+    noise, and the supply readings' noise carried into the chambers by a model driven by them.
+
+    The second part is measured: the runs are replayed with the recorded supply pressures and again
+    with as much noise added to them (estimated from the records as for the chambers); the model's
+    answer to that added noise has the statistics of its answer to the noise already in the records."""
+    recs = [data.run(r) for r in runs]
+    sigma = np.array([_median_noise([r.p_supply[k] for r in recs]) for k in range(3)])
     pb = _Problem(data, geometry, fit.supply, (), fit.supply_effects, (), runs, EXACT_SUBSTEPS)
-    return pb.scaled(pb.model(pb.v0[None])[0])
+    clean = pb.model(pb.v0[None])[0]
+    rng = np.random.default_rng(seed)
+    pb.ps = pb.ps + rng.normal(0.0, 1.0, pb.ps.shape) * sigma[None, :, None]
+    carried = float(np.sqrt(np.sum(((pb.model(pb.v0[None])[0] - clean) * pb.mask) ** 2) / pb.n_residuals))
+    return float(np.hypot(noise, carried))
 
 
-def _score(data, geometry, fit: SupplyRunsFit, free, name, runs, substeps, residual):
-    """Lagrange-multiplier (score) statistic of adding effect ``name`` to ``fit`` at its null values,
-    the fitted parameters projected out, and its chi-square p-value."""
+SCREEN_RUNS = 6
+"""Training runs (spread over the modes) on which every candidate is screened."""
+SCREEN_EVALUATIONS = 10
+"""Replays of the short fit that screens a candidate."""
+
+
+def _screen_runs(data: TransientDataset, train) -> list[int]:
+    """Up to SCREEN_RUNS training runs, taken in turn from each mode's runs."""
+    by_mode: dict[str, list[int]] = {}
+    for r in train:
+        by_mode.setdefault(data.run(r).mode, []).append(r)
+    queues = [list(v) for v in by_mode.values()]
+    picked: list[int] = []
+    while len(picked) < min(SCREEN_RUNS, len(train)):
+        for q in queues:
+            if q and len(picked) < SCREEN_RUNS:
+                picked.append(q.pop(0))
+    return sorted(picked)
+
+
+def _screen(data, geometry, current: SupplyRunsFit, name, runs, substeps, ssr0, s2, tick, free=()):
+    """Likelihood-ratio screen of adding effect ``name`` to ``current`` on ``runs``: the best of its
+    START_GRID, then its parameters and the supply parameters ``free`` fitted (SCREEN_EVALUATIONS
+    replays), the other effects held. The statistic is the drop from ``ssr0`` (the sum of squared
+    scaled residuals with ``free`` alone fitted on the same runs) over ``s2``, the residual
+    variance; with its chi-square p-value and the fit. (The conductances are freed with it: a tube
+    or a droop in series with a port is partly a smaller conductance, which the baseline absorbed.)"""
     from scipy.stats import chi2
 
-    kind = _kind(name)
-    null, probe = np.array(EFFECT_NULL[kind]), np.array(EFFECT_PROBE[kind])
-    pb = _Problem(data, geometry, fit.supply, free, (*fit.supply_effects, SupplyEffect(name, tuple(null))), None,
-                  runs, substeps)
-    v0 = pb.v0.copy()
-    n_c = null.size
-    steps = np.concatenate([1e-3 * np.abs(v0[:-n_c]) + 1e-300, probe - null])
-    vs = np.array([v0] + [v0 + np.eye(v0.size)[k] * steps[k] for k in range(v0.size)])
-    out = pb.model(vs)
-    f0 = pb.scaled(out[0])
-    J = np.column_stack([(pb.scaled(out[k + 1]) - f0) / steps[k] for k in range(v0.size)])
-    J_base, J_c = J[:, :-n_c], J[:, -n_c:]
-    Q = J_c - J_base @ np.linalg.lstsq(J_base, J_c, rcond=None)[0]
-    r = -residual  # the score is along -J^T r for r = model - data
-    s2 = float(residual @ residual) / max(pb.n_residuals - v0.size, 1)
-    g = Q.T @ r
-    stat = float(g @ np.linalg.lstsq(Q.T @ Q, g, rcond=None)[0] / s2)
-    return stat, float(chi2.sf(stat, n_c))
+    best, best_ssr = None, np.inf
+    for start in START_GRID[_kind(name)]:
+        trial = (*current.supply_effects, SupplyEffect(name, start))
+        supply = current.supply
+        if _kind(name) == "tubing":  # the port and the tube in series pass what the port alone did
+            port = f"conductance_{name[-1]}"
+            c_port, c_tube = getattr(supply, port), start[1]
+            if c_tube <= c_port:
+                continue
+            supply = _supply_from(supply.as_dict() | {port: 1.0 / np.sqrt(1.0 / c_port ** 2 - 1.0 / c_tube ** 2)})
+        try:
+            pb = _Problem(data, geometry, supply, (), trial, (), runs, substeps)
+            r = pb.scaled(pb.model(pb.v0[None])[0])
+        except SolverError:  # this start is too stiff for the fitting replay: try the others
+            continue
+        if tick is not None:
+            tick()
+        if float(r @ r) < best_ssr:
+            best, best_supply, best_ssr = trial, supply, float(r @ r)
+    if best is None:
+        raise SolverError(f"no starting value of {name} can be replayed")
+    f = _fit(data, geometry, best_supply, tuple(free), best, (name,), runs, substeps, SCREEN_EVALUATIONS, tick)
+    ssr1 = (f.rmse / f.noise) ** 2 * _Problem(data, geometry, current.supply, (), (), (), runs, 1).n_residuals
+    stat = max(ssr0 - ssr1, 0.0) / s2
+    return stat, float(chi2.sf(stat, len(SUPPLY_LIBRARY[name].params))), f
 
 
 def _predict(data, geometry, identified, fit: SupplyRunsFit, runs):
@@ -524,14 +589,16 @@ def run_supply_loop(data: TransientDataset, geometry: Geometry, start: SupplyPar
     it, repeat (the static loop's discipline, on transients).
 
     The runs are split by run: ``heldout_runs`` (default every 4th) are never fitted. The baseline
-    fits the conductances of the ports the training runs supply and b. Each round scores every
-    candidate (:func:`candidate_effects`) at its null values - a Lagrange-multiplier test, the
-    residual from the batch replay at EXACT_SUBSTEPS, the fitted parameters projected out; the
-    TRIALS_PER_ROUND most significant (p < ``alpha``) are fitted with everything else free, and the
-    one with the lowest held-out error is kept if it removes at least ``min_gain`` of the held-out
-    error in excess of the noise; others within EQUIVALENT_MARGIN of it are reported as equivalent
-    explanations. When no named effect pays and the held-out error is still above 1.3 x the noise,
-    a data-driven :class:`Correction` is tried, kept on the same held-out rule, labelled as such.
+    fits the conductances of the ports the training runs supply and b. Each round screens every
+    candidate (:func:`candidate_effects`) with a likelihood-ratio test (:func:`_screen`: its own
+    parameters fitted on a few training runs); the TRIALS_PER_ROUND most significant (p <
+    ``alpha``) are fitted on every training run with everything else free, and the one with the
+    lowest held-out error is kept if it removes at least ``min_gain`` of the held-out error in
+    excess of the noise floor (:func:`noise_floor`); others within EQUIVALENT_MARGIN of it are
+    reported as equivalent explanations. The final fit is polished with the replay at
+    EXACT_SUBSTEPS (its parameters and standard errors free of the fitting replay's integration
+    error). When no named effect is left to add and the held-out error is still above 1.3 x the
+    floor, a data-driven :class:`Correction` is tried, kept on the same held-out rule, labelled.
 
     ``identified`` (the force model; the prototype's by default) gives the forces reported beside
     the pressures. ``progress(fraction, message)`` is called as the loop goes (it may raise to cancel).
@@ -559,54 +626,65 @@ def run_supply_loop(data: TransientDataset, geometry: Geometry, start: SupplyPar
     stage(0.0, "baseline fit")
     baseline = fit_supply_to_runs(data, geometry, start, free=free, runs=train, substeps=substeps, tick=tick)
     noise = baseline.noise
+    floor = noise_floor(data, geometry, baseline, held, noise)
     current, current_held = baseline, heldout_rmse(data, geometry, baseline.supply, runs=held,
                                                    substeps=EXACT_SUBSTEPS)
     before = current_held
+    screen_on = _screen_runs(data, train)
     added, evidence, rejected, equivalents, rounds = [], {}, {}, {}, []
-    while len(added) < max_effects:
-        open_names = [n for n in names if n not in added and n not in rejected]
+    failed: dict[str, str] = {}  # candidates that cannot be replayed: out of every later round
+    while len(added) < max_effects and current_held > EXPLAINED * floor:
+        # every candidate not added is screened again each round: what an added effect explains changes
+        open_names = [n for n in names if n not in added and n not in failed]
         if not open_names:
             break
         round_no = len(rounds) + 1
-        stage(0.3 + 0.6 * len(added) / max_effects, f"round {round_no}: scoring {len(open_names)} candidates")
-        residual = _exact_residual(data, geometry, current, train)
-        scores = {}
-        for n in list(open_names):
-            tick()
+        scores, screened = {}, {}
+        null = _fit(data, geometry, current.supply, free[:-1], current.supply_effects, (), screen_on, substeps,
+                    SCREEN_EVALUATIONS, tick)
+        n_screen = _Problem(data, geometry, current.supply, (), (), (), screen_on, 1).n_residuals
+        ssr0 = (null.rmse / null.noise) ** 2 * n_screen
+        s2 = ssr0 / max(n_screen - len(null.names) - len(current.names), 1)
+        for j, n in enumerate(open_names):
+            stage(0.2 + 0.6 * (len(added) + 0.5 * j / len(open_names)) / max_effects,
+                  f"round {round_no}: screening {n} ({j + 1} of {len(open_names)})")
             try:
-                scores[n] = _score(data, geometry, current, free, n, train, substeps, residual)
+                *scores[n], screened[n] = _screen(data, geometry, current, n, screen_on, substeps, ssr0, s2, tick,
+                                                  free=free[:-1])
             except SolverError as exc:
-                rejected[n] = f"could not be scored: {exc}"
-                open_names.remove(n)
-        rounds.append({n: scores[n] for n in open_names})
+                failed[n] = f"could not be screened: {exc}"
+        open_names = [n for n in open_names if n in scores]
+        rounds.append({n: tuple(v) for n, v in scores.items()})
         significant = sorted((n for n in open_names if scores[n][1] < alpha), key=lambda n: -scores[n][0])
         for n in open_names:
             if n not in significant:
-                rejected[n] = f"not significant (score p = {scores[n][1]:.2g})"
+                rejected[n] = f"not significant (likelihood-ratio p = {scores[n][1]:.2g})"
         trials = {}
         for n in significant[:TRIALS_PER_ROUND]:
-            stage(0.3 + 0.6 * len(added) / max_effects, f"round {round_no}: fitting {n}")
-            trial_effects = (*current.supply_effects, SupplyEffect(n, EFFECT_START[_kind(n)]))
+            stage(0.2 + 0.6 * (len(added) + 0.5 + 0.5 * len(trials) / TRIALS_PER_ROUND) / max_effects,
+                  f"round {round_no}: fitting {n}")
+            start = screened[n]  # the screen's fit: the new effect's values, the conductances with it
             try:
-                trial = _fit(data, geometry, current.supply, free, trial_effects, None, train, substeps, 60, tick)
+                trial = _fit(data, geometry, start.supply, free, start.supply_effects, None, train, substeps, 60, tick)
                 trials[n] = (trial, heldout_rmse(data, geometry, trial.supply, trial.supply_effects, runs=held,
                                                  substeps=EXACT_SUBSTEPS))
             except SolverError as exc:
-                rejected[n] = f"significant (score p = {scores[n][1]:.2g}) but its fit failed: {exc}"
+                failed[n] = f"significant (p = {scores[n][1]:.2g}) but its fit failed: {exc}"
         if not trials:
             break
         best = min(trials, key=lambda n: trials[n][1])
         trial, trial_held = trials[best]
-        excess = max(current_held - noise, 1e-9)
+        excess = max(current_held - floor, 1e-9)
         gain = (current_held - trial_held) / excess
-        if gain < min_gain:
+        if gain < min_gain or current_held - trial_held < MIN_ABSOLUTE_GAIN * floor:
             for n, (_, h) in trials.items():
-                rejected[n] = (f"significant (score p = {scores[n][1]:.2g}) but removes "
-                               f"{(current_held - h) / excess:.0%} of the held-out error above the noise "
-                               f"({current_held:.0f} -> {h:.0f} Pa), less than {min_gain:.0%}")
+                rejected[n] = (f"significant (p = {scores[n][1]:.2g}) but removes "
+                               f"{(current_held - h) / excess:.0%} of the held-out error above the noise floor "
+                               f"({current_held:.0f} -> {h:.0f} Pa, floor {floor:.0f} Pa): it needs {min_gain:.0%} "
+                               f"and {MIN_ABSOLUTE_GAIN * floor:.0f} Pa")
             break
         same = [n for n, (_, h) in trials.items() if n != best and
-                h - trial_held < EQUIVALENT_MARGIN * max(trial_held - noise, current_held - trial_held)]
+                h - trial_held < EQUIVALENT_MARGIN * max(trial_held - floor, current_held - trial_held)]
         for n, (_, h) in trials.items():
             if n != best:
                 rejected[n] = (f"explains the data as well as {best} ({h:.0f} against {trial_held:.0f} Pa held out): "
@@ -615,20 +693,29 @@ def run_supply_loop(data: TransientDataset, geometry: Geometry, start: SupplyPar
                                f"{h:.0f} Pa)")
         added.append(best)
         equivalents[best] = same
-        evidence[best] = {"score": scores[best][0], "p_value": scores[best][1], "heldout_rmse": trial_held,
+        evidence[best] = {"statistic": scores[best][0], "p_value": scores[best][1], "heldout_rmse": trial_held,
                           "equivalent": same}
         current, current_held = trial, trial_held
+    rejected = {n: r for n, r in (rejected | failed).items() if n not in added}
+    if added:
+        stage(0.85, "polishing the final fit")
+        current = _fit(data, geometry, current.supply, free, current.supply_effects, None, train, EXACT_SUBSTEPS,
+                       12, tick)
+        current_held = heldout_rmse(data, geometry, current.supply, current.supply_effects, runs=held,
+                                    substeps=EXACT_SUBSTEPS)
+        floor = noise_floor(data, geometry, current, held, noise)
     stage(0.9, "correction and report")
     p_train, F_train, pb_train = _predict(data, geometry, identified, current, train)
     p_held, F_held, pb_held = _predict(data, geometry, identified, current, held)
     correction = None
-    if current_held > 1.3 * noise:
+    if current_held > 1.3 * floor:
         trial_corr, corr_held = _fit_correction(data, train, held, p_train, p_held, pb_train, pb_held)
-        if (current_held - corr_held) / max(current_held - noise, 1e-9) >= min_gain:
+        if (current_held - corr_held) / max(current_held - floor, 1e-9) >= min_gain:
             correction, current_held = trial_corr, corr_held
         else:
-            rejected["data-driven correction"] = (f"removes {(current_held - corr_held) / (current_held - noise):.0%} "
-                                                  f"of the held-out error above the noise, less than {min_gain:.0%}")
+            rejected["data-driven correction"] = (f"removes {(current_held - corr_held) / (current_held - floor):.0%} "
+                                                  f"of the held-out error above the noise floor, less than "
+                                                  f"{min_gain:.0%}")
     p0_train, F0_train, _ = _predict(data, geometry, identified, baseline, train)
     p0_held, F0_held, _ = _predict(data, geometry, identified, baseline, held)
     predictions = []
@@ -652,13 +739,14 @@ def run_supply_loop(data: TransientDataset, geometry: Geometry, start: SupplyPar
                 parts.append(f"The data cannot tell {n} from {', '.join(equivalents[n])}: they explain it equally "
                              "well; measure differently (other supply pressures, an exhaust phase) to decide.")
     else:
-        parts.append("No named supply effect is needed." if correction is None and current_held <= 1.3 * noise
+        parts.append("No named supply effect is needed." if correction is None and current_held <= 1.3 * floor
                      else "No named supply effect explains the residual.")
     if correction is not None:
         parts.append("A data-driven correction (no physical meaning) was added for what no named effect explains.")
-    parts.append(f"Held-out RMS pressure error {before:.0f} -> {current_held:.0f} Pa (noise {noise:.0f} Pa)"
-                 + ("." if current_held <= 1.3 * noise else "; structure is left in the residual."))
+    parts.append(f"Held-out RMS pressure error {before:.0f} -> {current_held:.0f} Pa (noise floor {floor:.0f} Pa: "
+                 f"{noise:.0f} Pa of pressure noise and the supply readings' noise)"
+                 + ("." if current_held <= 1.3 * floor else "; structure is left in the residual."))
     say(1.0, "done")
-    return SupplyLoopReport(baseline, current, before, current_held, force_before, force_after, noise, tuple(added),
-                            evidence, rejected, correction, equivalents, tuple(rounds), " ".join(parts),
+    return SupplyLoopReport(baseline, current, before, current_held, force_before, force_after, noise, floor,
+                            tuple(added), evidence, rejected, correction, equivalents, tuple(rounds), " ".join(parts),
                             tuple(train), tuple(held), tuple(predictions))

@@ -6,7 +6,7 @@ import { fmt, fromSI, getPressureUnit, loadUnits, setPressureUnit, toSI } from "
 const $ = (id) => document.getElementById(id);
 const TABS = ["rapid", "detailed", "identified", "data", "designs"];
 const state = {
-  tab: "rapid", unit: "kPa", chosen: null, effects: [], datasetId: "", overlays: [],
+  tab: "rapid", unit: "kPa", chosen: null, effects: [], supplyModel: null, datasetId: "", overlays: [],
   rapid: null, detailed: null, identified: null, load: null,
 };
 const timing = { lastInputAt: 0, lastRender: {} };
@@ -228,16 +228,26 @@ async function updateDetailed() {
 function actuator() {
   const v = readForm("identified-form");
   const g = detailedBody().geometry;
-  return { preset: "prototype", geometry: g, identified: { k: v.k, c_m: v.c_m, c_e: v.c_e, c_c: v.c_c },
-           effects: state.effects };
+  const out = { preset: "prototype", geometry: g, identified: { k: v.k, c_m: v.c_m, c_e: v.c_e, c_c: v.c_c },
+                effects: state.effects };
+  if (state.supplyModel) {  // from the supply loop: the ports it fitted and the supply effects it found
+    out.supply = state.supplyModel.supply;
+    out.supply_effects = state.supplyModel.supply_effects;
+  }
+  return out;
 }
 
 async function updateIdentified() {
   clearErrors("identified-form");
   state.identified = readForm("identified-form");
   saveUrl();
-  $("identified-effects").textContent = state.effects.length
-    ? `Augmented model: ${state.effects.map((e) => e.name).join(", ")} (from the measured-data loop).` : "";
+  const notes = [];
+  if (state.effects.length) notes.push(`Augmented model: ${state.effects.map((e) => e.name).join(", ")} (from the measured-data loop).`);
+  if (state.supplyModel) {
+    const names = state.supplyModel.supply_effects.map((e) => e.name);
+    notes.push(`Supply side from the supply loop: fitted port conductances${names.length ? `, ${names.join(", ")}` : ""}.`);
+  }
+  $("identified-effects").textContent = notes.join(" ");
   const v = state.identified;
   try {
     const curves = await api.post("api/v1/identified/characteristics", { ...actuator(), pressures: v.pressures });
@@ -290,11 +300,13 @@ async function runLoad() {
 
 // --- measured data --------------------------------------------------------------------------
 
+const datasetKinds = {};
 async function refreshDatasets() {
   const sel = $("dataset-select");
   const list = await api.get("api/v1/datasets");
   sel.innerHTML = '<option value="">(none)</option>';
   for (const d of list) {
+    datasetKinds[d.id] = d.kind;
     const o = document.createElement("option");
     o.value = d.id;
     o.textContent = d.kind === "transient" ? `${d.name} (${d.n_runs} recorded transients)`
@@ -311,13 +323,8 @@ async function uploadFile(file) {
     const d = await api.postText(`api/v1/datasets?name=${encodeURIComponent(file.name)}`, text);
     state.datasetId = d.id;
     await refreshDatasets();
-    if (d.kind === "transient") {
-      // the static loop fits force sweeps; recorded supply transients go to the supply loop (to come)
-      status(`Stored ${d.name}: ${d.n_runs} recorded transients, ${d.n_samples} samples. The loop on this page ` +
-             "fits static force campaigns; replay transients with POST /api/v1/identified/replay.");
-      return;
-    }
-    status(`Stored ${d.name}: ${d.n_samples} samples, ${d.sweeps} sweeps.`);
+    status(d.kind === "transient" ? `Stored ${d.name}: ${d.n_runs} recorded transients, ${d.n_samples} samples.`
+      : `Stored ${d.name}: ${d.n_samples} samples, ${d.sweeps} sweeps.`);
     await runLoop();
   } catch (err) {
     $("data-error").textContent = `${file.name}: ${err.message}`;
@@ -330,6 +337,7 @@ async function runLoop() {
   state.datasetId = $("dataset-select").value;
   saveUrl();
   if (!state.datasetId) { $("data-error").textContent = "Choose a CSV file or a stored dataset first."; return; }
+  if (datasetKinds[state.datasetId] === "transient") { await runSupplyLoop(); return; }
   $("data-busy").hidden = false;
   $("run-loop").disabled = true;
   try {
@@ -393,6 +401,112 @@ function showReport(rep) {
   plots.showFigure("plot-loop-diagnostics", rep.figures.diagnostics);
   $("use-model").hidden = false;
   const a = $("report-json");
+  const { figures, ...rest } = rep;
+  a.href = URL.createObjectURL(new Blob([JSON.stringify(rest, null, 2)], { type: "application/json" }));
+  a.hidden = false;
+}
+
+// The supply loop runs as a job: started here, followed every second, cancellable.
+let supplyJob = null;
+let lastSupplyReport = null;
+async function runSupplyLoop() {
+  $("supply-report").innerHTML = "";
+  $("supply-plots").hidden = true;
+  $("use-supply").hidden = true;
+  $("supply-json").hidden = true;
+  $("run-loop").disabled = true;
+  try {
+    const v = readForm("identified-form");
+    let job = await api.post("api/v1/jobs/supply-loop", { geometry: detailedBody().geometry, dataset_id: state.datasetId,
+                                                          identified: { k: v.k, c_m: v.c_m, c_e: v.c_e, c_c: v.c_c } });
+    supplyJob = job.id;
+    $("supply-job").hidden = false;
+    while (job.status === "queued" || job.status === "running") {
+      $("supply-progress").value = job.progress;
+      $("supply-message").textContent = job.message;
+      await new Promise((ok) => setTimeout(ok, 1000));
+      job = await api.get(`api/v1/jobs/${job.id}`);
+    }
+    $("supply-progress").value = job.progress;
+    $("supply-message").textContent = job.status === "done" ? "done" : `${job.status}: ${job.message}`;
+    if (job.status === "failed") $("data-error").textContent = job.error ? job.error.msg : job.message;
+    if (job.status === "done") { lastSupplyReport = job.result; showSupplyReport(job.result); }
+  } catch (err) {
+    $("data-error").textContent = err.message;
+  } finally {
+    supplyJob = null;
+    $("run-loop").disabled = false;
+  }
+}
+
+async function cancelSupplyLoop() {
+  if (!supplyJob) return;
+  try { await api.del(`api/v1/jobs/${supplyJob}`); $("supply-message").textContent = "cancelling…"; }
+  catch (err) { $("data-error").textContent = err.message; }
+}
+
+// supply-loop parameters on screen: conductances in dm^3/(s bar), volumes in cm^3, times in ms
+const SUPPLY_UNITS = { "m^3/(s Pa)": ["dm³/(s bar)", 1e-8], "m^3": ["cm³", 1e-6], s: ["ms", 1e-3],
+                       "Pa s/kg": ["kPa s/g", 1e6], "-": ["", 1] };
+function supplyUnit(name) {
+  if (name.includes(".")) {
+    const p = name.split(".")[1];
+    return p === "volume" ? "m^3" : p === "conductance" ? "m^3/(s Pa)" : p === "resistance" ? "Pa s/kg"
+      : p === "ratio" ? "-" : "s";
+  }
+  return name.startsWith("conductance") ? "m^3/(s Pa)" : name.startsWith("dead_volume") ? "m^3" : "-";
+}
+function supplyValue(name, v, se) {
+  const [unit, f] = SUPPLY_UNITS[supplyUnit(name)];
+  return `${fmt(v / f, 4)}${se === undefined ? "" : ` ± ${se === null ? "?" : fmt(se / f, 2)}`}${unit ? ` ${unit}` : ""}`;
+}
+
+function showSupplyReport(rep) {
+  const box = $("supply-report");
+  box.innerHTML = "";
+  $("loop-report").innerHTML = "";
+  const p = document.createElement("p");
+  p.className = "conclusion";
+  p.textContent = rep.conclusion;
+  box.appendChild(p);
+  const h = rep.heldout;
+  const t = document.createElement("table");
+  t.className = "table";
+  t.id = "supply-metrics";
+  t.innerHTML = "<tr><th>held-out runs</th><th>model</th><th>RMS pressure error [kPa]</th><th>RMS force error [N]</th></tr>";
+  for (const [label, pe, fe] of [["baseline", h.before_rmse, h.force_before_rmse], ["final", h.after_rmse, h.force_after_rmse]]) {
+    const tr = t.insertRow();
+    for (const v of [h.runs.join(", "), label, fmt(pe / 1e3, 3), fmt(fe, 3)]) tr.insertCell().textContent = v;
+  }
+  const cap = t.createCaption();
+  cap.textContent = `Noise floor (what the true model would make): ${fmt(h.noise_floor / 1e3, 3)} kPa; ` +
+    `pressure readings' noise ${fmt(h.noise / 1e3, 3)} kPa.`;
+  box.appendChild(t);
+  const lists = [["Fitted supply parameters", Object.entries(rep.final.params).filter(([n]) => !n.includes("."))
+                   .map(([n, v]) => `${n} = ${supplyValue(n, v, rep.final.stderr[n])}`)],
+                 ["Supply effects added", rep.effects.map((e) => `${e.name}: ` + Object.entries(e.params)
+                   .map(([k, v]) => `${k} = ${supplyValue(`${e.name}.${k}`, v, e.stderr[k])}`).join(", ")
+                   + ` (likelihood-ratio p = ${fmt(e.evidence.p_value, 2)})`
+                   + (e.evidence.equivalent.length ? `; explains the data as well as ${e.evidence.equivalent.join(", ")}` : ""))],
+                 ["Considered and rejected", Object.entries(rep.rejected).map(([k, v]) => `${k}: ${v}`)]];
+  if (rep.correction) lists.splice(2, 0, ["Data-driven correction", [rep.correction.label]]);
+  for (const [title, items] of lists) {
+    const hh = document.createElement("h3");
+    hh.textContent = title;
+    box.appendChild(hh);
+    const ul = document.createElement("ul");
+    for (const text of items.length ? items : ["none"]) {
+      const li = document.createElement("li");
+      li.textContent = text;
+      ul.appendChild(li);
+    }
+    box.appendChild(ul);
+  }
+  $("supply-plots").hidden = false;
+  plots.showFigure("plot-supply-transients", rep.figures.transients);
+  plots.showFigure("plot-supply-errors", rep.figures.run_errors);
+  $("use-supply").hidden = false;
+  const a = $("supply-json");
   const { figures, ...rest } = rep;
   a.href = URL.createObjectURL(new Blob([JSON.stringify(rest, null, 2)], { type: "application/json" }));
   a.hidden = false;
@@ -593,6 +707,13 @@ async function main() {
     if (!lastReport) return;
     state.effects = lastReport.model.effects;
     writeForm("identified-form", lastReport.model.identified);
+    selectTab("identified");
+    updateIdentified();
+  });
+  $("supply-cancel").addEventListener("click", cancelSupplyLoop);
+  $("use-supply").addEventListener("click", () => {
+    if (!lastSupplyReport) return;
+    state.supplyModel = lastSupplyReport.model;
     selectTab("identified");
     updateIdentified();
   });

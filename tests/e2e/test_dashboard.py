@@ -185,3 +185,37 @@ def test_plot_exports(page, server):
         page.click("[data-plot='plot-rapid-curves'] button:text('Export SVG')")
     assert dl.value.suggested_filename.endswith(".svg")
     assert page.console_errors == []
+
+
+def test_supply_loop_on_recorded_transients(page, server, tmp_path):
+    """Recorded transients with a leaking central chamber: uploading them runs the supply loop as a
+    job (progress shown), which names the leak; the per-run overlays show measured and model
+    pressures in kPa; the fitted supply side then drives the identified evaluation."""
+    from app.csv_import import dataset_csv as transient_csv
+    from bifac3_model.supply_effects import SupplyEffect
+    from bifac3_model.testbench import synthetic_transient_campaign
+
+    P = bm.PROTOTYPE
+    data = synthetic_transient_campaign(P.geometry, P.identified, P.supply, modes=("compression_a",),
+                                        reduced_lengths=(0.84, 0.88, 0.9, 0.92), duration=0.1, seed=7,
+                                        supply_effects=(SupplyEffect("leak_c", (2e-8,)),))
+    path = tmp_path / "transients.csv"
+    path.write_text(transient_csv(data))
+    page.goto(server)
+    wait_ready(page)
+    page.click("#tab-data")
+    page.set_input_files("#csv-file", str(path))
+    page.wait_for_selector("#supply-job:not([hidden])", timeout=30_000)
+    page.wait_for_function("() => document.querySelector('#supply-report .conclusion')", timeout=600_000)
+    report = page.inner_text("#supply-report")
+    assert "Added leak_c" in report and "leak_c: conductance" in report
+    assert "held-out runs" in page.inner_text("#supply-metrics")
+    shown = page.evaluate("() => document.getElementById('plot-supply-transients').data.map(t => [t.name, t.visible])")
+    assert len(shown) == 9 * 4 and all(v for _, v in shown[:9]) and not any(v for _, v in shown[9:])
+    y = page.evaluate("() => document.getElementById('plot-supply-transients').data[0].y")
+    assert 60 < max(y) < 90  # kPa on screen: the 75 kPa step, a leak below it
+    screenshot(page, "6-supply-loop")
+    page.click("#use-supply")
+    page.wait_for_function("() => document.getElementById('identified-effects').textContent.includes('leak_c')")
+    assert page.evaluate("() => window.bifac3.state.supplyModel.supply_effects[0].name") == "leak_c"
+    assert page.console_errors == []

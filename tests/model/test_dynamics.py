@@ -299,3 +299,33 @@ def test_a_noisy_recorded_transient_replayed_with_the_true_model_sits_at_the_noi
     z = solve_ivp(held, (0, rec.t[-1]), np.full(3, P_ATM), t_eval=rec.t, method="LSODA", rtol=1e-8, atol=1e-3,
                   max_step=1e-3).y[:2] - P_ATM
     assert np.sqrt(np.mean((measured - z) ** 2)) > 2 * 200.0
+
+
+def test_a_leaking_chamber_settles_below_its_supply_and_the_step_settles_there(prototype):
+    """A central chamber leaking to the atmosphere through 2e-8 m^3/(s Pa) settles where the port's
+    inflow rho_N C P_s psi(P/P_s) equals the leak's rho_N C_leak P psi(P_atm/P) (solved here by
+    brentq on that one equation); the step response's final force is the force there, and the
+    response reaches it (without it, t99 would never come: the force stays below the supply's)."""
+    from scipy.optimize import brentq
+
+    from bifac3_model.constants import P_ATM
+    from bifac3_model.dynamics import steady_pressures
+    from bifac3_model.flow import flow_function
+    from bifac3_model.supply_effects import SupplyEffect
+
+    g, k, s = prototype.geometry, prototype.identified, prototype.supply
+    leak = (SupplyEffect("leak_c", (2e-8,)),)
+    P_s = 75e3 + P_ATM
+    P = brentq(lambda P: s.conductance_c * P_s * flow_function(P / P_s, s.critical_pressure_ratio,
+                                                                s.subsonic_index, s.laminar_ratio)
+               - 2e-8 * P * flow_function(P_ATM / P, s.critical_pressure_ratio, s.subsonic_index, s.laminar_ratio),
+               P_ATM, P_s, xtol=1e-6)
+    L = 0.88 * g.L_f
+    V = bm.chamber_volumes(L, g, s.dead_volumes)
+    steady = steady_pressures(s, leak, np.array([P_s, P_s, P_ATM]), V)
+    assert steady[0] == pytest.approx(P, abs=1.0)
+    assert steady[1] == pytest.approx(P_s, abs=1.0) and steady[2] == pytest.approx(P_ATM, abs=1.0)
+    r = bm.step_response(g, k, s, mode="compression_a", supply_pressure=75e3, L=L, supply_effects=leak)
+    expected = bm.identified_force(L, P - P_ATM, 75e3, 0.0, g, k)
+    assert r.F_final == pytest.approx(float(expected), abs=1e-6)
+    assert abs(r.F[-1] - r.F_final) < 0.01 * abs(r.F_final - r.F_initial) and 0 < r.t99 < 1.0

@@ -67,10 +67,10 @@ def test_the_supply_loop_names_a_leak_and_adds_nothing_when_nothing_is_there(pro
     assert set(report.train_runs).isdisjoint(report.heldout_runs) and report.heldout_runs
     if injected is None:
         assert report.effects == ()
-        assert report.heldout_after < 1.3 * report.noise
+        assert report.heldout_after < 1.3 * report.noise_floor
     else:
         assert report.effects == ("leak_c",)
         fitted = dict(zip(report.final.names, report.final.values, strict=True))["leak_c.conductance"]
         assert fitted == pytest.approx(2e-8, rel=0.03)
-        assert report.heldout_before > 2 * report.noise and report.heldout_after < 1.3 * report.noise
+        assert report.heldout_before > 2 * report.noise_floor and report.heldout_after < 1.3 * report.noise_floor
         assert "leak_c" in report.conclusion
