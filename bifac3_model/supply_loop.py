@@ -131,7 +131,7 @@ def fit_supply_to_runs(data: TransientDataset, geometry: Geometry, start: Supply
         if best is None or pre.rmse < best.rmse:
             best = pre
     return _fit(data, geometry, best.supply, free, best.supply_effects, free_effects, runs, substeps,
-                max_evaluations, tick)
+                max_evaluations, tick, SUPPLY_NOISE_SAMPLES)
 
 
 class _Problem:
@@ -212,9 +212,11 @@ class _Problem:
             values[j][q] = val
         return supply, tuple(SupplyEffect(e.name, tuple(vals)) for e, vals in zip(self.effects, values, strict=True))
 
-    def model(self, vs: np.ndarray) -> np.ndarray:
-        """Gauge chamber pressures (M, R, 3, N) [Pa] under each row of vs (M, p)."""
+    def model(self, vs: np.ndarray, p_supply=None) -> np.ndarray:
+        """Gauge chamber pressures (M, R, 3, N) [Pa] under each row of vs (M, p), the runs' recorded
+        supply pressures replaced by ``p_supply`` (R, 3, N) if given."""
         self.evaluations += len(vs)
+        ps = self.ps if p_supply is None else p_supply
         systems, dead = [], []
         for v in vs:
             supply, effects = self.parts(v)
@@ -222,7 +224,7 @@ class _Problem:
             dead += [[supply.dead_volumes.c, supply.dead_volumes.i, supply.dead_volumes.e]] * self.R
         M = len(vs)
         p = replay_batch(self.geometry, SupplySystem.stack(systems), np.array(dead), t=np.tile(self.t, (M, 1)),
-                         L=np.tile(self.L, (M, 1)), p_supply=np.tile(self.ps, (M, 1, 1)), substeps=self.substeps)
+                         L=np.tile(self.L, (M, 1)), p_supply=np.tile(ps, (M, 1, 1)), substeps=self.substeps)
         return p.reshape(M, self.R, 3, -1)
 
     def scaled(self, pressures) -> np.ndarray:
@@ -234,17 +236,55 @@ class _Problem:
         return float(np.sqrt(np.sum(((pressures - self.measured) * self.mask) ** 2) / self.n_residuals))
 
 
-def _fit(data, geometry, start, free, supply_effects, free_effects, runs, substeps, max_evaluations, tick=None):
+SUPPLY_NOISE_SAMPLES = 8
+"""Replays with noise added to the supply readings from which their share of the parameters'
+uncertainty is estimated (:func:`_supply_noise_covariance`)."""
+
+
+def _supply_noise_covariance(pb: _Problem, v: np.ndarray, J: np.ndarray, samples: int, seed: int = 0) -> np.ndarray:
+    """Covariance (in the fit's x space) of the parameters that the noise of the supply readings
+    causes: the model is driven by noisy readings, so its answer carries their noise (through the
+    ports, with the flow function's curvature), which the fit takes for signal. Estimated by
+    replaying with as much noise again added (estimated from the readings as for the chambers) and
+    projecting each answer's change on the parameters, (J'J)^-1 J' e; the mean square includes the
+    bias that the curvature makes."""
+    sigma = np.array([_median_noise([pb.ps[j, k, :int(pb.mask[j, 0].sum())] for j in range(pb.R)])
+                      for k in range(3)])
+    base = pb.scaled(pb.model(v[None])[0])
+    A = np.linalg.pinv(J.T @ J)
+    rng = np.random.default_rng(seed)
+    shifts = []
+    for _ in range(samples):
+        noisy = pb.ps + rng.normal(0.0, 1.0, pb.ps.shape) * sigma[None, :, None]
+        e = pb.scaled(pb.model(v[None], noisy)[0]) - base
+        shifts.append(A @ (J.T @ e))
+    d = np.array(shifts)
+    return d.T @ d / samples
+
+
+def _fit(data, geometry, start, free, supply_effects, free_effects, runs, substeps, max_evaluations, tick=None,
+         supply_noise_samples: int = 0):
     pb = _Problem(data, geometry, start, free, supply_effects, free_effects, runs, substeps)
     cache: dict = {}
+    last_good: list = [None]
 
     def residuals(x):
         if tick is not None:
             tick()
         key = x.tobytes()
         if key not in cache:
+            try:
+                r = pb.scaled(pb.model(pb.from_x(x)[None])[0])
+            except SolverError:
+                # a trial point too stiff for the fitting replay (a tiny tube, a huge droop): a large
+                # residual makes the solver step back, instead of ending the fit
+                if last_good[0] is None:
+                    raise
+                r = 10.0 * np.abs(last_good[0]) + 10.0
+            else:
+                last_good[0] = r
             cache.clear()
-            cache[key] = pb.scaled(pb.model(pb.from_x(x)[None])[0])
+            cache[key] = r
         return cache[key]
 
     def jacobian(x):
@@ -267,9 +307,11 @@ def _fit(data, geometry, start, free, supply_effects, free_effects, runs, subste
                         method="trf", x_scale="jac", max_nfev=max_evaluations)
     values = pb.from_x(sol.x)
     dof = max(pb.n_residuals - values.size, 1)
-    s2 = 2 * sol.cost / dof
     try:
-        stderr_x = np.sqrt(np.clip(np.diag(np.linalg.inv(sol.jac.T @ sol.jac) * s2), 0.0, None))
+        cov = _serial_covariance(sol.jac, sol.fun, pb.measured.shape[-1], pb.n_residuals / dof)
+        if supply_noise_samples:
+            cov = cov + _supply_noise_covariance(pb, values, sol.jac, supply_noise_samples)
+        stderr_x = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     except np.linalg.LinAlgError:
         stderr_x = np.full(values.size, np.inf)
     stderr = np.where(pb.logs, values * stderr_x, stderr_x)  # delta method for the log-space ones
@@ -277,6 +319,34 @@ def _fit(data, geometry, start, free, supply_effects, free_effects, runs, subste
     rmse = float(np.sqrt(np.sum((sol.fun * pb.noise) ** 2) / pb.n_residuals))
     return SupplyRunsFit(supply, effects, pb.names, values, stderr, rmse, pb.noise, bool(sol.success),
                          str(sol.message), pb.evaluations)
+
+
+MAX_CORRELATION_LAG = 100
+"""Longest lag [samples] over which the residuals' serial correlation enters the standard errors."""
+
+
+def _serial_covariance(J: np.ndarray, r: np.ndarray, n: int, small_sample: float = 1.0) -> np.ndarray:
+    """Covariance of least-squares parameters whose residuals ``r`` (one series of ``n`` samples per
+    run and chamber, back to back) are correlated in time: the sandwich (J'J)^-1 S (J'J)^-1 with S
+    the Newey-West (Bartlett) estimate of the score's long-run covariance. A chamber driven by a
+    noisy supply reading carries that noise, filtered by its port, over tens of samples; the usual
+    s^2 (J'J)^-1 takes those samples for independent and makes the errors several times too small.
+    The bandwidth is the lag at which the residuals' mean autocorrelation falls below 0.05."""
+    series = r.reshape(-1, n)
+    g = (J * r[:, None]).reshape(series.shape[0], n, -1)  # each residual's score contribution
+    centred = series - series.mean(axis=1, keepdims=True)
+    var = float(np.sum(centred ** 2))
+    bandwidth = 0
+    for lag in range(1, min(MAX_CORRELATION_LAG, n - 1)):
+        if var == 0 or np.sum(centred[:, lag:] * centred[:, :-lag]) / var < 0.05:
+            break
+        bandwidth = lag
+    S = np.einsum("snp,snq->pq", g, g)
+    for lag in range(1, bandwidth + 1):
+        G = np.einsum("snp,snq->pq", g[:, lag:], g[:, :-lag])
+        S += (1.0 - lag / (bandwidth + 1.0)) * (G + G.T)
+    A = np.linalg.inv(J.T @ J)
+    return A @ S @ A * small_sample
 
 
 def heldout_rmse(data: TransientDataset, geometry: Geometry, supply: SupplyParameters, supply_effects=(),
@@ -290,14 +360,15 @@ def heldout_rmse(data: TransientDataset, geometry: Geometry, supply: SupplyParam
 
 START_GRID = {
     "valve": tuple((d, o) for d in (0.0, 2e-3, 5e-3) for o in (5e-4, 2e-3, 5e-3)),
-    "tubing": tuple((v, c) for v in (3e-6, 1e-5, 3e-5, 1e-4) for c in (2e-8, 5e-8, 2e-7)),
+    "tubing": tuple((v, c) for v in (3e-6, 1e-5, 2e-5, 4e-5, 1e-4) for c in (2e-8, 3e-8, 5e-8, 1e-7)),
     "leak": ((1e-10,), (3e-9,), (1e-8,), (3e-8,)),
     "heat_exchange": ((0.01,), (0.03,), (0.1,), (0.3,), (1.0,)),
     "exhaust": ((0.3,), (0.6,), (1.5,), (3.0,)),
     "droop": ((1e6,), (3e6,), (1e7,), (3e7,)),
 }
 """Starting values tried for each kind of effect before it is fitted (the best one is kept): a
-tube's fit has local minima in its volume, a valve's in its dead time."""
+tube's least-squares surface is a narrow valley in (volume, conductance, port conductance) with
+local minima, a valve's has them in its dead time."""
 EXACT_SUBSTEPS = 16
 """Substeps per sample of the batch replay of the polished final fit and the report
 (second order: about 1 Pa RMS from the adaptive replay where 4 substeps give 17 Pa)."""
@@ -446,9 +517,13 @@ def noise_floor(data: TransientDataset, geometry: Geometry, fit: SupplyRunsFit, 
     return float(np.hypot(noise, carried))
 
 
+SERIES_KINDS = ("tubing", "droop")
+"""Effects in series with their port: the baseline's conductance of that port has absorbed part of
+them, so their starts are tried with it raised by each of PORT_MULTIPLIERS."""
+PORT_MULTIPLIERS = (1.0, 1.2, 1.4, 1.7)
 SCREEN_RUNS = 6
 """Training runs (spread over the modes) on which every candidate is screened."""
-SCREEN_EVALUATIONS = 10
+SCREEN_EVALUATIONS = 15
 """Replays of the short fit that screens a candidate."""
 
 
@@ -475,27 +550,27 @@ def _screen(data, geometry, current: SupplyRunsFit, name, runs, substeps, ssr0, 
     or a droop in series with a port is partly a smaller conductance, which the baseline absorbed.)"""
     from scipy.stats import chi2
 
-    best, best_ssr = None, np.inf
-    for start in START_GRID[_kind(name)]:
-        trial = (*current.supply_effects, SupplyEffect(name, start))
-        supply = current.supply
-        if _kind(name) == "tubing":  # the port and the tube in series pass what the port alone did
-            port = f"conductance_{name[-1]}"
-            c_port, c_tube = getattr(supply, port), start[1]
-            if c_tube <= c_port:
-                continue
-            supply = _supply_from(supply.as_dict() | {port: 1.0 / np.sqrt(1.0 / c_port ** 2 - 1.0 / c_tube ** 2)})
-        try:
-            pb = _Problem(data, geometry, supply, (), trial, (), runs, substeps)
-            r = pb.scaled(pb.model(pb.v0[None])[0])
-        except SolverError:  # this start is too stiff for the fitting replay: try the others
-            continue
-        if tick is not None:
-            tick()
-        if float(r @ r) < best_ssr:
-            best, best_supply, best_ssr = trial, supply, float(r @ r)
-    if best is None:
+    kind = _kind(name)
+    port = f"conductance_{name[-1]}" if kind in SERIES_KINDS and f"conductance_{name[-1]}" in free else None
+    trial = (*current.supply_effects, SupplyEffect(name, START_GRID[kind][0]))
+    pb = _Problem(data, geometry, current.supply, (port,) if port else (), trial, (name,), runs, substeps)
+    rows = np.array([([getattr(current.supply, port) * m] if port else []) + list(start)
+                     for start in START_GRID[kind] for m in (PORT_MULTIPLIERS if port else (1.0,))])
+    rows = np.clip(rows, pb.lower, pb.upper)
+    if tick is not None:
+        tick()
+    try:  # every start in one batch
+        ssr = [float(np.sum(pb.scaled(p) ** 2)) for p in pb.model(rows)]
+    except SolverError:  # some start is too stiff for the fitting replay: each on its own, skipping those
+        ssr = []
+        for row in rows:
+            try:
+                ssr.append(float(np.sum(pb.scaled(pb.model(row[None])[0]) ** 2)))
+            except SolverError:
+                ssr.append(np.inf)
+    if not np.isfinite(min(ssr)):
         raise SolverError(f"no starting value of {name} can be replayed")
+    best_supply, best = pb.parts(rows[int(np.argmin(ssr))])
     f = _fit(data, geometry, best_supply, tuple(free), best, (name,), runs, substeps, SCREEN_EVALUATIONS, tick)
     ssr1 = (f.rmse / f.noise) ** 2 * _Problem(data, geometry, current.supply, (), (), (), runs, 1).n_residuals
     stat = max(ssr0 - ssr1, 0.0) / s2
@@ -584,7 +659,7 @@ def split_runs(data: TransientDataset, heldout_runs=None, geometry: Geometry | N
 
 def run_supply_loop(data: TransientDataset, geometry: Geometry, start: SupplyParameters, identified=None, *,
                     heldout_runs=None, candidates=None, alpha: float = 1e-3, min_gain: float = 0.1,
-                    max_effects: int = 3, substeps: int = 4, progress=None) -> SupplyLoopReport:
+                    max_effects: int = 3, substeps: int = 8, progress=None) -> SupplyLoopReport:
     """Fit the supply side to recorded runs, find which named supply effect the residual needs, add
     it, repeat (the static loop's discipline, on transients).
 
@@ -700,7 +775,7 @@ def run_supply_loop(data: TransientDataset, geometry: Geometry, start: SupplyPar
     if added:
         stage(0.85, "polishing the final fit")
         current = _fit(data, geometry, current.supply, free, current.supply_effects, None, train, EXACT_SUBSTEPS,
-                       12, tick)
+                       12, tick, SUPPLY_NOISE_SAMPLES)
         current_held = heldout_rmse(data, geometry, current.supply, current.supply_effects, runs=held,
                                     substeps=EXACT_SUBSTEPS)
         floor = noise_floor(data, geometry, current, held, noise)
