@@ -118,20 +118,29 @@ def fit_supply_to_runs(data: TransientDataset, geometry: Geometry, start: Supply
     effects' given values. Each run must be uniformly sampled; runs may differ in length.
 
     With b free, the other parameters are first fitted at each of CRITICAL_RATIO_STARTS (and
-    ``start``'s own b), and the whole fit continues from the best of these. ``tick`` (no
+    ``start``'s own b) on a few runs of every mode (:func:`_screen_runs`), and the whole fit
+    continues from the best of these on all ``runs``. ``tick`` (no
     arguments) is called before every replay: a progress report, or a way to cancel (by raising).
     """
     if "critical_pressure_ratio" not in free:
         return _fit(data, geometry, start, free, supply_effects, free_effects, runs, substeps, max_evaluations, tick)
     others = tuple(n for n in free if n != "critical_pressure_ratio")
-    best = None
+    pres = []
+    all_runs = list(data.runs()) if runs is None else list(runs)
+    few = _screen_runs(data, all_runs)  # the starts are compared on a few runs of every mode
     for b in sorted({*CRITICAL_RATIO_STARTS, start.critical_pressure_ratio}):
         s0 = _supply_from(start.as_dict() | {"critical_pressure_ratio": b})
-        pre = _fit(data, geometry, s0, others or free, supply_effects, (), runs, substeps, 15, tick)
-        if best is None or pre.rmse < best.rmse:
-            best = pre
-    return _fit(data, geometry, best.supply, free, best.supply_effects, free_effects, runs, substeps,
-                max_evaluations, tick, SUPPLY_NOISE_SAMPLES)
+        try:
+            pres.append(_fit(data, geometry, s0, others or free, supply_effects, (), few, substeps, 15, tick))
+        except SolverError:  # this b makes the runs too stiff to replay (with a strong droop, say)
+            continue
+    for pre in sorted(pres, key=lambda f: f.rmse):  # the best start that all the runs can be replayed from
+        try:
+            return _fit(data, geometry, pre.supply, free, pre.supply_effects, free_effects, runs, substeps,
+                        max_evaluations, tick, SUPPLY_NOISE_SAMPLES)
+        except SolverError:
+            continue
+    raise SolverError("no starting value of the critical pressure ratio b can be replayed on every run")
 
 
 class _Problem:
@@ -296,7 +305,16 @@ def _fit(data, geometry, start, free, supply_effects, free_effects, runs, subste
         back = xs[1:].diagonal() > hi  # at the upper bound: step back instead
         for k in np.flatnonzero(back):
             xs[k + 1, k] = x[k] - h[k]
-        out = pb.model(pb.from_x(xs))
+        try:
+            out = list(pb.model(pb.from_x(xs)))
+        except SolverError:  # one perturbed point too stiff to replay: each on its own, backwards if need be
+            out = [pb.model(pb.from_x(xs[:1]))[0]]
+            for k in range(x.size):
+                try:
+                    out.append(pb.model(pb.from_x(xs[k + 1:k + 2]))[0])
+                except SolverError:
+                    xs[k + 1, k] = x[k] - h[k]
+                    out.append(pb.model(pb.from_x(xs[k + 1:k + 2]))[0])
         f0 = pb.scaled(out[0])
         J = np.empty((f0.size, x.size))
         for k in range(x.size):
@@ -524,6 +542,11 @@ PORT_MULTIPLIERS = (1.0, 1.2, 1.4, 1.7)
 SCREEN_RUNS = 6
 """Training runs (spread over the modes) on which every candidate is screened."""
 SCREEN_EVALUATIONS = 15
+SCREEN_SUBSTEPS = 8
+"""Substeps of the screen's replays (with 4, a supply droop near its true value left the finite
+numbers and was never screened there)."""
+TRIAL_EVALUATIONS = 60
+"""Replays of a candidate's full fit, which starts from the screen's."""
 """Replays of the short fit that screens a candidate."""
 
 
@@ -543,11 +566,12 @@ def _screen_runs(data: TransientDataset, train) -> list[int]:
 
 def _screen(data, geometry, current: SupplyRunsFit, name, runs, substeps, ssr0, s2, tick, free=()):
     """Likelihood-ratio screen of adding effect ``name`` to ``current`` on ``runs``: the best of its
-    START_GRID, then its parameters and the supply parameters ``free`` fitted (SCREEN_EVALUATIONS
-    replays), the other effects held. The statistic is the drop from ``ssr0`` (the sum of squared
-    scaled residuals with ``free`` alone fitted on the same runs) over ``s2``, the residual
-    variance; with its chi-square p-value and the fit. (The conductances are freed with it: a tube
-    or a droop in series with a port is partly a smaller conductance, which the baseline absorbed.)"""
+    START_GRID, then its parameters, the effects already there and the supply parameters ``free``
+    fitted (SCREEN_EVALUATIONS replays). The statistic is the drop from ``ssr0`` (the sum of
+    squared scaled residuals with the same fit without the new effect, on the same runs) over
+    ``s2``, the residual variance; with its chi-square p-value and the fit. (The rest is freed
+    with it: a tube in series with a port is partly a smaller conductance, which the baseline
+    absorbed, and partly a slower valve, which an earlier round may have added.)"""
     from scipy.stats import chi2
 
     kind = _kind(name)
@@ -571,7 +595,7 @@ def _screen(data, geometry, current: SupplyRunsFit, name, runs, substeps, ssr0, 
     if not np.isfinite(min(ssr)):
         raise SolverError(f"no starting value of {name} can be replayed")
     best_supply, best = pb.parts(rows[int(np.argmin(ssr))])
-    f = _fit(data, geometry, best_supply, tuple(free), best, (name,), runs, substeps, SCREEN_EVALUATIONS, tick)
+    f = _fit(data, geometry, best_supply, tuple(free), best, None, runs, substeps, SCREEN_EVALUATIONS, tick)
     ssr1 = (f.rmse / f.noise) ** 2 * _Problem(data, geometry, current.supply, (), (), (), runs, 1).n_residuals
     stat = max(ssr0 - ssr1, 0.0) / s2
     return stat, float(chi2.sf(stat, len(SUPPLY_LIBRARY[name].params))), f
@@ -715,8 +739,8 @@ def run_supply_loop(data: TransientDataset, geometry: Geometry, start: SupplyPar
             break
         round_no = len(rounds) + 1
         scores, screened = {}, {}
-        null = _fit(data, geometry, current.supply, free[:-1], current.supply_effects, (), screen_on, substeps,
-                    SCREEN_EVALUATIONS, tick)
+        null = _fit(data, geometry, current.supply, free[:-1], current.supply_effects, None, screen_on,
+                    SCREEN_SUBSTEPS, SCREEN_EVALUATIONS, tick)
         n_screen = _Problem(data, geometry, current.supply, (), (), (), screen_on, 1).n_residuals
         ssr0 = (null.rmse / null.noise) ** 2 * n_screen
         s2 = ssr0 / max(n_screen - len(null.names) - len(current.names), 1)
@@ -724,8 +748,8 @@ def run_supply_loop(data: TransientDataset, geometry: Geometry, start: SupplyPar
             stage(0.2 + 0.6 * (len(added) + 0.5 * j / len(open_names)) / max_effects,
                   f"round {round_no}: screening {n} ({j + 1} of {len(open_names)})")
             try:
-                *scores[n], screened[n] = _screen(data, geometry, current, n, screen_on, substeps, ssr0, s2, tick,
-                                                  free=free[:-1])
+                *scores[n], screened[n] = _screen(data, geometry, current, n, screen_on, SCREEN_SUBSTEPS, ssr0, s2,
+                                                  tick, free=free[:-1])
             except SolverError as exc:
                 failed[n] = f"could not be screened: {exc}"
         open_names = [n for n in open_names if n in scores]
@@ -740,7 +764,14 @@ def run_supply_loop(data: TransientDataset, geometry: Geometry, start: SupplyPar
                   f"round {round_no}: fitting {n}")
             start = screened[n]  # the screen's fit: the new effect's values, the conductances with it
             try:
-                trial = _fit(data, geometry, start.supply, free, start.supply_effects, None, train, substeps, 60, tick)
+                # b again from several starts: an effect the baseline lacked can have pushed its b to a bound
+                try:
+                    trial = fit_supply_to_runs(data, geometry, start.supply, free=free,
+                                               supply_effects=start.supply_effects, runs=train, substeps=substeps,
+                                               max_evaluations=TRIAL_EVALUATIONS, tick=tick)
+                except SolverError:  # some start of b too stiff to replay on some run: from the screen's own
+                    trial = _fit(data, geometry, start.supply, free, start.supply_effects, None, train, substeps,
+                                 TRIAL_EVALUATIONS, tick, SUPPLY_NOISE_SAMPLES)
                 trials[n] = (trial, heldout_rmse(data, geometry, trial.supply, trial.supply_effects, runs=held,
                                                  substeps=EXACT_SUBSTEPS))
             except SolverError as exc:
