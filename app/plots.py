@@ -112,28 +112,32 @@ def supply_transients(rep) -> go.Figure:
     per_run = 9
     for j, p in enumerate(rep.predictions):
         step = max(1, -(-p.t.size // MAX_PLOTTED_SAMPLES))
-        t_ms = p.t[::step] * 1e3
+        t_ms = (p.t[::step] * 1e3).tolist()  # plain lists: the report's JSON stays readable without Plotly
+
+        def kpa(x):
+            return (x[::step] / 1e3).tolist()
+
         for k, port in enumerate("cie"):
             colour, name = CHAMBER_COLOURS[port], f"p_{port} ({CHAMBER_NAMES[port]})"
-            fig.add_scatter(x=t_ms, y=p.measured[k, ::step] / 1e3, mode="markers", name=f"{name}, measured",
+            fig.add_scatter(x=t_ms, y=kpa(p.measured[k]), mode="markers", name=f"{name}, measured",
                             marker={"color": colour, "size": 3, "symbol": ["circle", "square", "diamond"][k]},
                             visible=j == 0, legendgroup=port)
-            fig.add_scatter(x=t_ms, y=p.baseline[k, ::step] / 1e3, mode="lines", name=f"{name}, baseline model",
+            fig.add_scatter(x=t_ms, y=kpa(p.baseline[k]), mode="lines", name=f"{name}, baseline model",
                             line={"color": colour, "dash": "dot", "width": 1.5}, visible=j == 0, legendgroup=port)
-            fig.add_scatter(x=t_ms, y=p.final[k, ::step] / 1e3, mode="lines", name=f"{name}, final model",
+            fig.add_scatter(x=t_ms, y=kpa(p.final[k]), mode="lines", name=f"{name}, final model",
                             line={"color": colour, "width": 2}, visible=j == 0, legendgroup=port)
     n = len(rep.predictions)
     buttons = [{"label": _run_label(p), "method": "update",
                 "args": [{"visible": [i // per_run == j for i in range(per_run * n)]},
                          {"title": f"Chamber pressures, {_run_label(p)}: measured (markers), baseline (dotted), "
                                    "final model (solid)"}]} for j, p in enumerate(rep.predictions)]
-    fig.update_layout(updatemenus=[{"buttons": buttons, "direction": "down", "x": 0.0, "xanchor": "left", "y": 1.12,
-                                    "yanchor": "bottom", "showactive": True}])
+    fig.update_layout(updatemenus=[{"buttons": buttons, "direction": "down", "x": 1.0, "xanchor": "right",
+                                    "y": 1.02, "yanchor": "bottom", "showactive": True}])
     fig.update_xaxes(title="time [ms]")
     fig.update_yaxes(title="gauge pressure [kPa]")
     first = _run_label(rep.predictions[0]) if rep.predictions else ""
     _layout(fig, f"Chamber pressures, {first}: measured (markers), baseline (dotted), final model (solid)")
-    fig.update_layout(margin={"t": 110})
+    fig.update_layout(margin={"t": 90}, title={"y": 0.97})
     return fig
 
 

@@ -250,7 +250,8 @@ async function updateIdentified() {
   $("identified-effects").textContent = notes.join(" ");
   const v = state.identified;
   try {
-    const curves = await api.post("api/v1/identified/characteristics", { ...actuator(), pressures: v.pressures });
+    const { supply_effects: _dynamicOnly, ...statics } = actuator();  // the characteristics are static
+    const curves = await api.post("api/v1/identified/characteristics", { ...statics, pressures: v.pressures });
     await plots.identifiedCurves("plot-identified-curves", curves);
     const L = v.step_x * Math.min(actuator().geometry.L_fe, actuator().geometry.L_fc);
     const responses = {};
@@ -395,6 +396,9 @@ function showReport(rep) {
     ul2.appendChild(li);
   }
   box.appendChild(ul2);
+  $("loop-plots").hidden = false;
+  $("supply-plots").hidden = true;
+  $("supply-report").innerHTML = "";
   plots.showFigure("plot-loop-measured", rep.figures.measured_vs_model);
   plots.showFigure("plot-loop-residuals", rep.figures.residuals);
   plots.showFigure("plot-loop-structure", rep.figures.residual_structure);
@@ -465,6 +469,7 @@ function showSupplyReport(rep) {
   const box = $("supply-report");
   box.innerHTML = "";
   $("loop-report").innerHTML = "";
+  $("loop-plots").hidden = true;
   const p = document.createElement("p");
   p.className = "conclusion";
   p.textContent = rep.conclusion;

@@ -25,6 +25,13 @@ def leaky():
                                            supply_effects=(SupplyEffect("leak_c", (LEAK,)),))
 
 
+@pytest.fixture(scope="module")
+def long_campaign():
+    """Eighteen 0.3 s runs in every mode: a loop on them takes tens of seconds, time to cancel it."""
+    return bm.synthetic_transient_campaign(P.geometry, P.identified, P.supply, supply_pressures=(75e3, 150e3),
+                                           seed=3, supply_effects=(SupplyEffect("leak_c", (LEAK,)),))
+
+
 def _inline(data):
     return {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in data.as_dict().items()}
 
@@ -111,8 +118,8 @@ def test_the_job_runs_reports_progress_and_gives_the_same_report(client, geometr
     assert client.get(f"/api/v1/jobs/{job['id']}").status_code == 404
 
 
-def test_a_cancelled_job_stops(client, geometry, leaky):
-    r = client.post("/api/v1/jobs/supply-loop", json=_body(geometry, leaky, candidates=None))
+def test_a_cancelled_job_stops(client, geometry, long_campaign):
+    r = client.post("/api/v1/jobs/supply-loop", json=_body(geometry, long_campaign, candidates=None))
     job_id = r.json()["id"]
     time.sleep(1.0)
     r = client.delete(f"/api/v1/jobs/{job_id}")
@@ -123,10 +130,10 @@ def test_a_cancelled_job_stops(client, geometry, leaky):
     assert time.monotonic() - t0 < 30  # it stopped at a progress report, not at the end of the loop
 
 
-def test_a_full_queue_is_a_503_with_retry_after(tmp_path, geometry, leaky):
+def test_a_full_queue_is_a_503_with_retry_after(tmp_path, geometry, leaky, long_campaign):
     settings = Settings(database=str(tmp_path / "q.sqlite3"), max_jobs=1, max_queued_jobs=1)
     with TestClient(create_app(settings)) as c:
-        first = c.post("/api/v1/jobs/supply-loop", json=_body(geometry, leaky, candidates=None))
+        first = c.post("/api/v1/jobs/supply-loop", json=_body(geometry, long_campaign, candidates=None))
         assert first.status_code == 202
         second = c.post("/api/v1/jobs/supply-loop", json=_body(geometry, leaky))
         assert second.status_code == 503 and second.headers["retry-after"]

@@ -216,6 +216,9 @@ def test_supply_loop_on_recorded_transients(page, server, tmp_path):
     assert 60 < max(y) < 90  # kPa on screen: the 75 kPa step, a leak below it
     screenshot(page, "6-supply-loop")
     page.click("#use-supply")
-    page.wait_for_function("() => document.getElementById('identified-effects').textContent.includes('leak_c')")
+    try:
+        page.wait_for_function("() => document.getElementById('identified-effects').textContent.includes('leak_c')")
+    except Exception:
+        raise AssertionError(page.inner_text("#identified-effects")) from None
     assert page.evaluate("() => window.bifac3.state.supplyModel.supply_effects[0].name") == "leak_c"
     assert page.console_errors == []
