@@ -611,3 +611,50 @@ def test_version(capsys, monkeypatch, installed):
     code, out, _ = _cli(capsys, ["--version"])
     assert code == 0
     assert out == f"bifac3 {_pyproject_version()}\n"
+
+
+@pytest.fixture(scope="module")
+def transient_csv(tmp_path_factory):
+    from app.csv_import import dataset_csv
+    from bifac3_model.supply_effects import SupplyEffect
+    from bifac3_model.testbench import synthetic_transient_campaign
+
+    P = bm.PROTOTYPE
+    data = synthetic_transient_campaign(P.geometry, P.identified, P.supply, modes=("compression_a",),
+                                        reduced_lengths=(0.84, 0.88, 0.9, 0.92), duration=0.1, seed=7,
+                                        supply_effects=(SupplyEffect("leak_c", (2e-8,)),))
+    path = tmp_path_factory.mktemp("transients") / "runs.csv"
+    path.write_text(dataset_csv(data))
+    return path
+
+
+def test_supply_loop_names_the_leak_in_engineering_units(transient_csv, tmp_path, capsys):
+    """2e-8 m^3/(s Pa) is 2 dm^3/(s bar); pressures in kPa, forces in N; --identified in N/mm, mm, deg."""
+    figures = tmp_path / "figures.html"
+    k = bm.PROTOTYPE.identified
+    identified = json.dumps({"k": k.k / 1e3, "c_m": k.c_m * 1e3, "c_e": np.degrees(k.c_e), "c_c": np.degrees(k.c_c)})
+    code = main(["supply-loop", str(transient_csv), "--candidate", "leak_c", "--candidate", "valve_c",
+                 "--identified", identified, "--figures", str(figures)])
+    out = capsys.readouterr()
+    assert code == 0, out.err
+    line = next(x for x in out.out.splitlines() if x.startswith("added leak_c"))
+    value, stderr = map(float, re.search(r"conductance = ([\d.]+) \+- ([\d.]+) dm\^3/\(s bar\)", line).groups())
+    assert abs(value - 2.0) < 3 * stderr
+    assert re.search(r"RMS pressure error [\d.]+ -> [\d.]+ kPa", out.out) and "RMS force error" in out.out
+    assert "note:" not in out.err  # the identified parameters were given
+    assert figures.read_text().count("plotly") > 0
+
+
+def test_supply_loop_refuses_what_it_cannot_use(transient_csv, tmp_path, capsys):
+    static = tmp_path / "static.csv"
+    static.write_text("t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N\n" + "".join(f"{i},70,0,75,75,100\n" for i in range(12)))
+    assert main(["supply-loop", str(static)]) == 2
+    assert "static campaign" in capsys.readouterr().err
+    assert main(["supply-loop", str(transient_csv), "--candidate", "friction"]) == 2
+    assert "--candidate" in capsys.readouterr().err
+    assert main(["supply-loop", str(transient_csv), "--identified", '{"k": 7}']) == 2
+    err = capsys.readouterr().err
+    assert "--identified" in err and "lacks c_m, c_e, c_c" in err
+    assert main(["supply-loop", str(transient_csv), "--heldout-run", "0", "--heldout-run", "1", "--heldout-run", "2",
+                 "--heldout-run", "3"]) == 2
+    assert "heldout_runs" in capsys.readouterr().err
