@@ -1,4 +1,5 @@
-"""Benchmark of the replay of a recorded run (bm.replay), against the isometric step response.
+"""Benchmark of the replay of a recorded run (bm.replay) and of the batch replay, against the
+isometric step response.
 
     python benchmarks/bench_replay.py [--repeat N]
 
@@ -7,27 +8,51 @@ A 0.3 s compression-A step recorded at 1 kHz (prototype, 75 kPa, L/L_f = 0.84, 2
 2. the synthetic bench's noisy records (200 Pa on every pressure, the supply side included: the
    inputs bend at every sample, one integration per sample interval);
 3. the same noisy run with a valve and a tube on each supplied port (more states, dead-time cuts);
-4. 24 noisy runs (Table 1's nine cells, repeated) replayed together by batch_replay.replay_batch
-   (TR-BDF2, 4 substeps per sample), per run.
+4. B = 1, 24 and 96 noisy runs (Table 1's nine cells, repeated) replayed together by
+   batch_replay.replay_batch (compiled TR-BDF2, 4 substeps per sample), per run, without and
+   with the valves and tubes (7 states), and the time to compile the kernel (a process with an
+   empty cache) or to load it from the cache (a second process), each including the import.
 Baseline in the same run: bm.step_response of the same test (one integration, no sampled input).
-Target (supply-loop issue): a 0.3 s run at 1 kHz replayed in <= 20 ms.
+Targets (supply-loop issue): a 0.3 s run at 1 kHz replayed in <= 20 ms; batch replay <= 3 ms per
+run at B >= 24.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
 
 import bifac3_model as bm
+from bifac3_model import batch_replay
 from bifac3_model.batch_replay import replay_batch
 from bifac3_model.supply_effects import SupplyEffect, SupplySystem
 from bifac3_model.testbench import Noise, synthetic_transient
 
 TARGET = 0.020
+BATCH_TARGET = 0.003
+
+_FIRST_CALL = """
+import time
+t0 = time.perf_counter()
+import numpy as np
+import bifac3_model as bm
+from bifac3_model.batch_replay import replay_batch
+from bifac3_model.supply_effects import SupplySystem
+imported = time.perf_counter()
+s = bm.PROTOTYPE.supply
+t = np.arange(11)[None] * 1e-3
+replay_batch(bm.PROTOTYPE.geometry, SupplySystem.stack([SupplySystem(s)]), s.dead_volumes.as_array()[None], t=t,
+             L=np.full(t.shape, 0.084), p_supply=np.zeros((1, 3, 11)))
+print(imported - t0, time.perf_counter() - imported)
+"""
 
 
 def _median(f, repeat: int) -> float:
@@ -37,6 +62,17 @@ def _median(f, repeat: int) -> float:
         f()
         times.append(time.perf_counter() - t0)
     return statistics.median(times)
+
+
+def _first_call_times() -> list[tuple[float, float]]:
+    """(import, first batch replay) [s] of a process with an empty cache, then of one with it filled."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        out = []
+        for _ in range(2):
+            r = subprocess.run([sys.executable, "-c", _FIRST_CALL], env=env, capture_output=True, text=True, check=True)
+            out.append(tuple(float(x) for x in r.stdout.split()))
+        return out
 
 
 def main() -> None:
@@ -56,25 +92,36 @@ def main() -> None:
 
     base = _median(lambda: bm.step_response(g, k, s, mode="compression_a", supply_pressure=75e3, L=L,
                                             duration=0.3), args.repeat)
-    print(f"machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}, "
-          f"numpy {np.__version__}")
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, Python "
+          f"{platform.python_version()}, numpy {np.__version__}")
     print(f"baseline: step_response of the same test, 0.3 s: {base * 1e3:.1f} ms")
     for label, f in (("noise-free records", lambda: replay(clean)), ("noisy records", lambda: replay(noisy)),
                      ("noisy, valves and tubes", lambda: replay(noisy, effects))):
         m = _median(f, args.repeat)
         print(f"replay, {label}: {m * 1e3:.1f} ms = {m / base:.1f} x the baseline, {m / TARGET:.1f} x the "
               f"{TARGET * 1e3:.0f} ms target")
+    (cold_import, cold), (warm_import, warm) = _first_call_times()
+    print(f"batch replay, first call of a process: {cold:.1f} s compiling (empty cache), {warm * 1e3:.0f} ms "
+          f"loading from the cache (import of bifac3_model: {cold_import:.2f} s, {warm_import:.2f} s)")
     cells = [(mode, x) for mode in ("tension", "compression_a", "compression_b") for x in (0.84, 0.88, 0.92)]
     runs = [synthetic_transient(g, k, s, mode=mode, supply_pressure=75e3, L=x * g.L_f, seed=j)
-            for j, (mode, x) in enumerate((cells * 3)[:24])]
-    system = SupplySystem.stack([SupplySystem(s)] * len(runs))
-    dead = np.tile([s.dead_volumes.c, s.dead_volumes.i, s.dead_volumes.e], (len(runs), 1))
-    m = _median(lambda: replay_batch(g, system, dead, t=np.stack([r.t for r in runs]),
-                                     L=np.stack([np.full(r.t.size, r.L.mean()) for r in runs]),
-                                     p_supply=np.stack([r.p_supply for r in runs])), max(1, args.repeat // 2))
-    per_run = m / len(runs)
-    print(f"batch replay of {len(runs)} noisy runs: {m * 1e3:.0f} ms, {per_run * 1e3:.1f} ms per run = "
-          f"{per_run / base:.1f} x the baseline, {per_run / TARGET:.1f} x the {TARGET * 1e3:.0f} ms target")
+            for j, (mode, x) in enumerate((cells * 11)[:96])]
+    for label, fx in (("no effects", ()), ("valves and tubes", effects)):
+        for B in (1, 24, 96):
+            members = runs[:B]
+            system = SupplySystem.stack([SupplySystem(s, fx)] * B)
+            dead = np.tile(s.dead_volumes.as_array(), (B, 1))
+            inputs = dict(t=np.stack([r.t for r in members]),
+                          L=np.stack([np.full(r.t.size, r.L.mean()) for r in members]),
+                          p_supply=np.stack([r.p_supply for r in members]))
+            replay_batch(g, system, dead, **inputs)
+            m = _median(lambda system=system, dead=dead, inputs=inputs: replay_batch(g, system, dead, **inputs),
+                        max(1, args.repeat if B < 96 else args.repeat // 2))
+            per_run = m / B
+            print(f"batch replay, {label} ({system.n_states} states), B = {B:2d}: {m * 1e3:6.1f} ms, "
+                  f"{per_run * 1e3:5.2f} ms per run = {per_run / base:.2f} x the baseline, "
+                  f"{per_run / BATCH_TARGET:.2f} x the {BATCH_TARGET * 1e3:.0f} ms target "
+                  f"({batch_replay.THREADS} threads)")
 
 
 if __name__ == "__main__":

@@ -31,7 +31,7 @@ from .errors import (
     as_finite_array,
     as_gauge_pressure,
 )
-from .flow import DEFAULT_LAMINAR_RATIO, DEFAULT_SUBSONIC_INDEX, check_flow_parameters, port_mass_flow
+from .flow import DEFAULT_LAMINAR_RATIO, DEFAULT_SUBSONIC_INDEX, check_flow_parameters
 from .forces import NO_CORRECTION, IdentifiedParameters, OperatingPoints, _force, pressure_gradient
 from .geometry import Geometry
 from .histories import Constant, History
@@ -100,12 +100,9 @@ class SupplyParameters:
 
 
 def pressure_rates(P, P_supply, V, dV_dt, supply: SupplyParameters, P_0) -> np.ndarray:
-    """dP/dt of the three chambers, eq. (5) [Pa/s] (absolute pressures [Pa], volumes [m^3])."""
-    gamma = supply.polytropic_index
-    G = port_mass_flow(P_supply, P, supply.conductances, supply.critical_pressure_ratio,
-                       supply.subsonic_index, supply.laminar_ratio)
-    temperature_factor = (P / P_0) ** ((gamma - 1.0) / gamma)
-    return gamma * R_AIR * T_AMBIENT / V * temperature_factor * G - gamma * P / V * dV_dt
+    """dP/dt of the three chambers, eq. (5) [Pa/s] (absolute pressures [Pa], volumes [m^3]): the
+    supply's state equations (:class:`~bifac3_model.supply_effects.SupplySystem`) without effects."""
+    return SupplySystem(supply).rates(P, P_supply, V, dV_dt, P_0)
 
 
 def chamber_mass(P, V, P_0, polytropic_index: float) -> np.ndarray:
@@ -267,8 +264,10 @@ def step_response(geometry: Geometry, params: IdentifiedParameters, supply: Supp
     p_final = steady_pressures(supply, supply_effects, P_supply, V) - P_ATM if supply_effects else p_supply
     F_final = float(_actuator_force(np.array([L]), *p_final[:, None], geometry, params, effects)[0])
 
+    system, still = SupplySystem(supply), np.zeros(3)
+
     def rhs(_t, P):
-        return pressure_rates(P, P_supply, V, 0.0, supply, P_0)
+        return system.rates(P, P_supply, V, still, P_0)  # eq. (5), as pressure_rates
 
     def run(t_eval):
         if not supply_effects:

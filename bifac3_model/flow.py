@@ -15,8 +15,12 @@ the ISO 6358 temperature factor sqrt(T_N/T_up) is 1.
 
 from __future__ import annotations
 
+import math
+import threading
+
 import numpy as np
 
+from ._jit import jit, vectorize
 from .constants import RHO_N
 from .errors import InvalidInputError
 
@@ -35,21 +39,95 @@ def check_flow_parameters(critical_pressure_ratio: float, subsonic_index: float,
         raise InvalidInputError("laminar_ratio", f"must lie between the critical ratio {b!r} and 1; got {r_lam!r}")
 
 
+@jit
+def subsonic_psi(pressure_ratio: float, critical_pressure_ratio: float, subsonic_index: float) -> float:
+    """[1 - ((r - b)/(1 - b))^2]^m, the subsonic branch of psi (eqs. 1, 3) [-]."""
+    x = (pressure_ratio - critical_pressure_ratio) / (1.0 - critical_pressure_ratio)
+    base = min(max(1.0 - x * x, 0.0), 1.0)
+    # the paper's m = 0.5: sqrt, exact like pow and faster
+    return math.sqrt(base) if subsonic_index == 0.5 else base**subsonic_index
+
+
+@jit
+def psi(pressure_ratio: float, critical_pressure_ratio: float, subsonic_index: float, laminar_ratio: float,
+        psi_lam: float) -> float:
+    """psi(r) of the module notes for one downstream/upstream ratio r in [0, 1] [-], given
+    ``psi_lam`` = psi(r_lam) = subsonic_psi(r_lam, b, m) (a constant of the port, computed once
+    by the callers rather than at every call).
+
+    The one definition of the flow function: compiled, it is called element by element by
+    :func:`flow_function` and :func:`port_mass_flow`, and directly by the compiled supply state
+    equations (:mod:`bifac3_model.supply_effects`)."""
+    r, b, r_lam = pressure_ratio, critical_pressure_ratio, laminar_ratio
+    if r <= b:
+        return 1.0
+    if r <= r_lam:
+        return subsonic_psi(r, b, subsonic_index)
+    return psi_lam * (1.0 - r) / (1.0 - r_lam)
+
+
+@jit
+def mass_flow(P_supply: float, P_chamber: float, conductance: float, critical_pressure_ratio: float,
+              subsonic_index: float, laminar_ratio: float, psi_lam: float) -> float:
+    """:func:`port_mass_flow` for one port (scalars, compiled; ``psi_lam`` as for :func:`psi`)
+    [kg/s]."""
+    b, m, r_lam = critical_pressure_ratio, subsonic_index, laminar_ratio
+    if P_supply >= P_chamber:
+        return RHO_N * conductance * P_supply * psi(P_chamber / P_supply, b, m, r_lam, psi_lam)
+    return -(RHO_N * conductance * P_chamber * psi(P_supply / P_chamber, b, m, r_lam, psi_lam))
+
+
+# the ufuncs' kernels (functions of their own, for their own cache entries)
+def _subsonic_psi_element(r, b, m):
+    return subsonic_psi(r, b, m)
+
+
+def _psi_element(r, b, m, r_lam, psi_lam):
+    return psi(r, b, m, r_lam, psi_lam)
+
+
+def _mass_flow_element(P_supply, P_chamber, conductance, b, m, r_lam, psi_lam):
+    return mass_flow(P_supply, P_chamber, conductance, b, m, r_lam, psi_lam)
+
+
+_UFUNCS: list = []
+_MAKING_UFUNCS = threading.Lock()
+
+
+def _ufuncs():
+    """subsonic_psi, psi and the port flow as numpy ufuncs (compiled, or loaded from the cache, at
+    the first use rather than at import)."""
+    if not _UFUNCS:
+        with _MAKING_UFUNCS:
+            if not _UFUNCS:
+                _UFUNCS.extend((
+                    vectorize("float64(float64, float64, float64)", _subsonic_psi_element),
+                    vectorize("float64(float64, float64, float64, float64, float64)", _psi_element),
+                    vectorize("float64(float64, float64, float64, float64, float64, float64, float64)",
+                              _mass_flow_element)))
+    return _UFUNCS
+
+
+def laminar_psi(critical_pressure_ratio, subsonic_index, laminar_ratio) -> np.ndarray:
+    """psi(r_lam), the height of the laminar segment [-] (broadcast over array arguments)."""
+    return np.asarray(_ufuncs()[0](laminar_ratio, critical_pressure_ratio, subsonic_index))
+
+
 def flow_function(pressure_ratio, critical_pressure_ratio: float, subsonic_index: float = DEFAULT_SUBSONIC_INDEX,
                   laminar_ratio: float = DEFAULT_LAMINAR_RATIO) -> np.ndarray:
-    """psi(r) of the module notes for a downstream/upstream ratio r in [0, 1] [-]."""
-    r = np.asarray(pressure_ratio, dtype=float)
+    """psi(r) of the module notes for a downstream/upstream ratio r in [0, 1] [-] (:func:`psi`,
+    broadcast over array arguments)."""
     b, m, r_lam = critical_pressure_ratio, subsonic_index, laminar_ratio
-    subsonic = np.power(np.clip(1.0 - ((np.minimum(r, r_lam) - b) / (1.0 - b)) ** 2, 0.0, 1.0), m)
-    psi_lam = (1.0 - ((r_lam - b) / (1.0 - b)) ** 2) ** m
-    laminar = psi_lam * (1.0 - r) / (1.0 - r_lam)
-    return np.where(r <= b, 1.0, np.where(r <= r_lam, subsonic, laminar))
+    return np.asarray(_ufuncs()[1](pressure_ratio, b, m, r_lam, laminar_psi(b, m, r_lam)))
 
 
 def port_mass_flow(P_supply, P_chamber, conductance, critical_pressure_ratio: float,
                    subsonic_index: float = DEFAULT_SUBSONIC_INDEX,
                    laminar_ratio: float = DEFAULT_LAMINAR_RATIO) -> np.ndarray:
     """Mass flow into a chamber through its port, eqs. (1)-(4) [kg/s].
+
+    G = rho_N C P_up psi(P_down / P_up), with P_up the larger of the two pressures, and the sign of
+    P_supply - P_chamber. Broadcasts over array arguments.
 
     Parameters
     ----------
@@ -58,11 +136,5 @@ def port_mass_flow(P_supply, P_chamber, conductance, critical_pressure_ratio: fl
     conductance : sonic conductance C [m^3/(s Pa)].
     critical_pressure_ratio : b [-].
     """
-    P_s = np.asarray(P_supply, dtype=float)
-    P = np.asarray(P_chamber, dtype=float)
-    filling = P_s >= P
-    P_up = np.where(filling, P_s, P)
-    P_down = np.where(filling, P, P_s)
-    psi = flow_function(P_down / P_up, critical_pressure_ratio, subsonic_index, laminar_ratio)
-    G = RHO_N * np.asarray(conductance, dtype=float) * P_up * psi
-    return np.where(filling, G, -G)
+    b, m, r_lam = critical_pressure_ratio, subsonic_index, laminar_ratio
+    return np.asarray(_ufuncs()[2](P_supply, P_chamber, conductance, b, m, r_lam, laminar_psi(b, m, r_lam)))

@@ -36,9 +36,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._jit import jit
 from .constants import P_ATM, R_AIR, T_AMBIENT
 from .errors import InvalidInputError, as_finite_array
-from .flow import port_mass_flow
+from .flow import laminar_psi, mass_flow
 
 PORTS = ("c", "i", "e")
 ADIABATIC_INDEX = 1.4
@@ -120,6 +121,101 @@ class SupplyEffect:
         return {"name": self.name, "params": self.params}
 
 
+# One member's parameters as a flat vector (the compiled state equations take it so): the indices of
+# each parameter, three in a row for the per-port ones (c, i, e). A port without a tube or valve
+# leaves its slots unused; a missing leak is 0, a missing exhaust ratio 1, a missing droop 0.
+CONDUCTANCE = 0
+CRITICAL_RATIO, SUBSONIC_INDEX, LAMINAR_RATIO, POLYTROPIC_INDEX, HEAT_TIME_CONSTANT = 3, 4, 5, 6, 7
+TUBE_VOLUME, TUBE_CONDUCTANCE, OPENING_TIME, LEAK = 8, 11, 14, 17
+LEAK_CI, LEAK_IE = 20, 21
+EXHAUST_RATIO, DROOP, DEAD_TIME = 22, 25, 28
+LAMINAR_PSI = 31  # psi(r_lam) of the ports' flow function (derived from b, m, r_lam)
+N_PARAMS = 32
+# ... and where its states are: the index of the first temperature state (-1 without heat
+# exchange), then per port the index of its tube's state and of its valve's state (-1: none).
+LAYOUT_TEMPERATURE, LAYOUT_TUBE, LAYOUT_VALVE = 0, 1, 4
+
+
+@jit
+def _positive_part(x: float) -> float:
+    return 0.0 if x < 0.0 else x  # NaN stays NaN, as with np.maximum (a failed state must show)
+
+
+@jit
+def port_flow(P_upstream: float, P_node: float, conductance: float, exhaust_ratio: float, droop: float,
+              b: float, m: float, r_lam: float, psi_lam: float) -> float:
+    """Flow through a port into its node [kg/s], with the exhaust ratio (the conductance times
+    ``exhaust_ratio`` when the gas leaves) and the supply droop (``droop`` [Pa s/kg]: the port sees
+    P_upstream - droop G while filling, G resolved by DROOP_ITERATIONS secant iterations)."""
+    C = conductance if P_upstream >= P_node else conductance * exhaust_ratio
+    G0 = mass_flow(P_upstream, P_node, C, b, m, r_lam, psi_lam)
+    if droop == 0.0:
+        return G0
+    # the droop acts on filling flow only: an exhausting port does not draw on the supply
+    sagged = P_upstream - droop * _positive_part(G0)
+    r0 = mass_flow(sagged if not sagged < 1.0 else 1.0, P_node, C, b, m, r_lam, psi_lam) - G0
+    G1 = G0 + r0
+    for _ in range(DROOP_ITERATIONS):
+        sagged = P_upstream - droop * _positive_part(G1)
+        r1 = mass_flow(sagged if not sagged < 1.0 else 1.0, P_node, C, b, m, r_lam, psi_lam) - G1
+        step = r1 - r0
+        G_next = G1 - r1 * (G1 - G0) / step if abs(step) > 1e-300 else G1
+        G0, r0, G1 = G1, r1, G_next
+    return G1
+
+
+@jit
+def rates_into(dy, y, P_supply, V, dV_dt, P_0, params, layout) -> None:
+    """dy/dt of one member into ``dy`` (see :meth:`SupplySystem.rates`): state ``y`` (n,), the
+    supply pressures its valves receive, chamber volumes, their rates and reference pressures (3,)
+    each, its flat parameter vector (N_PARAMS,) and state layout (7,) integers."""
+    b, m, r_lam, psi_lam = params[CRITICAL_RATIO], params[SUBSONIC_INDEX], params[LAMINAR_RATIO], params[LAMINAR_PSI]
+    first_T = layout[LAYOUT_TEMPERATURE]
+    # gas crossing the membranes' clamps: from c into i, from i into e (negative: the other way)
+    g_ci = mass_flow(y[0], y[1], params[LEAK_CI], b, m, r_lam, psi_lam) if params[LEAK_CI] != 0.0 else 0.0
+    g_ie = mass_flow(y[1], y[2], params[LEAK_IE], b, m, r_lam, psi_lam) if params[LEAK_IE] != 0.0 else 0.0
+    for k in range(3):
+        P = y[k]
+        tube, valve = layout[LAYOUT_TUBE + k], layout[LAYOUT_VALVE + k]
+        node = y[tube] if tube >= 0 else P  # what the port feeds: its tube, or the chamber itself
+        upstream = y[valve] if valve >= 0 else P_supply[k]
+        G_port = port_flow(upstream, node, params[CONDUCTANCE + k], params[EXHAUST_RATIO + k], params[DROOP + k],
+                           b, m, r_lam, psi_lam)
+        G_in = G_port
+        if tube >= 0:
+            G_in = mass_flow(node, P, params[TUBE_CONDUCTANCE + k], b, m, r_lam, psi_lam)
+            dy[tube] = R_AIR * T_AMBIENT / params[TUBE_VOLUME + k] * (G_port - G_in)
+        if valve >= 0:
+            dy[valve] = (P_supply[k] - upstream) / params[OPENING_TIME + k]
+        if params[LEAK + k] != 0.0:
+            G_in = G_in - mass_flow(P, P_ATM, params[LEAK + k], b, m, r_lam, psi_lam)
+        if k == 0:
+            G_in = G_in - g_ci
+        elif k == 1:
+            G_in = G_in + (g_ci - g_ie)
+        else:
+            G_in = G_in + g_ie
+        if first_T < 0:  # eq. (5)
+            gamma = params[POLYTROPIC_INDEX]
+            temperature_factor = 1.0 if gamma == 1.0 else (P / P_0[k]) ** ((gamma - 1.0) / gamma)
+            dy[k] = gamma * R_AIR * T_AMBIENT / V[k] * temperature_factor * G_in - gamma * P / V[k] * dV_dt[k]
+        else:  # the energy balance of the module notes
+            gamma, tau, T = ADIABATIC_INDEX, params[HEAT_TIME_CONSTANT], y[first_T + k]
+            g_in, g_out = _positive_part(G_in), _positive_part(-G_in)
+            dP = (gamma * R_AIR * (T_AMBIENT * g_in - T * g_out) / V[k] - gamma * P * dV_dt[k] / V[k]
+                  + P * (T_AMBIENT - T) / (T * tau))
+            dy[k] = dP
+            dy[first_T + k] = T * (dP / P + dV_dt[k] / V[k] - G_in * R_AIR * T / (P * V[k]))
+
+
+@jit
+def _rates_rows(dy, y, P_supply, V, dV_dt, P_0, params, layout) -> None:
+    """rates_into for each row of (M, ...) arrays; ``params`` has M rows or one shared by all."""
+    shared = params.shape[0] == 1
+    for j in range(y.shape[0]):
+        rates_into(dy[j], y[j], P_supply[j], V[j], dV_dt[j], P_0[j], params[0 if shared else j], layout)
+
+
 class SupplySystem:
     """The supply side's state equations for a set of supply effects.
 
@@ -127,6 +223,10 @@ class SupplySystem:
     ``heat_exchange``, the three gas temperatures [K]; then the absolute pressure of each tube
     [Pa] and the absolute pressure passed by each valve [Pa], in port order, for the ports that
     have one. :meth:`rates` is eq. (5) (or the energy balance) with every effect's flows.
+
+    The equations are written once, compiled, for one member's 1-D state (:func:`rates_into`, with
+    the flat parameter vector ``params`` and the integer ``layout`` of the states); :meth:`rates`
+    applies them to numpy arrays, and the batch replay's kernel calls them directly.
 
     :meth:`stack` makes one system of many parameter sets with the same effects (a leading batch
     axis on every state and parameter), for integrating many runs or parameter sets at once.
@@ -157,18 +257,49 @@ class SupplySystem:
         self.leak_ie = p["leak_ie"][0] if "leak_ie" in p else 0.0
         self.exhaust_ratio = np.array([p[f"exhaust_{port}"][0] if f"exhaust_{port}" in p else 1.0 for port in PORTS])
         self.droop = np.array([p[f"droop_{port}"][0] if f"droop_{port}" in p else 0.0 for port in PORTS])
+        self.stacked = False
         self._layout()
 
     def _layout(self) -> None:
-        self._has_exhaust = bool(np.any(self.exhaust_ratio != 1.0))
-        self._has_leak = bool(np.any(self.leak))
-        self._has_cross_leak = bool(np.any(self.leak_ci) or np.any(self.leak_ie))
-        self._has_droop = bool(np.any(self.droop))
         heat = 3 if self.heat_time_constant is not None else 0
         self._T = slice(3, 3 + heat)
         self._tube = slice(3 + heat, 3 + heat + len(self.tubed))
         self._valve = slice(self._tube.stop, self._tube.stop + len(self.valved))
         self.n_states = self._valve.stop
+        layout = np.full(7, -1, dtype=np.int64)
+        if heat:
+            layout[LAYOUT_TEMPERATURE] = 3
+        for j, k in enumerate(self.tubed):
+            layout[LAYOUT_TUBE + k] = self._tube.start + j
+        for j, k in enumerate(self.valved):
+            layout[LAYOUT_VALVE + k] = self._valve.start + j
+        self.layout = layout
+        self.params = self._pack()
+
+    def _pack(self) -> np.ndarray:
+        """The flat parameter vector (N_PARAMS,), or (B, N_PARAMS) when stacked."""
+        lead = (len(self.b),) if self.stacked else ()
+        out = np.zeros(lead + (N_PARAMS,))
+
+        def put(index, value, ports=(0, 1, 2)):
+            value = np.asarray(value, dtype=float).reshape(lead + (-1,))
+            for j, k in enumerate(ports):
+                out[..., index + k] = value[..., j]
+
+        put(CONDUCTANCE, self.conductances)
+        for index, value in ((CRITICAL_RATIO, self.b), (SUBSONIC_INDEX, self.m), (LAMINAR_RATIO, self.r_lam),
+                             (POLYTROPIC_INDEX, self.gamma), (LEAK_CI, self.leak_ci), (LEAK_IE, self.leak_ie)):
+            put(index, value, (0,))
+        if self.heat_time_constant is not None:
+            put(HEAT_TIME_CONSTANT, self.heat_time_constant, (0,))
+        put(TUBE_VOLUME, self.tube_volume, self.tubed)
+        put(TUBE_CONDUCTANCE, self.tube_conductance, self.tubed)
+        put(OPENING_TIME, self.opening_time, self.valved)
+        for index, value in ((LEAK, self.leak), (EXHAUST_RATIO, self.exhaust_ratio), (DROOP, self.droop),
+                             (DEAD_TIME, self.dead_times)):
+            put(index, value)
+        out[..., LAMINAR_PSI] = laminar_psi(out[..., CRITICAL_RATIO], out[..., SUBSONIC_INDEX], out[..., LAMINAR_RATIO])
+        return out
 
     @classmethod
     def stack(cls, systems) -> SupplySystem:
@@ -190,6 +321,7 @@ class SupplySystem:
                      "opening_time", "leak", "leak_ci", "leak_ie", "exhaust_ratio", "droop"):
             setattr(out, name, col(name))
         out.heat_time_constant = None if first.heat_time_constant is None else col("heat_time_constant")
+        out.stacked = True
         out._layout()
         return out
 
@@ -204,70 +336,32 @@ class SupplySystem:
         y[..., self._valve] = np.asarray(P_supply_0, dtype=float)[..., self.valved]
         return y
 
-    def _orifice(self, P_up_side, P_down_side, conductance):
-        return port_mass_flow(P_up_side, P_down_side, conductance, self.b, self.m, self.r_lam)
-
-    def _port_flow(self, P_upstream, P_node, conductance):
-        """Flow through the ports into their nodes, with the exhaust ratio and the supply droop."""
-        C = np.where(P_upstream >= P_node, conductance, conductance * self.exhaust_ratio) if self._has_exhaust \
-            else conductance
-        if not self._has_droop:
-            return self._orifice(P_upstream, P_node, C)
-
-        def residual(G):  # the droop acts on filling flow only: an exhausting port does not draw on the supply
-            return self._orifice(np.maximum(P_upstream - self.droop * np.maximum(G, 0.0), 1.0), P_node, C) - G
-
-        G0 = self._orifice(P_upstream, P_node, C)
-        r0 = residual(G0)
-        G1 = G0 + r0
-        for _ in range(DROOP_ITERATIONS):
-            r1 = residual(G1)
-            step = r1 - r0
-            safe = np.abs(step) > 1e-300
-            G_next = np.where(safe, G1 - r1 * (G1 - G0) / np.where(safe, step, 1.0), G1)
-            G0, r0, G1 = G1, r1, G_next
-        return G1
-
     def rates(self, y, P_supply, V, dV_dt, P_0) -> np.ndarray:
         """dy/dt for chamber volumes V and their rates dV_dt [m^3, m^3/s], the absolute supply
         pressures ``P_supply`` the valves receive (already delayed by their dead times) and the
-        chambers' reference pressures ``P_0`` of eq. (5) [Pa]. Arrays (..., n) or (..., 3)."""
-        P = y[..., :3]
-        node = P  # what each port feeds: its tube, or the chamber itself
-        if self.tubed:
-            node = P.copy()
-            node[..., self.tubed] = y[..., self._tube]
-        upstream = P_supply
-        if self.valved:
-            upstream = np.array(P_supply, dtype=float)
-            upstream[..., self.valved] = y[..., self._valve]
-        G_port = self._port_flow(upstream, node, self.conductances)
-        G_in = G_port
-        if self.tubed:
-            G_tube = self._orifice(y[..., self._tube], P[..., self.tubed], self.tube_conductance)
-            G_in = G_port.copy()
-            G_in[..., self.tubed] = G_tube
-        if self._has_leak:
-            G_in = G_in - self._orifice(P, np.full(P.shape, P_ATM), self.leak)
-        if self._has_cross_leak:
-            leak_ci, leak_ie = self.leak_ci, self.leak_ie  # scalars, or (B, 1) when stacked
-            g_ci = self._orifice(P[..., 0:1], P[..., 1:2], leak_ci)[..., 0]  # from c into i (negative: i into c)
-            g_ie = self._orifice(P[..., 1:2], P[..., 2:3], leak_ie)[..., 0]
-            G_in = G_in + np.stack([-g_ci, g_ci - g_ie, g_ie], axis=-1)
-        dy = np.empty_like(y)
-        if self.heat_time_constant is None:
-            gamma = self.gamma
-            dy[..., :3] = (gamma * R_AIR * T_AMBIENT / V * (P / P_0) ** ((gamma - 1.0) / gamma) * G_in
-                           - gamma * P / V * dV_dt)
-        else:
-            gamma, tau, T = ADIABATIC_INDEX, self.heat_time_constant, y[..., self._T]
-            g_in, g_out = np.maximum(G_in, 0.0), np.maximum(-G_in, 0.0)
-            dP = (gamma * R_AIR * (T_AMBIENT * g_in - T * g_out) / V - gamma * P * dV_dt / V
-                  + P * (T_AMBIENT - T) / (T * tau))
-            dy[..., :3] = dP
-            dy[..., self._T] = T * (dP / P + dV_dt / V - G_in * R_AIR * T / (P * V))
-        if self.tubed:
-            dy[..., self._tube] = R_AIR * T_AMBIENT / self.tube_volume * (G_port[..., self.tubed] - G_tube)
-        if self.valved:
-            dy[..., self._valve] = (np.asarray(P_supply)[..., self.valved] - y[..., self._valve]) / self.opening_time
-        return dy
+        chambers' reference pressures ``P_0`` of eq. (5) [Pa]. Arrays (..., n) or (..., 3), which
+        broadcast; for a stacked system of B members the leading axis is the member's."""
+        arrays = [np.asarray(a, dtype=float) for a in (y, P_supply, V, dV_dt, P_0)]
+        n = self.n_states
+        if not self.stacked and all(a.shape == (w,) for a, w in zip(arrays, (n, 3, 3, 3, 3), strict=True)):
+            dy = np.empty(n)  # one state: the adaptive replay's and the simulation's case
+            rates_into(dy, *arrays, self.params, self.layout)
+            return dy
+        arrays = [np.atleast_1d(a) for a in arrays]
+        for name, a, width in zip(("y", "P_supply", "V", "dV_dt", "P_0"), arrays, (n, 3, 3, 3, 3), strict=True):
+            if a.shape[-1] not in (1, width):
+                raise InvalidInputError(name, f"must have {width} values on its last axis; got shape {a.shape}")
+        try:
+            lead = np.broadcast_shapes(*(a.shape[:-1] for a in arrays), self.params.shape[:-1])
+        except ValueError:
+            raise InvalidInputError("y", f"shapes {[a.shape for a in arrays]} do not broadcast with "
+                                    f"{self.params.shape[0]} stacked members") from None
+        rows = int(np.prod(lead))
+
+        def flat(a, width):
+            return np.ascontiguousarray(np.broadcast_to(a, lead + (width,))).reshape(rows, width)
+
+        params = self.params.reshape(-1, N_PARAMS) if not self.stacked else flat(self.params, N_PARAMS)
+        dy = np.empty((rows, n))
+        _rates_rows(dy, *(flat(a, w) for a, w in zip(arrays, (n, 3, 3, 3, 3), strict=True)), params, self.layout)
+        return dy.reshape(lead + (n,))

@@ -13,11 +13,14 @@ def test_prototype_supply_is_what_the_documented_fit_returns(prototype):
     assert np.abs(fit.relative_error).max() < 0.025
     s, p = fit.supply, prototype.supply
     # C_i and C_e are well determined by Table 1; C_c and the dead volumes are not (docs/model.md):
-    # what must agree for them is the response times they give.
+    # what must agree for them is the response times they give. Where in that flat valley the fit
+    # ends moves with the last digit of the flow function's arithmetic (measured: changes of 2 ulp
+    # send C_c anywhere from 3.2e-8 to 1.1e-7 m^3/(s Pa), the response times then within 0.1 % to
+    # 0.43 % of the preset's, the fit's error on Table 1 the same to 1e-5).
     assert_allclose([s.conductance_i, s.conductance_e], [p.conductance_i, p.conductance_e], rtol=0.03)
     preset_t99 = bm.supply_identification.simulated_response_times(
         prototype.geometry, prototype.identified, p, table_1_tests())
-    assert_allclose(fit.model_t99, preset_t99, rtol=3e-3)
+    assert_allclose(fit.model_t99, preset_t99, rtol=6e-3)
     assert_allclose(s.subsonic_index, p.subsonic_index, rtol=0.01)
     assert (s.critical_pressure_ratio, s.polytropic_index) == (0.5, 1.4)
 

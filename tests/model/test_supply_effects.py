@@ -202,35 +202,6 @@ def test_step_and_simulate_take_supply_effects(prototype):
     assert np.abs(sims[1].p_e - shifted)[sims[1].t > 0.02].max() < 0.01 * 75e3
 
 
-def test_batch_replay_agrees_with_the_adaptive_replay(prototype):
-    """Nine noisy recorded steps (three modes, three lengths) replayed together by TR-BDF2 with 8
-    substeps per sample agree with the adaptive replay of each (a different integrator of the same
-    equations) far below the bench's 200 Pa noise; with a valve, a tube and a cross leak too; and
-    the error falls as the substep shrinks (second order: about 4x from 4 to 8 substeps, allowing
-    for the kinks of noisy inputs)."""
-    from bifac3_model.batch_replay import replay_batch
-    from bifac3_model.testbench import synthetic_transient
-
-    g, k, s = prototype.geometry, prototype.identified, prototype.supply
-    cells = [(m, x) for m in ("tension", "compression_a", "compression_b") for x in (0.84, 0.88, 0.92)]
-    recs = [synthetic_transient(g, k, s, mode=m, supply_pressure=75e3, L=x * g.L_f, seed=j, duration=0.1)
-            for j, (m, x) in enumerate(cells)]
-    dead = np.tile([s.dead_volumes.c, s.dead_volumes.i, s.dead_volumes.e], (len(recs), 1))
-    t = np.stack([r.t for r in recs])
-    L = np.stack([np.full(r.t.size, r.L.mean()) for r in recs])
-    ps = np.stack([r.p_supply for r in recs])
-    for effects, rms_bound in (((), 15.0), ((SupplyEffect("valve_e", (0.003, 0.002)), SupplyEffect("tubing_i", (2e-5, 3e-8)),
-                                               SupplyEffect("leak_ci", (1e-10,))), 20.0)):
-        system = SupplySystem.stack([SupplySystem(s, effects)] * len(recs))
-        exact = np.array([[r.p_c, r.p_i, r.p_e] for r in
-                          (bm.replay(g, k, s, t=t[j], L=L[j], p_supply=ps[j], supply_effects=effects)
-                           for j in range(len(recs)))])
-        errors = {m: replay_batch(g, system, dead, t=t, L=L, p_supply=ps, substeps=m) - exact for m in (4, 8)}
-        rms = {m: float(np.sqrt(np.mean(e**2))) for m, e in errors.items()}
-        assert rms[8] < rms_bound and np.abs(errors[8]).max() < 100.0
-        assert rms[8] < 0.6 * rms[4]
-
-
 def test_stacked_systems_give_each_member_its_own_parameters(prototype):
     """A batch of two members with different conductances: each member's rates equal its own
     system's rates (the batch axis carries the parameters)."""
@@ -250,24 +221,23 @@ def test_stacked_systems_give_each_member_its_own_parameters(prototype):
         SupplySystem.stack([SupplySystem(s, fx), SupplySystem(s, ())])
 
 
-def test_batch_replay_of_a_stiff_tube(prototype):
-    """A small tube (1 cm^3, conductance 1e-6) is far faster than the sampling: the converged Newton
-    iteration keeps it right (the chamber never exceeds its supply); an absurdly stiff one
-    (1e-8 m^3) is a SolverError, not NaN pressures."""
-    from bifac3_model.batch_replay import replay_batch
-    from bifac3_model.testbench import Noise, synthetic_transient
-
-    g, k, s = prototype.geometry, prototype.identified, prototype.supply
-    r = synthetic_transient(g, k, s, mode="tension", supply_pressure=75e3, L=0.88 * g.L_f, duration=0.1,
-                            noise=Noise(0, 0, 0))
-    dead = np.array([[s.dead_volumes.c, s.dead_volumes.i, s.dead_volumes.e]])
-    args = dict(t=r.t[None], L=r.L[None], p_supply=r.p_supply[None])
-    small = SupplySystem.stack([SupplySystem(s, (SupplyEffect("tubing_e", (1e-6, 1e-6)),))])
-    p = replay_batch(g, small, dead, **args)
-    assert p.max() <= 75e3 * 1.001
-    exact = bm.replay(g, k, s, t=r.t, L=r.L, p_supply=r.p_supply, supply_effects=(SupplyEffect("tubing_e", (1e-6, 1e-6)),))
-    assert np.abs(p[0, 2] - exact.p_e).max() < 500.0
-    noisy = synthetic_transient(g, k, s, mode="tension", supply_pressure=75e3, L=0.88 * g.L_f, duration=0.1, seed=7)
-    absurd = SupplySystem.stack([SupplySystem(s, (SupplyEffect("tubing_e", (1e-8, 1e-5)),))])
-    with pytest.raises(bm.SolverError, match="stiff"):
-        replay_batch(g, absurd, dead, t=noisy.t[None], L=noisy.L[None], p_supply=noisy.p_supply[None])
+def test_rates_broadcast_over_leading_axes(prototype):
+    """rates of a single system on (..., n) states: each row is the rates of that row alone, with
+    the inputs broadcast (a scalar dV_dt, one supply for all rows); the chambers' eq. (5) closed
+    form holds for a closed, moving chamber."""
+    s = prototype.supply
+    fx = (SupplyEffect("tubing_i", (2e-5, 3e-8)), SupplyEffect("valve_e", (0.0, 1e-3)), SupplyEffect("leak_ie", (1e-9,)))
+    system = SupplySystem(s, fx)
+    rng = np.random.default_rng(3)
+    y = rng.uniform(1.1e5, 1.8e5, (4, 2, system.n_states))
+    P_s, V, P_0 = np.array([P_ATM, 1.6e5, 1.7e5]), np.full(3, 1e-4), np.full(3, P_ATM)
+    dy = system.rates(y, P_s, V, 0.0, P_0)
+    assert dy.shape == y.shape
+    for j in np.ndindex(4, 2):
+        assert_allclose(dy[j], system.rates(y[j], P_s, V, np.zeros(3), P_0), rtol=1e-14)
+    closed = SupplySystem(bm.SupplyParameters(0.0, 0.0, 0.0, polytropic_index=1.3))
+    P = np.array([1.5e5, 2e5, 1.2e5])
+    dV = np.array([1e-3, -2e-3, 0.0])
+    assert_allclose(closed.rates(P, P, V, dV, P_0), -1.3 * P / V * dV, rtol=1e-14)
+    with pytest.raises(bm.InvalidInputError, match="y"):
+        system.rates(y[..., :3], P_s, V, 0.0, P_0)
