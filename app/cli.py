@@ -163,13 +163,13 @@ def _supply(text: str) -> tuple[str, float, float]:
     return port, kpa, time
 
 
-def _json_option(text: str, option: str, keys: dict[str, str], example: str) -> tuple[dict, dict, str]:
+def _json_option(text: str, option: str, keys: dict[str, str], example: str, what: str) -> tuple[dict, dict, str]:
     """A JSON file or inline JSON object of ``keys`` (name -> quantity of :data:`app.units.UNITS`),
-    each bare (in the quantity's engineering unit) or with a unit suffix like a CSV header. Returns
-    the SI values, the bare values as typed, and where they came from."""
+    each bare (in the quantity's engineering unit) or with a unit suffix like a CSV header; ``what``
+    names them in messages. Returns the SI values, the bare values as typed, and where they came from."""
     names = ", ".join(keys)
     if not text.strip():
-        raise CliError(option, f"is empty; give a JSON file or an inline JSON object of {names}")
+        raise CliError(option, f"is empty; give a JSON file or an inline JSON object of {what} ({names})")
     if text.lstrip()[0] in "{[":  # JSON, not a file name
         source, raw = "the inline JSON", text
     else:
@@ -184,7 +184,7 @@ def _json_option(text: str, option: str, keys: dict[str, str], example: str) -> 
         raise CliError(option, f"{source} is not valid JSON ({exc})") from None
     if not isinstance(obj, dict):
         kind = {list: "an array", str: "a string", bool: "a boolean", type(None): "null"}.get(type(obj), "a number")
-        raise CliError(option, f"must be a JSON object of {names}, e.g. {example}; {source} is {kind}")
+        raise CliError(option, f"must be a JSON object of {what} ({names}), e.g. {example}; {source} is {kind}")
     values: dict[str, float] = {}
     bare: dict[str, float] = {}
     for key, value in obj.items():
@@ -226,7 +226,7 @@ def geometry_si(text: str) -> dict[str, float]:
     micro-actuator.
     """
     example = '{"r_e": 65.8, "r_i": 60.1, "r_c": 50.1, "L_fe": 85.6, "L_fc": 85.6} (mm)'
-    values, bare, _ = _json_option(text, "--geometry", dict.fromkeys(GEOMETRY_KEYS, "length"), example)
+    values, bare, _ = _json_option(text, "--geometry", dict.fromkeys(GEOMETRY_KEYS, "length"), example, "lengths")
     if bare and all(abs(v) < 1 for v in bare.values()):
         raise CliError("--geometry", ", ".join(f"{k} = {v:g}" for k, v in bare.items())
                        + ": every bare length is below 1 mm, so these look like metres (bare keys are mm); "
@@ -241,7 +241,7 @@ def identified_si(text: str) -> dict[str, float]:
     """``--identified``: a JSON file or inline JSON object -> k [N/m], c_m [m], c_e, c_c [rad];
     bare keys in N/mm, mm and degrees, or with a unit suffix (``k_N/m``, ``c_e_rad``)."""
     example = '{"k": 7.06, "c_m": 8.6, "c_e": -2.4, "c_c": 3.1} (N/mm, mm, deg)'
-    return _json_option(text, "--identified", IDENTIFIED_QUANTITIES, example)[0]
+    return _json_option(text, "--identified", IDENTIFIED_QUANTITIES, example, "identified parameters")[0]
 
 
 def _preset(args) -> str:
