@@ -14,8 +14,8 @@ from fastapi.staticfiles import StaticFiles
 
 from . import api_docs
 from .errors import COMMON_RESPONSES, install_error_handlers
-from .limits import BodyLimit
 from .jobs import JobRunner
+from .limits import BodyLimit
 from .routers import data, designs, detailed, forces, identified, jobs, presets, rapid, supply
 from .settings import Settings, get_settings
 from .store import Store

@@ -114,7 +114,7 @@ def supply_transients(rep) -> go.Figure:
         step = max(1, -(-p.t.size // MAX_PLOTTED_SAMPLES))
         t_ms = (p.t[::step] * 1e3).tolist()  # plain lists: the report's JSON stays readable without Plotly
 
-        def kpa(x):
+        def kpa(x, step=step):
             return (x[::step] / 1e3).tolist()
 
         for k, port in enumerate("cie"):

@@ -892,8 +892,9 @@ class SupplyEffectOut(BaseModel):
     name: str
     params: dict[str, float]
     stderr: dict[str, float | None]
-    evidence: dict[str, Any] = Field(description="likelihood-ratio statistic, its p_value, the held-out RMS pressure "
-                                                 "error with the effect [Pa], the effects that explain the data as well")
+    evidence: dict[str, Any] = Field(description="likelihood-ratio statistic, its p_value, the held-out RMS "
+                                                 "pressure error with the effect [Pa], the effects that explain "
+                                                 "the data as well")
 
 
 class SupplyHeldoutOut(BaseModel):

@@ -37,8 +37,8 @@ def main() -> None:
     effect = SupplyEffect(name, tuple(float(v) for v in values.split(",")))
     P = bm.PROTOTYPE
     g, k, s = P.geometry, P.identified, P.supply
-    data = synthetic_transient_campaign(g, k, s, supply_pressures=(75e3, 150e3), reduced_lengths=(0.82, 0.86, 0.9, 0.94),
-                                        seed=1, supply_effects=(effect,))
+    data = synthetic_transient_campaign(g, k, s, supply_pressures=(75e3, 150e3),
+                                        reduced_lengths=(0.82, 0.86, 0.9, 0.94), seed=1, supply_effects=(effect,))
     runs = list(data.runs())
     assert len(runs) == 24 and data.run(0).n == 301
     pb = _Problem(data, g, s, (), (), (), runs, 8)
