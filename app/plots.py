@@ -144,14 +144,10 @@ def supply_transients(rep) -> go.Figure:
 def supply_run_errors(rep) -> go.Figure:
     """RMS chamber-pressure error of every run, baseline and final; held-out runs hatched."""
     labels = [_run_label(p) for p in rep.predictions]
-
-    def rms(p, which):
-        return float(np.sqrt(np.mean((getattr(p, which) - p.measured) ** 2))) / 1e3
-
     fig = go.Figure()
-    fig.add_bar(x=labels, y=[rms(p, "baseline") for p in rep.predictions], name="baseline model",
+    fig.add_bar(x=labels, y=[p.rmse("baseline") / 1e3 for p in rep.predictions], name="baseline model",
                 marker={"color": "#ff7f0e", "pattern": {"shape": ["/" if p.heldout else "" for p in rep.predictions]}})
-    fig.add_bar(x=labels, y=[rms(p, "final") for p in rep.predictions], name="final model",
+    fig.add_bar(x=labels, y=[p.rmse("final") / 1e3 for p in rep.predictions], name="final model",
                 marker={"color": "#1f77b4", "pattern": {"shape": ["/" if p.heldout else "" for p in rep.predictions]}})
     fig.add_hline(y=rep.noise_floor / 1e3, line_dash="dash", annotation_text="noise floor")
     fig.update_yaxes(title="RMS pressure error [kPa]")

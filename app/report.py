@@ -162,8 +162,7 @@ def supply_report_dict(rep, *, figures: bool = True) -> dict:
                                        enumerate(("p_c", "p_i", "p_e"))},
                       "heldout_before_rmse": c.heldout_before, "heldout_after_rmse": c.heldout_after}
     runs = [{"run": p.run, "heldout": p.heldout,
-             "baseline_rmse": float(np.sqrt(np.mean((p.baseline - p.measured) ** 2))),
-             "final_rmse": float(np.sqrt(np.mean((p.final - p.measured) ** 2)))} for p in rep.predictions]
+             "baseline_rmse": p.rmse("baseline"), "final_rmse": p.rmse("final")} for p in rep.predictions]
     out = {
         "baseline": _supply_fit_part(rep.baseline),
         "final": _supply_fit_part(rep.final),

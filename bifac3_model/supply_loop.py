@@ -82,18 +82,18 @@ def replayed_length(run) -> np.ndarray:
     return run.L
 
 
-def pressure_noise(data: TransientDataset) -> float:
-    """Noise of the pressure readings [Pa]: the median absolute second difference within runs over
-    all three chambers, / (0.6745 sqrt 6) - white noise of standard deviation s has second
-    differences of standard deviation s sqrt 6, while a smooth transient's nearly cancel, and the
-    median ignores the few samples of a fast fill."""
-    diffs = []
-    for run in data.runs():
-        r = data.run(run)
-        for p in (r.p_c, r.p_i, r.p_e):
-            diffs.append(np.diff(p, 2))
-    d = np.concatenate(diffs)
+def _median_noise(rows) -> float:
+    """Standard deviation of white noise on smooth signals: the median absolute second difference /
+    (0.6745 sqrt 6) (a smooth signal's second differences nearly cancel; the median ignores the few
+    samples of a fast fill or a valve switching)."""
+    d = np.concatenate([np.diff(row, 2) for row in rows])
     return float(np.median(np.abs(d - np.median(d))) / (0.6745 * np.sqrt(6.0)))
+
+
+def pressure_noise(data: TransientDataset) -> float:
+    """Noise of the pressure readings [Pa]: :func:`_median_noise` of the three chambers' readings
+    within every run (the median ignores the few samples of a fast fill)."""
+    return _median_noise([p for run in data.runs() for p in (data.run(run).p_c, data.run(run).p_i, data.run(run).p_e)])
 
 
 def _supply_from(values: dict[str, float]) -> SupplyParameters:
@@ -450,6 +450,10 @@ class RunPrediction:
     F_baseline: np.ndarray
     F_final: np.ndarray
 
+    def rmse(self, model: str) -> float:
+        """RMS chamber-pressure error [Pa] of the ``model`` ('baseline' or 'final') on this run."""
+        return float(np.sqrt(np.mean((getattr(self, model) - self.measured) ** 2)))
+
 
 @dataclass(frozen=True)
 class SupplyLoopReport:
@@ -507,14 +511,6 @@ def candidate_effects(data: TransientDataset, runs) -> list[str]:
     names += [f"exhaust_{p}" for p in "cie" if p in exhausted]
     names += [f"leak_{p}" for p in "cie" if p in supplied] + ["leak_ci", "leak_ie", "heat_exchange"]
     return names
-
-
-def _median_noise(rows) -> float:
-    """Standard deviation of white noise on smooth signals: the median absolute second difference /
-    (0.6745 sqrt 6) (a smooth signal's second differences nearly cancel; the median ignores the few
-    samples of a fast fill or a valve switching)."""
-    d = np.concatenate([np.diff(row, 2) for row in rows])
-    return float(np.median(np.abs(d - np.median(d))) / (0.6745 * np.sqrt(6.0)))
 
 
 def noise_floor(data: TransientDataset, geometry: Geometry, fit: SupplyRunsFit, runs, noise: float,
@@ -596,7 +592,7 @@ def _screen(data, geometry, current: SupplyRunsFit, name, runs, substeps, ssr0, 
         raise SolverError(f"no starting value of {name} can be replayed")
     best_supply, best = pb.parts(rows[int(np.argmin(ssr))])
     f = _fit(data, geometry, best_supply, tuple(free), best, None, runs, substeps, SCREEN_EVALUATIONS, tick)
-    ssr1 = (f.rmse / f.noise) ** 2 * _Problem(data, geometry, current.supply, (), (), (), runs, 1).n_residuals
+    ssr1 = (f.rmse / f.noise) ** 2 * pb.n_residuals
     stat = max(ssr0 - ssr1, 0.0) / s2
     return stat, float(chi2.sf(stat, len(SUPPLY_LIBRARY[name].params))), f
 

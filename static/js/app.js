@@ -404,7 +404,12 @@ function showReport(rep) {
   plots.showFigure("plot-loop-structure", rep.figures.residual_structure);
   plots.showFigure("plot-loop-diagnostics", rep.figures.diagnostics);
   $("use-model").hidden = false;
-  const a = $("report-json");
+  offerJson("report-json", rep);
+}
+
+// A report's download link: its JSON without the figures (they are in the page).
+function offerJson(linkId, rep) {
+  const a = $(linkId);
   const { figures, ...rest } = rep;
   a.href = URL.createObjectURL(new Blob([JSON.stringify(rest, null, 2)], { type: "application/json" }));
   a.hidden = false;
@@ -511,10 +516,7 @@ function showSupplyReport(rep) {
   plots.showFigure("plot-supply-transients", rep.figures.transients);
   plots.showFigure("plot-supply-errors", rep.figures.run_errors);
   $("use-supply").hidden = false;
-  const a = $("supply-json");
-  const { figures, ...rest } = rep;
-  a.href = URL.createObjectURL(new Blob([JSON.stringify(rest, null, 2)], { type: "application/json" }));
-  a.hidden = false;
+  offerJson("supply-json", rep);
 }
 
 // --- designs --------------------------------------------------------------------------------
