@@ -41,14 +41,14 @@ def main() -> None:
                                         reduced_lengths=(0.82, 0.86, 0.9, 0.94), seed=1, supply_effects=(effect,))
     runs = list(data.runs())
     assert len(runs) == 24 and data.run(0).n == 301
-    pb = _Problem(data, g, s, (), (), (), runs, 8)
+    pb = _Problem(data, g, s, (), (), (), runs, 4)
     pb.model(pb.v0[None])  # compile
     t0 = time.perf_counter()
     pb.model(pb.v0[None])
     base = time.perf_counter() - t0
     print(f"machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}, "
           f"numpy {np.__version__}")
-    print(f"baseline: one batch replay of the 24 runs (8 substeps per sample): {base * 1e3:.0f} ms")
+    print(f"baseline: one batch replay of the 24 runs (4 substeps per sample, as the loop's fits): {base * 1e3:.0f} ms")
     times = []
     for _ in range(args.repeat):
         t0 = time.perf_counter()

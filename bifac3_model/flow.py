@@ -67,6 +67,19 @@ def psi(pressure_ratio: float, critical_pressure_ratio: float, subsonic_index: f
 
 
 @jit
+def psi_slope(pressure_ratio: float, critical_pressure_ratio: float, subsonic_index: float, laminar_ratio: float,
+              psi_lam: float) -> float:
+    """d psi / d r of :func:`psi` [-] (the left derivative at the branch points)."""
+    r, b, m, r_lam = pressure_ratio, critical_pressure_ratio, subsonic_index, laminar_ratio
+    if r <= b:
+        return 0.0
+    if r <= r_lam:
+        x = (r - b) / (1.0 - b)
+        return -2.0 * m * x / (1.0 - b) * (1.0 - x * x) ** (m - 1.0)
+    return -psi_lam / (1.0 - r_lam)
+
+
+@jit
 def mass_flow(P_supply: float, P_chamber: float, conductance: float, critical_pressure_ratio: float,
               subsonic_index: float, laminar_ratio: float, psi_lam: float) -> float:
     """:func:`port_mass_flow` for one port (scalars, compiled; ``psi_lam`` as for :func:`psi`)
@@ -76,6 +89,17 @@ def mass_flow(P_supply: float, P_chamber: float, conductance: float, critical_pr
         return RHO_N * conductance * P_supply * psi(P_chamber / P_supply, b, m, r_lam, psi_lam)
     return -(RHO_N * conductance * P_chamber * psi(P_supply / P_chamber, b, m, r_lam, psi_lam))
 
+
+
+@jit
+def mass_flow_slope(P_supply: float, P_chamber: float, conductance: float, critical_pressure_ratio: float,
+                    subsonic_index: float, laminar_ratio: float, psi_lam: float) -> float:
+    """d :func:`mass_flow` / d P_supply [kg/(s Pa)]."""
+    b, m, r_lam = critical_pressure_ratio, subsonic_index, laminar_ratio
+    if P_supply >= P_chamber:
+        r = P_chamber / P_supply
+        return RHO_N * conductance * (psi(r, b, m, r_lam, psi_lam) - r * psi_slope(r, b, m, r_lam, psi_lam))
+    return -RHO_N * conductance * psi_slope(P_supply / P_chamber, b, m, r_lam, psi_lam)
 
 # the ufuncs' kernels (functions of their own, for their own cache entries)
 def _subsonic_psi_element(r, b, m):

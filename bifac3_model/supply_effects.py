@@ -19,7 +19,7 @@ pressure upstream of the port, and the polytropic continuity equation, eq. (5). 
 * ``exhaust_K`` - port K exhausts through a different conductance than it fills: ``ratio`` [-] times
   the filling conductance when the gas leaves the chamber.
 * ``droop_K`` - the supply pressure measured upstream of the valve sags under the port's own
-  filling flow: the port sees p_s - ``resistance`` G [Pa s/kg] (resolved by secant iterations).
+  filling flow: the port sees p_s - ``resistance`` G [Pa s/kg] (resolved by bracketed iterations).
 
 Energy balance with heat exchange (T_0 ambient, inflow at T_0, outflow at the chamber's T)::
 
@@ -39,14 +39,19 @@ import numpy as np
 from ._jit import jit
 from .constants import P_ATM, R_AIR, T_AMBIENT
 from .errors import InvalidInputError, as_finite_array
-from .flow import laminar_psi, mass_flow
+from .flow import laminar_psi, mass_flow, mass_flow_slope
 
 PORTS = ("c", "i", "e")
 ADIABATIC_INDEX = 1.4
 """gamma of air, used by the energy balance of ``heat_exchange`` [-]."""
-DROOP_ITERATIONS = 4
-"""Secant iterations resolving G = G_port(p_s - resistance G) (exact in one for a choked port, where
-G is linear in the upstream pressure)."""
+DROOP_ITERATIONS = 60
+DROOP_TOLERANCE = 1e-13
+"""At most DROOP_ITERATIONS Newton iterations, safeguarded by bisection in the root's bracket, resolve
+G = G_port(p_s - resistance G), until a step is DROOP_TOLERANCE of the undrooped flow: exact in one
+for a choked port (G linear in the upstream pressure), 3 to 6 when the droop takes the port out of
+choking. (Open secant
+iterations, the first version, left the bracket at resistances of 1e7 Pa s/kg and more, where a
+port's flow is about 1e-2 kg/s, and gave flows of the wrong sign.)"""
 
 
 @dataclass(frozen=True)
@@ -146,22 +151,43 @@ def port_flow(P_upstream: float, P_node: float, conductance: float, exhaust_rati
               b: float, m: float, r_lam: float, psi_lam: float) -> float:
     """Flow through a port into its node [kg/s], with the exhaust ratio (the conductance times
     ``exhaust_ratio`` when the gas leaves) and the supply droop (``droop`` [Pa s/kg]: the port sees
-    P_upstream - droop G while filling, G resolved by DROOP_ITERATIONS secant iterations)."""
+    P_upstream - droop G while filling, G resolved by bracketed iterations, DROOP_ITERATIONS)."""
     C = conductance if P_upstream >= P_node else conductance * exhaust_ratio
     G0 = mass_flow(P_upstream, P_node, C, b, m, r_lam, psi_lam)
-    if droop == 0.0:
-        return G0
-    # the droop acts on filling flow only: an exhausting port does not draw on the supply
-    sagged = P_upstream - droop * _positive_part(G0)
-    r0 = mass_flow(sagged if not sagged < 1.0 else 1.0, P_node, C, b, m, r_lam, psi_lam) - G0
-    G1 = G0 + r0
+    if droop == 0.0 or not G0 > 0.0:
+        return G0  # the droop acts on filling flow only: an exhausting port does not draw on the supply
+    # h(G) = G_port(P_upstream - droop G) - G falls strictly from h(0) = G0 > 0 to h(G0) <= 0: its one
+    # root lies in [0, G0]: Newton from the linearised root, bisection instead of any Newton step
+    # that leaves the bracket or does not halve the previous step (rtsafe)
+    lo, hi = 0.0, G0
+    G = G0 / (1.0 + droop * mass_flow_slope(P_upstream, P_node, C, b, m, r_lam, psi_lam))
+    step, previous = G0, G0
     for _ in range(DROOP_ITERATIONS):
-        sagged = P_upstream - droop * _positive_part(G1)
-        r1 = mass_flow(sagged if not sagged < 1.0 else 1.0, P_node, C, b, m, r_lam, psi_lam) - G1
-        step = r1 - r0
-        G_next = G1 - r1 * (G1 - G0) / step if abs(step) > 1e-300 else G1
-        G0, r0, G1 = G1, r1, G_next
-    return G1
+        sagged = P_upstream - droop * G
+        if sagged > 1.0:
+            h = mass_flow(sagged, P_node, C, b, m, r_lam, psi_lam) - G
+            slope = -droop * mass_flow_slope(sagged, P_node, C, b, m, r_lam, psi_lam) - 1.0
+        else:  # the port would see less than vacuum: held at 1 Pa
+            h = mass_flow(1.0, P_node, C, b, m, r_lam, psi_lam) - G
+            slope = -1.0
+        if not h == h:
+            return h  # NaN stays NaN
+        if h > 0.0:
+            lo = G
+        elif h < 0.0:
+            hi = G
+        else:
+            return G
+        newton = G - h / slope
+        if lo < newton < hi and abs(2.0 * h) <= abs(previous * slope):
+            previous, step = step, newton - G
+            G = newton
+        else:
+            previous, step = step, 0.5 * (hi - lo)
+            G = lo + step
+        if abs(step) <= DROOP_TOLERANCE * G0:
+            break
+    return G
 
 
 @jit

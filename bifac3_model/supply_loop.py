@@ -223,7 +223,7 @@ class _Problem:
 
     def model(self, vs: np.ndarray, p_supply=None) -> np.ndarray:
         """Gauge chamber pressures (M, R, 3, N) [Pa] under each row of vs (M, p), the runs' recorded
-        supply pressures replaced by ``p_supply`` (R, 3, N) if given."""
+        supply pressures replaced by ``p_supply`` if given: (R, 3, N) for every row, or (M, R, 3, N)."""
         self.evaluations += len(vs)
         ps = self.ps if p_supply is None else p_supply
         systems, dead = [], []
@@ -232,8 +232,9 @@ class _Problem:
             systems += [SupplySystem(supply, effects)] * self.R
             dead += [[supply.dead_volumes.c, supply.dead_volumes.i, supply.dead_volumes.e]] * self.R
         M = len(vs)
+        ps = np.reshape(ps, (M * self.R, *self.ps.shape[1:])) if np.ndim(ps) == 4 else np.tile(ps, (M, 1, 1))
         p = replay_batch(self.geometry, SupplySystem.stack(systems), np.array(dead), t=np.tile(self.t, (M, 1)),
-                         L=np.tile(self.L, (M, 1)), p_supply=np.tile(ps, (M, 1, 1)), substeps=self.substeps)
+                         L=np.tile(self.L, (M, 1)), p_supply=ps, substeps=self.substeps)
         return p.reshape(M, self.R, 3, -1)
 
     def scaled(self, pressures) -> np.ndarray:
@@ -394,10 +395,15 @@ EQUIVALENT_MARGIN = 0.05
 """Two effects explain the data equally well when their held-out errors differ by less than this
 fraction of the larger one's excess over the noise."""
 EXPLAINED = 1.05
-"""The loop adds nothing more once the held-out error is within this factor of the noise floor."""
-MIN_ABSOLUTE_GAIN = 0.01
+"""The loop adds nothing more once the held-out error is within this factor of the noise floor.
+(Above it, a candidate must still pass the screen, whose statistic allows for the slow supply noise
+the chambers carry: without that allowance, a tube or valve that only smoothed the supply readings'
+noise passed for an effect - p = 1e-14 to 1e-19 on four campaigns out of 27, for 4 to 10 Pa of
+held-out gain.)"""
+MIN_ABSOLUTE_GAIN = 0.03
 """...and an effect must lower the held-out error by at least this fraction of the floor (below
-that, a held-out gain is the noise of the split, not the effect)."""
+that, a held-out gain is the noise of the split, or a tube or valve smoothing the supply readings'
+noise: 4 Pa on a 244 Pa floor for a tube that is not there; a tube that is, 30 Pa)."""
 TRIALS_PER_ROUND = 3
 """The most significant candidates of a round that are fitted and compared on held-out runs."""
 
@@ -513,22 +519,59 @@ def candidate_effects(data: TransientDataset, runs) -> list[str]:
     return names
 
 
-def noise_floor(data: TransientDataset, geometry: Geometry, fit: SupplyRunsFit, runs, noise: float,
-                seed: int = 0) -> float:
-    """The RMS pressure error [Pa] the true model would make on ``runs``: the pressure readings'
-    noise, and the supply readings' noise carried into the chambers by a model driven by them.
+FLOOR_DRAWS = 4
+"""Replays with noise added to the supply readings from which :func:`noise_floor` estimates the
+supply readings' share of it."""
 
-    The second part is measured: the runs are replayed with the recorded supply pressures and again
-    with as much noise added to them (estimated from the records as for the chambers); the model's
-    answer to that added noise has the statistics of its answer to the noise already in the records."""
+
+def noise_statistics(data: TransientDataset, geometry: Geometry, fit: SupplyRunsFit, runs, noise: float,
+                     seed: int = 0) -> tuple[float, float]:
+    """(floor [Pa], inflation [-]) of the residuals the true model is expected to leave on runs like
+    ``runs``: the pressure readings' white noise (``noise``) and the supply readings' noise carried
+    into the chambers by a model driven by them.
+
+    The carried part is measured: the runs are replayed with the recorded supply pressures and again,
+    FLOOR_DRAWS times, with as much noise added to them (estimated from the records as for the
+    chambers); the model's answer to that added noise has the statistics of its answer to the noise
+    already in the records. Pass every run (training and held out): the carried noise is a slow,
+    run-to-run random quantity (its RMS on one run varies by a factor 2 between noise draws), so a
+    few runs estimate it poorly. (With a supply droop, which acts on filling flow only, the estimate
+    is about 20 % low on the carried part: see EXPLAINED.)
+
+    ``floor`` is the RMS of these residuals. ``inflation`` is their long-run variance (Bartlett
+    weights up to the lag where their autocorrelation falls below 0.05) over their variance: the
+    factor by which slow noise inflates a sum of squares that smooth regressors remove, and so a
+    likelihood-ratio statistic computed as if the samples were independent (:func:`_screen`)."""
     recs = [data.run(r) for r in runs]
     sigma = np.array([_median_noise([r.p_supply[k] for r in recs]) for k in range(3)])
     pb = _Problem(data, geometry, fit.supply, (), fit.supply_effects, (), runs, EXACT_SUBSTEPS)
-    clean = pb.model(pb.v0[None])[0]
+    recorded = pb.ps
     rng = np.random.default_rng(seed)
-    pb.ps = pb.ps + rng.normal(0.0, 1.0, pb.ps.shape) * sigma[None, :, None]
-    carried = float(np.sqrt(np.sum(((pb.model(pb.v0[None])[0] - clean) * pb.mask) ** 2) / pb.n_residuals))
-    return float(np.hypot(noise, carried))
+    noisy = [recorded + rng.normal(0.0, 1.0, recorded.shape) * sigma[None, :, None] for _ in range(FLOOR_DRAWS)]
+    clean, *answers = pb.model(np.repeat(pb.v0[None], 1 + FLOOR_DRAWS, axis=0), np.stack([recorded, *noisy]))
+    carried = np.stack([(a - clean) * pb.mask for a in answers])  # (D, R, 3, N), zero on the padding
+    count = FLOOR_DRAWS * pb.n_residuals
+    variance = float(np.sum(carried ** 2)) / count + noise ** 2
+    long_run, lag = variance, 1
+    bandwidth = min(MAX_CORRELATION_LAG, carried.shape[-1] - 1)
+    covariances = []
+    while lag <= bandwidth:
+        pairs = FLOOR_DRAWS * 3 * float(np.sum(pb.mask[..., lag:] * pb.mask[..., :-lag]))
+        c = float(np.sum(carried[..., lag:] * carried[..., :-lag])) / max(pairs, 1.0)
+        if c / variance < 0.05:
+            break
+        covariances.append(c)
+        lag += 1
+    for k, c in enumerate(covariances, start=1):
+        long_run += 2.0 * (1.0 - k / (len(covariances) + 1.0)) * c
+    return float(np.sqrt(variance)), float(max(long_run / variance, 1.0))
+
+
+def noise_floor(data: TransientDataset, geometry: Geometry, fit: SupplyRunsFit, runs, noise: float,
+                seed: int = 0) -> float:
+    """The RMS pressure error [Pa] the true model is expected to make on runs like ``runs``
+    (:func:`noise_statistics`)."""
+    return noise_statistics(data, geometry, fit, runs, noise, seed)[0]
 
 
 SERIES_KINDS = ("tubing", "droop")
@@ -538,12 +581,13 @@ PORT_MULTIPLIERS = (1.0, 1.2, 1.4, 1.7)
 SCREEN_RUNS = 6
 """Training runs (spread over the modes) on which every candidate is screened."""
 SCREEN_EVALUATIONS = 15
-SCREEN_SUBSTEPS = 8
-"""Substeps of the screen's replays (with 4, a supply droop near its true value left the finite
-numbers and was never screened there)."""
+"""Replays of the short fit that screens a candidate."""
+SCREEN_SUBSTEPS = 4
+"""Substeps of the screen's replays, as the loop's fits (it once needed 8: a strong supply droop
+left the finite numbers with 4, which was the droop's flow solved by open secant iterations, not
+the replay)."""
 TRIAL_EVALUATIONS = 60
 """Replays of a candidate's full fit, which starts from the screen's."""
-"""Replays of the short fit that screens a candidate."""
 
 
 def _screen_runs(data: TransientDataset, train) -> list[int]:
@@ -679,7 +723,7 @@ def split_runs(data: TransientDataset, heldout_runs=None, geometry: Geometry | N
 
 def run_supply_loop(data: TransientDataset, geometry: Geometry, start: SupplyParameters, identified=None, *,
                     heldout_runs=None, candidates=None, alpha: float = 1e-3, min_gain: float = 0.1,
-                    max_effects: int = 3, substeps: int = 8, progress=None) -> SupplyLoopReport:
+                    max_effects: int = 3, substeps: int = 4, progress=None) -> SupplyLoopReport:
     """Fit the supply side to recorded runs, find which named supply effect the residual needs, add
     it, repeat (the static loop's discipline, on transients).
 
@@ -721,7 +765,7 @@ def run_supply_loop(data: TransientDataset, geometry: Geometry, start: SupplyPar
     stage(0.0, "baseline fit")
     baseline = fit_supply_to_runs(data, geometry, start, free=free, runs=train, substeps=substeps, tick=tick)
     noise = baseline.noise
-    floor = noise_floor(data, geometry, baseline, held, noise)
+    floor, inflation = noise_statistics(data, geometry, baseline, train + held, noise)
     current, current_held = baseline, heldout_rmse(data, geometry, baseline.supply, runs=held,
                                                    substeps=EXACT_SUBSTEPS)
     before = current_held
@@ -739,7 +783,8 @@ def run_supply_loop(data: TransientDataset, geometry: Geometry, start: SupplyPar
                     SCREEN_SUBSTEPS, SCREEN_EVALUATIONS, tick)
         n_screen = _Problem(data, geometry, current.supply, (), (), (), screen_on, 1).n_residuals
         ssr0 = (null.rmse / null.noise) ** 2 * n_screen
-        s2 = ssr0 / max(n_screen - len(null.names) - len(current.names), 1)
+        # the residual variance, inflated for the slow supply noise the chambers carry
+        s2 = ssr0 / max(n_screen - len(null.names) - len(current.names), 1) * inflation
         for j, n in enumerate(open_names):
             stage(0.2 + 0.6 * (len(added) + 0.5 * j / len(open_names)) / max_effects,
                   f"round {round_no}: screening {n} ({j + 1} of {len(open_names)})")
@@ -798,6 +843,8 @@ def run_supply_loop(data: TransientDataset, geometry: Geometry, start: SupplyPar
         evidence[best] = {"statistic": scores[best][0], "p_value": scores[best][1], "heldout_rmse": trial_held,
                           "equivalent": same}
         current, current_held = trial, trial_held
+        # what the true model would leave, and how slow it is, now judged with the better model
+        floor, inflation = noise_statistics(data, geometry, current, train + held, noise)
     rejected = {n: r for n, r in (rejected | failed).items() if n not in added}
     if added:
         stage(0.85, "polishing the final fit")
@@ -805,7 +852,7 @@ def run_supply_loop(data: TransientDataset, geometry: Geometry, start: SupplyPar
                        12, tick, SUPPLY_NOISE_SAMPLES)
         current_held = heldout_rmse(data, geometry, current.supply, current.supply_effects, runs=held,
                                     substeps=EXACT_SUBSTEPS)
-        floor = noise_floor(data, geometry, current, held, noise)
+        floor = noise_floor(data, geometry, current, train + held, noise)
     stage(0.9, "correction and report")
     p_train, F_train, pb_train = _predict(data, geometry, identified, current, train)
     p_held, F_held, pb_held = _predict(data, geometry, identified, current, held)

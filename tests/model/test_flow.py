@@ -68,3 +68,21 @@ def test_laminar_segment_is_linear():
 def test_flow_parameters_validated(kwargs, field):
     with pytest.raises(ValueError, match=f"`{field}`"):
         bm.flow.check_flow_parameters(**kwargs)
+
+
+@pytest.mark.parametrize("m", [0.5, 0.2])
+def test_mass_flow_slope_is_the_derivative_of_the_flow(m):
+    """d G / d P_up (used by the supply droop's Newton iterations): sonic, subsonic, laminar and
+    reverse flow, against central differences of the same flow, away from the branch points."""
+    from bifac3_model.flow import laminar_psi, mass_flow, mass_flow_slope
+
+    r_lam = 0.999
+    psi_lam = laminar_psi(B, m, r_lam)
+    P_node = 200e3
+    for P_up in (400e3, 800e3, 300e3, 210e3, 200.1e3, 190e3, 100e3):  # r = 0.5 ... reverse flow
+        h = 1e-6 * P_up
+        numeric = (mass_flow(P_up + h, P_node, C, B, m, r_lam, psi_lam)
+                   - mass_flow(P_up - h, P_node, C, B, m, r_lam, psi_lam)) / (2 * h)
+        assert mass_flow_slope(P_up, P_node, C, B, m, r_lam, psi_lam) == pytest.approx(numeric, rel=1e-5), P_up
+    # sonic (r <= b): G = rho_N C P_up, a slope of rho_N C exactly
+    assert mass_flow_slope(P_node / 0.2, P_node, C, B, m, r_lam, psi_lam) == pytest.approx(RHO_N * C, rel=1e-12)

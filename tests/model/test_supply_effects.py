@@ -174,6 +174,42 @@ def test_supply_droop_in_the_choked_flow(prototype, iso_supply):
     assert dy[2] == pytest.approx(R_AIR * T_AMBIENT / V[2] * G, rel=1e-5)
 
 
+@pytest.mark.parametrize("droop_rho_c", [0.05, 0.3, 1.0, 3.0, 30.0, 300.0])
+@pytest.mark.parametrize("P_node", [P_ATM, 150e3, 230e3, 248e3])
+def test_supply_droop_solves_its_implicit_flow(prototype, droop_rho_c, P_node):
+    """G = G_port(p_s - R G), choked or not, from a slight droop to one that takes almost all the
+    supply pressure (R rho_N C up to 300): the flow computed from the chamber's rates equals the
+    root that scipy's brentq finds of the same equation with the same ISO 6358 flow function."""
+    from scipy.optimize import brentq
+
+    s = prototype.supply
+    b, m, r_lam = s.critical_pressure_ratio, s.subsonic_index, s.laminar_ratio
+
+    def psi(r):  # ISO 6358, eqs. (1)-(4), with the laminar end segment, written out here
+        def sub(x):
+            return (1.0 - ((x - b) / (1.0 - b)) ** 2) ** m
+        return 1.0 if r <= b else sub(r) if r <= r_lam else sub(r_lam) * (1.0 - r) / (1.0 - r_lam)
+
+    C = s.conductance_e
+    R = droop_rho_c / (RHO_N * C)
+    P_s = 150e3 + P_ATM
+    system = SupplySystem(s, (SupplyEffect("droop_e", (R,)),))
+    V = np.full(3, 1e-4)
+    # isothermal reference state (P_0 = P) so that eq. (5) is dP/dt = R T G / V
+    P = np.array([P_ATM, P_ATM, P_node])
+    dy = system.rates(P, np.array([P_ATM, P_ATM, P_s]), V, np.zeros(3), P)
+    gamma = s.polytropic_index
+
+    def port(upstream):  # filling flow from upstream into the chamber, reverse flow negative
+        if upstream >= P_node:
+            return RHO_N * C * upstream * psi(P_node / upstream)
+        return -RHO_N * C * P_node * psi(max(upstream, 1.0) / P_node)
+
+    G = brentq(lambda g: port(P_s - R * g) - g, 0.0, port(P_s), xtol=1e-18, rtol=1e-13)
+    assert dy[2] == pytest.approx(gamma * R_AIR * T_AMBIENT / V[2] * G, rel=1e-9)
+    assert 0.0 < G < port(P_s)
+
+
 def test_supply_effects_are_validated():
     with pytest.raises(bm.InvalidInputError, match="dead_time"):
         SupplyEffect("valve_c", (-1e-3, 1e-3))
