@@ -211,12 +211,18 @@ class ActuatorIn(Strict):
 class WarningOut(BaseModel):
     code: str = Field(description="Stable identifier of the failed assumption")
     message: str
-    count: int = Field(description="Number of points concerned")
+    count: int = Field(description="Number of points concerned (of those returned)")
     indices: list[int] = Field(description="First (at most 20) indices of the points concerned")
+    axis: Literal["L", "t", "index"] = Field(
+        "index", description="What `ranges` are measured in: L [m], t [s], or the points' order")
+    ranges: list[tuple[float, float]] = Field(
+        default_factory=list, description="Every stretch concerned, as (first, last) values of `axis` [m or s]; "
+        "a time response's are found on the solver's own fine grid, so they do not depend on the samples asked for")
 
 
 def warnings_out(warnings) -> list[WarningOut]:
-    return [WarningOut(code=w.code, message=w.message, count=w.count, indices=list(w.indices)) for w in warnings]
+    return [WarningOut(code=w.code, message=w.message, count=w.count, indices=list(w.indices), axis=w.axis,
+                       ranges=[tuple(r) for r in w.ranges]) for w in warnings]
 
 
 # --- forces -------------------------------------------------------------------------------
@@ -406,6 +412,8 @@ class StepOut(BaseModel):
     t99: float = Field(description="Time to reach and stay within 1 % of the final force change [s]")
     F_initial: float = Field(description="Force before the step [N]")
     F_final: float = Field(description="Force at equilibrium [N]")
+    warnings: list[WarningOut] = Field(default_factory=list,
+                                       description="Validity warnings met along the response (ranges in t [s])")
 
 
 Finite = Annotated[float, Field(ge=-1e8, le=1e8)]

@@ -37,7 +37,7 @@ from .geometry import Geometry
 from .histories import Constant, History
 from .modes import mode_pressures
 from .supply_effects import SupplySystem
-from .validity import ValidityWarning
+from .validity import ValidityWarning, _warning, check_validity, on_samples
 from .volumes import DeadVolumes, chamber_volumes, chamber_volumes_and_derivatives, volumes_between_samples
 
 CHAMBERS = ("c", "i", "e")
@@ -127,7 +127,8 @@ def _solve(rhs, t_span, y0, t_eval, breakpoints=(), events=None, method="Radau",
         if seg_eval is not None and ts and seg_eval.size and seg_eval[0] == ts[-1][-1]:
             seg_eval = seg_eval[1:]
         try:
-            sol = solve_ivp(rhs, (a, b), y, method=method, t_eval=seg_eval, events=events, **options)
+            sol = solve_ivp(rhs, (a, b), y, method=method, t_eval=seg_eval, events=events, dense_output=True,
+                            **options)
         except ValueError as exc:  # scipy's own check of a state that became infinite or NaN
             raise SolverError(f"the {method} integrator failed between t = {a:.6g} s and {b:.6g} s: {exc} (the "
                               "inputs drive the model out of its range: check the forces and pressures)") from None
@@ -138,11 +139,10 @@ def _solve(rhs, t_span, y0, t_eval, breakpoints=(), events=None, method="Radau",
         if sol.status == 1:  # a terminal event
             term = next(e for e in sol.t_events if e.size)[0]
             break
-        y = sol.y[:, -1] if sol.y.size else sol.sol(b)
-        if seg_eval is not None and (seg_eval.size == 0 or seg_eval[-1] != b):
-            # keep integrating from the exact segment end
-            end = solve_ivp(rhs, (a, b), ys[-1][:, -1] if ys[-1].size else y, method=method, **options)
-            y = end.y[:, -1]
+        # the next segment starts from the state at b: a sample there, else the solver's own dense
+        # output (the first version integrated the whole segment again from its last sample's
+        # state: a supply step between samples gave another trajectory than one on a sample)
+        y = sol.y[:, -1] if seg_eval is not None and seg_eval.size and seg_eval[-1] == b else sol.sol(b)
     return np.concatenate(ts), np.concatenate(ys, axis=1), term
 
 
@@ -156,6 +156,8 @@ class StepResponse:
     t99 : time to reach and stay within 1 % of the final force change [s].
     F_initial, F_final : force before the step and at equilibrium [N].
     mode, supply_pressure [Pa], L [m] : the test that was simulated.
+    warnings : validity warnings met along the response, their ranges in t [s] (found on the
+        solver's own grid of at least 3001 samples, whatever the samples returned).
     """
 
     t: np.ndarray
@@ -169,11 +171,14 @@ class StepResponse:
     mode: str
     supply_pressure: float
     L: float
+    warnings: tuple = ()
 
     def __iter__(self):
         return iter((self.t, self.F))
 
 
+WARNING_SAMPLES = 2001
+"""Samples on which :func:`simulate` looks for validity warnings, at least (with the ones asked for)."""
 STEP_RISE_TIME = 1e-7
 """Rise time standing for the supply step when a step response goes through :func:`replay` [s]."""
 
@@ -296,12 +301,15 @@ def step_response(geometry: Geometry, params: IdentifiedParameters, supply: Supp
             if not auto or duration >= 19.2:
                 raise
             duration *= 2.0
+    warnings = check_validity(np.full_like(t, L), p[0], p[1], p[2], geometry, params, along=t, axis="t",
+                              pressure_scale=p_s)
     if n_solve != n_samples:
         t_out = np.linspace(0.0, duration, n_samples)
         F = np.interp(t_out, t, F)
         p = np.array([np.interp(t_out, t, row) for row in p])
         t = t_out
-    return StepResponse(t, F, p[0], p[1], p[2], t99, F_initial, F_final, mode, p_s, L)
+        warnings = [on_samples(w, t) for w in warnings]
+    return StepResponse(t, F, p[0], p[1], p[2], t99, F_initial, F_final, mode, p_s, L, tuple(warnings))
 
 
 # --- stiffness with closed chambers (air spring) -------------------------------------------
@@ -437,8 +445,6 @@ def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyPar
     method. The run stops early, with a ``left_domain`` warning, if L reaches L_f (fibres
     straight) or SHORTEST_REDUCED_LENGTH * L_f.
     """
-    from .validity import _warning, check_validity
-
     unknown = set(supply_pressures) - set(CHAMBERS)
     if unknown:
         raise InvalidInputError("supply_pressures", f"has unknown ports {sorted(unknown)}; use 'c', 'i', 'e'")
@@ -491,20 +497,26 @@ def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyPar
 
     breaks = {b for h in (*histories, load.external_force) for b in h.breakpoints}
     breaks |= {b + d for h, d in zip(histories, system.dead_times, strict=True) if d > 0 for b in h.breakpoints}
-    t_eval = np.linspace(0.0, duration, n_samples)
+    t_samples = np.linspace(0.0, duration, n_samples)
+    # the warnings are found on at least WARNING_SAMPLES samples, whatever the samples returned
+    t_eval = np.union1d(t_samples, np.linspace(0.0, duration, WARNING_SAMPLES))
     y0 = np.concatenate([system.initial_state(P_0, supply_at(0.0)), [L0, v0]])
     atol = np.concatenate([np.full(3, 1.0), np.full(n - 3, 1.0), [1e-9, 1e-7]])  # Pa, K or Pa, m, m/s
     t, y, stop = _solve(rhs, (0.0, duration), y0, t_eval, breakpoints=sorted(breaks),
                         events=[reached_full_length, reached_shortest], method=method, rtol=1e-6, atol=atol)
     p = y[:3] - P_ATM
     L = np.minimum(y[n], L_f)
+    supplies = np.array([h(t) for h in histories], dtype=float).reshape(3, -1)
+    scale = max(float(np.abs(supplies).max()), float(np.abs(p).max()))
+    warnings = check_validity(L, p[0], p[1], p[2], geometry, params, along=t, axis="t", pressure_scale=scale)
+    keep = np.isin(t, t_samples)  # back to the samples asked for (the run may have stopped early)
+    t, y, p, L, supplies = t[keep], y[:, keep], p[:, keep], L[keep], supplies[:, keep]
+    warnings = [on_samples(w, t) for w in warnings]
     F = _actuator_force(L, p[0], p[1], p[2], geometry, params, effects, y[n + 1])
-    warnings = list(check_validity(L, p[0], p[1], p[2], geometry, params))
     if stop is not None:
         end = "its fibre length L_f (fibres straight)" if y[n, -1] >= L_min * 1.5 else "the shortest modelled length"
         warnings.append(_warning("left_domain", f"the motion reached {end} at t = {stop:.4g} s; the simulation "
-                                 "stops there", np.ones(1, dtype=bool)))
-    supplies = np.array([h(t) for h in histories], dtype=float).reshape(3, -1)
+                                 "stops there", np.ones(1, dtype=bool), [stop], "t"))
     return Simulation(t, L, y[n + 1], F, p[0], p[1], p[2], supplies[0], supplies[1], supplies[2], tuple(warnings))
 
 
@@ -589,8 +601,6 @@ def replay(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParam
     kinks by step rejection).
     Returns the pressures and force at exactly the given times.
     """
-    from .validity import check_validity
-
     t = as_finite_array("t", t)
     if t.ndim != 1 or t.size < 2:
         raise InvalidInputError("t", f"must be a list of at least 2 times; got {t.size}")
@@ -668,5 +678,6 @@ def replay(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParam
         y = sol.y[:, -1]
     p = P - P_ATM
     F = _actuator_force(L, p[0], p[1], p[2], geometry, params, effects, np.append(velocity, velocity[-1]))
-    warnings = tuple(check_validity(L, p[0], p[1], p[2], geometry, params))
+    scale = max(float(np.abs(ps).max()), float(np.abs(p).max()))
+    warnings = tuple(check_validity(L, p[0], p[1], p[2], geometry, params, along=t, axis="t", pressure_scale=scale))
     return Replay(t, L, p[0], p[1], p[2], F, warnings)

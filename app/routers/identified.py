@@ -54,7 +54,7 @@ def step(body: StepIn) -> StepOut:
                          n_samples=body.n_samples, effects=build_effects(body.effects),
                          supply_effects=build_supply_effects(body.supply_effects))
     return StepOut(t=r.t.tolist(), F=r.F.tolist(), p_c=r.p_c.tolist(), p_i=r.p_i.tolist(), p_e=r.p_e.tolist(),
-                   t99=r.t99, F_initial=r.F_initial, F_final=r.F_final)
+                   t99=r.t99, F_initial=r.F_initial, F_final=r.F_final, warnings=warnings_out(r.warnings))
 
 
 @router.post("/simulate", response_model=SimulateOut, summary="The actuator driving a load")

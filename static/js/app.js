@@ -201,7 +201,7 @@ async function updateDetailed() {
       for (const w of c.warnings) {
         const entry = byCode[w.code] || (byCode[w.code] = { message: w.message, where: [] });
         entry.where.push(`${mode.replace("_", " ")} at ${fmt(fromSI(c.pressure, "pressure"), 3)} ${getPressureUnit()}, `
-          + `${w.count} of ${c.L.length} points up to L = ${fmt(c.L[Math.max(...w.indices)] * 1e3)} mm`);
+          + `${w.count} of ${c.L.length} points, ${warningRanges(w)}`);
       }
     }
   }
@@ -268,9 +268,29 @@ async function updateIdentified() {
       tr.insertCell().textContent = fmt(r.t99 * 1e3, 3);
       tr.insertCell().textContent = fmt(r.F_final, 4);
     }
+    const ul = $("identified-step-warnings");
+    ul.innerHTML = "";
+    for (const [mode, r] of Object.entries(responses)) listWarnings(ul, r.warnings || [], `${mode.replace("_", " ")}: `);
     timing.lastRender.identified = performance.now();
   } catch (err) {
     showErrors("identified-form", "identified", err, $("identified-effects"));
+  }
+}
+
+/** Every stretch a warning concerns, in the units on screen: L in mm, t in ms. */
+function warningRanges(w) {
+  const unit = { L: ["L", 1e3, "mm"], t: ["t", 1e3, "ms"] }[w.axis];
+  if (!unit || !w.ranges || !w.ranges.length) return `${w.count} points`;
+  const [name, k, u] = unit;
+  return `${name} = ` + w.ranges.map(([a, b]) => (a === b ? `${fmt(a * k, 4)}` : `${fmt(a * k, 4)}–${fmt(b * k, 4)}`))
+    .join(", ") + ` ${u}`;
+}
+
+function listWarnings(ul, warnings, prefix = "") {
+  for (const w of warnings) {
+    const li = document.createElement("li");
+    li.textContent = `⚠ ${prefix}${w.code} (${warningRanges(w)}): ${w.message}`;
+    ul.appendChild(li);
   }
 }
 
@@ -289,11 +309,7 @@ async function runLoad() {
     await plots.loadSimulation("plot-identified-load", sim);
     const ul = $("load-warnings");
     ul.innerHTML = "";
-    for (const w of sim.warnings) {
-      const li = document.createElement("li");
-      li.textContent = `⚠ ${w.code}: ${w.message}`;
-      ul.appendChild(li);
-    }
+    listWarnings(ul, sim.warnings);
   } catch (err) {
     showErrors("load-form", "load", err, $("load-warnings"));
   }

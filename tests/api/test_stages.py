@@ -275,3 +275,31 @@ def test_supply_fit_errors_name_the_api_fields(client):
     far = [dict(one, L=0.09)] * 9
     assert_error_names(client.post("/api/v1/identified/supply-fit", json={"preset": "prototype",
                                                                           "response_times": far}), "response_times.L")
+
+
+def test_step_and_simulation_warnings_carry_their_time_ranges(client):
+    """Compression A at L/L_f = 0.84: the central chamber leads the intermediate one (a reversed
+    central membrane) from the first milliseconds until the pressures meet; the warning says when,
+    in t [s], and the same at 31 and 601 samples. The dashboard's default load simulation has no
+    warning at 11, 101 or 601 samples."""
+    L = 0.84 * bm.PROTOTYPE.geometry.L_f
+    outs = [client.post("/api/v1/identified/step", json={"preset": "prototype", "mode": "compression_a",
+                                                          "supply_pressure": 75e3, "L": L, "n_samples": n}).json()
+            for n in (31, 601)]
+    for out in outs:
+        w = {x["code"]: x for x in out["warnings"]}["pressure_reversal"]
+        assert w["axis"] == "t" and len(w["ranges"]) == 1
+        lead = np.array(out["p_c"]) - np.array(out["p_i"])
+        assert lead.max() > 10e3
+        start, end = w["ranges"][0]
+        assert 0 < start < 0.005 and 0.02 < end < out["t99"] * 2
+    assert outs[0]["warnings"] == [dict(w, count=outs[0]["warnings"][i]["count"],
+                                        indices=outs[0]["warnings"][i]["indices"])
+                                   for i, w in enumerate(outs[1]["warnings"])]
+    for n in (11, 101, 601):
+        sim = client.post("/api/v1/identified/simulate", json={
+            "preset": "prototype", "load": {"mass": 5, "damping": 2000,
+                                            "external_force": {"type": "constant", "value": 200}},
+            "supply_pressures": {p: {"type": "step", "final": 75e3, "time": 0.01} for p in ("i", "e")},
+            "duration": 0.3, "L0": 0.075, "n_samples": n})
+        assert sim.status_code == 200 and sim.json()["warnings"] == [], (n, sim.json()["warnings"])
