@@ -200,7 +200,7 @@ async function updateDetailed() {
     for (const c of list) {
       for (const w of c.warnings) {
         const entry = byCode[w.code] || (byCode[w.code] = { message: w.message, where: [] });
-        entry.where.push(`${mode.replace("_", " ")} at ${fmt(fromSI(c.pressure, "pressure"), 3)} ${getPressureUnit()}, `
+        entry.where.push(`${plots.modeLabel(mode)} at ${fmt(fromSI(c.pressure, "pressure"), 3)} ${getPressureUnit()}, `
           + `${w.count} of ${c.L.length} points, ${warningRanges(w)}`);
       }
     }
@@ -264,13 +264,13 @@ async function updateIdentified() {
     t.innerHTML = "<tr><th>mode</th><th>t99 [ms]</th><th>final force [N]</th></tr>";
     for (const [mode, r] of Object.entries(responses)) {
       const tr = t.insertRow();
-      tr.insertCell().textContent = mode.replace("_", " ");
+      tr.insertCell().textContent = plots.modeLabel(mode);
       tr.insertCell().textContent = fmt(r.t99 * 1e3, 3);
       tr.insertCell().textContent = fmt(r.F_final, 4);
     }
     const ul = $("identified-step-warnings");
     ul.innerHTML = "";
-    for (const [mode, r] of Object.entries(responses)) listWarnings(ul, r.warnings || [], `${mode.replace("_", " ")}: `);
+    for (const [mode, r] of Object.entries(responses)) listWarnings(ul, r.warnings || [], `${plots.modeLabel(mode)}: `);
     timing.lastRender.identified = performance.now();
   } catch (err) {
     showErrors("identified-form", "identified", err, $("identified-effects"));

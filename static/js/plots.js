@@ -7,6 +7,10 @@ const MODES = {
   compression_a: { label: "compression A", color: "#d62728", dash: "dash", symbol: "square" },
   compression_b: { label: "compression B", color: "#2ca02c", dash: "dot", symbol: "diamond" },
 };
+/** The name a mode is shown by, in every figure and table. */
+export function modeLabel(mode) {
+  return (MODES[mode] || { label: mode }).label;
+}
 const DASHES = ["solid", "dash", "dot", "dashdot", "longdash"];
 const CONFIG = { responsive: true, displaylogo: false, modeBarButtonsToRemove: ["sendDataToCloud"] };
 

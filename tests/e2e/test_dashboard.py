@@ -100,6 +100,13 @@ def test_journey_through_every_stage(page, server, tmp_path):
     assert abs(t99["tension"] - 56) < 2.8 and abs(t99["compression A"] - 42) < 2.1 and abs(t99["compression B"] - 57) < 2.9
     assert len(traces(page, "plot-identified-curves")) == 9
     page.wait_for_function("() => (document.getElementById('plot-identified-load').data || []).length == 2")
+    # the compression steps pass through a reversed central membrane: said, with when (in ms); the
+    # default load simulation is valid throughout
+    page.wait_for_function("() => document.getElementById('identified-step-warnings').textContent.length > 0")
+    text = page.inner_text("#identified-step-warnings")
+    assert re.search(r"compression A: pressure_reversal \(t = [\d.]+–[\d.]+ ms\)", text), text
+    assert "tension:" not in text and "np.float64" not in text
+    assert page.inner_text("#load-warnings").strip() == ""
     screenshot(page, "3-identified")
 
     # Measured data: a bad CSV is explained in words; a good one runs the loop and shows the report.
