@@ -142,6 +142,10 @@ class RapidDesign:
     ruled_out_by : when nothing is feasible, the requirements that rule the design out with
         their best margin (e.g. -0.2: 20 % short); see :func:`_ruling_requirements`.
     curves : figure 10 characteristics for the recommended delta: x = L/L_f and F/(pA) per mode.
+    beyond_search : what lies past the search's edge. With a recommendation: the criterion's
+        quantity and the edge its best grid point sits on (the criterion has no interior optimum:
+        a limit on the other dimension is missing). Without: the ruling requirements whose best
+        margin is only approached as r or L_f grows or shrinks without bound.
     """
 
     requirements: RapidRequirements
@@ -152,6 +156,7 @@ class RapidDesign:
     recommended: RapidPoint | None
     ruled_out_by: dict[str, float]
     curves: dict[str, np.ndarray] = field(default_factory=dict)
+    beyond_search: tuple[str, ...] = ()
 
 
 def evaluate_rapid_point(req: RapidRequirements, r, L_f) -> dict[str, np.ndarray]:
@@ -245,19 +250,43 @@ def rapid_design(req: RapidRequirements, n_grid: int = 121) -> RapidDesign:
 
     recommended = None
     ruled_out: dict[str, float] = {}
+    beyond: tuple[str, ...] = ()
     if feasible.any():
         i, j = np.unravel_index(np.argmin(np.where(feasible, objective, np.inf)), feasible.shape)
         recommended = _refine(req, float(R[i, j]), float(LF[i, j]))
+        key = _OBJECTIVE[req.criterion]
+        _, (r_far, Lf_far), edge = _follow(lambda r, L_f: float(evaluate_rapid_point(req, r, L_f)[key]),
+                                           lambda r, L_f: [float(v) if np.isfinite(v) else -1e3 for v in
+                                                           evaluate_rapid_point(req, r, L_f)["margins"].values()],
+                                           recommended.r, recommended.L_f)
+        if edge:  # the criterion keeps improving past any window: no interior optimum
+            beyond = ({"L_max": "length"}.get(key, key), f"r = {r_far:.4g} m", f"L_f = {Lf_far:.4g} m")
+        else:  # the optimum the window found, where the grid's refinement stopped short of it
+            for shrink in (0.0, 1e-9, 1e-7, 1e-5):  # strictly on the feasible side of active constraints
+                try:
+                    candidate = rapid_point(req, r_far * (1 + shrink), Lf_far * (1 + shrink))
+                except InvalidInputError:
+                    break
+                if candidate.feasible:
+                    if getattr(candidate, key) < getattr(recommended, key):
+                        recommended = candidate
+                    break
     else:
-        ruled_out = _ruling_requirements(margins)
+        ruled_out, beyond = _ruling_requirements(margins, req, R, LF)
     delta = recommended.delta if recommended else float(np.sqrt(Lf_lo * Lf_hi) / np.sqrt(r_lo * r_hi))
-    return RapidDesign(req, r_grid, Lf_grid, feasible, margins, recommended, ruled_out, figure_10_curves([delta]))
+    return RapidDesign(req, r_grid, Lf_grid, feasible, margins, recommended, ruled_out, figure_10_curves([delta]),
+                       beyond)
 
 
 def explain(design: RapidDesign) -> str:
     """One sentence for the user: how much is feasible, or what rules the design out and by how much."""
     if design.recommended is not None:
-        return f"{int(design.feasible.sum())} of {design.feasible.size} grid points meet every requirement"
+        text = f"{int(design.feasible.sum())} of {design.feasible.size} grid points meet every requirement"
+        if design.beyond_search:
+            what, *edges = design.beyond_search
+            text += (f"; the {what.replace('_', ' ')} keeps improving up to the search's edge ({', '.join(edges)}): "
+                     "there is no best design without a limit on the other dimension (give an envelope)")
+        return text
     req = design.requirements
     parts = []
     for name, m in sorted(design.ruled_out_by.items(), key=lambda kv: kv[1]):
@@ -274,31 +303,101 @@ def explain(design: RapidDesign) -> str:
         elif name == "length":
             parts.append(f"the length must be at least {req.max_length / (1 + m) * 1e3:.4g} mm against "
                          f"{req.max_length * 1e3:.4g} mm allowed" if m > -1 else "no length fits the envelope")
-    return "No actuator meets every requirement: " + "; ".join(parts) + "."
+    text = "No actuator meets every requirement: " + "; ".join(parts) + "."
+    if design.beyond_search:
+        text += (f" ({', '.join(n.replace('_', ' ') for n in design.beyond_search)}: a limit approached as the "
+                 "radius or the fibre length grows or shrinks without bound, not reached by any finite design.)")
+    return text
 
 
-def _ruling_requirements(margins: dict[str, np.ndarray]) -> dict[str, float]:
+def _ruling_requirements(margins: dict[str, np.ndarray], req: RapidRequirements | None = None, R=None,
+                         LF=None) -> tuple[dict[str, float], tuple[str, ...]]:
     """Which requirements make the problem infeasible, and by how much.
 
-    For each requirement: its best margin among the points that meet every other one. A
-    requirement reported this way alone rules the design out. If no single requirement does
-    (two or more conflict), the point closest to feasibility (largest smallest margin) is used
-    and its unmet requirements are reported.
+    For each requirement: its best margin among the points that meet every other one, refined
+    from the best grid point to the continuous optimum (:func:`_best_margin`, when ``req`` and the
+    grid ``R``, ``LF`` are given: the grid's best depends on its spacing, 56.4 mm at 21 points
+    against 50.7 mm). A requirement reported this way alone rules the design out. If no single
+    requirement does (two or more conflict), the point closest to feasibility (largest smallest
+    margin) is used and its unmet requirements are reported. Also returned: the requirements whose
+    best margin is a limit approached beyond the search (:func:`_best_margin`).
     """
     clean = {k: np.where(np.isfinite(m), m, -1e9) for k, m in margins.items()}
-    out = {}
+    out, unbounded = {}, []
     for name, m in clean.items():
         others = np.all([mm >= 0 for k, mm in clean.items() if k != name], axis=0) if len(clean) > 1 \
             else np.ones(m.shape, dtype=bool)
         if others.any():
-            best = float(m[others].max())
+            i, j = np.unravel_index(np.argmax(np.where(others, m, -np.inf)), m.shape)
+            best = float(m[i, j])
+            if req is not None and best < 0:
+                refined, beyond = _best_margin(req, name, float(R[i, j]), float(LF[i, j]))
+                if refined > best:
+                    best = refined
+                    if beyond:
+                        unbounded.append(name)
             if best < 0:
                 out[name] = best
     if out:
-        return out
+        return out, tuple(n for n in unbounded if n in out)
     worst = np.min(list(clean.values()), axis=0)
     i, j = np.unravel_index(np.argmax(worst), worst.shape)
-    return {name: float(m[i, j]) for name, m in clean.items() if m[i, j] < 0}
+    return {name: float(m[i, j]) for name, m in clean.items() if m[i, j] < 0}, ()
+
+
+WINDOW_MOVES = 8
+"""Times :func:`_best_margin` moves its search window (a factor e^0.5 in r and L_f either way) to
+follow an optimum that lies on the window's edge."""
+
+
+def _best_margin(req: RapidRequirements, name: str, r0: float, L_f0: float) -> tuple[float, bool]:
+    """(the largest margin of requirement ``name`` over (r, L_f) with every other requirement met,
+    whether it lies beyond the search: still on the edge after WINDOW_MOVES moves, a limit that the
+    margin approaches as r or L_f grows or shrinks without bound) from the grid point (r0, L_f0)
+    (:func:`_follow`); (-inf, False) if no point meeting the others is found."""
+
+    def margins(r, L_f):
+        m = evaluate_rapid_point(req, r, L_f)["margins"]
+        return {k: float(v) if np.isfinite(v) else -1e3 for k, v in m.items()}
+
+    value, _, edge = _follow(lambda r, L_f: -margins(r, L_f)[name],
+                             lambda r, L_f: [v for k, v in margins(r, L_f).items() if k != name], r0, L_f0)
+    return -value, edge
+
+
+def _follow(objective, constraints, r0: float, L_f0: float) -> tuple[float, tuple[float, float], bool]:
+    """(the least ``objective(r, L_f)`` with every ``constraints(r, L_f)`` >= 0, where, whether it
+    lies beyond the search) by SLSQP from (r0, L_f0), in a window of a factor e^0.5 either way that
+    moves with an optimum on its edge, at most WINDOW_MOVES times; (inf, start, False) if no point
+    meeting the constraints is found."""
+    best, where, edge = np.inf, (r0, L_f0), False
+    scale = abs(objective(r0, L_f0)) or 1.0  # SLSQP's tolerances are absolute: work near 1
+    for _ in range(WINDOW_MOVES):
+        def unpack(z, r0=r0, L_f0=L_f0):
+            return np.exp(z[0]) * r0, np.exp(z[1]) * L_f0
+
+        def met(z, unpack=unpack):
+            return np.array(list(constraints(*unpack(z))) or [1.0])
+
+        try:
+            sol = minimize(lambda z, unpack=unpack: objective(*unpack(z)) / scale, [0.0, 0.0], method="SLSQP",
+                           bounds=[(-0.5, 0.5), (-0.5, 0.5)], constraints=[{"type": "ineq", "fun": met}],
+                           options={"ftol": 1e-12, "maxiter": 200})
+        except (ValueError, FloatingPointError):  # pragma: no cover - defensive
+            break
+        # SLSQP often ends on "positive directional derivative" at the optimum itself: judge the point
+        if not np.all(np.isfinite(sol.x)) or (met(sol.x) < -1e-9).any():
+            break
+        value = objective(*unpack(sol.x))
+        if value >= best - 1e-12 * max(abs(best), 1.0):
+            edge = False
+            break
+        best, where = value, unpack(sol.x)
+        edge = bool(np.any(np.abs(sol.x) > 0.499))
+        if not edge:
+            break
+        r0, L_f0 = where
+    return best, where, edge
 
 
 def _refine(req: RapidRequirements, r0: float, L_f0: float) -> RapidPoint:

@@ -128,3 +128,43 @@ def test_identified_characteristic_and_stroke(prototype):
     s = tensile_stroke(g, 50e3, model="identified", params=k)
     assert bm.identified_force(g.L_f - s + 1e-6, 0, 50e3, 50e3, g, k) > 0 > bm.identified_force(
         g.L_f - s - 1e-6, 0, 50e3, 50e3, g, k)
+
+
+def test_the_smallest_envelope_of_an_infeasible_request_does_not_depend_on_the_grid():
+    """300 N pull over 12 mm and 200 N push at 600 kPa in a 40 mm diameter: infeasible. The
+    smallest outer diameter that would do is reported within 0.1 mm of a brute-force search (a
+    1000 x 1000 grid around the optimum, independent of the refinement) at every grid size, where
+    the grid's own best was 56.4 mm at 21 points, 51.9 at 121."""
+    from bifac3_model.design import RapidRequirements, evaluate_rapid_point, explain, rapid_design
+
+    base = dict(tensile_force=300.0, stroke=0.012, compressive_force=200.0, supply_pressure=600e3)
+    req = RapidRequirements(**base, max_outer_diameter=0.040)
+    R, LF = np.meshgrid(np.geomspace(0.008, 0.02, 1000), np.geomspace(0.035, 0.09, 1000), indexing="ij")
+    ev = evaluate_rapid_point(RapidRequirements(**base), R, LF)
+    ok = (ev["margins"]["tensile_force"] >= 0) & (ev["margins"]["compressive_force"] >= 0)
+    brute = float(ev["outer_diameter"][ok].min())
+    for n in (11, 21, 41, 121, 401):
+        d = rapid_design(req, n_grid=n)
+        assert d.recommended is None and set(d.ruled_out_by) == {"outer_diameter"}
+        reported = req.max_outer_diameter / (1 + d.ruled_out_by["outer_diameter"])
+        assert abs(reported - brute) < 1e-4, (n, reported, brute)
+        assert f"{reported * 1e3:.4g} mm" in explain(d)
+
+
+def test_a_limit_approached_beyond_the_search_is_said():
+    """No length limit can be met below x_max s / (x_max - 2/pi) (the stroke needs fibres that long
+    with a positive tension: a closed form), which is approached as r grows without bound: the
+    report gives it and says no finite design reaches it. "shortest" with no diameter limit has no
+    best design at all: said, instead of the grid's edge returned silently."""
+    from bifac3_model.design import TWO_OVER_PI, RapidRequirements, explain, rapid_design
+
+    base = dict(tensile_force=300.0, stroke=0.012, compressive_force=200.0, supply_pressure=600e3)
+    limit = 0.95 * 0.012 / (0.95 - TWO_OVER_PI)
+    for n in (21, 121):
+        d = rapid_design(RapidRequirements(**base, max_length=0.030), n_grid=n)
+        reported = 0.030 / (1 + d.ruled_out_by["length"])
+        assert limit <= reported < limit + 3e-4 and "not reached by any finite design" in explain(d)
+        shortest = rapid_design(RapidRequirements(**base, criterion="shortest"), n_grid=n)
+        assert shortest.recommended is not None and "no best design" in explain(shortest)
+        bounded = rapid_design(RapidRequirements(**base, max_outer_diameter=0.09), n_grid=n)
+        assert "no best design" not in explain(bounded)
