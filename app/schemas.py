@@ -368,6 +368,21 @@ class DetailedIn(Strict):
     n_points: int = Field(100, ge=10, le=2000, description="Points per curve")
 
 
+class ForceAt(BaseModel):
+    mode: str
+    pressure: float = Field(description="Supply pressure [Pa gauge]")
+    L: float = Field(description="Plate distance [m]")
+
+
+class ForceRangeOut(BaseModel):
+    L_min: float = Field(description="Working range: from where every membrane's angle is at most pi/2 [m]")
+    L_max: float = Field(description="... up to 0.95 of the shorter fibre length (away from the singular end) [m]")
+    max_tensile: float = Field(description="Largest tensile force in the working range, unflagged points [N]")
+    at_tensile: ForceAt | None = Field(description="Where it is reached (null: no tensile force)")
+    max_compressive: float = Field(description="Largest compressive force (magnitude) in the working range [N]")
+    at_compressive: ForceAt | None = Field(description="Where it is reached (null: no compressive force)")
+
+
 class DetailedOut(BaseModel):
     curves: dict[str, list[CurveOut]] = Field(description="Per mode, one curve per pressure (ideal model)")
     stroke: float = Field(description="Tensile stroke of the ideal model [m]")
@@ -375,7 +390,7 @@ class DetailedOut(BaseModel):
     stroke_loss: float = Field(description="rapid_stroke - stroke [m]")
     tension_comparison: dict[str, list[float]] = Field(
         description="x = L/L_f and F/(pA) in tension: 'ideal' and 'rapid' (figure 11) [-]")
-    force_range: dict[str, float] = Field(description="Largest tensile / compressive force over the curves [N]")
+    force_range: ForceRangeOut = Field(description="Largest tensile / compressive forces over the working range")
     bifac2: dict[str, list[float | None]] = Field(
         description="Same membranes as BiFAC2 at the first pressure: L [m], tension and compression [N], "
                     "and the gain of BiFAC3 compression A over it [-] (null where BiFAC2 does not push)")
@@ -390,6 +405,7 @@ class IdentifiedCharacteristicsIn(ActuatorIn):
 class IdentifiedCharacteristicsOut(BaseModel):
     curves: dict[str, list[CurveOut]]
     strokes: list[float] = Field(description="Tensile stroke at each pressure [m]")
+    force_range: ForceRangeOut = Field(description="Largest forces over the working range (identified model)")
 
 
 # --- dynamics -----------------------------------------------------------------------------

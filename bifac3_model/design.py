@@ -41,6 +41,10 @@ from .validity import ValidityWarning, check_validity
 from .volumes import membrane_volume
 
 CRITERIA = ("smallest_diameter", "shortest", "smallest_volume")
+WORKING_REDUCED_LENGTH = 0.95
+"""Longest working length as a fraction of L_f [-]: the rapid stage's default x_max, and the end of
+the working range of :func:`working_range` (the models are singular at L = L_f: the ideal
+prototype's tension reaches 12.9 kN at 0.995 L_f against 3.2 kN at 0.95 at 75 kPa)."""
 COMPRESSION_MODES = ("compression_a", "compression_b")
 
 
@@ -67,7 +71,7 @@ class RapidRequirements:
     supply_pressure: float = 300e3
     max_outer_diameter: float | None = None
     max_length: float | None = None
-    max_reduced_length: float = 0.95
+    max_reduced_length: float = WORKING_REDUCED_LENGTH
     criterion: str = "smallest_diameter"
 
     def __post_init__(self) -> None:
@@ -496,6 +500,53 @@ def characteristic(geometry, mode: str, pressure: float, *, model: str = "ideal"
     return ModeCurve(mode, float(pressure), L, F, tuple(warnings))
 
 
+def working_range(geometry, params: IdentifiedParameters | None = None) -> tuple[float, float]:
+    """(L_min, L_max) [m] of the range where the models hold for ``geometry``: from where every
+    membrane's angle is at most pi/2 (L / L_f >= 2/pi, or sinc(pi/2 - c) with the identified angle
+    corrections ``params``), up to WORKING_REDUCED_LENGTH of the shorter fibre length (away from
+    the singular end). Points inside it can still be flagged (contact, collapse): see
+    :func:`force_range`."""
+    from .geometry import one_minus_sinc
+
+    c_e = params.c_e if params is not None else 0.0
+    c_c = params.c_c if params is not None else 0.0
+    L_f = {"e": geometry.L_fe, "c": geometry.L_fc} if hasattr(geometry, "L_fe") else {"e": geometry.L_f}
+    corrections = {"e": c_e, "c": c_c}
+    lo = max((1.0 - float(one_minus_sinc(np.pi / 2 - corrections[k]))) * v for k, v in L_f.items())
+    return lo, WORKING_REDUCED_LENGTH * min(L_f.values())
+
+
+def force_range(curves, geometry, params: IdentifiedParameters | None = None) -> dict:
+    """The largest tensile and compressive forces [N] of ``curves`` (:class:`ModeCurve`, any number
+    per mode) over the working range (:func:`working_range`), leaving out the points a warning
+    flags; with the mode, pressure [Pa] and L [m] where each is reached (None where none)."""
+    lo, hi = working_range(geometry, params)
+    best = {"max_tensile": (0.0, None), "max_compressive": (0.0, None)}
+    for c in curves:
+        valid = (c.L >= lo) & (c.L <= hi)
+        for w in c.warnings:
+            valid[list(_flagged(w, c.L))] = False
+        for key, sign in (("max_tensile", 1.0), ("max_compressive", -1.0)):
+            F = np.where(valid, sign * c.F, -np.inf)
+            k = int(np.argmax(F))
+            if F[k] > best[key][0]:
+                best[key] = (float(F[k]), (c.mode, c.pressure, float(c.L[k])))
+    out = {"L_min": lo, "L_max": hi}
+    for key, (value, where) in best.items():
+        out[key] = value
+        out[key.replace("max", "at")] = None if where is None else {"mode": where[0], "pressure": where[1],
+                                                                      "L": where[2]}
+    return out
+
+
+def _flagged(warning, L) -> np.ndarray:
+    """Indices of the points of a curve (plate distances L) that ``warning`` concerns."""
+    mask = np.zeros(len(L), dtype=bool)
+    for a, b in warning.ranges:
+        mask |= (L >= min(a, b)) & (L <= max(a, b))
+    return np.flatnonzero(mask)
+
+
 def tensile_stroke(geometry, pressure: float, *, model: str = "ideal",
                    params: IdentifiedParameters | None = None) -> float:
     """Tensile stroke: length of the range of L, ending at L_f, where the tension force is > 0 [m].
@@ -531,7 +582,8 @@ class DetailedDesign:
         r = r_e, L_f = L_fc (the rapid estimate) [m].
     tension_comparison : x = L/L_f and F/(pA) in tension for the ideal model ("ideal") and for the
         rapid estimate ("rapid", eq. (13) with delta = L_fc/r_e) - the loss of figure 11 / eq. (17).
-    force_range : largest tensile force and largest compressive force over the curves [N].
+    force_range : largest tensile and compressive forces over the working range, where they are
+        reached, and that range (:func:`force_range`).
     bifac2 : the same membranes built as the two-membrane BiFAC2: its tension and compression
         curves and the gain of BiFAC3 compression A over BiFAC2 compression.
     """
@@ -542,7 +594,7 @@ class DetailedDesign:
     stroke: float
     rapid_stroke: float
     tension_comparison: dict[str, np.ndarray]
-    force_range: dict[str, float]
+    force_range: dict
     bifac2: dict[str, np.ndarray]
 
 
@@ -555,7 +607,6 @@ def detailed_design(geometry: Geometry, pressure: float, x=None) -> DetailedDesi
     curves = {mode: characteristic(geometry, mode, p, model="ideal", x=x) for mode in MODES}
     rapid = SimplifiedGeometry(r=geometry.r_e, L_f=geometry.L_fc)
     pA = p * geometry.area
-    all_F = np.concatenate([c.F for c in curves.values()])
     # BiFAC2: no intermediate membrane, the annulus between r_c and r_e is one (external) chamber:
     # tension supplies it alone (= BiFAC3 tension), compression supplies both (= compression B).
     F2_tension = curves["tension"].F
@@ -569,7 +620,7 @@ def detailed_design(geometry: Geometry, pressure: float, x=None) -> DetailedDesi
         rapid_stroke=tensile_stroke(rapid, p, model="simplified"),
         tension_comparison={"x": x, "ideal": curves["tension"].F / pA,
                             "rapid": tension_characteristic(x, rapid.delta)},
-        force_range={"max_tensile": float(max(all_F.max(), 0.0)), "max_compressive": float(max(-all_F.min(), 0.0))},
+        force_range=force_range(curves.values(), geometry),
         bifac2={"L": x * geometry.L_f, "tension": F2_tension, "compression": F2_comp,
                 "compression_gain_bifac3": gain},
     )

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from fastapi import APIRouter
 
-from bifac3_model.design import characteristic, detailed_design
+from bifac3_model.design import characteristic, detailed_design, force_range
 from bifac3_model.modes import MODES
 
 from ..schemas import CurveOut, DetailedIn, DetailedOut, ErrorResponse, warnings_out
@@ -29,10 +29,8 @@ def characteristics(body: DetailedIn) -> DetailedOut:
     g = body.geometry.build()
     x = np.linspace(0.5, 0.995, body.n_points)
     first = detailed_design(g, body.pressures[0], x=x)
-    curves = {mode: [curve_out(first.curves[mode])] + [
-        curve_out(characteristic(g, mode, p, model="ideal", x=x)) for p in body.pressures[1:]]
-        for mode in MODES}
-    all_F = np.concatenate([np.asarray(c.F) for cs in curves.values() for c in cs])
+    others = {mode: [characteristic(g, mode, p, model="ideal", x=x) for p in body.pressures[1:]] for mode in MODES}
+    curves = {mode: [curve_out(c) for c in (first.curves[mode], *others[mode])] for mode in MODES}
     seen, warnings = set(), []
     for cs in curves.values():
         for c in cs:
@@ -46,7 +44,7 @@ def characteristics(body: DetailedIn) -> DetailedOut:
         rapid_stroke=first.rapid_stroke,
         stroke_loss=first.rapid_stroke - first.stroke,
         tension_comparison={k: v.tolist() for k, v in first.tension_comparison.items()},
-        force_range={"max_tensile": float(max(all_F.max(), 0.0)), "max_compressive": float(max(-all_F.min(), 0.0))},
+        force_range=force_range([*first.curves.values(), *(c for cs in others.values() for c in cs)], g),
         bifac2={k: _nullable(v) for k, v in first.bifac2.items()},
         warnings=warnings,
     )

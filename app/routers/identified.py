@@ -6,7 +6,7 @@ import numpy as np
 from fastapi import APIRouter, Depends
 
 import bifac3_model as bm
-from bifac3_model.design import characteristic, tensile_stroke
+from bifac3_model.design import characteristic, force_range, tensile_stroke
 from bifac3_model.modes import MODES
 
 from ..limits import heavy_slot
@@ -39,10 +39,12 @@ SIMULATION_BUDGET = 5.0
 def characteristics(body: IdentifiedCharacteristicsIn) -> IdentifiedCharacteristicsOut:
     g, k, _ = body.parts()
     x = np.linspace(0.5, 1.0, body.n_points)
-    curves = {mode: [curve_out(characteristic(g, mode, p, model="identified", params=k, x=x)) for p in body.pressures]
-              for mode in MODES}
+    model = {mode: [characteristic(g, mode, p, model="identified", params=k, x=x) for p in body.pressures]
+             for mode in MODES}
     strokes = [tensile_stroke(g, p, model="identified", params=k) for p in body.pressures]
-    return IdentifiedCharacteristicsOut(curves=curves, strokes=strokes)
+    return IdentifiedCharacteristicsOut(curves={mode: [curve_out(c) for c in cs] for mode, cs in model.items()},
+                                        strokes=strokes,
+                                        force_range=force_range([c for cs in model.values() for c in cs], g, k))
 
 
 @router.post("/step", response_model=StepOut, summary="Isometric step response (Table 1)")

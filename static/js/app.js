@@ -189,8 +189,10 @@ async function updateDetailed() {
     ["tensile stroke (ideal model)", `${fmt(out.stroke * 1e3)} mm`],
     ["tensile stroke (rapid estimate)", `${fmt(out.rapid_stroke * 1e3)} mm`],
     ["stroke lost to Δr = r_e − r_c", `${fmt(out.stroke_loss * 1e3)} mm`],
-    ["largest tensile force", `${fmt(out.force_range.max_tensile)} N`],
-    ["largest compressive force", `${fmt(out.force_range.max_compressive)} N`],
+    ["working range (φ ≤ π/2, up to 0.95 L_f)",
+     `L = ${fmt(out.force_range.L_min * 1e3, 4)}–${fmt(out.force_range.L_max * 1e3, 4)} mm`],
+    ["largest tensile force in it", forceAt(out.force_range.max_tensile, out.force_range.at_tensile)],
+    ["largest compressive force in it", forceAt(out.force_range.max_compressive, out.force_range.at_compressive)],
   ]) { const tr = t.insertRow(); tr.insertCell().textContent = k; tr.insertCell().textContent = v; }
   $("detailed-summary").appendChild(t);
   const ul = $("detailed-warnings");
@@ -275,6 +277,13 @@ async function updateIdentified() {
   } catch (err) {
     showErrors("identified-form", "identified", err, $("identified-effects"));
   }
+}
+
+/** A headline force with where it is reached, in the units on screen. */
+function forceAt(F, at) {
+  if (!at) return "none";
+  return `${fmt(F, 4)} N (${plots.modeLabel(at.mode)}, ${fmt(fromSI(at.pressure, "pressure"), 3)} ${getPressureUnit()}, `
+    + `L = ${fmt(at.L * 1e3, 4)} mm)`;
 }
 
 /** Every stretch a warning concerns, in the units on screen: L in mm, t in ms. */

@@ -77,10 +77,35 @@ function modeCurves(out, nameSuffix = "", dash = null, opacity = 1) {
   return data;
 }
 
+/** Shading of what lies outside the working range (phi > pi/2, the singular end), and a force axis
+ * fitted to the working range: the full curves stay, autoscale (double click) shows them. */
+function workingRange(out, yTitle) {
+  const fr = out.force_range;
+  if (!fr) return layout("plate distance L [mm]", yTitle);
+  const lo = fr.L_min * 1e3, hi = fr.L_max * 1e3;
+  let xmin = Infinity, xmax = -Infinity, fmin = 0, fmax = 0;
+  for (const list of Object.values(out.curves)) {
+    for (const c of list) {
+      c.L.forEach((L, k) => {
+        const x = L * 1e3;
+        xmin = Math.min(xmin, x); xmax = Math.max(xmax, x);
+        if (x >= lo && x <= hi && Number.isFinite(c.F[k])) { fmin = Math.min(fmin, c.F[k]); fmax = Math.max(fmax, c.F[k]); }
+      });
+    }
+  }
+  const pad = 0.08 * (fmax - fmin || 1);
+  const band = (x0, x1, text) => ({ type: "rect", xref: "x", yref: "paper", x0, x1, y0: 0, y1: 1, line: { width: 0 },
+                                    fillcolor: "rgba(120,120,120,0.15)", layer: "below", label: { text, font: { size: 10 } } });
+  const shapes = [];
+  if (xmin < lo) shapes.push(band(xmin, lo, "φ > π/2"));
+  if (xmax > hi) shapes.push(band(hi, xmax, "near L_f"));
+  return layout("plate distance L [mm]", yTitle, { shapes, yaxis: { title: { text: yTitle }, range: [fmin - pad, fmax + pad] } });
+}
+
 export function detailedCurves(id, out, overlays = []) {
   let data = modeCurves(out);
   for (const o of overlays) data = data.concat(modeCurves(o.out, ` (${o.name})`, "dot", 0.6));
-  return render(id, data, layout("plate distance L [mm]", "force F [N] (tension > 0)"));
+  return render(id, data, workingRange(out, "force F [N] (tension > 0)"));
 }
 
 export function detailedLoss(id, out) {
@@ -106,7 +131,7 @@ export function bifac2(id, out) {
 }
 
 export function identifiedCurves(id, out) {
-  return render(id, modeCurves(out), layout("plate distance L [mm]", "force F [N] (tension > 0)"));
+  return render(id, modeCurves(out), workingRange(out, "force F [N] (tension > 0)"));
 }
 
 export function stepResponses(id, responses) {

@@ -168,3 +168,25 @@ def test_a_limit_approached_beyond_the_search_is_said():
         assert shortest.recommended is not None and "no best design" in explain(shortest)
         bounded = rapid_design(RapidRequirements(**base, max_outer_diameter=0.09), n_grid=n)
         assert "no best design" not in explain(bounded)
+
+
+def test_headline_forces_come_from_the_working_range(prototype):
+    """The prototype at 75 kPa (ideal model): the working range runs from 2/pi L_f (phi = pi/2,
+    closed form) to 0.95 L_f. The largest compressive force in it lies between compression A's
+    pi r_i^2 p and compression B's bound pi r_e^2 p (the external membrane, a half circle at
+    phi = pi/2, pulls no longer axially); the largest tensile force is the tension at 0.95 L_f,
+    far from the 12.9 kN the curve reaches next to L_f. Before: 25 710 N and 2 487 N from where the
+    model does not hold."""
+    from bifac3_model.design import detailed_design, model_force
+
+    g = prototype.geometry
+    p = 75e3
+    d = detailed_design(g, p)
+    fr = d.force_range
+    assert fr["L_min"] == pytest.approx(2 / np.pi * g.L_f, rel=1e-12)
+    assert fr["L_max"] == pytest.approx(0.95 * g.L_f, rel=1e-12)
+    assert np.pi * g.r_i ** 2 * p <= fr["max_compressive"] <= np.pi * g.r_e ** 2 * p
+    assert fr["at_compressive"]["mode"] == "compression_b" and fr["at_compressive"]["L"] >= fr["L_min"]
+    top = float(model_force("ideal", np.array([fr["at_tensile"]["L"]]), 0.0, p, p, g)[0])
+    assert fr["max_tensile"] == pytest.approx(top) and fr["at_tensile"]["L"] <= fr["L_max"]
+    assert fr["max_tensile"] < 0.3 * d.curves["tension"].F.max()
