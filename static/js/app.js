@@ -169,10 +169,25 @@ function detailedBody(values = readForm("detailed-form")) {
   return { geometry, pressures };
 }
 
+/** The load simulation's initial length follows the geometry (0.88 of the shorter fibre length)
+ * until the user sets it, and whenever it no longer lies below the fibre length. */
+function syncLoadDefaults() {
+  const g = state.detailed || {};
+  const Lf = Math.min(g.L_fe, g.L_fc);
+  if (!(Lf > 0)) return;
+  const v = readForm("load-form");
+  if (state.loadL0Auto !== false || !(v.L0 < Lf)) {
+    writeForm("load-form", { L0: Math.round(0.88 * Lf * 1e4) / 1e4 });
+    state.loadL0Auto = true;
+    state.load = readForm("load-form");
+  }
+}
+
 async function updateDetailed() {
   clearErrors("detailed-form");
   $("detailed-summary").textContent = "";
   state.detailed = readForm("detailed-form");
+  syncLoadDefaults();
   saveUrl();
   let out;
   try {
@@ -227,11 +242,14 @@ async function updateDetailed() {
 
 // --- stage 3: identified evaluation ---------------------------------------------------------
 
+const SUPPLY_FIELDS = ["conductance_c", "conductance_i", "conductance_e", "critical_pressure_ratio", "subsonic_index",
+                       "polytropic_index", "dead_volume_c", "dead_volume_i", "dead_volume_e"];
+
 function actuator() {
   const v = readForm("identified-form");
   const g = detailedBody().geometry;
   const out = { preset: "prototype", geometry: g, identified: { k: v.k, c_m: v.c_m, c_e: v.c_e, c_c: v.c_c },
-                effects: state.effects };
+                supply: Object.fromEntries(SUPPLY_FIELDS.map((n) => [n, v[n]])), effects: state.effects };
   if (state.supplyModel) {  // from the supply loop: the ports it fitted and the supply effects it found
     out.supply = state.supplyModel.supply;
     out.supply_effects = state.supplyModel.supply_effects;
@@ -637,7 +655,7 @@ async function importDesign(file) {
 async function loadPreset() {
   const p = await api.get("api/v1/presets/prototype");
   writeForm("detailed-form", { ...p.geometry });
-  writeForm("identified-form", p.identified);
+  writeForm("identified-form", { ...p.identified, ...p.supply });
   state.effects = [];
   await updateAll();
 }
@@ -702,6 +720,7 @@ async function main() {
   $("detailed-form").addEventListener("input", () => { mark(); debouncedDetailed(); });
   $("identified-form").addEventListener("input", () => { mark(); debouncedIdentified(); });
   $("load-run").addEventListener("click", runLoad);
+  $("load-L0").addEventListener("input", () => { state.loadL0Auto = false; });
   $("choose-point").addEventListener("click", () => {  // the keyboard's way to pick a point of the region
     clearErrors("choose-form");
     const v = readForm("choose-form");

@@ -236,3 +236,40 @@ def test_supply_loop_on_recorded_transients(page, server, tmp_path):
         raise AssertionError(page.inner_text("#identified-effects")) from None
     assert page.evaluate("() => window.bifac3.state.supplyModel.supply_effects[0].name") == "leak_c"
     assert page.console_errors == []
+
+
+def test_stage_3_edits_the_supply_and_follows_the_geometry(page, server):
+    """The sized design (r_e = 10.3 mm, L_f = 51.55 mm): the load simulation's initial length
+    follows the geometry (0.88 L_f = 45.4 mm, to 0.1 mm, where the default 75 mm was refused), Simulate
+    runs; the supply parameters are shown as the prototype's, in engineering units, and editing a
+    port's conductance changes the step response."""
+    page.goto(server + "/")
+    wait_ready(page)
+    page.click("#tab-detailed")
+    for name, value in (("r_e", "10.3"), ("r_i", "9.3"), ("r_c", "7.8"), ("L_fe", "51.55"), ("L_fc", "51.55")):
+        page.fill(f"#detailed-{name}", value)
+    page.dispatch_event("#detailed-form", "input")
+    page.wait_for_function("() => document.getElementById('load-L0').value === '45.4'")
+    page.click("#tab-identified")
+    legend = page.inner_text("#identified-form legend")
+    assert "prototype" in legend and page.input_value("#identified-conductance_i") == "3.83"
+    assert page.input_value("#identified-dead_volume_c") == "8.09"
+    since = page.evaluate("window.bifac3.timing.lastRender.identified || 0")
+    page.dispatch_event("#identified-form", "input")  # stage 3 on the new geometry
+    wait_render(page, "identified", since)
+    before = {t["name"].split(":")[0]: t["name"] for t in traces(page, "plot-identified-step")}
+    page.click("#load-run")
+    page.wait_for_function("() => (document.getElementById('plot-identified-load').data || []).length == 2")
+    assert "must lie" not in page.inner_text("#load-warnings")
+    since = page.evaluate("window.bifac3.timing.lastRender.identified || 0")
+    page.fill("#identified-conductance_i", "1.0")  # a smaller intermediate port: every mode fills it
+    page.dispatch_event("#identified-form", "input")
+    wait_render(page, "identified", since)
+    after = {t["name"].split(":")[0]: t["name"] for t in traces(page, "plot-identified-step")}
+
+    def t99(name):
+        return float(re.search(r"t99 = ([\d.]+)", name).group(1))
+
+    for mode in ("tension", "compression A"):  # both fill the intermediate chamber through that port
+        assert t99(after[mode]) > 1.2 * t99(before[mode]), (before, after)
+    screenshot(page, "3-identified-supply")
