@@ -49,8 +49,8 @@ def as_finite_array(name: str, value) -> np.ndarray:
     bad = ~np.isfinite(arr)
     if bad.any():
         idx = np.argwhere(bad)[0]
-        where = f" at index {tuple(int(i) for i in idx)}" if arr.ndim else ""
-        raise InvalidInputError(name, f"must be finite; found {arr[tuple(idx)]!r}{where}")
+        where = _at(idx) if arr.ndim else ""
+        raise InvalidInputError(name, f"must be finite; found {float(arr[tuple(idx)])!r}{where}")
     return arr
 
 
@@ -70,10 +70,10 @@ def as_gauge_pressure(name: str, value) -> np.ndarray:
     low = arr <= -P_ATM
     if low.any():
         first = np.argwhere(low)[0]
-        where = f" at index {tuple(int(i) for i in first)}" if arr.ndim else ""
+        where = _at(first) if arr.ndim else ""
         raise InvalidInputError(
             name,
-            f"is a gauge pressure of {arr[tuple(first)]!r} Pa{where}, below -1 atm "
+            f"is a gauge pressure of {float(arr[tuple(first)])!r} Pa{where}, below -1 atm "
             f"({-P_ATM:.0f} Pa): the absolute pressure would be zero or negative",
         )
     return arr
@@ -83,4 +83,11 @@ def first_index(mask: np.ndarray) -> str:
     """' at index (i, ...)' for the first True element of ``mask`` ('' for a scalar)."""
     if mask.ndim == 0:
         return ""
-    return f" at index {tuple(int(i) for i in np.argwhere(mask)[0])}"
+    return _at(np.argwhere(mask)[0])
+
+
+def _at(index) -> str:
+    """The position of an array element for a message: 'at index 3' in 1-D (not Python's '(3,)'),
+    'at index (1, 2)' in more dimensions."""
+    index = tuple(int(i) for i in index)
+    return f" at index {index[0]}" if len(index) == 1 else f" at index {index}"

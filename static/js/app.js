@@ -47,6 +47,16 @@ function clearErrors(formId) {
 }
 
 // Put each server message next to the field it concerns (by its location, or the `field` it names).
+/** A server message (SI: m, Pa, m^3) in the units on screen (mm, the pressure unit, cm^3). */
+function inUserUnits(text) {
+  const num = "(-?\\d+(?:\\.\\d+)?(?:e[-+]?\\d+)?)";
+  return String(text)
+    .replace(new RegExp(`${num} m\\^3(?![\\w/])`, "g"), (_, v) => `${fmt(Number(v) * 1e6, 4)} cm^3`)
+    .replace(new RegExp(`${num} m(?![\\w^/])`, "g"), (_, v) => `${fmt(Number(v) * 1e3, 4)} mm`)
+    .replace(new RegExp(`${num} Pa(?![\\w ]s\\b|\\w)`, "g"),
+             (_, v) => `${fmt(fromSI(Number(v), "pressure"), 4)} ${getPressureUnit()}`);
+}
+
 function showErrors(formId, prefix, err, fallback) {
   const fields = [...$(formId).querySelectorAll("input, select")].map((el) => el.name);
   let placed = false;
@@ -57,12 +67,12 @@ function showErrors(formId, prefix, err, fallback) {
     const field = names.find((n) => fields.includes(n));
     if (field) {
       const el = $(`${prefix}-${field}`);
-      $(`err-${prefix}-${field}`).textContent = d.msg.replace(/^Value error, /, "");
+      $(`err-${prefix}-${field}`).textContent = inUserUnits(d.msg.replace(/^Value error, /, ""));
       el.setAttribute("aria-invalid", "true");
       placed = true;
     }
   }
-  if (!placed && fallback) fallback.textContent = err.message;
+  if (!placed && fallback) fallback.textContent = inUserUnits(err.message);
 }
 
 function status(text) { $("status").textContent = text; }

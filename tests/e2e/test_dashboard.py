@@ -273,3 +273,10 @@ def test_stage_3_edits_the_supply_and_follows_the_geometry(page, server):
     for mode in ("tension", "compression A"):  # both fill the intermediate chamber through that port
         assert t99(after[mode]) > 1.2 * t99(before[mode]), (before, after)
     screenshot(page, "3-identified-supply")
+    # a length past the fibres: refused under the field, in the units on screen (mm), not SI
+    page.fill("#load-L0", "60")
+    page.dispatch_event("#load-L0", "input")
+    page.click("#load-run")
+    page.wait_for_function("() => document.getElementById('err-load-L0').textContent.length > 0")
+    message = page.inner_text("#err-load-L0")
+    assert "60 mm" in message and "51.55 mm" in message and " m " not in message, message
