@@ -368,6 +368,35 @@ class DetailedIn(Strict):
     n_points: int = Field(100, ge=10, le=2000, description="Points per curve")
 
 
+class RequirementsIn(RapidIn):
+    safety_factor: float = Field(1.0, ge=1, le=10, description="Forces must reach this multiple of the required [-]")
+
+
+class DetailedCheckIn(Strict):
+    geometry: GeometryIn
+    requirements: RequirementsIn
+    model: Literal["ideal", "identified"] = Field("ideal", description="Force model of the check")
+    identified: IdentifiedIn | None = Field(None, description="Identified parameters (the prototype's if omitted)")
+
+
+class CriterionOut(BaseModel):
+    name: str
+    required: float
+    achieved: float
+    margin: float = Field(description="Relative margin (>= 0: met) [-]")
+    at_L: float | None = Field(description="Plate distance where the criterion is decided [m]")
+    unit: str
+    passed: bool
+
+
+class DetailedCheckOut(BaseModel):
+    passed: bool = Field(alias="pass", description="Every requirement met over the working stroke")
+    criteria: list[CriterionOut]
+    warnings: list[WarningOut]
+
+    model_config = {"populate_by_name": True}
+
+
 class ForceAt(BaseModel):
     mode: str
     pressure: float = Field(description="Supply pressure [Pa gauge]")

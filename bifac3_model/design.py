@@ -624,3 +624,97 @@ def detailed_design(geometry: Geometry, pressure: float, x=None) -> DetailedDesi
         bifac2={"L": x * geometry.L_f, "tension": F2_tension, "compression": F2_comp,
                 "compression_gain_bifac3": gain},
     )
+
+
+# --- the requirements checked against a detailed geometry ------------------------------------
+
+
+@dataclass(frozen=True)
+class Criterion:
+    """One requirement checked: ``achieved`` against ``required`` [``unit``], the relative margin
+    (>= 0: met), and the plate distance ``at_L`` [m] where it is decided (None: not a function of L)."""
+
+    name: str
+    required: float
+    achieved: float
+    margin: float
+    at_L: float | None
+    unit: str
+
+    @property
+    def passed(self) -> bool:
+        return bool(self.margin >= 0)
+
+
+@dataclass(frozen=True)
+class DesignCheck:
+    """Result of :func:`check_design`: ``passed`` when every criterion is met."""
+
+    passed: bool
+    criteria: tuple[Criterion, ...]
+    warnings: tuple[ValidityWarning, ...]
+
+
+CHECK_POINTS = 201
+"""Plate distances over the working stroke at which :func:`check_design` evaluates the forces."""
+
+
+def check_design(geometry: Geometry, req: RapidRequirements, *, model: str = "ideal",
+                 params: IdentifiedParameters | None = None, safety_factor: float = 1.0) -> DesignCheck:
+    """Every requirement of ``req`` evaluated on ``geometry`` at the requirement's supply pressure
+    over the working stroke, L from L_max - stroke to L_max = x_max L_f (x_max: the requirement's
+    max_reduced_length, L_f the shorter fibre length), with the ``model`` ("ideal" or
+    "identified"):
+
+    * ``tensile_force`` - the smallest tension force over the stroke, against ``safety_factor`` x
+      the required force [N];
+    * ``compressive_force`` - the smallest push of the requirement's compression mode over the
+      stroke, against ``safety_factor`` x the required force [N];
+    * ``outer_diameter`` - 2 (r_e + the external membrane's bulge at the shortest length) [m];
+    * ``length`` - L_max, the longest plate distance [m];
+    * ``valid_over_stroke`` - the points of the stroke a validity warning flags (contact of a
+      membrane with the axis or a neighbour, collapse, phi > pi/2): none allowed.
+    """
+    sf = float(as_finite_array("safety_factor", safety_factor))
+    if not sf >= 1.0:
+        raise InvalidInputError("safety_factor", f"must be at least 1; got {sf!r}")
+    if model not in ("ideal", "identified"):
+        raise InvalidInputError("model", f"must be 'ideal' or 'identified'; got {model!r}")
+    p = req.supply_pressure
+    L_f = min(geometry.L_fe, geometry.L_fc)
+    L_max = req.max_reduced_length * L_f
+    L_min = L_max - req.stroke
+    criteria = []
+    if L_min <= 0.05 * L_f:
+        criteria.append(Criterion("stroke", req.stroke, L_max - 0.05 * L_f, (L_max - 0.05 * L_f) / req.stroke - 1,
+                                  None, "m"))
+        return DesignCheck(False, tuple(criteria), ())
+    L = np.linspace(L_min, L_max, CHECK_POINTS)
+    used = params if model == "identified" else None
+    curves = {mode: characteristic(geometry, mode, p, model=model, params=used, x=L / L_f)
+              for mode in ("tension", req.compression_mode)}
+    if req.tensile_force > 0:
+        F = curves["tension"].F
+        k = int(np.argmin(F))
+        need = sf * req.tensile_force
+        criteria.append(Criterion("tensile_force", need, float(F[k]), float(F[k]) / need - 1, float(L[k]), "N"))
+    if req.compressive_force > 0:
+        push = -curves[req.compression_mode].F
+        k = int(np.argmin(push))
+        need = sf * req.compressive_force
+        criteria.append(Criterion("compressive_force", need, float(push[k]), float(push[k]) / need - 1,
+                                  float(L[k]), "N"))
+    if req.max_outer_diameter is not None:
+        D = 2 * (geometry.r_e + float(membrane_sag(inverse_sinc(L_min / geometry.L_fe), geometry.L_fe)))
+        criteria.append(Criterion("outer_diameter", req.max_outer_diameter, D, req.max_outer_diameter / D - 1, L_min,
+                                  "m"))
+    if req.max_length is not None:
+        criteria.append(Criterion("length", req.max_length, L_max, req.max_length / L_max - 1, L_max, "m"))
+    warnings = tuple(w for c in curves.values() for w in c.warnings)
+    flagged = np.zeros(L.size, dtype=bool)
+    for w in warnings:
+        flagged[_flagged(w, L)] = True
+    first = float(L[np.argmax(flagged)]) if flagged.any() else None
+    share = float(flagged.mean()) if flagged.any() else 0.0
+    criteria.append(Criterion("valid_over_stroke", 0.0, float(flagged.sum()), 0.0 - share, first, "points flagged"))
+    return DesignCheck(all(c.passed for c in criteria), tuple(criteria), warnings)

@@ -5,10 +5,20 @@ from __future__ import annotations
 import numpy as np
 from fastapi import APIRouter
 
-from bifac3_model.design import characteristic, detailed_design, force_range
+import bifac3_model as bm
+from bifac3_model.design import characteristic, check_design, detailed_design, force_range
 from bifac3_model.modes import MODES
 
-from ..schemas import CurveOut, DetailedIn, DetailedOut, ErrorResponse, warnings_out
+from ..schemas import (
+    CriterionOut,
+    CurveOut,
+    DetailedCheckIn,
+    DetailedCheckOut,
+    DetailedIn,
+    DetailedOut,
+    ErrorResponse,
+    warnings_out,
+)
 
 router = APIRouter(prefix="/api/v1/detailed", tags=["detailed design"], responses={422: {"model": ErrorResponse}})
 
@@ -48,3 +58,19 @@ def characteristics(body: DetailedIn) -> DetailedOut:
         bifac2={k: _nullable(v) for k, v in first.bifac2.items()},
         warnings=warnings,
     )
+
+
+@router.post("/check", response_model=DetailedCheckOut, response_model_by_alias=True,
+             summary="A geometry against the requirements, over the working stroke")
+def check(body: DetailedCheckIn) -> DetailedCheckOut:
+    """Each requirement (tensile and compressive force with the safety factor, envelope, validity
+    over the stroke) evaluated at the requirement's supply pressure over the working stroke, L from
+    L_max - stroke to L_max = max_reduced_length x L_f, with the ideal or identified model: pass or
+    fail, each criterion's required and achieved values, margin and where it is decided."""
+    g = body.geometry.build()
+    params = body.identified.build() if body.identified else bm.PROTOTYPE.identified
+    req = body.requirements
+    r = check_design(g, req.build(), model=body.model, params=params, safety_factor=req.safety_factor)
+    return DetailedCheckOut(passed=r.passed, warnings=warnings_out(r.warnings), criteria=[
+        CriterionOut(name=c.name, required=c.required, achieved=c.achieved, margin=c.margin, at_L=c.at_L,
+                     unit=c.unit, passed=c.passed) for c in r.criteria])

@@ -303,3 +303,29 @@ def test_step_and_simulation_warnings_carry_their_time_ranges(client):
             "supply_pressures": {p: {"type": "step", "final": 75e3, "time": 0.01} for p in ("i", "e")},
             "duration": 0.3, "L0": 0.075, "n_samples": n})
         assert sim.status_code == 200 and sim.json()["warnings"] == [], (n, sim.json()["warnings"])
+
+
+def test_detailed_check_of_the_prototype_against_requirements(client, geometry):
+    """The prototype at 150 kPa against 300 N pull over 12 mm and 200 N push (compression A):
+    passes with the ideal model; the push is compression A's pi r_i^2 p (closed form) and the
+    smallest pull is at the stroke's short end (the tension grows with L). Asking 1500 N of pull
+    fails, naming tensile_force; the identified model fails on it too (its stiffness pulls the
+    other way); a bad safety factor is a 422 that names it."""
+    req = {"tensile_force": 300, "stroke": 0.012, "compressive_force": 200, "supply_pressure": 150e3}
+    g = bm.PROTOTYPE.geometry
+    body = {"geometry": g.as_dict(), "requirements": req}
+    out = client.post("/api/v1/detailed/check", json=body).json()
+    assert out["pass"] is True, out
+    c = {x["name"]: x for x in out["criteria"]}
+    L_max = 0.95 * g.L_f
+    assert c["compressive_force"]["achieved"] == pytest.approx(np.pi * g.r_i ** 2 * 150e3, rel=1e-9)
+    assert c["tensile_force"]["at_L"] == pytest.approx(L_max - 0.012, rel=1e-9)
+    assert c["valid_over_stroke"]["passed"] and set(c) == {"tensile_force", "compressive_force", "valid_over_stroke"}
+    strong = client.post("/api/v1/detailed/check", json={**body, "requirements": {**req, "tensile_force": 1500}}).json()
+    assert strong["pass"] is False and [x["name"] for x in strong["criteria"] if not x["passed"]] == ["tensile_force"]
+    sf = client.post("/api/v1/detailed/check", json={**body, "requirements": {**req, "safety_factor": 4}}).json()
+    assert not {x["name"]: x for x in sf["criteria"]}["tensile_force"]["passed"]  # 1064 N < 4 x 300 N
+    ident = client.post("/api/v1/detailed/check", json={**body, "model": "identified"}).json()
+    assert ident["pass"] is False
+    assert_error_names(client.post("/api/v1/detailed/check",
+                                   json={**body, "requirements": {**req, "safety_factor": 0.5}}), "safety_factor")
