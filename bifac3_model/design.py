@@ -37,7 +37,7 @@ from .forces import (
 )
 from .geometry import TWO_OVER_PI, Geometry, SimplifiedGeometry, inverse_sinc, membrane_sag
 from .modes import MODES, mode_pressures
-from .validity import ValidityWarning, check_validity
+from .validity import ValidityWarning, check_validity, covered
 from .volumes import membrane_volume
 
 CRITERIA = ("smallest_diameter", "shortest", "smallest_volume")
@@ -163,6 +163,33 @@ class RapidDesign:
     beyond_search: tuple[str, ...] = ()
 
 
+def outer_diameter(r, L_f, x) -> np.ndarray:
+    """The envelope's diameter 2 (r + sag) [m] of a membrane of connection radius ``r`` and fibre
+    length ``L_f`` [m] at the reduced length ``x`` = L/L_f, where it bulges most (the shortest)."""
+    return 2 * (r + membrane_sag(inverse_sinc(x), L_f))
+
+
+def _finite_margins(req: RapidRequirements, r: float, L_f: float) -> dict[str, float]:
+    """The margins of one (r, L_f) (:func:`evaluate_rapid_point`), -1e3 where not finite (a stroke
+    that does not fit): the optimisers need numbers."""
+    m = evaluate_rapid_point(req, r, L_f)["margins"]
+    return {k: float(v) if np.isfinite(v) else -1e3 for k, v in m.items()}
+
+
+def _feasible_near(req: RapidRequirements, r: float, L_f: float, accept=None) -> RapidPoint | None:
+    """The rapid point at (r, L_f), or the first a hair larger in both (strictly on the feasible side
+    of the active constraints an optimiser ends on), that meets every requirement and ``accept``
+    (a predicate on the point; any by default); None if none does."""
+    for shrink in (0.0, 1e-9, 1e-7, 1e-5):
+        try:
+            candidate = rapid_point(req, r * (1 + shrink), L_f * (1 + shrink))
+        except InvalidInputError:
+            return None
+        if candidate.feasible and (accept is None or accept(candidate)):
+            return candidate
+    return None
+
+
 def evaluate_rapid_point(req: RapidRequirements, r, L_f) -> dict[str, np.ndarray]:
     """Achieved values and margins of (r, L_f) (arrays broadcast) for ``req`` (simplified model)."""
     r = np.asarray(r, dtype=float)
@@ -179,8 +206,7 @@ def evaluate_rapid_point(req: RapidRequirements, r, L_f) -> dict[str, np.ndarray
         F_c = np.broadcast_to(p * area, np.broadcast(r, L_f).shape)
     else:
         F_c = -compression_b_characteristic(x_max, delta) * p * area
-    sag = np.where(usable, membrane_sag(inverse_sinc(x_eval), L_f), np.inf)
-    D = 2 * (r + sag)
+    D = np.where(usable, outer_diameter(r, L_f, x_eval), np.inf)
     L_max = x_max * L_f
     out = {
         "tensile_force": F_t, "compressive_force": F_c, "outer_diameter": D, "L_max": L_max,
@@ -260,21 +286,14 @@ def rapid_design(req: RapidRequirements, n_grid: int = 121) -> RapidDesign:
         recommended = _refine(req, float(R[i, j]), float(LF[i, j]))
         key = _OBJECTIVE[req.criterion]
         _, (r_far, Lf_far), edge = _follow(lambda r, L_f: float(evaluate_rapid_point(req, r, L_f)[key]),
-                                           lambda r, L_f: [float(v) if np.isfinite(v) else -1e3 for v in
-                                                           evaluate_rapid_point(req, r, L_f)["margins"].values()],
+                                           lambda r, L_f: list(_finite_margins(req, r, L_f).values()),
                                            recommended.r, recommended.L_f)
         if edge:  # the criterion keeps improving past any window: no interior optimum
             beyond = ({"L_max": "length"}.get(key, key), f"r = {r_far:.4g} m", f"L_f = {Lf_far:.4g} m")
         else:  # the optimum the window found, where the grid's refinement stopped short of it
-            for shrink in (0.0, 1e-9, 1e-7, 1e-5):  # strictly on the feasible side of active constraints
-                try:
-                    candidate = rapid_point(req, r_far * (1 + shrink), Lf_far * (1 + shrink))
-                except InvalidInputError:
-                    break
-                if candidate.feasible:
-                    if getattr(candidate, key) < getattr(recommended, key):
-                        recommended = candidate
-                    break
+            candidate = _feasible_near(req, r_far, Lf_far)
+            if candidate is not None and getattr(candidate, key) < getattr(recommended, key):
+                recommended = candidate
     else:
         ruled_out, beyond = _ruling_requirements(margins, req, R, LF)
     delta = recommended.delta if recommended else float(np.sqrt(Lf_lo * Lf_hi) / np.sqrt(r_lo * r_hi))
@@ -360,12 +379,9 @@ def _best_margin(req: RapidRequirements, name: str, r0: float, L_f0: float) -> t
     margin approaches as r or L_f grows or shrinks without bound) from the grid point (r0, L_f0)
     (:func:`_follow`); (-inf, False) if no point meeting the others is found."""
 
-    def margins(r, L_f):
-        m = evaluate_rapid_point(req, r, L_f)["margins"]
-        return {k: float(v) if np.isfinite(v) else -1e3 for k, v in m.items()}
-
-    value, _, edge = _follow(lambda r, L_f: -margins(r, L_f)[name],
-                             lambda r, L_f: [v for k, v in margins(r, L_f).items() if k != name], r0, L_f0)
+    value, _, edge = _follow(lambda r, L_f: -_finite_margins(req, r, L_f)[name],
+                             lambda r, L_f: [v for k, v in _finite_margins(req, r, L_f).items() if k != name],
+                             r0, L_f0)
     return -value, edge
 
 
@@ -417,9 +433,7 @@ def _refine(req: RapidRequirements, r0: float, L_f0: float) -> RapidPoint:
         return float(evaluate_rapid_point(req, *unpack(z))[key]) / scale
 
     def constraints(z):
-        m = evaluate_rapid_point(req, *unpack(z))["margins"]
-        vals = np.array([float(v) for v in m.values()])
-        return np.where(np.isfinite(vals), vals, -1e3)
+        return np.array(list(_finite_margins(req, *unpack(z)).values()))
 
     try:
         sol = minimize(objective, [0.0, 0.0], method="SLSQP", bounds=[(-0.5, 0.5), (-0.5, 0.5)],
@@ -428,15 +442,8 @@ def _refine(req: RapidRequirements, r0: float, L_f0: float) -> RapidPoint:
         return start
     if not sol.success:
         return start
-    r, L_f = unpack(sol.x)
-    for shrink in (0.0, 1e-9, 1e-7, 1e-5):  # keep strictly on the feasible side of active constraints
-        try:
-            candidate = rapid_point(req, r * (1 + shrink), L_f * (1 + shrink))
-        except InvalidInputError:
-            break
-        if candidate.feasible and getattr(candidate, key) <= getattr(start, key):
-            return candidate
-    return start
+    candidate = _feasible_near(req, *unpack(sol.x), accept=lambda c: getattr(c, key) <= getattr(start, key))
+    return start if candidate is None else candidate
 
 
 def figure_10_curves(deltas, x=None) -> dict[str, np.ndarray]:
@@ -525,7 +532,7 @@ def force_range(curves, geometry, params: IdentifiedParameters | None = None) ->
     for c in curves:
         valid = (c.L >= lo) & (c.L <= hi)
         for w in c.warnings:
-            valid[list(_flagged(w, c.L))] = False
+            valid &= ~covered(w, c.L)
         for key, sign in (("max_tensile", 1.0), ("max_compressive", -1.0)):
             F = np.where(valid, sign * c.F, -np.inf)
             k = int(np.argmax(F))
@@ -537,14 +544,6 @@ def force_range(curves, geometry, params: IdentifiedParameters | None = None) ->
         out[key.replace("max", "at")] = None if where is None else {"mode": where[0], "pressure": where[1],
                                                                       "L": where[2]}
     return out
-
-
-def _flagged(warning, L) -> np.ndarray:
-    """Indices of the points of a curve (plate distances L) that ``warning`` concerns."""
-    mask = np.zeros(len(L), dtype=bool)
-    for a, b in warning.ranges:
-        mask |= (L >= min(a, b)) & (L <= max(a, b))
-    return np.flatnonzero(mask)
 
 
 def tensile_stroke(geometry, pressure: float, *, model: str = "ideal",
@@ -705,7 +704,7 @@ def check_design(geometry: Geometry, req: RapidRequirements, *, model: str = "id
         criteria.append(Criterion("compressive_force", need, float(push[k]), float(push[k]) / need - 1,
                                   float(L[k]), "N"))
     if req.max_outer_diameter is not None:
-        D = 2 * (geometry.r_e + float(membrane_sag(inverse_sinc(L_min / geometry.L_fe), geometry.L_fe)))
+        D = float(outer_diameter(geometry.r_e, geometry.L_fe, L_min / geometry.L_fe))
         criteria.append(Criterion("outer_diameter", req.max_outer_diameter, D, req.max_outer_diameter / D - 1, L_min,
                                   "m"))
     if req.max_length is not None:
@@ -713,7 +712,7 @@ def check_design(geometry: Geometry, req: RapidRequirements, *, model: str = "id
     warnings = tuple(w for c in curves.values() for w in c.warnings)
     flagged = np.zeros(L.size, dtype=bool)
     for w in warnings:
-        flagged[_flagged(w, L)] = True
+        flagged |= covered(w, L)
     first = float(L[np.argmax(flagged)]) if flagged.any() else None
     share = float(flagged.mean()) if flagged.any() else 0.0
     criteria.append(Criterion("valid_over_stroke", 0.0, float(flagged.sum()), 0.0 - share, first, "points flagged"))

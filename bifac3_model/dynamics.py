@@ -507,8 +507,8 @@ def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyPar
     p = y[:3] - P_ATM
     L = np.minimum(y[n], L_f)
     supplies = np.array([h(t) for h in histories], dtype=float).reshape(3, -1)
-    scale = max(float(np.abs(supplies).max()), float(np.abs(p).max()))
-    warnings = check_validity(L, p[0], p[1], p[2], geometry, params, along=t, axis="t", pressure_scale=scale)
+    warnings = check_validity(L, p[0], p[1], p[2], geometry, params, along=t, axis="t",
+                              pressure_scale=float(np.abs(supplies).max()))
     keep = np.isin(t, t_samples)  # back to the samples asked for (the run may have stopped early)
     t, y, p, L, supplies = t[keep], y[:, keep], p[:, keep], L[keep], supplies[:, keep]
     warnings = [on_samples(w, t) for w in warnings]
@@ -678,6 +678,6 @@ def replay(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParam
         y = sol.y[:, -1]
     p = P - P_ATM
     F = _actuator_force(L, p[0], p[1], p[2], geometry, params, effects, np.append(velocity, velocity[-1]))
-    scale = max(float(np.abs(ps).max()), float(np.abs(p).max()))
-    warnings = tuple(check_validity(L, p[0], p[1], p[2], geometry, params, along=t, axis="t", pressure_scale=scale))
+    warnings = tuple(check_validity(L, p[0], p[1], p[2], geometry, params, along=t, axis="t",
+                                    pressure_scale=float(np.abs(ps).max())))
     return Replay(t, L, p[0], p[1], p[2], F, warnings)

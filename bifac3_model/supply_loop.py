@@ -237,6 +237,12 @@ class _Problem:
                          L=np.tile(self.L, (M, 1)), p_supply=ps, substeps=self.substeps)
         return p.reshape(M, self.R, 3, -1)
 
+    def supply_noise(self) -> np.ndarray:
+        """Noise of each port's supply readings (3,) [Pa], estimated as for the chambers
+        (:func:`_median_noise` over the runs' real samples)."""
+        return np.array([_median_noise([self.ps[j, k, :int(self.mask[j, 0].sum())] for j in range(self.R)])
+                         for k in range(3)])
+
     def scaled(self, pressures) -> np.ndarray:
         """Residuals model - measured / noise, flat; zero on the padding."""
         return ((pressures - self.measured) * self.mask / self.noise).ravel()
@@ -258,17 +264,13 @@ def _supply_noise_covariance(pb: _Problem, v: np.ndarray, J: np.ndarray, samples
     replaying with as much noise again added (estimated from the readings as for the chambers) and
     projecting each answer's change on the parameters, (J'J)^-1 J' e; the mean square includes the
     bias that the curvature makes."""
-    sigma = np.array([_median_noise([pb.ps[j, k, :int(pb.mask[j, 0].sum())] for j in range(pb.R)])
-                      for k in range(3)])
-    base = pb.scaled(pb.model(v[None])[0])
+    sigma = pb.supply_noise()
     A = np.linalg.pinv(J.T @ J)
     rng = np.random.default_rng(seed)
-    shifts = []
-    for _ in range(samples):
-        noisy = pb.ps + rng.normal(0.0, 1.0, pb.ps.shape) * sigma[None, :, None]
-        e = pb.scaled(pb.model(v[None], noisy)[0]) - base
-        shifts.append(A @ (J.T @ e))
-    d = np.array(shifts)
+    noisy = [pb.ps + rng.normal(0.0, 1.0, pb.ps.shape) * sigma[None, :, None] for _ in range(samples)]
+    base, *answers = (pb.scaled(p) for p in pb.model(np.repeat(v[None], 1 + samples, axis=0),
+                                                      np.stack([pb.ps, *noisy])))  # one batch
+    d = np.array([A @ (J.T @ (e - base)) for e in answers])
     return d.T @ d / samples
 
 
@@ -542,9 +544,8 @@ def noise_statistics(data: TransientDataset, geometry: Geometry, fit: SupplyRuns
     weights up to the lag where their autocorrelation falls below 0.05) over their variance: the
     factor by which slow noise inflates a sum of squares that smooth regressors remove, and so a
     likelihood-ratio statistic computed as if the samples were independent (:func:`_screen`)."""
-    recs = [data.run(r) for r in runs]
-    sigma = np.array([_median_noise([r.p_supply[k] for r in recs]) for k in range(3)])
     pb = _Problem(data, geometry, fit.supply, (), fit.supply_effects, (), runs, EXACT_SUBSTEPS)
+    sigma = pb.supply_noise()
     recorded = pb.ps
     rng = np.random.default_rng(seed)
     noisy = [recorded + rng.normal(0.0, 1.0, recorded.shape) * sigma[None, :, None] for _ in range(FLOOR_DRAWS)]
@@ -770,6 +771,7 @@ def run_supply_loop(data: TransientDataset, geometry: Geometry, start: SupplyPar
                                                    substeps=EXACT_SUBSTEPS)
     before = current_held
     screen_on = _screen_runs(data, train)
+    n_screen = _Problem(data, geometry, baseline.supply, (), (), (), screen_on, 1).n_residuals
     added, evidence, rejected, equivalents, rounds = [], {}, {}, {}, []
     failed: dict[str, str] = {}  # candidates that cannot be replayed: out of every later round
     while len(added) < max_effects and current_held > EXPLAINED * floor:
@@ -781,7 +783,6 @@ def run_supply_loop(data: TransientDataset, geometry: Geometry, start: SupplyPar
         scores, screened = {}, {}
         null = _fit(data, geometry, current.supply, free[:-1], current.supply_effects, None, screen_on,
                     SCREEN_SUBSTEPS, SCREEN_EVALUATIONS, tick)
-        n_screen = _Problem(data, geometry, current.supply, (), (), (), screen_on, 1).n_residuals
         ssr0 = (null.rmse / null.noise) ** 2 * n_screen
         # the residual variance, inflated for the slow supply noise the chambers carry
         s2 = ssr0 / max(n_screen - len(null.names) - len(current.names), 1) * inflation

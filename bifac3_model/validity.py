@@ -64,7 +64,8 @@ def check_validity(L, p_c, p_i, p_e, geometry, params=None, *, along=None, axis:
     along, axis : the points' abscissa for the warnings' ranges (default: L, ``"L"``); a time
         response passes its times and ``"t"``.
     pressure_scale : [Pa] the scale of the pressure tolerance (PRESSURE_TOLERANCE_FRACTION of it,
-        at least PRESSURE_TOLERANCE_FLOOR); the largest |chamber pressure| by default.
+        at least PRESSURE_TOLERANCE_FLOOR): the largest |chamber pressure|, or ``pressure_scale``
+        (a time response's supply pressure) if larger.
 
     Returns
     -------
@@ -86,8 +87,8 @@ def check_validity(L, p_c, p_i, p_e, geometry, params=None, *, along=None, axis:
     g = geometry
     if along is None:
         along = op.L
-    scale = (max(float(np.max(np.abs(x))) if np.size(x) else 0.0 for x in (op.p_c, op.p_i, op.p_e))
-             if pressure_scale is None else abs(float(pressure_scale)))
+    scale = max([float(np.max(np.abs(x))) for x in (op.p_c, op.p_i, op.p_e) if np.size(x)]
+                + [abs(float(pressure_scale or 0.0))])
     tol = max(PRESSURE_TOLERANCE_FLOOR, PRESSURE_TOLERANCE_FRACTION * scale)
     c_e = params.c_e if params is not None else 0.0
     c_c = params.c_c if params is not None else 0.0
@@ -139,10 +140,15 @@ def on_samples(warning: ValidityWarning, x) -> ValidityWarning:
     """``warning`` found on a finer grid, its count and indices taken on the samples ``x`` (same
     axis) that fall in its ranges; the ranges stay those of the finer grid, so that a warning does
     not appear or vanish with the sampling (its count may then be 0)."""
+    idx = np.flatnonzero(covered(warning, x))
+    return ValidityWarning(warning.code, warning.message, int(idx.size), tuple(int(i) for i in idx[:20]),
+                           warning.ranges, warning.axis)
+
+
+def covered(warning: ValidityWarning, x) -> np.ndarray:
+    """Which of the points ``x`` (on the warning's axis) fall in one of its ranges (boolean mask)."""
     x = np.asarray(x, dtype=float).reshape(-1)
     inside = np.zeros(x.size, dtype=bool)
     for a, b in warning.ranges:
-        inside |= (x >= a) & (x <= b)
-    idx = np.flatnonzero(inside)
-    return ValidityWarning(warning.code, warning.message, int(idx.size), tuple(int(i) for i in idx[:20]),
-                           warning.ranges, warning.axis)
+        inside |= (x >= min(a, b)) & (x <= max(a, b))
+    return inside

@@ -46,7 +46,6 @@ function clearErrors(formId) {
   for (const e of $(formId).querySelectorAll("[aria-invalid]")) e.removeAttribute("aria-invalid");
 }
 
-// Put each server message next to the field it concerns (by its location, or the `field` it names).
 /** A server message (SI: m, Pa, m^3) in the units on screen (mm, the pressure unit, cm^3). */
 function inUserUnits(text) {
   const num = "(-?\\d+(?:\\.\\d+)?(?:e[-+]?\\d+)?)";
@@ -57,6 +56,7 @@ function inUserUnits(text) {
              (_, v) => `${fmt(fromSI(Number(v), "pressure"), 4)} ${getPressureUnit()}`);
 }
 
+// Put each server message next to the field it concerns (by its location, or the `field` it names).
 function showErrors(formId, prefix, err, fallback) {
   const fields = [...$(formId).querySelectorAll("input, select")].map((el) => el.name);
   let placed = false;
