@@ -64,6 +64,14 @@ class GeometryIn(Strict):
         return bm.Geometry(**self.model_dump())
 
 
+class GeometryOut(BaseModel):
+    r_e: float = Field(description="Connection radius of the external membrane [m]")
+    r_i: float = Field(description="Connection radius of the intermediate membrane [m]")
+    r_c: float = Field(description="Connection radius of the central membrane [m]")
+    L_fe: float = Field(description="Fibre length of the external membrane [m]")
+    L_fc: float = Field(description="Fibre length of the central membrane [m]")
+
+
 class IdentifiedIn(Strict):
     k: float = Field(ge=0, lt=1e9, description="Axial stiffness of the membranes, eq. (18) [N/m]")
     c_m: float = Field(gt=-10, lt=10, description="Offset of the elastic force, eq. (18) [m]")
@@ -290,20 +298,46 @@ class RapidIn(Strict):
     max_length: float | None = Field(None, ge=1e-4, le=100, description="Envelope: longest working length [m]")
     max_reduced_length: float = Field(0.95, gt=0.6367, lt=1, description="Longest working L/L_f [-]")
     criterion: Literal["smallest_diameter", "shortest", "smallest_volume"] = "smallest_diameter"
+    safety_factor: float = Field(1.0, ge=1, le=10, description="Forces must reach this multiple of the required [-]")
+    response_time: float | None = Field(
+        None, gt=0, le=100, description="Longest acceptable t99 of a supply step, tension and the compression mode, "
+        "over the stroke [s]; checked at stage 3 (identified model and supply)")
 
     @model_validator(mode="after")
     def _physical(self):
         self.build()
         return self
 
-    def build(self):
+    def build(self, **extra):
         from bifac3_model.design import RapidRequirements
 
-        return RapidRequirements(**self.model_dump(include=set(RapidIn.model_fields)))
+        return RapidRequirements(**self.model_dump(include=set(RapidIn.model_fields)), **extra)
+
+
+RequirementsIn = RapidIn
+"""The requirements object that lives with a design through the three stages."""
+
+
+class RadiusRatiosIn(Strict):
+    r_i: float = Field(60.1 / 65.8, gt=0, lt=1, description="r_i / r_e of the starting geometry [-] (prototype's)")
+    r_c: float = Field(50.1 / 65.8, gt=0, lt=1, description="r_c / r_e of the starting geometry [-] (prototype's)")
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if not self.r_c < self.r_i:
+            raise ValueError(f"`r_c` ({self.r_c!r}) must be smaller than `r_i` ({self.r_i!r}): the central membrane "
+                             "lies inside the intermediate one")
+        return self
 
 
 class RapidSizeIn(RapidIn):
     n_grid: int = Field(121, ge=11, le=201, description="Grid points per axis of the (r, L_f) search")
+    radius_ratios: RadiusRatiosIn = Field(
+        default_factory=RadiusRatiosIn, description="Radius ratios of the starting geometry stage 1 builds and checks "
+        "with the ideal model (the prototype's by default)")
+
+    def build(self, **extra):
+        return super().build(radius_ratios=(self.radius_ratios.r_i, self.radius_ratios.r_c), **extra)
 
 
 class RapidPointOut(BaseModel):
@@ -314,10 +348,18 @@ class RapidPointOut(BaseModel):
     L_min: float = Field(description="Shortest working length [m]")
     outer_diameter: float = Field(description="Largest outer diameter over the stroke [m]")
     volume: float = Field(description="Volume inside the external membrane at L_max [m^3]")
-    tensile_force: float = Field(description="Smallest tensile force over the stroke [N]")
-    compressive_force: float = Field(description="Smallest compressive force magnitude over the stroke [N]")
-    margins: dict[str, float] = Field(description="Relative margin of each requirement (>= 0: met) [-]")
-    feasible: bool
+    geometry: GeometryOut = Field(description="Starting geometry for stage 2: r_e = r, the radius ratios, "
+                                              "L_fe = L_fc = L_f [m]")
+    tensile_force: float = Field(description="Smallest tensile force over the stroke, ideal model on `geometry` [N]")
+    compressive_force: float = Field(description="Smallest push of the compression mode over the stroke, ideal "
+                                                 "model on `geometry` [N]")
+    margins: dict[str, float] = Field(
+        description="Relative margin of each requirement on `geometry` (>= 0: met; forces with the safety factor), "
+        "with axis_clearance (central membrane to the axis) and half_circle (phi <= pi/2) [-]")
+    simplified_tensile_force: float = Field(description="The simplified model's estimate, eq. (13) [N]")
+    simplified_compressive_force: float = Field(description="The simplified model's estimate, eqs. (14)-(15) [N]")
+    simplified_margins: dict[str, float] = Field(description="Margins with the simplified model [-]")
+    feasible: bool = Field(description="Every margin met, simplified and on `geometry`")
 
 
 class CurvesOut(BaseModel):
@@ -331,8 +373,13 @@ class CurvesOut(BaseModel):
 class RapidSizeOut(BaseModel):
     r: list[float] = Field(description="Searched connection radii [m]")
     L_f: list[float] = Field(description="Searched fibre lengths [m]")
-    feasible: list[list[bool]] = Field(description="feasible[i][j] for r[i], L_f[j]")
+    feasible: list[list[bool]] = Field(description="feasible[i][j] for r[i], L_f[j]: every requirement met by the "
+                                                   "starting geometry (ideal model) and the simplified model")
+    simplified_feasible: list[list[bool]] = Field(description="... with the simplified model alone (the paper's)")
     recommendation: RapidPointOut | None
+    requirements: RequirementsIn = Field(description="The requirements that produced the recommendation")
+    check: DetailedCheckOut | None = Field(description="POST /detailed/check of the recommendation's geometry, "
+                                                       "ideal model (null: no recommendation)")
     ruled_out_by: dict[str, float] = Field(description="When nothing is feasible: requirement -> best margin [-]")
     message: str
     curves: CurvesOut
@@ -368,21 +415,19 @@ class DetailedIn(Strict):
     n_points: int = Field(100, ge=10, le=2000, description="Points per curve")
 
 
-class RequirementsIn(RapidIn):
-    safety_factor: float = Field(1.0, ge=1, le=10, description="Forces must reach this multiple of the required [-]")
-
-
 class DetailedCheckIn(Strict):
     geometry: GeometryIn
     requirements: RequirementsIn
     model: Literal["ideal", "identified"] = Field("ideal", description="Force model of the check")
     identified: IdentifiedIn | None = Field(None, description="Identified parameters (the prototype's if omitted)")
+    supply: SupplyIn | None = Field(None, description="Supply of the response-time check (identified model; the "
+                                                      "prototype's if omitted)")
 
 
 class CriterionOut(BaseModel):
     name: str
     required: float
-    achieved: float
+    achieved: float | None = Field(description="null: not reached (a step that does not settle)")
     margin: float = Field(description="Relative margin (>= 0: met) [-]")
     at_L: float | None = Field(description="Plate distance where the criterion is decided [m]")
     unit: str
@@ -393,8 +438,18 @@ class DetailedCheckOut(BaseModel):
     passed: bool = Field(alias="pass", description="Every requirement met over the working stroke")
     criteria: list[CriterionOut]
     warnings: list[WarningOut]
+    notes: list[str] = Field(default_factory=list, description="What was not checked, and why")
 
     model_config = {"populate_by_name": True}
+
+
+def check_out(r) -> DetailedCheckOut:
+    """The API form of a :class:`bifac3_model.design.DesignCheck`."""
+    import math
+
+    return DetailedCheckOut(passed=r.passed, warnings=warnings_out(r.warnings), notes=list(r.notes), criteria=[
+        CriterionOut(name=c.name, required=c.required, achieved=c.achieved if math.isfinite(c.achieved) else None,
+                     margin=c.margin, at_L=c.at_L, unit=c.unit, passed=c.passed) for c in r.criteria])
 
 
 class ForceAt(BaseModel):
@@ -997,3 +1052,6 @@ class JobOut(BaseModel):
     updated_at: str
     result: dict[str, Any] | None = Field(None, description="The answer, once done (the endpoint's own response)")
     error: dict[str, Any] | None = Field(None, description="Why it failed: loc, msg, type")
+
+
+RapidSizeOut.model_rebuild()  # it refers to DetailedCheckOut, defined after it

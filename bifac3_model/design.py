@@ -14,9 +14,22 @@ L_min = L_max - stroke. With supply pressure p:
 * envelope: the outer diameter 2 (r + sag) at L_min, where the external membrane bulges most;
   the length L_max.
 
-Each requirement has a relative margin (achieved / required - 1, >= 0 when met). The feasible
-region is computed on a logarithmic grid of (r, L_f); the recommended point minimises the chosen
-criterion on the grid and is then refined continuously (SLSQP) while keeping every margin >= 0.
+Each requirement has a relative margin (achieved / required - 1, >= 0 when met), the forces
+against the safety factor times the required force.
+
+The simplified model is the paper's sizing tool, but it promises more than an actuator built from
+it delivers: eq. (12) has every membrane at r, and the radial gaps Delta r between the membranes
+cost tensile force (eq. (17), figure 11) and the compression A area (pi r_i^2 instead of pi r^2);
+a slim design's central membrane also reaches the axis on the stroke. So every (r, L_f) is also
+judged on its *starting geometry* (:func:`starting_geometry`: r_e = r, the prototype's radius
+ratios r_i/r_e and r_c/r_e, L_fe = L_fc = L_f) with the ideal model over the stroke, as
+:func:`check_design` judges it at stage 2: the same force margins, plus the central membrane's
+clearance to the axis and phi <= pi/2 at the shortest length. A point is feasible when both hold;
+the ideal forces are below the simplified ones everywhere (a point the simplified model rules out
+stays out). The feasible region is computed on a logarithmic grid of (r, L_f); the recommended
+point minimises the chosen criterion on the grid, is refined continuously (SLSQP, following the
+optimum past the grid's window) while keeping every margin >= 0, and is accepted only if its
+starting geometry passes :func:`check_design`.
 """
 
 from __future__ import annotations
@@ -35,7 +48,7 @@ from .forces import (
     simplified_force,
     tension_characteristic,
 )
-from .geometry import TWO_OVER_PI, Geometry, SimplifiedGeometry, inverse_sinc, membrane_sag
+from .geometry import TWO_OVER_PI, Geometry, GeometryBatch, SimplifiedGeometry, inverse_sinc, membrane_sag
 from .modes import MODES, mode_pressures
 from .validity import ValidityWarning, check_validity, covered
 from .volumes import membrane_volume
@@ -46,6 +59,9 @@ WORKING_REDUCED_LENGTH = 0.95
 the working range of :func:`working_range` (the models are singular at L = L_f: the ideal
 prototype's tension reaches 12.9 kN at 0.995 L_f against 3.2 kN at 0.95 at 75 kPa)."""
 COMPRESSION_MODES = ("compression_a", "compression_b")
+PROTOTYPE_RADIUS_RATIOS = (60.1 / 65.8, 50.1 / 65.8)
+"""(r_i / r_e, r_c / r_e) of the prototype (section 6: 65.8, 60.1, 50.1 mm): the radius ratios of
+the starting geometry stage 1 hands to stage 2 (:func:`starting_geometry`)."""
 
 
 @dataclass(frozen=True)
@@ -62,6 +78,11 @@ class RapidRequirements:
     max_outer_diameter, max_length : envelope [m]; None for no limit.
     max_reduced_length : x_max = L_max / L_f, longest working length as a fraction of L_f [-].
     criterion : "smallest_diameter", "shortest" or "smallest_volume".
+    safety_factor : the forces must reach this multiple of the required ones (>= 1) [-].
+    response_time : the longest acceptable t99 of a supply step, tension and the compression
+        mode, over the stroke [s]; None for none. Checked at stage 3 (identified model and supply).
+    radius_ratios : (r_i / r_e, r_c / r_e) of the starting geometry stage 1 builds and checks
+        (not a requirement: how the rapid stage's (r, L_f) becomes a geometry); the prototype's.
     """
 
     tensile_force: float
@@ -73,10 +94,26 @@ class RapidRequirements:
     max_length: float | None = None
     max_reduced_length: float = WORKING_REDUCED_LENGTH
     criterion: str = "smallest_diameter"
+    safety_factor: float = 1.0
+    response_time: float | None = None
+    radius_ratios: tuple[float, float] = PROTOTYPE_RADIUS_RATIOS
 
     def __post_init__(self) -> None:
-        for name in ("tensile_force", "stroke", "compressive_force", "supply_pressure", "max_reduced_length"):
+        for name in ("tensile_force", "stroke", "compressive_force", "supply_pressure", "max_reduced_length",
+                     "safety_factor"):
             object.__setattr__(self, name, float(as_finite_array(name, getattr(self, name))))
+        if not self.safety_factor >= 1.0:
+            raise InvalidInputError("safety_factor", f"must be at least 1; got {self.safety_factor!r}")
+        if self.response_time is not None:
+            t = float(as_finite_array("response_time", self.response_time))
+            if t <= 0:
+                raise InvalidInputError("response_time", f"must be positive when given; got {t!r} s")
+            object.__setattr__(self, "response_time", t)
+        ratios = tuple(float(v) for v in as_finite_array("radius_ratios", self.radius_ratios).reshape(-1))
+        if len(ratios) != 2 or not 0 < ratios[1] < ratios[0] < 1:
+            raise InvalidInputError("radius_ratios", "must be (r_i / r_e, r_c / r_e) with 0 < r_c/r_e < r_i/r_e < 1; "
+                                    f"got {ratios!r}")
+        object.__setattr__(self, "radius_ratios", ratios)
         for name in ("tensile_force", "compressive_force"):
             value = getattr(self, name)
             if value < 0:
@@ -113,8 +150,12 @@ class RapidRequirements:
 class RapidPoint:
     """A candidate (r, L_f) with everything the rapid stage reports about it.
 
-    Lengths [m], forces [N], volume [m^3]; ``margins`` maps each active requirement to its
-    relative margin (>= 0 met).
+    Lengths [m], forces [N], volume [m^3]. ``tensile_force``, ``compressive_force`` are the
+    smallest over the stroke with the ideal model on the starting ``geometry``; ``margins`` maps
+    each requirement to its relative margin there (>= 0 met; the forces against the safety factor
+    times the requirement), with ``axis_clearance`` (r_c over the central membrane's inward bulge
+    at the shortest length, - 1) and ``half_circle`` (L_min / L_f over 2/pi, - 1). The
+    ``simplified_*`` fields are the paper's rapid estimate (eqs. (13)-(15)).
     """
 
     r: float
@@ -127,10 +168,15 @@ class RapidPoint:
     tensile_force: float
     compressive_force: float
     margins: dict[str, float]
+    simplified_tensile_force: float
+    simplified_compressive_force: float
+    simplified_margins: dict[str, float]
+    geometry: Geometry
 
     @property
     def feasible(self) -> bool:
-        return all(m >= 0 for m in self.margins.values())
+        """Every requirement met by the starting geometry (ideal model) and the simplified model."""
+        return all(m >= 0 for m in (*self.margins.values(), *self.simplified_margins.values()))
 
 
 @dataclass(frozen=True)
@@ -140,9 +186,11 @@ class RapidDesign:
     Attributes
     ----------
     r_grid, L_f_grid : the searched values [m].
-    feasible : boolean grid, shape (len(r_grid), len(L_f_grid)).
-    margins : per requirement, the grid of relative margins.
+    feasible : boolean grid, shape (len(r_grid), len(L_f_grid)): every margin met, simplified and
+        starting geometry. simplified_feasible : with the simplified model alone (the paper's region).
+    margins : per requirement, the grid of relative margins (starting geometry, ideal model).
     recommended : the recommended point, or None if nothing is feasible.
+    check : :func:`check_design` of the recommendation's starting geometry (ideal model), or None.
     ruled_out_by : when nothing is feasible, the requirements that rule the design out with
         their best margin (e.g. -0.2: 20 % short); see :func:`_ruling_requirements`.
     curves : figure 10 characteristics for the recommended delta: x = L/L_f and F/(pA) per mode.
@@ -161,6 +209,15 @@ class RapidDesign:
     ruled_out_by: dict[str, float]
     curves: dict[str, np.ndarray] = field(default_factory=dict)
     beyond_search: tuple[str, ...] = ()
+    simplified_feasible: np.ndarray | None = None
+    check: DesignCheck | None = None
+
+
+def starting_geometry(r: float, L_f: float, radius_ratios=PROTOTYPE_RADIUS_RATIOS) -> Geometry:
+    """The detailed geometry stage 1 hands to stage 2 for its (r, L_f) [m]: r_e = r, r_i and r_c
+    from ``radius_ratios`` (r_i / r_e, r_c / r_e; the prototype's by default), L_fe = L_fc = L_f."""
+    a, b = radius_ratios
+    return Geometry(r_e=float(r), r_i=a * float(r), r_c=b * float(r), L_fe=float(L_f), L_fc=float(L_f))
 
 
 def outer_diameter(r, L_f, x) -> np.ndarray:
@@ -170,9 +227,11 @@ def outer_diameter(r, L_f, x) -> np.ndarray:
 
 
 def _finite_margins(req: RapidRequirements, r: float, L_f: float) -> dict[str, float]:
-    """The margins of one (r, L_f) (:func:`evaluate_rapid_point`), -1e3 where not finite (a stroke
-    that does not fit): the optimisers need numbers."""
-    m = evaluate_rapid_point(req, r, L_f)["margins"]
+    """The margins of one (r, L_f) (:func:`evaluate_rapid_point`: the starting geometry's, and the
+    simplified ones prefixed ``simplified_``), -1e3 where not finite (a stroke that does not fit):
+    the optimisers need numbers."""
+    ev = evaluate_rapid_point(req, r, L_f)
+    m = {**ev["margins"], **{f"simplified_{k}": v for k, v in ev["simplified_margins"].items()}}
     return {k: float(v) if np.isfinite(v) else -1e3 for k, v in m.items()}
 
 
@@ -180,7 +239,7 @@ def _feasible_near(req: RapidRequirements, r: float, L_f: float, accept=None) ->
     """The rapid point at (r, L_f), or the first a hair larger in both (strictly on the feasible side
     of the active constraints an optimiser ends on), that meets every requirement and ``accept``
     (a predicate on the point; any by default); None if none does."""
-    for shrink in (0.0, 1e-9, 1e-7, 1e-5):
+    for shrink in (0.0, 1e-9, 1e-7, 1e-5, 1e-3):
         try:
             candidate = rapid_point(req, r * (1 + shrink), L_f * (1 + shrink))
         except InvalidInputError:
@@ -191,9 +250,11 @@ def _feasible_near(req: RapidRequirements, r: float, L_f: float, accept=None) ->
 
 
 def evaluate_rapid_point(req: RapidRequirements, r, L_f) -> dict[str, np.ndarray]:
-    """Achieved values and margins of (r, L_f) (arrays broadcast) for ``req`` (simplified model)."""
-    r = np.asarray(r, dtype=float)
-    L_f = np.asarray(L_f, dtype=float)
+    """Achieved values and margins of (r, L_f) (arrays broadcast) for ``req``: the simplified
+    model's (``simplified_tensile_force``, ``simplified_compressive_force``, ``simplified_margins``)
+    and the starting geometry's with the ideal model (``tensile_force``, ``compressive_force``,
+    ``margins``, with ``axis_clearance`` and ``half_circle``; see :class:`RapidPoint`)."""
+    r, L_f = np.broadcast_arrays(np.asarray(r, dtype=float), np.asarray(L_f, dtype=float))
     delta = L_f / r
     area = np.pi * r * r
     p = req.supply_pressure
@@ -203,29 +264,55 @@ def evaluate_rapid_point(req: RapidRequirements, r, L_f) -> dict[str, np.ndarray
     x_eval = np.where(usable, x_min, x_max)  # placeholder where the stroke does not fit
     F_t = np.where(usable, tension_characteristic(x_eval, delta) * p * area, -np.inf)
     if req.compression_mode == "compression_a":
-        F_c = np.broadcast_to(p * area, np.broadcast(r, L_f).shape)
+        F_c = p * area
     else:
         F_c = -compression_b_characteristic(x_max, delta) * p * area
     D = np.where(usable, outer_diameter(r, L_f, x_eval), np.inf)
     L_max = x_max * L_f
+    ideal = _starting_geometry_forces(req, r, L_f, np.where(usable, x_eval * L_f, L_max), L_max)
     out = {
-        "tensile_force": F_t, "compressive_force": F_c, "outer_diameter": D, "L_max": L_max,
+        "simplified_tensile_force": F_t, "simplified_compressive_force": F_c, "outer_diameter": D, "L_max": L_max,
         "L_min": x_min * L_f, "delta": delta,
         "volume": np.where(usable, membrane_volume(L_max, r, L_f, 1) if np.ndim(L_max) == 0 else
                            _volume_grid(L_max, r, L_f), np.inf),
+        "tensile_force": np.where(usable, ideal["tensile_force"], -np.inf),
+        "compressive_force": np.where(usable, ideal["compressive_force"], -np.inf),
     }
-    margins = {}
+    need_t, need_c = req.safety_factor * req.tensile_force, req.safety_factor * req.compressive_force
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        if req.tensile_force > 0:
-            margins["tensile_force"] = F_t / req.tensile_force - 1
-        if req.compressive_force > 0:
-            margins["compressive_force"] = F_c / req.compressive_force - 1
-        if req.max_outer_diameter is not None:
-            margins["outer_diameter"] = req.max_outer_diameter / D - 1
-        if req.max_length is not None:
-            margins["length"] = req.max_length / L_max - 1
-    out["margins"] = margins
+        for prefix in ("simplified_", ""):
+            margins = {}
+            if need_t > 0:
+                margins["tensile_force"] = out[f"{prefix}tensile_force"] / need_t - 1
+            if need_c > 0:
+                margins["compressive_force"] = out[f"{prefix}compressive_force"] / need_c - 1
+            if req.max_outer_diameter is not None:
+                margins["outer_diameter"] = req.max_outer_diameter / D - 1
+            if req.max_length is not None:
+                margins["length"] = req.max_length / L_max - 1
+            out[f"{prefix}margins"] = margins
+        out["margins"]["axis_clearance"] = np.where(usable, ideal["axis_clearance"], -np.inf)
+        out["margins"]["half_circle"] = np.where(usable, x_eval / TWO_OVER_PI - 1, -np.inf)
     return out
+
+
+def _starting_geometry_forces(req: RapidRequirements, r, L_f, L_min, L_max) -> dict[str, np.ndarray]:
+    """The ideal model on the starting geometries of (r, L_f) (arrays) over the stroke [L_min,
+    L_max]: the smallest tension force and push of the compression mode [N] (both monotone in L
+    for a geometry with L_fe = L_fc, so the smaller of the stroke's ends) and the central
+    membrane's clearance to the axis in tension, r_c / (its inward bulge at L_min) - 1 (the
+    contact :func:`~bifac3_model.validity.check_validity` flags; the static modes load no other
+    membrane towards a neighbour)."""
+    a, b = req.radius_ratios
+    g = GeometryBatch(r_e=r, r_i=a * r, r_c=b * r, L_fe=L_f, L_fc=L_f)
+    p = req.supply_pressure
+    ends = np.stack([L_min, L_max])
+    tension = ideal_force(ends, *mode_pressures("tension", p), g)
+    push = -ideal_force(ends, *mode_pressures(req.compression_mode, p), g)
+    sag_c = membrane_sag(inverse_sinc(L_min / L_f), L_f)
+    with np.errstate(divide="ignore"):
+        clearance = g.r_c / sag_c - 1
+    return {"tensile_force": tension.min(axis=0), "compressive_force": push.min(axis=0), "axis_clearance": clearance}
 
 
 def _volume_grid(L_max, r, L_f):
@@ -254,6 +341,10 @@ def rapid_point(req: RapidRequirements, r: float, L_f: float) -> RapidPoint:
         outer_diameter=float(ev["outer_diameter"]), volume=float(ev["volume"]),
         tensile_force=float(ev["tensile_force"]), compressive_force=float(ev["compressive_force"]),
         margins={k: float(v) for k, v in ev["margins"].items()},
+        simplified_tensile_force=float(ev["simplified_tensile_force"]),
+        simplified_compressive_force=float(ev["simplified_compressive_force"]),
+        simplified_margins={k: float(v) for k, v in ev["simplified_margins"].items()},
+        geometry=starting_geometry(r, L_f, req.radius_ratios),
     )
 
 
@@ -275,30 +366,68 @@ def rapid_design(req: RapidRequirements, n_grid: int = 121) -> RapidDesign:
     R, LF = np.meshgrid(r_grid, Lf_grid, indexing="ij")
     ev = evaluate_rapid_point(req, R, LF)
     margins = ev["margins"]
-    feasible = np.all([m >= 0 for m in margins.values()], axis=0)
-    objective = ev[_OBJECTIVE[req.criterion]]
+    simplified_feasible = np.all([m >= 0 for m in ev["simplified_margins"].values()], axis=0)
+    feasible = simplified_feasible & np.all([m >= 0 for m in margins.values()], axis=0)
+    key = _OBJECTIVE[req.criterion]
+    objective = ev[key]
 
     recommended = None
     ruled_out: dict[str, float] = {}
     beyond: tuple[str, ...] = ()
-    if feasible.any():
-        i, j = np.unravel_index(np.argmin(np.where(feasible, objective, np.inf)), feasible.shape)
+    for i, j in zip(*np.unravel_index(np.argsort(np.where(feasible, objective, np.inf), axis=None)[:5],
+                                      feasible.shape), strict=True):
+        if not feasible[i, j]:
+            break
         recommended = _refine(req, float(R[i, j]), float(LF[i, j]))
-        key = _OBJECTIVE[req.criterion]
+        if recommended is not None:  # else the next best grid point (its check failed on a flagged point)
+            break
+    if recommended is not None:
         _, (r_far, Lf_far), edge = _follow(lambda r, L_f: float(evaluate_rapid_point(req, r, L_f)[key]),
                                            lambda r, L_f: list(_finite_margins(req, r, L_f).values()),
                                            recommended.r, recommended.L_f)
         if edge:  # the criterion keeps improving past any window: no interior optimum
             beyond = ({"L_max": "length"}.get(key, key), f"r = {r_far:.4g} m", f"L_f = {Lf_far:.4g} m")
         else:  # the optimum the window found, where the grid's refinement stopped short of it
-            candidate = _feasible_near(req, r_far, Lf_far)
+            candidate = _feasible_near(req, r_far, Lf_far, accept=_passes_check(req))
             if candidate is not None and getattr(candidate, key) < getattr(recommended, key):
                 recommended = candidate
-    else:
+            if key == "L_max":  # many radii give the shortest length: of them, the slimmest
+                recommended = _slimmest_of_length(req, recommended)
+    elif not feasible.any():
         ruled_out, beyond = _ruling_requirements(margins, req, R, LF)
+    check = check_design(recommended.geometry, req) if recommended is not None else None
     delta = recommended.delta if recommended else float(np.sqrt(Lf_lo * Lf_hi) / np.sqrt(r_lo * r_hi))
     return RapidDesign(req, r_grid, Lf_grid, feasible, margins, recommended, ruled_out, figure_10_curves([delta]),
-                       beyond)
+                       beyond, simplified_feasible, check)
+
+
+def _slimmest_of_length(req: RapidRequirements, best: RapidPoint) -> RapidPoint:
+    """The smallest radius (and so outer diameter) at the fibre length of ``best``: "shortest" is
+    flat in r where the length is set by the stroke alone, and without this the grid's spacing
+    would pick the radius. The smallest feasible r of a scan down to best.r / 1000, bisected."""
+
+    def ok(r):
+        ev = evaluate_rapid_point(req, r, best.L_f)
+        return np.all([m >= 0 for m in (*ev["margins"].values(), *ev["simplified_margins"].values())], axis=0)
+
+    r = np.geomspace(best.r / 1e3, best.r, 400)
+    feasible = ok(r)
+    k = int(np.argmax(feasible))
+    if not feasible[k] or k == 0 or not feasible[k:].all():  # none, or not one interval: leave it
+        return best
+    lo, hi = float(r[k - 1]), float(r[k])
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if ok(mid) else (mid, hi)
+    candidate = _feasible_near(req, hi, best.L_f / (1 + 1e-5), accept=lambda c: c.L_max <= best.L_max * (1 + 1e-9)
+                               and _passes_check(req)(c))
+    return candidate if candidate is not None and candidate.outer_diameter < best.outer_diameter else best
+
+
+def _passes_check(req: RapidRequirements):
+    """A predicate on a :class:`RapidPoint`: its starting geometry passes :func:`check_design`
+    (ideal model) for ``req`` - the acceptance of every recommendation."""
+    return lambda point: check_design(point.geometry, req).passed
 
 
 def explain(design: RapidDesign) -> str:
@@ -380,7 +509,8 @@ def _best_margin(req: RapidRequirements, name: str, r0: float, L_f0: float) -> t
     (:func:`_follow`); (-inf, False) if no point meeting the others is found."""
 
     value, _, edge = _follow(lambda r, L_f: -_finite_margins(req, r, L_f)[name],
-                             lambda r, L_f: [v for k, v in _finite_margins(req, r, L_f).items() if k != name],
+                             lambda r, L_f: [v for k, v in _finite_margins(req, r, L_f).items()
+                                             if k not in (name, f"simplified_{name}")],
                              r0, L_f0)
     return -value, edge
 
@@ -420,8 +550,10 @@ def _follow(objective, constraints, r0: float, L_f0: float) -> tuple[float, tupl
     return best, where, edge
 
 
-def _refine(req: RapidRequirements, r0: float, L_f0: float) -> RapidPoint:
-    """Continuous refinement of the best grid point; falls back to it if refinement fails."""
+def _refine(req: RapidRequirements, r0: float, L_f0: float) -> RapidPoint | None:
+    """Continuous refinement of the best grid point, accepted when its starting geometry passes
+    :func:`check_design`; falls back to the grid point (or one a hair larger) if refinement fails,
+    None if that does not pass either."""
     key = _OBJECTIVE[req.criterion]
     start = rapid_point(req, r0, L_f0)
     scale = getattr(start, key)
@@ -442,8 +574,13 @@ def _refine(req: RapidRequirements, r0: float, L_f0: float) -> RapidPoint:
         return start
     if not sol.success:
         return start
-    candidate = _feasible_near(req, *unpack(sol.x), accept=lambda c: getattr(c, key) <= getattr(start, key))
-    return start if candidate is None else candidate
+    passes = _passes_check(req)
+    fallback = start if passes(start) else _feasible_near(req, r0, L_f0, accept=passes)
+    if not sol.success:
+        return fallback
+    candidate = _feasible_near(req, *unpack(sol.x),
+                               accept=lambda c: getattr(c, key) <= getattr(start, key) and passes(c))
+    return fallback if candidate is None else candidate
 
 
 def figure_10_curves(deltas, x=None) -> dict[str, np.ndarray]:
@@ -652,6 +789,7 @@ class DesignCheck:
     passed: bool
     criteria: tuple[Criterion, ...]
     warnings: tuple[ValidityWarning, ...]
+    notes: tuple[str, ...] = ()
 
 
 CHECK_POINTS = 201
@@ -659,31 +797,33 @@ CHECK_POINTS = 201
 
 
 def check_design(geometry: Geometry, req: RapidRequirements, *, model: str = "ideal",
-                 params: IdentifiedParameters | None = None, safety_factor: float = 1.0) -> DesignCheck:
+                 params: IdentifiedParameters | None = None, supply=None) -> DesignCheck:
     """Every requirement of ``req`` evaluated on ``geometry`` at the requirement's supply pressure
     over the working stroke, L from L_max - stroke to L_max = x_max L_f (x_max: the requirement's
     max_reduced_length, L_f the shorter fibre length), with the ``model`` ("ideal" or
     "identified"):
 
-    * ``tensile_force`` - the smallest tension force over the stroke, against ``safety_factor`` x
-      the required force [N];
+    * ``tensile_force`` - the smallest tension force over the stroke, against the safety factor
+      times the required force [N];
     * ``compressive_force`` - the smallest push of the requirement's compression mode over the
-      stroke, against ``safety_factor`` x the required force [N];
+      stroke, against the safety factor times the required force [N];
     * ``outer_diameter`` - 2 (r_e + the external membrane's bulge at the shortest length) [m];
     * ``length`` - L_max, the longest plate distance [m];
+    * ``response_time`` - the longest t99 of an isometric supply step (:func:`step_response`) in
+      tension and in the compression mode, at both ends of the stroke [s]: with the identified
+      model and a ``supply`` (:class:`~bifac3_model.dynamics.SupplyParameters`) only, else a note
+      says it was not checked;
     * ``valid_over_stroke`` - the points of the stroke a validity warning flags (contact of a
       membrane with the axis or a neighbour, collapse, phi > pi/2): none allowed.
     """
-    sf = float(as_finite_array("safety_factor", safety_factor))
-    if not sf >= 1.0:
-        raise InvalidInputError("safety_factor", f"must be at least 1; got {sf!r}")
     if model not in ("ideal", "identified"):
         raise InvalidInputError("model", f"must be 'ideal' or 'identified'; got {model!r}")
+    sf = req.safety_factor
     p = req.supply_pressure
     L_f = min(geometry.L_fe, geometry.L_fc)
     L_max = req.max_reduced_length * L_f
     L_min = L_max - req.stroke
-    criteria = []
+    criteria, notes = [], []
     if L_min <= 0.05 * L_f:
         criteria.append(Criterion("stroke", req.stroke, L_max - 0.05 * L_f, (L_max - 0.05 * L_f) / req.stroke - 1,
                                   None, "m"))
@@ -709,6 +849,11 @@ def check_design(geometry: Geometry, req: RapidRequirements, *, model: str = "id
                                   "m"))
     if req.max_length is not None:
         criteria.append(Criterion("length", req.max_length, L_max, req.max_length / L_max - 1, L_max, "m"))
+    if req.response_time is not None:
+        if model == "identified" and supply is not None:
+            criteria.append(_response_time(geometry, req, params, supply, (L_min, L_max), notes))
+        else:
+            notes.append("response_time: not checked here; it needs the identified model and a supply (stage 3)")
     warnings = tuple(w for c in curves.values() for w in c.warnings)
     flagged = np.zeros(L.size, dtype=bool)
     for w in warnings:
@@ -716,4 +861,25 @@ def check_design(geometry: Geometry, req: RapidRequirements, *, model: str = "id
     first = float(L[np.argmax(flagged)]) if flagged.any() else None
     share = float(flagged.mean()) if flagged.any() else 0.0
     criteria.append(Criterion("valid_over_stroke", 0.0, float(flagged.sum()), 0.0 - share, first, "points flagged"))
-    return DesignCheck(all(c.passed for c in criteria), tuple(criteria), warnings)
+    return DesignCheck(all(c.passed for c in criteria), tuple(criteria), warnings, tuple(notes))
+
+
+def _response_time(geometry, req: RapidRequirements, params, supply, ends, notes: list) -> Criterion:
+    """The ``response_time`` criterion of :func:`check_design`: the longest t99 of tension and the
+    compression mode at the stroke's ends (inf, with a note, for a step that does not settle)."""
+    from .dynamics import step_response
+    from .errors import SolverError
+
+    worst, where = 0.0, None
+    for mode in ("tension", req.compression_mode):
+        for L in ends:
+            try:
+                t99 = step_response(geometry, params, supply, mode=mode, supply_pressure=req.supply_pressure, L=L,
+                                    n_samples=10).t99
+            except SolverError as exc:
+                notes.append(f"response_time: the {mode} step at L = {L:.6g} m did not settle ({exc})")
+                t99 = np.inf
+            if t99 >= worst:
+                worst, where = t99, L
+    return Criterion("response_time", req.response_time, worst, req.response_time / worst - 1 if worst > 0 else 0.0,
+                     where, "s")

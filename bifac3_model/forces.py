@@ -156,7 +156,7 @@ def simplified_force(L, p_c, p_i, p_e, geometry: SimplifiedGeometry) -> np.ndarr
 
 def _membrane_angles(L: np.ndarray, geometry: AnyGeometry, c_e: float, c_c: float):
     phi_e = inverse_sinc(L / geometry.L_fe)
-    phi_c = phi_e if geometry.L_fc == geometry.L_fe else inverse_sinc(L / geometry.L_fc)
+    phi_c = phi_e if np.array_equal(geometry.L_fc, geometry.L_fe) else inverse_sinc(L / geometry.L_fc)
     return phi_e, phi_c, phi_e + c_e, phi_c + c_c
 
 

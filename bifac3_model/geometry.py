@@ -115,6 +115,42 @@ class SimplifiedGeometry:
         return np.pi * self.r**2
 
 
+@dataclass(frozen=True)
+class GeometryBatch:
+    """Many geometries at once, for the vectorised models: each radius and fibre length an array
+    (broadcast together) [m], with the same rules as :class:`Geometry` elementwise (positive,
+    r_c < r_i < r_e). The force functions accept it wherever they accept a :class:`Geometry`: the
+    operating points broadcast against its arrays."""
+
+    r_e: np.ndarray
+    r_i: np.ndarray
+    r_c: np.ndarray
+    L_fe: np.ndarray
+    L_fc: np.ndarray
+
+    def __post_init__(self) -> None:
+        names = ("r_e", "r_i", "r_c", "L_fe", "L_fc")
+        arrays = np.broadcast_arrays(*(as_finite_array(n, getattr(self, n)) for n in names))
+        for name, value in zip(names, arrays, strict=True):
+            if (value <= 0).any():
+                raise GeometryError(name, f"must be positive; got {float(value[value <= 0].flat[0])!r} m")
+            object.__setattr__(self, name, value)
+        for inner, outer in (("r_c", "r_i"), ("r_i", "r_e")):
+            bad = getattr(self, inner) >= getattr(self, outer)
+            if bad.any():
+                raise GeometryError(inner, f"must be smaller than `{outer}`{first_index(bad)}")
+
+    @property
+    def L_f(self) -> np.ndarray:
+        """The shorter fibre length of each geometry [m]."""
+        return np.minimum(self.L_fe, self.L_fc)
+
+    @property
+    def area(self) -> np.ndarray:
+        """End-plate area pi r_e^2 of each geometry [m^2]."""
+        return np.pi * self.r_e**2
+
+
 def _positive_geometry(name: str, value) -> float:
     try:
         return as_positive(name, value)
@@ -287,10 +323,12 @@ def _check_length_domain(L: np.ndarray, L_f: float, argument: str) -> None:
             argument, f"must be a positive plate distance; got {float(L[bad].flat[0])!r} m{first_index(bad)}"
         )
     if (L > L_f).any():
+        L, L_f = np.broadcast_arrays(L, L_f)  # L_f is an array for a GeometryBatch
         bad = L > L_f
         raise ModelDomainError(
             argument,
-            f"= {float(L[bad].flat[0])!r} m{first_index(bad)} exceeds the fibre length L_f = {float(L_f)!r} m: "
+            f"= {float(L[bad].flat[0])!r} m{first_index(bad)} exceeds the fibre length "
+            f"L_f = {float(L_f[bad].flat[0])!r} m: "
             "inextensible fibres cannot be longer than straight (L <= L_f)",
         )
 

@@ -10,13 +10,13 @@ from bifac3_model.design import characteristic, check_design, detailed_design, f
 from bifac3_model.modes import MODES
 
 from ..schemas import (
-    CriterionOut,
     CurveOut,
     DetailedCheckIn,
     DetailedCheckOut,
     DetailedIn,
     DetailedOut,
     ErrorResponse,
+    check_out,
     warnings_out,
 )
 
@@ -64,13 +64,12 @@ def characteristics(body: DetailedIn) -> DetailedOut:
              summary="A geometry against the requirements, over the working stroke")
 def check(body: DetailedCheckIn) -> DetailedCheckOut:
     """Each requirement (tensile and compressive force with the safety factor, envelope, validity
-    over the stroke) evaluated at the requirement's supply pressure over the working stroke, L from
-    L_max - stroke to L_max = max_reduced_length x L_f, with the ideal or identified model: pass or
-    fail, each criterion's required and achieved values, margin and where it is decided."""
+    over the stroke, and with the identified model the response time: the longest t99 of a supply
+    step in tension and the compression mode at the stroke's ends) evaluated at the requirement's
+    supply pressure over the working stroke, L from L_max - stroke to L_max = max_reduced_length x
+    L_f, with the ideal or identified model: pass or fail, each criterion's required and achieved
+    values, margin and where it is decided; `notes` say what was not checked."""
     g = body.geometry.build()
     params = body.identified.build() if body.identified else bm.PROTOTYPE.identified
-    req = body.requirements
-    r = check_design(g, req.build(), model=body.model, params=params, safety_factor=req.safety_factor)
-    return DetailedCheckOut(passed=r.passed, warnings=warnings_out(r.warnings), criteria=[
-        CriterionOut(name=c.name, required=c.required, achieved=c.achieved, margin=c.margin, at_L=c.at_L,
-                     unit=c.unit, passed=c.passed) for c in r.criteria])
+    supply = body.supply.build() if body.supply else bm.PROTOTYPE.supply
+    return check_out(check_design(g, body.requirements.build(), model=body.model, params=params, supply=supply))

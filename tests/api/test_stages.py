@@ -88,7 +88,11 @@ def test_rapid_evaluate_a_clicked_point(client):
     assert r.status_code == 200
     pt = r.json()["point"]
     g = bm.SimplifiedGeometry(r=0.03, L_f=0.1)
-    assert_allclose(pt["tensile_force"], bm.simplified_force(pt["L_min"], 0, 4e5, 4e5, g), rtol=1e-12)
+    assert_allclose(pt["simplified_tensile_force"], bm.simplified_force(pt["L_min"], 0, 4e5, 4e5, g), rtol=1e-12)
+    # the starting geometry: r_e = r, the prototype's radius ratios, L_fe = L_fc = L_f
+    start = bm.Geometry(r_e=0.03, r_i=0.03 * 60.1 / 65.8, r_c=0.03 * 50.1 / 65.8, L_fe=0.1, L_fc=0.1)
+    assert_allclose(list(pt["geometry"].values()), list(start.as_dict().values()), rtol=1e-12)
+    assert_allclose(pt["tensile_force"], bm.ideal_force(pt["L_min"], 0, 4e5, 4e5, start), rtol=1e-12)
     assert_error_names(client.post("/api/v1/rapid/evaluate", json={"requirements": REQ, "r": 0.03, "L_f": 0.01}),
                        "L_f")
 

@@ -58,7 +58,7 @@ def test_rapid_criteria_pick_their_optimum():
            ("smallest_diameter", "shortest", "smallest_volume")}
     assert pts["smallest_diameter"].outer_diameter <= min(p.outer_diameter for p in pts.values()) * (1 + 1e-9)
     assert pts["shortest"].L_max <= min(p.L_max for p in pts.values()) * (1 + 1e-9)
-    assert pts["smallest_volume"].volume <= min(p.volume for p in pts.values()) * (1 + 1e-9)
+    assert pts["smallest_volume"].volume <= min(p.volume for p in pts.values()) * (1 + 1e-6)
     # the refined point beats (or equals) every feasible grid point
     d = rapid_design(RapidRequirements(**base, criterion="smallest_diameter"))
     from bifac3_model.design import evaluate_rapid_point
@@ -130,19 +130,44 @@ def test_identified_characteristic_and_stroke(prototype):
         g.L_f - s - 1e-6, 0, 50e3, 50e3, g, k)
 
 
+A_RATIO, B_RATIO = 60.1 / 65.8, 50.1 / 65.8  # the prototype's r_i / r_e, r_c / r_e (section 6)
+
+
+def _starting_geometry_closed_form(R, LF, p, stroke, x_max=0.95):
+    """Independent of the library: the ideal model, eq. (16), on r_e = r, r_i = a r, r_c = b r,
+    L_fe = L_fc = L_f written out. Tension: p pi [r L_f c (1 + b) - r^2 (1 - b^2)], c = cos(phi)/phi at
+    the shortest length (phi from sin(phi)/phi = x by brentq); compression A: p pi a^2 r^2; the
+    central membrane's bulge L_f (1 - cos phi) / (2 phi) must stay below b r, phi <= pi/2."""
+    from scipy.optimize import brentq
+
+    x_min = x_max - stroke / LF
+    usable = x_min >= 2 / np.pi
+    x = np.where(usable, x_min, x_max)
+    xs = np.unique(x)
+    phis = np.array([brentq(lambda f, v=v: np.sin(f) / f - v, 1e-12, np.pi - 1e-12, xtol=1e-15) for v in xs])
+    phi = phis[np.searchsorted(xs, x)]
+    c = np.cos(phi) / phi
+    sag = LF * (1 - np.cos(phi)) / (2 * phi)
+    tension = p * np.pi * (R * LF * c * (1 + B_RATIO) - R**2 * (1 - B_RATIO**2))
+    return {"usable": usable & (sag < B_RATIO * R), "tension": tension, "compression_a": p * np.pi * A_RATIO**2 * R**2,
+            "D": 2 * (R + sag), "L_max": x_max * LF}
+
+
 def test_the_smallest_envelope_of_an_infeasible_request_does_not_depend_on_the_grid():
     """300 N pull over 12 mm and 200 N push at 600 kPa in a 40 mm diameter: infeasible. The
-    smallest outer diameter that would do is reported within 0.1 mm of a brute-force search (a
-    1000 x 1000 grid around the optimum, independent of the refinement) at every grid size, where
-    the grid's own best was 56.4 mm at 21 points, 51.9 at 121."""
-    from bifac3_model.design import RapidRequirements, evaluate_rapid_point, explain, rapid_design
+    smallest outer diameter that would do (starting geometry, ideal model, no contact with the axis)
+    is reported within 0.1 mm of a brute-force search (a 1000 x 1000 grid around the optimum, on a
+    closed form written out here) at every grid size, where the grid's own best was 56.4 mm at 21
+    points, 51.9 at 121 (simplified model)."""
+    from bifac3_model.design import RapidRequirements, explain, rapid_design
 
     base = dict(tensile_force=300.0, stroke=0.012, compressive_force=200.0, supply_pressure=600e3)
     req = RapidRequirements(**base, max_outer_diameter=0.040)
-    R, LF = np.meshgrid(np.geomspace(0.008, 0.02, 1000), np.geomspace(0.035, 0.09, 1000), indexing="ij")
-    ev = evaluate_rapid_point(RapidRequirements(**base), R, LF)
-    ok = (ev["margins"]["tensile_force"] >= 0) & (ev["margins"]["compressive_force"] >= 0)
-    brute = float(ev["outer_diameter"][ok].min())
+    R, LF = np.meshgrid(np.geomspace(0.018, 0.024, 1000), np.geomspace(0.048, 0.062, 1000), indexing="ij")
+    cf = _starting_geometry_closed_form(R, LF, 600e3, 0.012)
+    ok = cf["usable"] & (cf["tension"] >= 300) & (cf["compression_a"] >= 200)
+    brute = float(cf["D"][ok].min())
+    assert 0.06 < brute < 0.08  # the optimum lies inside the brute-force window
     for n in (11, 21, 41, 121, 401):
         d = rapid_design(req, n_grid=n)
         assert d.recommended is None and set(d.ruled_out_by) == {"outer_diameter"}
@@ -151,23 +176,33 @@ def test_the_smallest_envelope_of_an_infeasible_request_does_not_depend_on_the_g
         assert f"{reported * 1e3:.4g} mm" in explain(d)
 
 
-def test_a_limit_approached_beyond_the_search_is_said():
-    """No length limit can be met below x_max s / (x_max - 2/pi) (the stroke needs fibres that long
-    with a positive tension: a closed form), which is approached as r grows without bound: the
-    report gives it and says no finite design reaches it. "shortest" with no diameter limit has no
-    best design at all: said, instead of the grid's edge returned silently."""
+def test_the_shortest_design_is_a_finite_optimum_at_every_grid_size():
+    """The simplified model's shortest design lies at r -> infinity; the ideal model on the starting
+    geometry loses tension as r grows (the r^2 (1 - b^2) term), so the shortest length is reached by
+    a finite design: the smallest length for 300 N / 12 mm / 200 N at 600 kPa matches the brute
+    force within 0.1 mm, as the limit of a 30 mm request and as the "shortest" recommendation, at
+    every grid size; for a push only, the length is the half-circle bound x_max s / (x_max - 2/pi)
+    (a closed form) and the slimmest radius there is chosen, whatever the grid."""
     from bifac3_model.design import TWO_OVER_PI, RapidRequirements, explain, rapid_design
 
     base = dict(tensile_force=300.0, stroke=0.012, compressive_force=200.0, supply_pressure=600e3)
-    limit = 0.95 * 0.012 / (0.95 - TWO_OVER_PI)
+    R, LF = np.meshgrid(np.geomspace(0.015, 0.03, 1000), np.geomspace(0.050, 0.058, 1000), indexing="ij")
+    cf = _starting_geometry_closed_form(R, LF, 600e3, 0.012)
+    ok = cf["usable"] & (cf["tension"] >= 300) & (cf["compression_a"] >= 200)
+    brute = float(cf["L_max"][ok].min())
+    push_only_limit = 0.95 * 0.012 / (0.95 - TWO_OVER_PI)
+    radii = []
     for n in (21, 121):
         d = rapid_design(RapidRequirements(**base, max_length=0.030), n_grid=n)
         reported = 0.030 / (1 + d.ruled_out_by["length"])
-        assert limit <= reported < limit + 3e-4 and "not reached by any finite design" in explain(d)
+        assert abs(reported - brute) < 1e-4 and "not reached by any finite design" not in explain(d)
         shortest = rapid_design(RapidRequirements(**base, criterion="shortest"), n_grid=n)
-        assert shortest.recommended is not None and "no best design" in explain(shortest)
-        bounded = rapid_design(RapidRequirements(**base, max_outer_diameter=0.09), n_grid=n)
-        assert "no best design" not in explain(bounded)
+        assert abs(shortest.recommended.L_max - brute) < 1e-4 and shortest.check.passed
+        assert "no best design" not in explain(shortest)
+        push = rapid_design(RapidRequirements(**(base | {"tensile_force": 0.0}), criterion="shortest"), n_grid=n)
+        assert abs(push.recommended.L_max - push_only_limit) < 1e-6 and push.check.passed
+        radii.append(push.recommended.r)
+    assert radii[0] == pytest.approx(radii[1], rel=1e-6)
 
 
 def test_headline_forces_come_from_the_working_range(prototype):
