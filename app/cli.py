@@ -346,15 +346,19 @@ def _size(args) -> int:
                       supply_pressure=args.pressure * KPA,
                       max_outer_diameter=args.max_diameter * MM if args.max_diameter is not None else None,
                       max_length=args.max_length * MM if args.max_length is not None else None,
-                      criterion=args.criterion)
+                      criterion=args.criterion, safety_factor=args.safety_factor)
     out = size(body)
     rec = out.recommendation
     text = out.message if rec is None else (
         f"{out.message}\nrecommended ({args.criterion}): r = {rec.r / MM:.2f} mm, L_f = {rec.L_f / MM:.2f} mm, "
-        f"delta = {rec.delta:.3f}\n  working length {rec.L_min / MM:.2f} .. {rec.L_max / MM:.2f} mm, "
+        f"delta = {rec.delta:.3f}\n  starting geometry r_e, r_i, r_c = {rec.geometry.r_e / MM:.2f}, "
+        f"{rec.geometry.r_i / MM:.2f}, {rec.geometry.r_c / MM:.2f} mm, L_fe = L_fc = {rec.L_f / MM:.2f} mm"
+        f"\n  working length {rec.L_min / MM:.2f} .. {rec.L_max / MM:.2f} mm, "
         f"outer diameter {rec.outer_diameter / MM:.1f} mm\n  tensile force >= {rec.tensile_force:.1f} N, "
-        f"compressive force >= {rec.compressive_force:.1f} N\n  margins: "
-        + ", ".join(f"{k} {v:+.1%}" for k, v in rec.margins.items()))
+        f"compressive force >= {rec.compressive_force:.1f} N (ideal model on that geometry; simplified model "
+        f"{rec.simplified_tensile_force:.1f} N, {rec.simplified_compressive_force:.1f} N)\n  margins: "
+        + ", ".join(f"{k} {v:+.1%}" for k, v in rec.margins.items())
+        + f"\n  detailed check (ideal model): {'pass' if out.check.passed else 'FAIL'}")
     _emit(args, out, text)
     return 0 if rec is not None else 1  # nothing feasible: the message says what rules it out
 
@@ -897,6 +901,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-length", type=_number, metavar="MM", help="envelope length [mm] (default: no limit)")
     p.add_argument("--criterion", choices=("smallest_diameter", "shortest", "smallest_volume"),
                    default="smallest_diameter", help="which feasible point to recommend (default: %(default)s)")
+    p.add_argument("--safety-factor", type=_number, default=1.0,
+                   help="the forces must reach this multiple of the required (default: %(default)s)")
 
     p = command("characteristics", _characteristics, "static characteristics of the three modes")
     actuator(p)

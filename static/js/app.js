@@ -102,18 +102,28 @@ function rapidBody() {
   return { tensile_force: v.tensile_force ?? 0, stroke: v.stroke, compressive_force: v.compressive_force ?? 0,
            compression_mode: v.compression_mode, supply_pressure: v.supply_pressure,
            max_outer_diameter: v.max_outer_diameter, max_length: v.max_length,
-           max_reduced_length: v.max_reduced_length, criterion: v.criterion };
+           max_reduced_length: v.max_reduced_length, criterion: v.criterion,
+           safety_factor: v.safety_factor ?? 1, response_time: v.response_time };
 }
 
+const MARGIN_LABELS = {
+  tensile_force: "tensile force", compressive_force: "compressive force", outer_diameter: "outer diameter",
+  length: "length", axis_clearance: "central membrane clear of the axis", half_circle: "φ ≤ π/2 over the stroke",
+};
+
 function showPoint(p) {
+  const g = p.geometry;
   const rows = [
     ["connection radius r", `${fmt(p.r * 1e3)} mm`], ["fibre length L_f", `${fmt(p.L_f * 1e3)} mm`],
     ["slimness δ", fmt(p.delta, 3)], ["working length", `${fmt(p.L_min * 1e3)} – ${fmt(p.L_max * 1e3)} mm`],
-    ["outer diameter", `${fmt(p.outer_diameter * 1e3)} mm`], ["smallest tensile force", `${fmt(p.tensile_force)} N`],
-    ["smallest compressive force", `${fmt(p.compressive_force)} N`],
+    ["starting geometry r_e, r_i, r_c", `${fmt(g.r_e * 1e3)}, ${fmt(g.r_i * 1e3)}, ${fmt(g.r_c * 1e3)} mm`],
+    ["outer diameter", `${fmt(p.outer_diameter * 1e3)} mm`],
+    ["smallest tensile force (ideal / simplified)", `${fmt(p.tensile_force)} N / ${fmt(p.simplified_tensile_force)} N`],
+    ["smallest compressive force (ideal / simplified)",
+     `${fmt(p.compressive_force)} N / ${fmt(p.simplified_compressive_force)} N`],
   ];
   for (const [k, m] of Object.entries(p.margins)) {
-    rows.push([`margin: ${k.replace(/_/g, " ")}`, `${m >= 0 ? "met" : "NOT met"}, ${(m * 100).toFixed(1)} %`]);
+    rows.push([`margin: ${MARGIN_LABELS[k] || k}`, `${m >= 0 ? "met" : "NOT met"}, ${(m * 100).toFixed(1)} %`]);
   }
   $("rapid-point").innerHTML = "";
   const table = document.createElement("table");
@@ -128,6 +138,7 @@ function showPoint(p) {
 }
 
 let rapidOut = null;
+let shownPoint = null;  // the point the stage 1 table shows: the recommendation or the chosen one
 async function updateRapid() {
   clearErrors("rapid-form");
   $("rapid-message").textContent = "";
@@ -137,6 +148,8 @@ async function updateRapid() {
     rapidOut = await api.post("api/v1/rapid/size", { ...rapidBody(), n_grid: 81 });
   } catch (err) {
     showErrors("rapid-form", "rapid", err, $("rapid-message"));
+    renderCheck("rapid", null, "Not checked: the requirements above are not valid.");
+    shownPoint = null;
     return;
   }
   $("rapid-message").textContent = rapidOut.message;
@@ -154,11 +167,26 @@ async function updateRapid() {
   if (point) {
     showPoint(point);
     writeForm("choose-form", { r: point.r, L_f: point.L_f });
-  } else $("rapid-point").innerHTML = "";
+    let check = rapidOut.check;
+    if (state.chosen) {
+      try { check = await api.post("api/v1/detailed/check", { geometry: point.geometry, requirements: rapidBody() }); }
+      catch (err) { check = null; $("rapid-check-verdict").textContent = inUserUnits(err.message); }
+    }
+    if (check) renderCheck("rapid", check);
+  } else {
+    $("rapid-point").innerHTML = "";
+    renderCheck("rapid", null, "No point to check: nothing meets the requirements.");
+  }
+  shownPoint = point;
   await plots.rapidRegion("plot-rapid-region", rapidOut, state.chosen);
   await plots.figure10("plot-rapid-curves", rapidOut.curves);
   timing.lastRender.rapid = performance.now();
   bindRegionClick();
+  if (document.body.dataset.ready) {  // the requirements changed: stages 2 and 3 check against them
+    const a = actuator();
+    await Promise.all([updateCheck("detailed", { model: "ideal" }),
+                       updateCheck("identified", { model: "identified", identified: a.identified, supply: a.supply })]);
+  }
 }
 
 function bindRegionClick() {
@@ -170,6 +198,66 @@ function bindRegionClick() {
     state.chosen = { r: pt.x / 1e3, L_f: pt.y / 1e3 };
     updateRapid();
   });
+}
+
+// --- the requirements' check (stages 1, 2, 3) -------------------------------------------------
+
+const CRITERION_LABELS = {
+  tensile_force: "smallest tensile force over the stroke", compressive_force: "smallest push over the stroke",
+  outer_diameter: "outer diameter", length: "length L_max", response_time: "longest t99 (tension, compression)",
+  valid_over_stroke: "points of the stroke the model flags", stroke: "stroke",
+};
+
+/** A criterion's value in the units on screen. */
+function criterionValue(v, unit) {
+  if (v === null || v === undefined) return "not reached";
+  if (unit === "m") return `${fmt(v * 1e3, 4)} mm`;
+  if (unit === "s") return `${fmt(v * 1e3, 4)} ms`;
+  if (unit === "N") return `${fmt(v, 4)} N`;
+  return fmt(v, 4);
+}
+
+/** The check table of a stage (`prefix`: rapid, detailed, identified), with the failing criteria
+ * named in its verdict; `reason` instead when there is nothing to check. */
+function renderCheck(prefix, check, reason) {
+  const table = $(`${prefix}-check`);
+  const verdict = $(`${prefix}-check-verdict`);
+  table.innerHTML = "";
+  $(`${prefix}-check-box`).dataset.pass = check ? String(check.pass) : "";
+  if (!check) { verdict.textContent = reason || ""; return; }
+  const head = table.createTHead().insertRow();
+  for (const h of ["criterion", "required", "achieved", "margin", "decided at L", "result"]) {
+    const th = document.createElement("th"); th.textContent = h; head.appendChild(th);
+  }
+  const body = table.createTBody();
+  for (const c of check.criteria) {
+    const tr = body.insertRow();
+    tr.dataset.criterion = c.name;
+    tr.className = c.passed ? "pass" : "fail";
+    const required = c.name === "valid_over_stroke" ? "none" : `${c.name === "outer_diameter" || c.name === "length"
+      || c.name === "response_time" ? "≤ " : "≥ "}${criterionValue(c.required, c.unit)}`;
+    for (const v of [CRITERION_LABELS[c.name] || c.name, required, criterionValue(c.achieved, c.unit),
+                     `${(c.margin * 100).toFixed(1)} %`, c.at_L === null ? "–" : `${fmt(c.at_L * 1e3, 4)} mm`,
+                     c.passed ? "pass" : "FAIL"]) tr.insertCell().textContent = v;
+  }
+  const failed = check.criteria.filter((c) => !c.passed);
+  verdict.textContent = check.pass ? "Passes every requirement over the working stroke."
+    : `Fails: ${failed.map((c) => `${CRITERION_LABELS[c.name] || c.name} (${criterionValue(c.achieved, c.unit)}, `
+      + `required ${criterionValue(c.required, c.unit)}${c.at_L === null ? "" : ` at L = ${fmt(c.at_L * 1e3, 4)} mm`})`)
+      .join("; ")}.`;
+  if (check.notes && check.notes.length) verdict.textContent += ` ${check.notes.map(inUserUnits).join(" ")}`;
+}
+
+/** Check the current geometry against the stage 1 requirements (stage 2: ideal, stage 3: identified). */
+async function updateCheck(prefix, extra) {
+  let requirements;
+  try { requirements = rapidBody(); } catch { requirements = null; }
+  try {
+    renderCheck(prefix, await api.post("api/v1/detailed/check", { geometry: detailedBody().geometry, requirements,
+                                                                     ...extra }));
+  } catch (err) {
+    renderCheck(prefix, null, `Not checked: ${inUserUnits(err.message)} (the requirements are set at stage 1).`);
+  }
 }
 
 // --- stage 2: detailed design ---------------------------------------------------------------
@@ -244,6 +332,7 @@ async function updateDetailed() {
       if (d.content.detailed) overlays.push({ name: d.name, out: await api.post("api/v1/detailed/characteristics", d.content.detailed) });
     } catch { /* a deleted design simply drops out of the overlay */ }
   }
+  await updateCheck("detailed", { model: "ideal" });
   await plots.detailedCurves("plot-detailed-curves", out, overlays);
   await plots.detailedLoss("plot-detailed-loss", out);
   await plots.bifac2("plot-detailed-bifac2", out);
@@ -267,7 +356,10 @@ function actuator() {
   return out;
 }
 
+let identifiedGeometry = null;  // the geometry stage 3 last ran on: a changed one reruns it when its tab opens
+
 async function updateIdentified() {
+  identifiedGeometry = JSON.stringify(detailedBody().geometry);
   clearErrors("identified-form");
   state.identified = readForm("identified-form");
   saveUrl();
@@ -289,6 +381,8 @@ async function updateIdentified() {
       responses[mode] = await api.post("api/v1/identified/step", { ...actuator(), mode, supply_pressure: v.step_pressure,
                                                                     L, n_samples: 601 });
     }));
+    const a = actuator();
+    await updateCheck("identified", { model: "identified", identified: a.identified, supply: a.supply });
     await plots.stepResponses("plot-identified-step", responses);
     const t = $("identified-t99");
     t.innerHTML = "<tr><th>mode</th><th>t99 [ms]</th><th>final force [N]</th></tr>";
@@ -681,6 +775,7 @@ function selectTab(name) {
   }
   saveUrl();
   window.dispatchEvent(new Event("resize"));
+  if (name === "identified" && identifiedGeometry !== JSON.stringify(detailedBody().geometry)) updateIdentified();
 }
 
 function debounce(fn, ms) {
@@ -751,10 +846,10 @@ async function main() {
     catch { status(`Link: ${location.href}`); }
   });
   $("rapid-to-detailed").addEventListener("click", () => {
-    const p = state.chosen || (rapidOut && rapidOut.recommendation);
+    const p = shownPoint;
     if (!p) return;
-    // prototype proportions for the radii the rapid stage does not fix (r_i = 0.913 r, r_c = 0.761 r)
-    writeForm("detailed-form", { r_e: p.r, r_i: 0.913 * p.r, r_c: 0.761 * p.r, L_fe: p.L_f, L_fc: p.L_f });
+    // the starting geometry the rapid stage checked, at the requirement's supply pressure
+    writeForm("detailed-form", { ...p.geometry, pressures: [rapidBody().supply_pressure] });
     selectTab("detailed");
     updateDetailed();
   });

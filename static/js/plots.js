@@ -30,11 +30,15 @@ function render(id, data, lay) {
 export function rapidRegion(id, out, chosen) {
   const r = out.r.map((v) => v * 1e3);
   const Lf = out.L_f.map((v) => v * 1e3);
-  const z = out.L_f.map((_, j) => out.r.map((_, i) => (out.feasible[i][j] ? 1 : 0)));
+  // 2: feasible (the starting geometry passes with the ideal model too); 1: with the simplified model only
+  const simplified = out.simplified_feasible || out.feasible;
+  const z = out.L_f.map((_, j) => out.r.map((_, i) => (out.feasible[i][j] ? 2 : simplified[i][j] ? 1 : 0)));
+  const text = z.map((row) => row.map((v) => ["infeasible", "simplified model only (fails the ideal check)",
+                                                "feasible"][v]));
   const data = [{
-    type: "heatmap", x: r, y: Lf, z, name: "feasible", showscale: false, hoverongaps: false,
-    colorscale: [[0, "#f4f4f4"], [1, "#9ecae1"]], zmin: 0, zmax: 1,
-    hovertemplate: "r = %{x:.2f} mm<br>L_f = %{y:.2f} mm<br>%{z:feasible=1}<extra></extra>",
+    type: "heatmap", x: r, y: Lf, z, text, name: "feasible", showscale: false, hoverongaps: false,
+    colorscale: [[0, "#f4f4f4"], [0.5, "#deebf7"], [1, "#6baed6"]], zmin: 0, zmax: 2,
+    hovertemplate: "r = %{x:.2f} mm<br>L_f = %{y:.2f} mm<br>%{text}<extra></extra>",
   }];
   if (out.recommendation) {
     data.push({ type: "scatter", mode: "markers", name: "recommended", x: [out.recommendation.r * 1e3],

@@ -333,3 +333,79 @@ def test_detailed_check_of_the_prototype_against_requirements(client, geometry):
     assert ident["pass"] is False
     assert_error_names(client.post("/api/v1/detailed/check",
                                    json={**body, "requirements": {**req, "safety_factor": 0.5}}), "safety_factor")
+
+
+SPREAD = [  # feasible requirement sets of different kinds; the first is the one of the issue
+    {"tensile_force": 300, "stroke": 0.012, "compressive_force": 200, "supply_pressure": 600e3,
+     "max_outer_diameter": 0.09},
+    {"tensile_force": 300, "stroke": 0.012, "compressive_force": 200, "supply_pressure": 600e3,
+     "max_outer_diameter": 0.09, "criterion": "shortest"},
+    {"tensile_force": 500, "stroke": 0.015, "compressive_force": 300, "supply_pressure": 300e3, "safety_factor": 1.5},
+    {"tensile_force": 1000, "stroke": 0.03, "compressive_force": 500, "supply_pressure": 500e3,
+     "compression_mode": "compression_b", "criterion": "smallest_volume"},
+    {"tensile_force": 50, "stroke": 0.005, "supply_pressure": 200e3, "max_length": 0.05, "safety_factor": 2},
+    {"tensile_force": 0, "stroke": 0.02, "compressive_force": 800, "supply_pressure": 400e3, "criterion": "shortest"},
+    {"tensile_force": 5000, "stroke": 0.04, "compressive_force": 2000, "supply_pressure": 800e3,
+     "max_outer_diameter": 0.35, "max_reduced_length": 0.9},
+    {"tensile_force": 20, "stroke": 0.003, "compressive_force": 10, "supply_pressure": 100e3,
+     "radius_ratios": {"r_i": 0.95, "r_c": 0.85}},
+]
+
+
+@pytest.mark.parametrize("req", SPREAD)
+def test_the_recommendation_passes_the_detailed_check(client, req):
+    """What stage 1 recommends, stage 2 accepts: the recommendation's `geometry` passes
+    /detailed/check with the ideal model and the requirements /rapid/size returns (the same as
+    sent), over the whole stroke with the safety factor, no contact and no flagged point."""
+    out = client.post("/api/v1/rapid/size", json=req | {"n_grid": 41}).json()
+    rec = out["recommendation"]
+    assert rec is not None and rec["feasible"], out["message"]
+    sent = {k: v for k, v in req.items() if k != "radius_ratios"}
+    assert {k: out["requirements"][k] for k in sent} == sent
+    check = client.post("/api/v1/detailed/check", json={"geometry": rec["geometry"],
+                                                        "requirements": out["requirements"]}).json()
+    assert check["pass"] is True, check
+    assert check == out["check"]
+    g = rec["geometry"]
+    ratios = req.get("radius_ratios", {"r_i": 60.1 / 65.8, "r_c": 50.1 / 65.8})
+    assert g["r_i"] == pytest.approx(ratios["r_i"] * g["r_e"]) and g["r_c"] == pytest.approx(ratios["r_c"] * g["r_e"])
+    assert g["r_e"] == pytest.approx(rec["r"]) and g["L_fe"] == g["L_fc"] == pytest.approx(rec["L_f"])
+    by = {c["name"]: c for c in check["criteria"]}
+    if req.get("tensile_force"):
+        assert by["tensile_force"]["required"] == pytest.approx(req["tensile_force"] * req.get("safety_factor", 1))
+
+
+def test_the_issues_requirements_were_sized_by_the_simplified_model_alone_and_failed():
+    """Without the starting geometry's check the simplified optimum (r = 10.3 mm, L_f = 51.5 mm)
+    gives 179 N of the 300 N pull with the ideal model and touches the axis: the point the
+    recommendation moved away from."""
+    from bifac3_model.design import RapidRequirements, check_design, starting_geometry
+
+    req = RapidRequirements(tensile_force=300, stroke=0.012, compressive_force=200, supply_pressure=600e3,
+                            max_outer_diameter=0.09)
+    c = check_design(starting_geometry(0.0103, 0.0515), req)
+    failed = {x.name for x in c.criteria if not x.passed}
+    assert failed == {"tensile_force", "compressive_force", "valid_over_stroke"}
+
+
+def test_the_response_time_is_checked_at_stage_3(client):
+    """The prototype at 75 kPa over 10 mm: with the identified model and its supply the longest t99
+    of tension and compression A at the stroke's ends is the criterion; the same steps asked of
+    /identified/step give the same longest t99; 1 ms fails naming response_time; with the ideal
+    model a note says it was not checked."""
+    g = bm.PROTOTYPE.geometry
+    req = {"tensile_force": 50, "stroke": 0.010, "compressive_force": 50, "supply_pressure": 75e3, "response_time": 1.0}
+    body = {"geometry": g.as_dict(), "requirements": req, "model": "identified"}
+    out = client.post("/api/v1/detailed/check", json=body).json()
+    by = {c["name"]: c for c in out["criteria"]}
+    L_max = 0.95 * g.L_f
+    t99 = [client.post("/api/v1/identified/step", json={"preset": "prototype", "mode": m, "supply_pressure": 75e3,
+                                                        "L": L, "n_samples": 10}).json()["t99"]
+           for m in ("tension", "compression_a") for L in (L_max - 0.010, L_max)]
+    assert by["response_time"]["achieved"] == pytest.approx(max(t99), rel=1e-9)
+    assert 0.01 < max(t99) < 0.5 and by["response_time"]["passed"]
+    fast = client.post("/api/v1/detailed/check", json={**body, "requirements": {**req, "response_time": 1e-3}}).json()
+    assert fast["pass"] is False and "response_time" in [c["name"] for c in fast["criteria"] if not c["passed"]]
+    ideal = client.post("/api/v1/detailed/check", json={**body, "model": "ideal"}).json()
+    assert "response_time" not in [c["name"] for c in ideal["criteria"]]
+    assert any("response_time" in n and "stage 3" in n for n in ideal["notes"])

@@ -39,8 +39,8 @@ def test_journey_through_every_stage(page, server, tmp_path):
     assert region[0]["type"] == "heatmap" and any(t["name"] == "recommended" for t in region)
     curves = traces(page, "plot-rapid-curves")
     names = [t["name"] for t in curves]
-    assert any(n.startswith("tension, δ = 4.03") for n in names) and "compression A (all δ)" in names
-    tension = next(t for t in curves if t["name"].startswith("tension, δ = 4.03"))
+    assert any(n.startswith("tension, δ = 2.75") for n in names) and "compression A (all δ)" in names
+    tension = next(t for t in curves if t["name"].startswith("tension, δ = 2.75"))
     # eq. (13) crosses zero at L/L_f = 2/pi
     cross = [x for x, y0, y1 in zip(tension["x"], tension["y"], tension["y"][1:], strict=False) if y0 < 0 <= y1]
     assert cross and abs(cross[0] - 0.6366) < 0.01
@@ -194,7 +194,7 @@ def test_plot_exports(page, server):
     with page.expect_download() as dl:
         page.click("[data-plot='plot-rapid-curves'] button:text('Export CSV')")
     text = open(dl.value.path()).read()
-    assert text.startswith("trace,x,y") and "tension, δ = 4.03" in text
+    assert text.startswith("trace,x,y") and "tension, δ = 2.75" in text
     with page.expect_download() as dl:
         page.click("[data-plot='plot-rapid-curves'] button:text('Export SVG')")
     assert dl.value.suggested_filename.endswith(".svg")
@@ -280,3 +280,59 @@ def test_stage_3_edits_the_supply_and_follows_the_geometry(page, server):
     page.wait_for_function("() => document.getElementById('err-load-L0').textContent.length > 0")
     message = page.inner_text("#err-load-L0")
     assert "60 mm" in message and "51.55 mm" in message and " m " not in message, message
+
+
+def test_requirements_travel_through_the_stages_with_their_check(page, server):
+    """300 N pull over 12 mm, 200 N push, 600 kPa, 90 mm envelope: the recommendation passes the
+    check at stage 1; "Use this point" carries its starting geometry and the requirement's
+    pressure to stage 2, whose check table (ideal model) passes against /detailed/check asked
+    directly; stage 3 shows the identified model's table; a response time of 1 ms fails there,
+    named; a pull of 5000 N makes stage 2 fail on the tensile force, named in the verdict."""
+    page.goto(server + "/")
+    wait_ready(page)
+    since = page.evaluate("window.bifac3.timing.lastRender.rapid || 0")
+    for name, value in (("tensile_force", "300"), ("stroke", "12"), ("compressive_force", "200"),
+                        ("supply_pressure", "600"), ("max_outer_diameter", "90")):
+        page.fill(f"#rapid-{name}", value)
+    page.dispatch_event("#rapid-form", "input")
+    wait_render(page, "rapid", since)
+    page.wait_for_function("() => document.getElementById('rapid-check-box').dataset.pass === 'true'")
+    assert "Passes every requirement" in page.inner_text("#rapid-check-verdict")
+    screenshot(page, "12-rapid-check")
+    since = page.evaluate("window.bifac3.timing.lastRender.detailed || 0")
+    page.click("#rapid-to-detailed")
+    wait_render(page, "detailed", since)
+    geometry = {n: float(page.input_value(f"#detailed-{n}")) / 1e3 for n in ("r_e", "r_i", "r_c", "L_fe", "L_fc")}
+    assert page.input_value("#detailed-pressures") == "600"
+    page.wait_for_function("() => document.getElementById('detailed-check-box').dataset.pass === 'true'")
+    requirements = {"tensile_force": 300, "stroke": 0.012, "compressive_force": 200, "supply_pressure": 600e3,
+                    "max_outer_diameter": 0.09}
+    direct = page.evaluate("async (b) => (await fetch('api/v1/detailed/check', {method: 'POST', headers: "
+                           "{'Content-Type': 'application/json'}, body: JSON.stringify(b)})).json()",
+                           {"geometry": geometry, "requirements": requirements})
+    assert direct["pass"] is True  # the geometry as shown on screen (6 digits in mm) passes too
+    rows = page.eval_on_selector_all("#detailed-check tbody tr", "rs => rs.map(r => [r.dataset.criterion, "
+                                     "r.cells[5].textContent])")
+    assert [n for n, _ in rows] == [c["name"] for c in direct["criteria"]] and all(v == "pass" for _, v in rows)
+    screenshot(page, "12-detailed-check")
+    # stage 3: the identified model's table, and a response time it cannot meet
+    page.click("#tab-rapid")
+    page.fill("#rapid-response_time", "1")
+    page.dispatch_event("#rapid-form", "input")
+    page.click("#tab-identified")
+    page.wait_for_function("() => document.querySelector(\"#identified-check tr[data-criterion='response_time']\")"
+                           " && document.getElementById('identified-check-box').dataset.pass === 'false'",
+                           timeout=30_000)
+    assert "longest t99" in page.inner_text("#identified-check-verdict")
+    screenshot(page, "12-identified-check")
+    # a requirement changed to fail at stage 2 names its failing criterion
+    page.click("#tab-rapid")
+    page.fill("#rapid-response_time", "")
+    page.fill("#rapid-tensile_force", "5000")
+    page.dispatch_event("#rapid-form", "input")
+    page.click("#tab-detailed")
+    page.wait_for_function("() => document.getElementById('detailed-check-box').dataset.pass === 'false'",
+                           timeout=30_000)
+    verdict = page.inner_text("#detailed-check-verdict")
+    assert verdict.startswith("Fails: smallest tensile force over the stroke") and "5000 N" in verdict, verdict
+    assert page.inner_text("#detailed-check tr[data-criterion='tensile_force'] td:last-child") == "FAIL"
