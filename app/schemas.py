@@ -459,7 +459,8 @@ class ForceAt(BaseModel):
 
 
 class ForceRangeOut(BaseModel):
-    L_min: float = Field(description="Working range: from where every membrane's angle is at most pi/2 [m]")
+    L_min: float = Field(description="Working range: from the start of the tensile stroke (where the tension force "
+                                     "becomes positive; never below phi = pi/2) [m]")
     L_max: float = Field(description="... up to 0.95 of the shorter fibre length (away from the singular end) [m]")
     max_tensile: float = Field(description="Largest tensile force in the working range, unflagged points [N]")
     at_tensile: ForceAt | None = Field(description="Where it is reached (null: no tensile force)")

@@ -644,12 +644,20 @@ def characteristic(geometry, mode: str, pressure: float, *, model: str = "ideal"
     return ModeCurve(mode, float(pressure), L, F, tuple(warnings))
 
 
-def working_range(geometry, params: IdentifiedParameters | None = None) -> tuple[float, float]:
-    """(L_min, L_max) [m] of the range where the models hold for ``geometry``: from where every
-    membrane's angle is at most pi/2 (L / L_f >= 2/pi, or sinc(pi/2 - c) with the identified angle
-    corrections ``params``), up to WORKING_REDUCED_LENGTH of the shorter fibre length (away from
-    the singular end). Points inside it can still be flagged (contact, collapse): see
-    :func:`force_range`."""
+def working_range(geometry, params: IdentifiedParameters | None = None,
+                  pressure: float | None = None) -> tuple[float, float]:
+    """(L_min, L_max) [m] of the range where the models hold and the actuator works for
+    ``geometry``: from the start of its tensile stroke (the paper's stroke, section 5: where the
+    tension force becomes positive; with the ideal model a property of the geometry since that
+    force is proportional to p, with the identified ``params`` and a ``pressure`` [Pa] that of the
+    identified model at that pressure, whose stiffness term does not scale with p) - and at least
+    from where every membrane's angle is at most pi/2 (L / L_f >= 2/pi, or sinc(pi/2 - c) with the
+    identified angle corrections ``params``) - up to
+    WORKING_REDUCED_LENGTH of the shorter fibre length (away from the singular end). Below the
+    tensile stroke the external membrane, nearly a half circle, stops pulling axially and compression
+    B would push with up to pi r_e^2 p, more than compression A's pi r_i^2 p, on a shape the paper
+    never validated. A geometry with no tensile stroke below the end keeps the pi/2 bound. Points
+    inside can still be flagged (contact, collapse): see :func:`force_range`."""
     from .geometry import one_minus_sinc
 
     c_e = params.c_e if params is not None else 0.0
@@ -657,17 +665,28 @@ def working_range(geometry, params: IdentifiedParameters | None = None) -> tuple
     L_f = {"e": geometry.L_fe, "c": geometry.L_fc} if hasattr(geometry, "L_fe") else {"e": geometry.L_f}
     corrections = {"e": c_e, "c": c_c}
     lo = max((1.0 - float(one_minus_sinc(np.pi / 2 - corrections[k]))) * v for k, v in L_f.items())
-    return lo, WORKING_REDUCED_LENGTH * min(L_f.values())
+    hi = WORKING_REDUCED_LENGTH * min(L_f.values())
+    if params is not None and pressure is not None:
+        stroke = tensile_stroke(geometry, pressure, model="identified", params=params)
+    else:
+        stroke = tensile_stroke(geometry, 1e5, model="ideal")
+    stroke_start = min(L_f.values()) - stroke
+    if lo < stroke_start < hi:
+        lo = stroke_start
+    return lo, hi
 
 
 def force_range(curves, geometry, params: IdentifiedParameters | None = None) -> dict:
     """The largest tensile and compressive forces [N] of ``curves`` (:class:`ModeCurve`, any number
-    per mode) over the working range (:func:`working_range`), leaving out the points a warning
-    flags; with the mode, pressure [Pa] and L [m] where each is reached (None where none)."""
-    lo, hi = working_range(geometry, params)
+    per mode) over the working range (:func:`working_range`, at each curve's pressure), leaving out
+    the points a warning flags; with the mode, pressure [Pa] and L [m] where each is reached (None
+    where none), and the range (the union over the curves' pressures)."""
+    ranges = {c.pressure: working_range(geometry, params, c.pressure) for c in curves}
+    lo = min((r[0] for r in ranges.values()), default=working_range(geometry, params)[0])
+    hi = WORKING_REDUCED_LENGTH * min(geometry.L_fe, geometry.L_fc)
     best = {"max_tensile": (0.0, None), "max_compressive": (0.0, None)}
     for c in curves:
-        valid = (c.L >= lo) & (c.L <= hi)
+        valid = (c.L >= ranges[c.pressure][0]) & (c.L <= ranges[c.pressure][1])
         for w in c.warnings:
             valid &= ~covered(w, c.L)
         for key, sign in (("max_tensile", 1.0), ("max_compressive", -1.0)):

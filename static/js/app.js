@@ -302,7 +302,7 @@ async function updateDetailed() {
     ["tensile stroke (ideal model)", `${fmt(out.stroke * 1e3)} mm`],
     ["tensile stroke (rapid estimate)", `${fmt(out.rapid_stroke * 1e3)} mm`],
     ["stroke lost to Δr = r_e − r_c", `${fmt(out.stroke_loss * 1e3)} mm`],
-    ["working range (φ ≤ π/2, up to 0.95 L_f)",
+    ["working range (the tensile stroke, up to 0.95 L_f)",
      `L = ${fmt(out.force_range.L_min * 1e3, 4)}–${fmt(out.force_range.L_max * 1e3, 4)} mm`],
     ["largest tensile force in it", forceAt(out.force_range.max_tensile, out.force_range.at_tensile)],
     ["largest compressive force in it", forceAt(out.force_range.max_compressive, out.force_range.at_compressive)],

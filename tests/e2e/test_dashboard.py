@@ -80,13 +80,13 @@ def test_journey_through_every_stage(page, server, tmp_path):
     assert abs(comp_a["y"][0] - (-3.14159 * 0.0601**2 * 75e3)) < 1.0  # F = -pi r_i^2 p
     assert "phi_past_half_circle" in page.inner_text("#detailed-warnings")
     assert "22.95 mm" in page.inner_text("#detailed-table")
-    # headline forces from the working range (54.49-81.32 mm), with where: at 150 kPa, compression B
-    # pushes at most pi r_e^2 p = 2040 N (its bound at phi = pi/2), not 2487 N from phi > pi/2
+    # headline forces from the working range (the tensile stroke, 62.65-81.32 mm), with where: at
+    # 150 kPa compression A's pi r_i^2 p = 1702 N, not 2487 N from phi > pi/2
     table = page.inner_text("#detailed-table")
-    assert "L = 54.49–81.32 mm" in table and "2026 N (compression B, 150 kPa, L = 54.78 mm)" in table, table
+    assert "L = 62.65–81.32 mm" in table and "1702 N (compression A, 150 kPa" in table, table
     assert "25710" not in table
     y_range = page.evaluate("document.getElementById('plot-detailed-curves').layout.yaxis.range")
-    assert -2800 < y_range[0] < -2026 and 6356 < y_range[1] < 7200, y_range  # the working range's forces, padded
+    assert -2400 < y_range[0] < -1702 and 6356 < y_range[1] < 7200, y_range  # the working range's forces, padded
     assert len(traces(page, "plot-detailed-bifac2")) == 3
     screenshot(page, "2-detailed")
 

@@ -206,22 +206,48 @@ def test_the_shortest_design_is_a_finite_optimum_at_every_grid_size():
 
 
 def test_headline_forces_come_from_the_working_range(prototype):
-    """The prototype at 75 kPa (ideal model): the working range runs from 2/pi L_f (phi = pi/2,
-    closed form) to 0.95 L_f. The largest compressive force in it lies between compression A's
-    pi r_i^2 p and compression B's bound pi r_e^2 p (the external membrane, a half circle at
-    phi = pi/2, pulls no longer axially); the largest tensile force is the tension at 0.95 L_f,
-    far from the 12.9 kN the curve reaches next to L_f. Before: 25 710 N and 2 487 N from where the
-    model does not hold."""
+    """The prototype at 75 kPa (ideal model): the working range runs from the start of the tensile
+    stroke - where eq. (16)'s tension vanishes, cos(phi)/phi = (r_e - r_c) / L_f for equal fibre
+    lengths (closed form, phi by brentq) - to 0.95 L_f. The largest compressive force in it is
+    compression A's pi r_i^2 p (compression B pushes less there, as the paper says; below the stroke,
+    near phi = pi/2, it would reach towards pi r_e^2 p); the largest tensile force is the tension at
+    0.95 L_f, far from the 12.9 kN the curve reaches next to L_f. Before: 25 710 N and 2 487 N from
+    where the model does not hold."""
     from bifac3_model.design import detailed_design, model_force
 
     g = prototype.geometry
     p = 75e3
     d = detailed_design(g, p)
     fr = d.force_range
-    assert fr["L_min"] == pytest.approx(2 / np.pi * g.L_f, rel=1e-12)
+    phi0 = brentq(lambda f: np.cos(f) / f - (g.r_e - g.r_c) / g.L_f, 0.1, np.pi / 2)
+    assert fr["L_min"] == pytest.approx(np.sin(phi0) / phi0 * g.L_f, rel=1e-9)
     assert fr["L_max"] == pytest.approx(0.95 * g.L_f, rel=1e-12)
-    assert np.pi * g.r_i ** 2 * p <= fr["max_compressive"] <= np.pi * g.r_e ** 2 * p
-    assert fr["at_compressive"]["mode"] == "compression_b" and fr["at_compressive"]["L"] >= fr["L_min"]
+    assert fr["max_compressive"] == pytest.approx(np.pi * g.r_i ** 2 * p, rel=1e-9)
+    assert fr["at_compressive"]["mode"] == "compression_a" and fr["at_compressive"]["L"] >= fr["L_min"]
+    b = d.curves["compression_b"]
+    inside = (b.L >= fr["L_min"]) & (b.L <= fr["L_max"])
+    assert np.all(-b.F[inside] < np.pi * g.r_i ** 2 * p)  # compression A pushes harder over the stroke
     top = float(model_force("ideal", np.array([fr["at_tensile"]["L"]]), 0.0, p, p, g)[0])
     assert fr["max_tensile"] == pytest.approx(top) and fr["at_tensile"]["L"] <= fr["L_max"]
     assert fr["max_tensile"] < 0.3 * d.curves["tension"].F.max()
+
+
+def test_identified_headline_forces_stay_within_compression_a_and_the_stiffness(prototype):
+    """Stage 3 (identified model, prototype at 25, 50, 75 kPa): over the working range at each
+    pressure (from the identified tensile stroke's start, where eq. (21)'s tension vanishes) the
+    largest push is compression A's, pi r_i^2 p - F_k, at most pi r_i^2 p + k (L_f - c_m - L_min)
+    (eq. (18) written out); compression B's larger push below the stroke is left out."""
+    from bifac3_model.design import characteristic, force_range
+
+    g, k = prototype.geometry, prototype.identified
+    curves = [characteristic(g, m, p, model="identified", params=k)
+              for m in ("tension", "compression_a", "compression_b") for p in (25e3, 50e3, 75e3)]
+    fr = force_range(curves, g, k)
+    p = fr["at_compressive"]["pressure"]
+    L = fr["at_compressive"]["L"]
+    assert p == 75e3 and fr["at_compressive"]["mode"] == "compression_a"
+    assert fr["max_compressive"] == pytest.approx(np.pi * g.r_i ** 2 * p - k.k * (L - g.L_f + k.c_m), rel=1e-9)
+    assert fr["max_compressive"] <= np.pi * g.r_i ** 2 * p + k.k * (g.L_f - k.c_m - fr["L_min"])
+    tension_75 = next(c for c in curves if c.mode == "tension" and c.pressure == 75e3)
+    start = tension_75.L[np.argmax(tension_75.F > 0)]  # the first sample with a pull
+    assert abs(fr["L_min"] - start) <= (tension_75.L[1] - tension_75.L[0])
