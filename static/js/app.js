@@ -1,12 +1,13 @@
 // The design explorer: forms -> REST API -> plots. The whole state lives in the URL hash.
 import * as api from "./api.js";
+import { installHelp } from "./help.js";
 import * as plots from "./plots.js";
 import { fmt, fromSI, getPressureUnit, loadUnits, setPressureUnit, toSI } from "./units.js";
 
 const $ = (id) => document.getElementById(id);
 const TABS = ["rapid", "detailed", "identified", "data", "designs"];
 const state = {
-  tab: "rapid", unit: "kPa", chosen: null, effects: [], supplyModel: null, datasetId: "", overlays: [],
+  tab: "rapid", unit: "kPa", chosen: null, effects: [], supplyModel: null, datasetId: "", overlays: [], compare: [],
   rapid: null, detailed: null, identified: null, load: null,
 };
 const timing = { lastInputAt: 0, lastRender: {} };
@@ -76,6 +77,32 @@ function showErrors(formId, prefix, err, fallback) {
 }
 
 function status(text) { $("status").textContent = text; }
+
+// --- stale results --------------------------------------------------------------------------
+// A result whose inputs changed and could not be recomputed (an invalid input, an infeasible
+// request) is greyed with the reason on it until it is recomputed.
+
+function staleBoxes(panel) {
+  return [...$(`panel-${panel}`).querySelectorAll("figure, .result, .check")];
+}
+
+function markStale(panel, reason, boxes = staleBoxes(panel)) {
+  for (const box of boxes) {
+    box.classList.add("stale-box", "stale");
+    let r = box.querySelector(":scope > .stale-reason");
+    if (!r) {
+      r = document.createElement("p");
+      r.className = "stale-reason";
+      r.setAttribute("role", "status");
+      box.prepend(r);
+    }
+    r.textContent = `Out of date: ${reason}`;
+  }
+}
+
+function clearStale(panel, boxes = staleBoxes(panel)) {
+  for (const box of boxes) box.classList.remove("stale");
+}
 
 // --- URL state ------------------------------------------------------------------------------
 
@@ -150,8 +177,10 @@ async function updateRapid() {
     showErrors("rapid-form", "rapid", err, $("rapid-message"));
     renderCheck("rapid", null, "Not checked: the requirements above are not valid.");
     shownPoint = null;
+    markStale("rapid", `not recomputed (${inUserUnits(err.message)})`);
     return;
   }
+  clearStale("rapid");
   $("rapid-message").textContent = rapidOut.message;
   let point = rapidOut.recommendation;
   if (state.chosen) {
@@ -180,6 +209,10 @@ async function updateRapid() {
   shownPoint = point;
   await plots.rapidRegion("plot-rapid-region", rapidOut, state.chosen);
   await plots.figure10("plot-rapid-curves", rapidOut.curves);
+  if (!point) {  // nothing feasible: figure 10's first curve is no design's
+    markStale("rapid", "nothing meets the requirements; the curves are the paper's family around the searched "
+              + "slimness, not a design", [$("plot-rapid-curves").closest("figure")]);
+  }
   timing.lastRender.rapid = performance.now();
   bindRegionClick();
   if (document.body.dataset.ready) {  // the requirements changed: stages 2 and 3 check against them
@@ -292,8 +325,11 @@ async function updateDetailed() {
     out = await api.post("api/v1/detailed/characteristics", detailedBody());
   } catch (err) {
     showErrors("detailed-form", "detailed", err, $("detailed-summary"));
+    markStale("detailed", `not recomputed (${inUserUnits(err.message)})`,
+              staleBoxes("detailed").filter((b) => b.id !== "detailed-summary"));
     return;
   }
+  clearStale("detailed");
   $("detailed-summary").innerHTML = "";
   const t = document.createElement("table");
   t.className = "table";
@@ -356,6 +392,11 @@ function actuator() {
   return out;
 }
 
+/** Stage 3's characteristic and step figures and its check (the load simulation has its own button). */
+function staleIdentified() {
+  return staleBoxes("identified").filter((b) => !b.querySelector("#plot-identified-load"));
+}
+
 let identifiedGeometry = null;  // the geometry stage 3 last ran on: a changed one reruns it when its tab opens
 
 async function updateIdentified() {
@@ -396,8 +437,10 @@ async function updateIdentified() {
     ul.innerHTML = "";
     for (const [mode, r] of Object.entries(responses)) listWarnings(ul, r.warnings || [], `${plots.modeLabel(mode)}: `);
     timing.lastRender.identified = performance.now();
+    clearStale("identified", staleIdentified());
   } catch (err) {
     showErrors("identified-form", "identified", err, $("identified-effects"));
+    markStale("identified", `not recomputed (${inUserUnits(err.message)})`, staleIdentified());
   }
 }
 
@@ -551,7 +594,23 @@ function showReport(rep) {
   plots.showFigure("plot-loop-structure", rep.figures.residual_structure);
   plots.showFigure("plot-loop-diagnostics", rep.figures.diagnostics);
   $("use-model").hidden = false;
+  $("loop-html").hidden = false;
   offerJson("report-json", rep);
+}
+
+/** The loop's readable HTML report (the server reruns the loop on the same data: it is deterministic). */
+async function downloadLoopHtml() {
+  $("data-error").textContent = "";
+  try {
+    const r = await fetch("api/v1/identified/loop?format=html", {
+      method: "POST", headers: { "Content-Type": "application/json" },
+      body: JSON.stringify({ geometry: detailedBody().geometry, dataset_id: state.datasetId }) });
+    if (!r.ok) throw new Error((await r.json()).detail?.[0]?.msg || r.statusText);
+    const a = document.createElement("a");
+    a.href = URL.createObjectURL(await r.blob());
+    a.download = "loop-report.html";
+    a.click();
+  } catch (err) { $("data-error").textContent = `The HTML report failed: ${err.message}`; }
 }
 
 // A report's download link: its JSON without the figures (they are in the page).
@@ -692,7 +751,27 @@ async function refreshDesigns() {
       updateDetailed();
     });
     tr.insertCell().appendChild(cb);
+    const cmp = document.createElement("input");
+    cmp.type = "checkbox";
+    cmp.className = "compare-pick";
+    cmp.dataset.id = d.id;
+    cmp.checked = state.compare.includes(d.id);
+    cmp.setAttribute("aria-label", `Compare ${d.name}`);
+    cmp.addEventListener("change", () => {
+      state.compare = cmp.checked ? [...state.compare, d.id] : state.compare.filter((id) => id !== d.id);
+      saveUrl();
+      updateCompare();
+    });
+    tr.insertCell().appendChild(cmp);
     const cell = tr.insertCell();
+    const report = document.createElement("a");
+    report.href = `api/v1/designs/${encodeURIComponent(d.id)}/report`;
+    report.target = "_blank";
+    report.rel = "noopener";
+    report.textContent = "Report";
+    report.setAttribute("aria-label", `Printable report of ${d.name}`);
+    cell.appendChild(report);
+    cell.append(" ");
     for (const [label, fn] of [["Open", () => openDesign(d.id)], ["Rename", () => renameDesign(d)],
                                ["Export", () => exportDesign(d)], ["Delete", () => deleteDesign(d)]]) {
       const b = document.createElement("button");
@@ -703,6 +782,87 @@ async function refreshDesigns() {
       cell.appendChild(b);
     }
   }
+}
+
+// --- compare: two to four saved designs side by side ------------------------------------------
+
+const COMPARE_ROWS = [
+  // [label, value from a summary, unit, better: "low" | "high" | null]
+  ["r_e", (s) => s.geometry.r_e * 1e3, "mm", null], ["r_i", (s) => s.geometry.r_i * 1e3, "mm", null],
+  ["r_c", (s) => s.geometry.r_c * 1e3, "mm", null], ["L_fe", (s) => s.geometry.L_fe * 1e3, "mm", null],
+  ["L_fc", (s) => s.geometry.L_fc * 1e3, "mm", null],
+  ["outer diameter", (s) => s.envelope.outer_diameter * 1e3, "mm", "low"],
+  ["length L_max", (s) => s.envelope.length * 1e3, "mm", "low"],
+  ["tensile stroke (ideal)", (s) => s.stroke * 1e3, "mm", "high"],
+  ["requirement pressure", (s) => (s.forces ? fromSI(s.forces.pressure, "pressure") : null), "pressure", null],
+  ["smallest pull over the stroke", (s) => (s.forces ? s.forces.min_tensile : null), "N", "high"],
+  ["smallest push over the stroke", (s) => (s.forces ? s.forces.min_compressive : null), "N", "high"],
+  ["t99 tension", (s) => ms(s.steps && s.steps.t99.tension), "ms", "low"],
+  ["t99 compression A", (s) => ms(s.steps && s.steps.t99.compression_a), "ms", "low"],
+  ["t99 compression B", (s) => ms(s.steps && s.steps.t99.compression_b), "ms", "low"],
+  ["requirements, ideal model", (s) => verdict(s.check), "", null],
+  ["requirements, identified model", (s) => verdict(s.check_identified), "", null],
+  ["warnings", (s) => s.warnings.length, "", "low"],
+];
+
+function ms(t) { return t === null || t === undefined ? null : t * 1e3; }
+function verdict(check) { return check ? (check.pass ? "pass" : `FAIL: ${check.criteria.filter((c) => !c.passed).map((c) => c.name).join(", ")}`) : "no requirements"; }
+
+async function updateCompare() {
+  const box = $("compare");
+  const table = $("compare-table");
+  const ids = state.compare;
+  $("compare-message").textContent = "";
+  table.innerHTML = "";
+  if (ids.length < 2 || ids.length > 4) {
+    box.dataset.count = String(ids.length);
+    $("compare-message").textContent = ids.length > 4 ? "Compare at most four designs: untick some."
+      : "Tick two to four designs to compare them.";
+    Plotly.purge($("plot-compare"));
+    return;
+  }
+  let summaries;
+  try {
+    summaries = await Promise.all(ids.map((id) => api.get(`api/v1/designs/${encodeURIComponent(id)}/summary`)));
+  } catch (err) {
+    $("compare-message").textContent = `The comparison failed: ${inUserUnits(err.message)}`;
+    return;
+  }
+  const head = table.createTHead().insertRow();
+  for (const h of ["", ...summaries.map((s) => s.name)]) {
+    const th = document.createElement("th");
+    th.textContent = h;  // a name is text, never markup
+    th.scope = "col";
+    head.appendChild(th);
+  }
+  const body = table.createTBody();
+  for (const [label, get, unit, better] of COMPARE_ROWS) {
+    const tr = body.insertRow();
+    const th = document.createElement("th");
+    th.scope = "row";
+    th.textContent = unit && unit !== "pressure" ? `${label} [${unit}]` : unit ? `${label} [${getPressureUnit()}]` : label;
+    tr.appendChild(th);
+    const values = summaries.map(get);
+    const numbers = values.filter((v) => typeof v === "number" && Number.isFinite(v));
+    const best = better && numbers.length > 1 ? (better === "low" ? Math.min(...numbers) : Math.max(...numbers)) : null;
+    values.forEach((v) => {
+      const td = tr.insertCell();
+      td.textContent = typeof v === "number" ? fmt(v, 4) : v === null || v === undefined ? "–" : String(v);
+      if (typeof v === "number" && best !== null && v === best && numbers.some((x) => x !== best)) {
+        td.classList.add("best");
+        td.setAttribute("aria-label", `${td.textContent}, best`);
+      }
+    });
+    tr.dataset.row = label;
+  }
+  box.dataset.count = String(ids.length);
+  const curves = await Promise.all(summaries.map(async (s) => ({
+    name: s.name,
+    out: await api.post("api/v1/detailed/characteristics", { geometry: s.geometry,
+                                                               pressures: [s.forces ? s.forces.pressure : 150e3] }),
+  })));
+  await plots.compareCurves("plot-compare", curves);
+  timing.lastRender.compare = performance.now();
 }
 
 async function saveDesign() {
@@ -737,7 +897,9 @@ async function deleteDesign(d) {
   if (!confirm(`Delete “${d.name}”?`)) return;
   await api.del(`api/v1/designs/${d.id}`);
   state.overlays = state.overlays.filter((o) => o.id !== d.id);
+  state.compare = state.compare.filter((id) => id !== d.id);
   await refreshDesigns();
+  await updateCompare();
 }
 
 async function exportDesign(d) {
@@ -877,7 +1039,14 @@ async function main() {
   $("load-preset").addEventListener("click", loadPreset);
   $("design-import").addEventListener("change", (e) => e.target.files[0] && importDesign(e.target.files[0]));
   plots.installTools();
-  await Promise.all([updateAll(), refreshDatasets(), refreshDesigns(), runLoad()]);
+  plots.followTheme();
+  installHelp();
+  $("show-help").addEventListener("click", () => {
+    const on = document.body.classList.toggle("show-help");
+    $("show-help").setAttribute("aria-pressed", String(on));
+  });
+  $("loop-html").addEventListener("click", downloadLoopHtml);
+  await Promise.all([updateAll(), refreshDatasets(), refreshDesigns().then(updateCompare), runLoad()]);
   timing.firstPlotAt = performance.now();
   status("Ready.");
   document.body.dataset.ready = "1";

@@ -1,0 +1,199 @@
+"""The work around the stages, in a real browser: compare designs, help on every input, stale
+results marked, any screen (360 px, dark theme), a user's text shown as text in every legend."""
+
+import json
+import urllib.request
+
+import bifac3_model as bm
+
+from .conftest import screenshot
+from .test_dashboard import traces, wait_ready, wait_render
+
+EVIL = '<a href="https://evil.example/x">evil</a>'
+
+
+def _api(server, path, body=None, method=None):
+    data = None if body is None else json.dumps(body).encode()
+    req = urllib.request.Request(server + path, data=data, method=method or ("POST" if body is not None else "GET"),
+                                 headers={"Content-Type": "application/json"})
+    with urllib.request.urlopen(req) as r:
+        return json.loads(r.read() or b"null")
+
+
+def _save(server, name, scale, requirements):
+    g = bm.PROTOTYPE.geometry
+    geometry = {k: v * scale for k, v in g.as_dict().items()}
+    content = {"rapid": requirements, "detailed": {"geometry": geometry, "pressures": [requirements["supply_pressure"]]}}
+    return _api(server, "/api/v1/designs", {"name": name, "content": content})["id"]
+
+
+REQ = {"tensile_force": 300.0, "stroke": 0.012, "compressive_force": 200.0, "supply_pressure": 150e3}
+
+
+def _designs_tab(page, server):
+    page.goto(server + "/")
+    wait_ready(page)
+    page.click("#tab-designs")
+
+
+def test_compare_three_saved_designs(page, server):
+    """Three saved designs (the prototype at 0.8, 1 and 1.2 times its size) side by side: each cell
+    of the table is the value of the design's summary (GET /designs/{id}/summary, read here
+    directly), the best of a row is marked (the smallest is the 0.8 design's outer diameter, the
+    largest pull the 1.2 design's), and the nine curves are listed under a plot that keeps its size."""
+    ids = [_save(server, f"compare {s}", s, REQ) for s in (0.8, 1.0, 1.2)]
+    _designs_tab(page, server)
+    since = page.evaluate("window.bifac3.timing.lastRender.compare || 0")
+    for i in ids:
+        page.check(f".compare-pick[data-id='{i}']")
+    wait_render(page, "compare", since)
+    summaries = [_api(server, f"/api/v1/designs/{i}/summary") for i in ids]
+    heads = page.eval_on_selector_all("#compare-table thead th", "ths => ths.map(t => t.textContent)")
+    assert heads[1:] == ["compare 0.8", "compare 1.0", "compare 1.2"]
+
+    def row(label):
+        return page.eval_on_selector_all(f"#compare-table tr[data-row='{label}'] td",
+                                         "tds => tds.map(t => [t.textContent, t.classList.contains('best')])")
+
+    diameters = row("outer diameter")
+    for (text, _), s in zip(diameters, summaries, strict=True):
+        assert abs(float(text) - s["envelope"]["outer_diameter"] * 1e3) <= 5e-4 * s["envelope"]["outer_diameter"] * 1e3
+    assert [best for _, best in diameters] == [True, False, False]
+    pulls = row("smallest pull over the stroke")
+    for (text, _), s in zip(pulls, summaries, strict=True):
+        assert abs(float(text) - s["forces"]["min_tensile"]) <= 5e-4 * abs(s["forces"]["min_tensile"])
+    assert [best for _, best in pulls] == [False, False, True]
+    t99 = row("t99 tension")
+    for (text, _), s in zip(t99, summaries, strict=True):
+        assert abs(float(text) - s["steps"]["t99"]["tension"] * 1e3) <= 5e-4 * s["steps"]["t99"]["tension"] * 1e3
+    verdicts = [t for t, _ in row("requirements, ideal model")]
+    assert verdicts == [("pass" if s["check"]["pass"] else t) for t, s in zip(verdicts, summaries, strict=True)]
+    assert len(traces(page, "plot-compare")) == 9
+    items = page.eval_on_selector_all("#plot-compare-legend li", "lis => lis.map(l => l.textContent)")
+    assert len(items) == 9 and all("(compare " in t for t in items)
+    height = page.evaluate("document.getElementById('plot-compare')._fullLayout._size.h")
+    assert height > 250, height  # the plot area is not squeezed by a legend
+    page.locator("#compare").scroll_into_view_if_needed()
+    screenshot(page, "13-compare")
+
+
+def test_help_on_every_input_and_a_glossary(page, server):
+    """Every input and select of the page has a help text, linked by aria-describedby (read with the
+    field by a screen reader) and shown when the field has keyboard focus; the glossary explains the
+    three modes."""
+    page.goto(server + "/")
+    wait_ready(page)
+    fields = page.eval_on_selector_all("input[id], select[id]", "els => els.map(e => e.id)")
+    helped = page.eval_on_selector_all(
+        "input[id], select[id]",
+        "els => els.filter(e => (e.getAttribute('aria-describedby') || '').split(' ').some(id => "
+        "id.startsWith('help-') && document.getElementById(id) && document.getElementById(id).textContent.length > 20))"
+        ".map(e => e.id)")
+    assert len(fields) >= 45 and helped == fields, set(fields) - set(helped)
+    page.focus("#rapid-safety_factor")
+    assert page.is_visible("#help-rapid-safety_factor")
+    assert not page.is_visible("#help-rapid-stroke")
+    page.click("#glossary summary")
+    glossary = page.inner_text("#glossary")
+    for term in ("Tension mode", "Compression A", "Compression B", "t99", "Working range"):
+        assert term in glossary.replace("\n", " ")
+    page.click("#show-help")
+    assert page.is_visible("#help-detailed-r_c") or page.evaluate(
+        "getComputedStyle(document.getElementById('help-identified-k')).display") == "block"
+    screenshot(page, "13-help")
+
+
+def test_results_are_marked_stale_until_recomputed(page, server):
+    """An infeasible request (a 10 mm envelope) greys figure 10 with the reason on it, and a feasible
+    one clears it; an invalid geometry (r_c larger than r_i) greys the detailed plots until fixed."""
+    page.goto(server + "/")
+    wait_ready(page)
+    since = page.evaluate("window.bifac3.timing.lastRender.rapid || 0")
+    page.fill("#rapid-max_outer_diameter", "10")
+    page.dispatch_event("#rapid-form", "input")
+    wait_render(page, "rapid", since)
+    fig = page.locator("#plot-rapid-curves").locator("xpath=ancestor::figure")
+    assert fig.evaluate("f => f.classList.contains('stale')")
+    assert "nothing meets the requirements" in fig.locator(".stale-reason").inner_text()
+    screenshot(page, "13-stale")
+    since = page.evaluate("window.bifac3.timing.lastRender.rapid || 0")
+    page.fill("#rapid-max_outer_diameter", "")
+    page.dispatch_event("#rapid-form", "input")
+    wait_render(page, "rapid", since)
+    assert not fig.evaluate("f => f.classList.contains('stale')")
+    page.click("#tab-detailed")
+    page.fill("#detailed-r_c", "70")
+    page.dispatch_event("#detailed-form", "input")
+    page.wait_for_function("() => document.getElementById('plot-detailed-curves').closest('figure')"
+                           ".classList.contains('stale')")
+    reason = page.inner_text("#plot-detailed-curves >> xpath=ancestor::figure >> .stale-reason")
+    assert "r_c" in reason and "70 mm" in reason, reason
+    since = page.evaluate("window.bifac3.timing.lastRender.detailed || 0")
+    page.fill("#detailed-r_c", "50.1")
+    page.dispatch_event("#detailed-form", "input")
+    wait_render(page, "detailed", since)
+    assert not page.evaluate("document.getElementById('plot-detailed-curves').closest('figure')"
+                             ".classList.contains('stale')")
+
+
+def test_no_horizontal_scroll_at_360_px(browser, server):
+    """At 360 px wide every tab fits the viewport: no horizontal scrolling."""
+    context = browser.new_context(viewport={"width": 360, "height": 800})
+    page = context.new_page()
+    try:
+        page.goto(server + "/")
+        wait_ready(page)
+        for tab in ("rapid", "detailed", "identified", "data", "designs"):
+            page.click(f"#tab-{tab}")
+            page.wait_for_timeout(300)
+            width = page.evaluate("document.documentElement.scrollWidth")
+            assert width <= 360, (tab, width)
+        page.click("#tab-rapid")
+        screenshot(page, "13-narrow-360")
+    finally:
+        context.close()
+
+
+def test_dark_theme_follows_the_system(browser, server):
+    """With the system in dark mode the page and its plots are dark (the plot's paper colour is the
+    panel's), and every series of figure 10 differs from the others by line style or marker, not
+    colour alone."""
+    context = browser.new_context(viewport={"width": 1400, "height": 1000}, color_scheme="dark")
+    page = context.new_page()
+    try:
+        page.goto(server + "/")
+        wait_ready(page)
+        bg = page.evaluate("getComputedStyle(document.body).backgroundColor")
+        assert bg == "rgb(22, 23, 26)", bg
+        paper = page.evaluate("document.getElementById('plot-rapid-curves')._fullLayout.paper_bgcolor")
+        assert paper == "#1f2126", paper
+        styles = page.evaluate("document.getElementById('plot-rapid-curves').data.map(t => "
+                               "[(t.line || {}).dash || 'solid', (t.marker || {}).symbol || 'none'].join('/'))")
+        assert len(styles) == len(set(styles)), styles
+        screenshot(page, "13-dark")
+    finally:
+        context.close()
+
+
+def test_a_name_with_markup_is_text_in_every_legend_and_table(page, server):
+    """A design named with an HTML link: in the overlay's series list, the compare table, and
+    Plotly's own legend (two designs, six series) the markup shows as text, and no link to the
+    other host exists anywhere on the page."""
+    evil = _save(server, EVIL, 1.0, REQ)
+    plain = _save(server, "plain", 0.9, REQ)
+    _designs_tab(page, server)
+    since = page.evaluate("window.bifac3.timing.lastRender.compare || 0")
+    page.check(f".compare-pick[data-id='{evil}']")
+    page.check(f".compare-pick[data-id='{plain}']")
+    wait_render(page, "compare", since)
+    assert EVIL in page.inner_text("#compare-table thead")
+    legend = page.eval_on_selector_all("#plot-compare .legend text", "ts => ts.map(t => t.textContent)")
+    assert len(legend) == 6 and any(EVIL in t for t in legend), legend
+    since = page.evaluate("window.bifac3.timing.lastRender.detailed || 0")
+    page.click("#design-list tr:has-text('evil') input[aria-label^='Overlay']")
+    page.click("#tab-detailed")
+    wait_render(page, "detailed", since)
+    items = page.eval_on_selector_all("#plot-detailed-curves-legend li", "lis => lis.map(l => l.textContent)")
+    assert any(EVIL in t for t in items), items
+    assert page.locator("a[href*='evil.example']").count() == 0
+    assert page.evaluate("document.querySelectorAll('svg a').length") == 0
