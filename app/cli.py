@@ -1,4 +1,5 @@
-"""Command line: ``bifac3 serve | size | characteristics | step | simulate | fit | loop | synth | export``.
+"""Command line: ``bifac3 serve | size | characteristics | step | simulate | fit | loop | synth | export |
+report``.
 
 Inputs in engineering units (lengths always in mm; kPa, N, kg), outputs in engineering units,
 ``--json`` for machine output (the API's JSON, SI). Every command runs the same code as the
@@ -728,8 +729,8 @@ def _read_design(setting: str, design_id: str) -> dict:
         raise CliError("--database", f"cannot read {where}: {_without_link(exc)}") from None
 
 
-def _export(args) -> int:
-    from .schemas import DesignExport
+def _stored_design(args) -> dict:
+    """The design ``args.design`` of ``--database`` (else BIFAC3_DATABASE, else the default), read only."""
     from .store import NotFound, describe_database
 
     if args.database is not None:
@@ -748,6 +749,13 @@ def _export(args) -> int:
         if source:  # not typed: say where the database came from
             raise CliError(exc.option, exc.reason + source) from None
         raise
+    return d
+
+
+def _export(args) -> int:
+    from .schemas import DesignExport
+
+    d = _stored_design(args)
     doc = DesignExport(name=d["name"], content=d["content"]).model_dump_json(indent=2)
     if args.output:
         try:
@@ -756,6 +764,20 @@ def _export(args) -> int:
             raise CliError("-o/--output", f"cannot write {args.output!r}: {exc.strerror or exc}") from None
     else:
         print(doc)
+    return 0
+
+
+def _report(args) -> int:
+    from .design_report import report_html, safe_filename
+
+    d = _stored_design(args)
+    page = report_html(d, standalone=True)
+    path = Path(args.out or f"{safe_filename(d['name'])}-report.html")
+    try:
+        path.write_text(page, encoding="utf-8")
+    except OSError as exc:
+        raise CliError("--out", f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
+    print(f"wrote {path}")
     return 0
 
 
@@ -999,6 +1021,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("design", metavar="DESIGN", help="design id")
     p.add_argument("--database", help="database path or URL (default: BIFAC3_DATABASE)")
     p.add_argument("-o", "--output", help="file to write (default: standard output)")
+
+    p = command("report", _report, "write a saved design's printable report: one HTML file that opens with no "
+                                   "server (print it to PDF from the browser)", json_out=False)
+    p.add_argument("design", metavar="DESIGN", help="design id")
+    p.add_argument("--database", help="database path or URL (default: BIFAC3_DATABASE)")
+    p.add_argument("--out", metavar="FILE", help="file to write (default: NAME-report.html, the design's name with "
+                                                 "anything but letters, digits, - and _ as _)")
     return parser
 
 

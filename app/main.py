@@ -2,17 +2,15 @@
 
 from __future__ import annotations
 
-import importlib.util
 from contextlib import asynccontextmanager
-from pathlib import Path
 
-import plotly
 from fastapi import FastAPI
 from fastapi.middleware.cors import CORSMiddleware
 from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 
 from . import api_docs
+from .assets import PLOTLY_JS, STATIC_DIR
 from .errors import COMMON_RESPONSES, install_error_handlers
 from .jobs import JobRunner
 from .limits import BodyLimit
@@ -20,18 +18,6 @@ from .routers import data, designs, detailed, forces, identified, jobs, presets,
 from .settings import Settings, get_settings
 from .store import Store
 
-
-def _static_dir() -> Path:
-    """The top-level static/ folder: beside the package in a checkout, app/static when installed."""
-    checkout = Path(__file__).resolve().parent.parent / "static"
-    if checkout.is_dir():
-        return checkout
-    spec = importlib.util.find_spec("app.static")
-    return Path(next(iter(spec.submodule_search_locations)))
-
-
-STATIC_DIR = _static_dir()
-PLOTLY_JS = Path(plotly.__file__).parent / "package_data" / "plotly.min.js"
 CSP = ("default-src 'self'; img-src 'self' data: blob:; style-src 'self' 'unsafe-inline'; "
        "worker-src 'self' blob:; frame-ancestors 'none'; base-uri 'self'; form-action 'self'")
 """Content-Security-Policy of every answer (dashboard, /docs, /redoc, API, errors): nothing but this

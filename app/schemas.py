@@ -1055,4 +1055,60 @@ class JobOut(BaseModel):
     error: dict[str, Any] | None = Field(None, description="Why it failed: loc, msg, type")
 
 
+# --- the design summary and report --------------------------------------------------------
+
+
+class EnvelopeOut(BaseModel):
+    outer_diameter: float = Field(description="2 (r_e + the external membrane's bulge) at the shortest working "
+                                              "length [m]")
+    length: float = Field(description="Longest working plate distance L_max [m]")
+    L_min: float = Field(description="Shortest working plate distance, where the diameter is taken [m]")
+
+
+class SummaryForcesOut(BaseModel):
+    pressure: float = Field(description="The requirement's supply pressure [Pa gauge]")
+    min_tensile: float = Field(description="Smallest tension force over the working stroke, ideal model [N]")
+    min_compressive: float = Field(description="Smallest push (magnitude) of the compression mode over the "
+                                               "working stroke, ideal model [N]")
+    compression_mode: Literal["compression_a", "compression_b"]
+
+
+class ModeValues(BaseModel):
+    tension: float | None = None
+    compression_a: float | None = None
+    compression_b: float | None = None
+
+
+class SummaryStepsOut(BaseModel):
+    pressure: float = Field(description="Supply step from ambient [Pa gauge]")
+    L: float = Field(description="Fixed plate distance [m]")
+    t99: ModeValues = Field(description="Time to reach and stay within 1 % of the final force change, per mode "
+                                        "[s]; null: the step did not settle (see `notes`)")
+    F_final: ModeValues = Field(description="Force at equilibrium per mode, tensile positive [N]")
+
+
+class DesignSummaryOut(BaseModel):
+    id: str
+    name: str
+    version: int = Field(description="The design's version (GET /designs/{id})")
+    model_version: str = Field(description="Version of the installed bifac3 package that computed this")
+    geometry: GeometryOut = Field(description="content.detailed's geometry, else content.identified's, else its "
+                                              "preset's [m]")
+    requirements: RequirementsIn | None = Field(description="content.rapid (null: none)")
+    check: DetailedCheckOut | None = Field(description="POST /detailed/check, ideal model (null without "
+                                                       "requirements)")
+    check_identified: DetailedCheckOut | None = Field(
+        description="The same with the identified model, the design's identified parameters and supply (the "
+                    "prototype's where absent), with the response time")
+    envelope: EnvelopeOut | None = Field(description="Over the requirements' stroke, else the geometry's working "
+                                                     "range (null: the stroke does not fit)")
+    stroke: float = Field(description="Tensile stroke of the ideal model [m]")
+    forces: SummaryForcesOut | None = Field(description="At the requirement's supply pressure over the working "
+                                                        "stroke (null without requirements)")
+    steps: SummaryStepsOut = Field(description="Isometric step responses of the three modes, identified model and "
+                                               "supply, in the middle of the working stroke")
+    warnings: list[WarningOut] = Field(description="Every validity warning of the checks and of the steps")
+    notes: list[str] = Field(description="What was not computed, or taken by default, and why")
+
+
 RapidSizeOut.model_rebuild()  # it refers to DetailedCheckOut, defined after it

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import httpx
 import numpy as np
+import plotly
 import pytest
 import sqlalchemy
 from numpy.testing import assert_allclose
@@ -327,8 +328,46 @@ def test_export(capsys, tmp_path, client_factory):
     assert doc["format"] == "bifac3-design" and doc["name"] == "exported"
 
 
+def test_report_writes_one_self_contained_file(capsys, tmp_path, client_factory, monkeypatch):
+    db = str(tmp_path / "r.sqlite3")
+    c = client_factory(db)
+    name = '<a href="https://evil.example/x">x</a> & "co"'
+    g = {"r_e": 0.0658, "r_i": 0.0601, "r_c": 0.0501, "L_fe": 0.0856, "L_fc": 0.0856}
+    d = c.post("/api/v1/designs", json={"name": name, "content": {
+        "rapid": {"tensile_force": 300.0, "stroke": 0.012, "compressive_force": 200.0, "supply_pressure": 150e3},
+        "detailed": {"geometry": g, "pressures": [150e3]}}}).json()
+    out = tmp_path / "f.html"
+    assert main(["report", d["id"], "--database", db, "--out", str(out)]) == 0
+    assert str(out) in capsys.readouterr().out
+    page = out.read_text(encoding="utf-8")
+    assert "&lt;a href=&quot;https://evil.example/x&quot;&gt;x&lt;/a&gt; &amp; &quot;co&quot;" in page
+    assert '<a href="https://evil' not in page
+    plotly_js = (Path(plotly.__file__).parent / "package_data" / "plotly.min.js").read_text(encoding="utf-8")
+    assert f"<script>{plotly_js}</script>" in page  # inlined, not fetched
+    assert not re.search(r"<(script|link)\b[^>]*\b(src|href)=", page)  # nothing to load
+    module = re.search(r'<script type="module">(.*?)</script>', page, re.DOTALL).group(1)
+    assert not re.search(r"^\s*(import|export)\b", module, re.MULTILINE)
+    for name_ in ("function useUnits", "function detailedCurves", "function stepResponses", "drawReport()"):
+        assert name_ in module, name_
+    # the default file name: the design's name with anything but letters, digits, - and _ as _
+    monkeypatch.chdir(tmp_path)
+    assert main(["report", d["id"], "--database", db]) == 0
+    assert (tmp_path / "_a_href__https___evil_example_x__x__a_____co_-report.html").is_file()
+    code, _, err = _cli(capsys, ["report", "no-such-id", "--database", db])
+    assert code == 2
+    assert_one_line_error(err, "DESIGN")
+
+
+def test_report_of_a_design_without_geometry_names_the_field(capsys, tmp_path, client_factory):
+    db = str(tmp_path / "r.sqlite3")
+    d = client_factory(db).post("/api/v1/designs", json={"name": "empty", "content": {}}).json()
+    code, _, err = _cli(capsys, ["report", d["id"], "--database", db, "--out", str(tmp_path / "x.html")])
+    assert code == 2 and err.count("\n") == 1 and "`content.detailed`" in err, err
+    assert not (tmp_path / "x.html").exists()
+
+
 def test_every_command_has_help(capsys):
-    for cmd in ("serve", "size", "characteristics", "step", "simulate", "fit", "loop", "synth", "export"):
+    for cmd in ("serve", "size", "characteristics", "step", "simulate", "fit", "loop", "synth", "export", "report"):
         with pytest.raises(SystemExit) as exc:
             main([cmd, "--help"])
         assert exc.value.code == 0

@@ -1,12 +1,16 @@
-"""Saved designs: create, list, get, update, delete, export and import as JSON."""
+"""Saved designs: create, list, get, update, delete, export and import as JSON; a design's summary
+and its printable report."""
 
 from __future__ import annotations
 
 from datetime import UTC, datetime
 
-from fastapi import APIRouter, Request, Response
+from fastapi import APIRouter, HTTPException, Request, Response
+from fastapi.responses import HTMLResponse
 
-from ..schemas import DesignExport, DesignIn, DesignOut, DesignSummary, DesignUpdate, ErrorResponse
+from ..design_report import DesignInputError, report_html, safe_filename, summarise, summary_out
+from ..errors import COMMON_RESPONSES
+from ..schemas import DesignExport, DesignIn, DesignOut, DesignSummary, DesignSummaryOut, DesignUpdate, ErrorResponse
 
 router = APIRouter(prefix="/api/v1/designs", tags=["designs"],
                    responses={404: {"model": ErrorResponse}, 422: {"model": ErrorResponse}})
@@ -49,7 +53,7 @@ def delete(design_id: str, request: Request) -> Response:
 def export(design_id: str, request: Request) -> Response:
     d = _store(request).get_design(design_id)
     doc = DesignExport(name=d["name"], content=d["content"], exported_at=datetime.now(UTC).isoformat())
-    filename = "".join(c if c.isalnum() or c in "-_" else "_" for c in d["name"])[:80] or "design"
+    filename = safe_filename(d["name"])
     return Response(doc.model_dump_json(indent=2), media_type="application/json",
                     headers={"Content-Disposition": f'attachment; filename="{filename}.bifac3.json"'})
 
@@ -57,3 +61,49 @@ def export(design_id: str, request: Request) -> Response:
 @router.post("/import", response_model=DesignOut, status_code=201, summary="Import an exported design")
 def import_design(body: DesignExport, request: Request) -> DesignOut:
     return DesignOut(**_store(request).create_design(body.name, body.content.model_dump(mode="json")))
+
+
+def _stored_design_error(exc: DesignInputError) -> HTTPException:
+    """A stored input that does not validate: 422 naming it by its path in the design."""
+    return HTTPException(422, detail=[{"loc": list(exc.loc), "msg": str(exc), "type": "value_error"}])
+
+
+@router.get("/{design_id}/summary", response_model=DesignSummaryOut, response_model_by_alias=True,
+            summary="A design at a glance: checks, envelope, stroke, forces, response times")
+def summary(design_id: str, request: Request) -> DesignSummaryOut:
+    """The saved design's geometry (`content.detailed`, else `content.identified`, else its preset's)
+    checked against its requirements (`content.rapid`) with the ideal and the identified model
+    (POST /detailed/check), the envelope over the working stroke, the ideal tensile stroke, the
+    smallest forces at the requirement's supply pressure, and the isometric step responses of the
+    three modes (identified model and supply, the prototype's where the design has none) in the
+    middle of the working stroke; every validity warning, and notes on what was not computed."""
+    d = _store(request).get_design(design_id)
+    try:
+        inputs, s = summarise(d)
+    except DesignInputError as exc:
+        raise _stored_design_error(exc) from None
+    return summary_out(d, inputs, s)
+
+
+_JSON_ERROR = {"application/json": {"schema": {"$ref": "#/components/schemas/ErrorResponse"}}}
+HTML_PAGE_RESPONSES = {
+    200: {"content": {"text/html": {}}, "description": "The page"},
+    404: {"description": "No design with this id", "content": _JSON_ERROR},
+    **{code: {"description": r["description"], "content": _JSON_ERROR} for code, r in COMMON_RESPONSES.items()},
+}
+"""The answers of a page: its errors are JSON (the `model` of the usual responses would document
+them as the route's text/html)."""
+
+
+@router.get("/{design_id}/report", response_class=HTMLResponse, summary="A printable report of a design (HTML)",
+            responses=HTML_PAGE_RESPONSES)
+def report(design_id: str, request: Request) -> HTMLResponse:
+    """One page with the design's requirements and their check (ideal, identified with the response
+    time), geometry, envelope, stroke, forces, t99, warnings, notes, the characteristic and
+    step-response plots, and the exported JSON to reproduce it; print it (A4) to get a PDF."""
+    d = _store(request).get_design(design_id)
+    try:
+        page = report_html(d, root_path=request.scope.get("root_path", ""))
+    except DesignInputError as exc:
+        raise _stored_design_error(exc) from None
+    return HTMLResponse(page)

@@ -55,6 +55,11 @@ def step(body: StepIn) -> StepOut:
     r = bm.step_response(g, k, s, mode=body.mode, supply_pressure=body.supply_pressure, L=body.L,
                          n_samples=body.n_samples, effects=build_effects(body.effects),
                          supply_effects=build_supply_effects(body.supply_effects))
+    return step_out(r)
+
+
+def step_out(r: bm.StepResponse) -> StepOut:
+    """The API form of a :class:`bifac3_model.StepResponse`."""
     return StepOut(t=r.t.tolist(), F=r.F.tolist(), p_c=r.p_c.tolist(), p_i=r.p_i.tolist(), p_e=r.p_e.tolist(),
                    t99=r.t99, F_initial=r.F_initial, F_final=r.F_final, warnings=warnings_out(r.warnings))
 

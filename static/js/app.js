@@ -729,8 +729,9 @@ function showSupplyReport(rep) {
 
 function designContent() {
   return {
+    // the supply loop's effects travel in results.state.supplyModel (the actuator's schema has none)
     rapid: rapidBody(), chosen_point: state.chosen || undefined, detailed: detailedBody(),
-    identified: actuator(), results: { state }, notes: "",
+    identified: (({ supply_effects: _inState, ...a }) => a)(actuator()), results: { state }, notes: "",
   };
 }
 
@@ -791,8 +792,8 @@ const COMPARE_ROWS = [
   ["r_e", (s) => s.geometry.r_e * 1e3, "mm", null], ["r_i", (s) => s.geometry.r_i * 1e3, "mm", null],
   ["r_c", (s) => s.geometry.r_c * 1e3, "mm", null], ["L_fe", (s) => s.geometry.L_fe * 1e3, "mm", null],
   ["L_fc", (s) => s.geometry.L_fc * 1e3, "mm", null],
-  ["outer diameter", (s) => s.envelope.outer_diameter * 1e3, "mm", "low"],
-  ["length L_max", (s) => s.envelope.length * 1e3, "mm", "low"],
+  ["outer diameter", (s) => (s.envelope ? s.envelope.outer_diameter * 1e3 : null), "mm", "low"],
+  ["length L_max", (s) => (s.envelope ? s.envelope.length * 1e3 : null), "mm", "low"],
   ["tensile stroke (ideal)", (s) => s.stroke * 1e3, "mm", "high"],
   ["requirement pressure", (s) => (s.forces ? fromSI(s.forces.pressure, "pressure") : null), "pressure", null],
   ["smallest pull over the stroke", (s) => (s.forces ? s.forces.min_tensile : null), "N", "high"],
@@ -808,10 +809,13 @@ const COMPARE_ROWS = [
 function ms(t) { return t === null || t === undefined ? null : t * 1e3; }
 function verdict(check) { return check ? (check.pass ? "pass" : `FAIL: ${check.criteria.filter((c) => !c.passed).map((c) => c.name).join(", ")}`) : "no requirements"; }
 
+let compareRun = 0;  // the latest updateCompare: an older one still waiting on the server gives way to it
+
 async function updateCompare() {
+  const run = ++compareRun;
   const box = $("compare");
   const table = $("compare-table");
-  const ids = state.compare;
+  const ids = [...state.compare];
   $("compare-message").textContent = "";
   table.innerHTML = "";
   if (ids.length < 2 || ids.length > 4) {
@@ -825,9 +829,11 @@ async function updateCompare() {
   try {
     summaries = await Promise.all(ids.map((id) => api.get(`api/v1/designs/${encodeURIComponent(id)}/summary`)));
   } catch (err) {
-    $("compare-message").textContent = `The comparison failed: ${inUserUnits(err.message)}`;
+    if (run === compareRun) $("compare-message").textContent = `The comparison failed: ${inUserUnits(err.message)}`;
     return;
   }
+  if (run !== compareRun) return;
+  table.innerHTML = "";
   const head = table.createTHead().insertRow();
   for (const h of ["", ...summaries.map((s) => s.name)]) {
     const th = document.createElement("th");
@@ -861,6 +867,7 @@ async function updateCompare() {
     out: await api.post("api/v1/detailed/characteristics", { geometry: s.geometry,
                                                                pressures: [s.forces ? s.forces.pressure : 150e3] }),
   })));
+  if (run !== compareRun) return;
   await plots.compareCurves("plot-compare", curves);
   timing.lastRender.compare = performance.now();
 }

@@ -9,6 +9,10 @@ export async function loadUnits() {
   return TABLE;
 }
 
+// The same table when the page already has it (the design report embeds it: a report saved as a file
+// has no server to ask).
+export function useUnits(table) { TABLE = table; }
+
 export function setPressureUnit(u) { pressureUnit = u; }
 export function getPressureUnit() { return pressureUnit; }
 
