@@ -28,8 +28,12 @@ def _detail(loc, msg: str, kind: str) -> dict:
 
 
 COMMON_RESPONSES = {
-    400: {"model": ErrorResponse, "description": "The body is not valid JSON"},
+    400: {"model": ErrorResponse, "description": "The body is not valid JSON, or the Host header is not one the "
+                                                 "server answers to (BIFAC3_ALLOWED_HOSTS)"},
+    403: {"model": ErrorResponse, "description": "A state-changing request the browser marks as cross-site"},
     413: {"model": ErrorResponse, "description": "The body is too large"},
+    415: {"model": ErrorResponse, "description": "A state-changing request whose body is not JSON or text/csv "
+                                                 "(what any web page could send across origins)"},
     422: {"model": ErrorResponse, "description": "A field is missing, of the wrong type or physically impossible"},
     503: {"model": ErrorResponse, "description": "Busy with other expensive requests: retry after Retry-After"},
 }

@@ -12,6 +12,7 @@ from fastapi.staticfiles import StaticFiles
 from . import api_docs
 from .assets import PLOTLY_JS, STATIC_DIR
 from .errors import COMMON_RESPONSES, install_error_handlers
+from .guards import RequestGuard
 from .jobs import JobRunner
 from .limits import BodyLimit
 from .routers import data, designs, detailed, forces, identified, jobs, presets, rapid, supply
@@ -85,6 +86,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return response
 
     application.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="static")
+    application.add_middleware(RequestGuard, allowed_hosts=settings.allowed_hosts)  # outermost: refuses first
     if settings.root_path:
         application.add_middleware(RootPath, root_path=settings.root_path)
     return application

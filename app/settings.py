@@ -25,6 +25,9 @@ class Settings(BaseSettings):
     """Jobs (POST /api/v1/jobs/...) running at once per worker; the others wait in its queue."""
     max_queued_jobs: int = 4
     """Jobs queued or running per worker; more get 503 with Retry-After."""
+    allowed_hosts: list[str] | None = None
+    """Host names the server answers to (others get 400: DNS rebinding); "*" for any. Unset: the
+    loopback names when bound to a loopback address, any name otherwise (app/guards.py)."""
 
 
 @lru_cache

@@ -1,0 +1,92 @@
+"""Request guards against the attacks a browser on the same machine makes possible.
+
+* **DNS rebinding.** A page on ``attacker.example`` whose name the attacker re-points at 127.0.0.1
+  talks to the server as a same-origin page, but its requests carry ``Host: attacker.example``.
+  Only the host names in ``BIFAC3_ALLOWED_HOSTS`` are answered (400 otherwise); without that
+  setting a server bound to a loopback address answers only its loopback names (localhost,
+  127.0.0.1, ::1), and one bound elsewhere (a container's 0.0.0.0, behind a proxy) any name.
+* **Cross-site request forgery.** A form on another origin, or a ``no-cors`` fetch, can send a
+  POST whose body is ``text/plain``, ``application/x-www-form-urlencoded`` or
+  ``multipart/form-data`` without the browser asking the server first. A state-changing request
+  (POST, PUT, PATCH, DELETE) must therefore carry a body type of its own (JSON, ``text/csv``) or an
+  ``Authorization`` header (415 otherwise; a body-less POST has no type and is refused the same
+  way); one that the browser itself marks as coming from another site (``Sec-Fetch-Site:
+  cross-site``) is refused (403) whatever its type, unless it is authorised by a header.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import json
+
+LOOPBACK_NAMES = ("localhost", "127.0.0.1", "::1")
+STATE_CHANGING = {"POST", "PUT", "PATCH", "DELETE"}
+OWN_TYPES = ("application/json", "text/csv")
+"""Body types a state-changing request may carry: neither can be sent across origins without the
+browser's preflight (which the server does not grant to other origins)."""
+
+
+def host_name(value: str) -> str:
+    """The host name of a Host header, lower case, without the port ('[::1]:8000' -> '::1')."""
+    value = value.strip().lower()
+    if value.startswith("["):
+        return value[1:value.find("]")] if "]" in value else value
+    return value.rsplit(":", 1)[0] if value.count(":") == 1 else value
+
+
+def is_loopback(host: str) -> bool:
+    if host in ("localhost",):
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+class RequestGuard:
+    """ASGI middleware: the Host allow-list and the cross-site rules above, before any route runs."""
+
+    def __init__(self, app, allowed_hosts: list[str] | None = None):
+        self.app = app
+        self.allowed = {host_name(h) for h in allowed_hosts} if allowed_hosts else None
+
+    def _host_allowed(self, scope, host: str) -> bool:
+        if self.allowed is not None:
+            return "*" in self.allowed or host in self.allowed
+        server = scope.get("server")
+        if server and is_loopback(str(server[0])):
+            return host in LOOPBACK_NAMES or is_loopback(host)
+        return True
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        headers = {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope.get("headers") or []}
+        host = host_name(headers.get("host", ""))
+        if not self._host_allowed(scope, host):
+            return await _refuse(send, 400, ["header", "host"],
+                                 f"the host name {host!r} is not one this server answers to (BIFAC3_ALLOWED_HOSTS)",
+                                 "host_not_allowed")
+        if scope["method"] in STATE_CHANGING and "authorization" not in headers:
+            if headers.get("sec-fetch-site") == "cross-site":
+                return await _refuse(send, 403, ["header", "sec-fetch-site"],
+                                     "a state-changing request from another site is refused", "cross_site")
+            media = headers.get("content-type", "").split(";", 1)[0].strip().lower()
+            has_body = headers.get("content-length", "0") not in ("", "0") or "transfer-encoding" in headers
+            if scope["method"] != "DELETE" or has_body:
+                if not (media in OWN_TYPES or media.endswith("+json")):
+                    return await _refuse(
+                        send, 415, ["header", "content-type"],
+                        f"a {scope['method']} needs a body of type application/json or text/csv (got "
+                        f"{media or 'none'}): other types can be sent by any web page, across origins", "media_type")
+        return await self.app(scope, receive, send)
+
+
+async def _refuse(send, status: int, loc: list[str], msg: str, kind: str):
+    body = json.dumps({"detail": [{"loc": loc, "msg": msg, "type": kind}]}).encode()
+    from .main import SECURITY_HEADERS
+
+    headers = [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())]
+    headers += [(k.lower().encode(), v.encode()) for k, v in SECURITY_HEADERS.items()]
+    await send({"type": "http.response.start", "status": status, "headers": headers})
+    await send({"type": "http.response.body", "body": body})

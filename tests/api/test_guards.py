@@ -1,0 +1,81 @@
+"""The Host allow-list (DNS rebinding) and the cross-site rules (CSRF), over real HTTP."""
+
+import os
+
+import httpx
+import pytest
+
+from benchmarks.serverproc import start_app
+
+DESIGN = {"name": "guarded", "content": {}}
+
+
+@pytest.fixture(scope="module")
+def loopback(tmp_path_factory):
+    """A server bound to 127.0.0.1 without BIFAC3_ALLOWED_HOSTS: only its loopback names."""
+    env = {k: v for k, v in os.environ.items() if k != "BIFAC3_ALLOWED_HOSTS"}
+    proc, url = start_app(["uvicorn", "app.main:app"], str(tmp_path_factory.mktemp("g") / "g.sqlite3"), env=env)
+    yield url
+    proc.terminate()
+    proc.wait(10)
+
+
+@pytest.fixture(scope="module")
+def listed(tmp_path_factory):
+    """The same with BIFAC3_ALLOWED_HOSTS naming the team's host (and 127.0.0.1, for the health check
+    that waits for the server)."""
+    env = dict(os.environ, BIFAC3_ALLOWED_HOSTS='["bifac3.example.org", "127.0.0.1"]')
+    proc, url = start_app(["uvicorn", "app.main:app"], str(tmp_path_factory.mktemp("h") / "h.sqlite3"), env=env)
+    yield url
+    proc.terminate()
+    proc.wait(10)
+
+
+def test_a_rebound_host_name_is_refused_before_any_route(loopback):
+    """DNS rebinding: the attacker's name pointed at 127.0.0.1. Reads, writes and deletes with
+    `Host: attacker.example` get 400 naming the header; the design survives; loopback names work."""
+    made = httpx.post(loopback + "/api/v1/designs", json=DESIGN)
+    assert made.status_code == 201
+    did = made.json()["id"]
+    for method, path in (("GET", "/api/v1/designs"), ("DELETE", f"/api/v1/designs/{did}"), ("GET", "/")):
+        r = httpx.request(method, loopback + path, headers={"Host": "attacker.example"})
+        assert r.status_code == 400, (method, path, r.status_code)
+        assert r.json()["detail"][0]["loc"] == ["header", "host"] and "attacker.example" in r.json()["detail"][0]["msg"]
+        assert "default-src 'self'" in r.headers["content-security-policy"]
+    assert httpx.get(loopback + f"/api/v1/designs/{did}").status_code == 200  # still there
+    port = loopback.rsplit(":", 1)[1]
+    for host in (f"localhost:{port}", f"127.0.0.1:{port}", "localhost", f"[::1]:{port}"):
+        assert httpx.get(loopback + "/api/v1/health", headers={"Host": host}).status_code == 200, host
+
+
+def test_allowed_hosts_replace_the_loopback_default(listed):
+    port = listed.rsplit(":", 1)[1]
+    assert httpx.get(listed + "/api/v1/health", headers={"Host": f"bifac3.example.org:{port}"}).status_code == 200
+    assert httpx.get(listed + "/api/v1/health", headers={"Host": "attacker.example"}).status_code == 400
+    assert httpx.get(listed + "/api/v1/health", headers={"Host": f"localhost:{port}"}).status_code == 400  # not listed
+
+
+@pytest.mark.parametrize("content_type", ["text/plain", "application/x-www-form-urlencoded",
+                                          "multipart/form-data; boundary=x", None])
+def test_a_cross_origin_form_cannot_store_or_change_anything(loopback, content_type):
+    """What a form on another origin or a no-cors fetch can send (the three 'simple' body types, or
+    none) is refused with 415 naming content-type, for datasets and designs, and nothing is stored."""
+    before = len(httpx.get(loopback + "/api/v1/datasets").json())
+    headers = {"content-type": content_type} if content_type else {}
+    csv = "t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N\n0,70,0,50,50,100\n"
+    for path, body in (("/api/v1/datasets?name=x", csv), ("/api/v1/designs", '{"name": "x", "content": {}}')):
+        r = httpx.post(loopback + path, content=body.encode(), headers=headers)
+        assert r.status_code == 415, (path, content_type, r.status_code, r.text)
+        assert r.json()["detail"][0]["loc"] == ["header", "content-type"]
+    assert len(httpx.get(loopback + "/api/v1/datasets").json()) == before
+
+
+def test_a_request_the_browser_marks_cross_site_is_refused(loopback):
+    did = httpx.post(loopback + "/api/v1/designs", json=DESIGN).json()["id"]
+    r = httpx.delete(loopback + f"/api/v1/designs/{did}", headers={"Sec-Fetch-Site": "cross-site"})
+    assert r.status_code == 403 and r.json()["detail"][0]["loc"] == ["header", "sec-fetch-site"]
+    r = httpx.post(loopback + "/api/v1/designs", json=DESIGN, headers={"Sec-Fetch-Site": "cross-site"})
+    assert r.status_code == 403
+    assert httpx.get(loopback + f"/api/v1/designs/{did}").status_code == 200
+    # the dashboard's own requests (same-origin) and body-less DELETEs go through
+    assert httpx.delete(loopback + f"/api/v1/designs/{did}", headers={"Sec-Fetch-Site": "same-origin"}).status_code == 204
