@@ -201,6 +201,17 @@ def safe_filename(name: str) -> str:
     return "".join(c if c.isalnum() or c in "-_" else "_" for c in name)[:80] or "design"
 
 
+def content_disposition(name: str, suffix: str) -> str:
+    """An attachment's Content-Disposition for a design's name (RFC 6266): an ASCII ``filename``
+    for old clients and the name itself, UTF-8 percent-encoded, as ``filename*`` (RFC 5987): a
+    header must be Latin-1, and a name like 'Δ' made the export answer 500."""
+    from urllib.parse import quote
+
+    full = safe_filename(name) + suffix
+    ascii_name = "".join(c if c.isascii() else "_" for c in full)
+    return f"attachment; filename=\"{ascii_name}\"; filename*=UTF-8''{quote(full, safe='')}"
+
+
 def export_json(design: dict) -> str:
     """The design as GET /designs/{id}/export gives it."""
     return DesignExport(name=design["name"], content=design["content"],

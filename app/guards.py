@@ -21,6 +21,7 @@ import json
 
 LOOPBACK_NAMES = ("localhost", "127.0.0.1", "::1")
 STATE_CHANGING = {"POST", "PUT", "PATCH", "DELETE"}
+HTTP_METHODS = {"GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS", "TRACE"}
 OWN_TYPES = ("application/json", "text/csv")
 """Body types a state-changing request may carry: neither can be sent across origins without the
 browser's preflight (which the server does not grant to other origins)."""
@@ -44,11 +45,49 @@ def is_loopback(host: str) -> bool:
 
 
 class RequestGuard:
-    """ASGI middleware: the Host allow-list and the cross-site rules above, before any route runs."""
+    """ASGI middleware: the Host allow-list, a method the path does not have (405 with the path's
+    own ``Allow``: before the cross-site rules, so that a wrong method is called wrong, and not
+    from the static files' catch-all, which said "GET, HEAD" for every API path), then the
+    cross-site rules above, before any route runs."""
 
-    def __init__(self, app, allowed_hosts: list[str] | None = None):
+    def __init__(self, app, allowed_hosts: list[str] | None = None, application=None):
         self.app = app
         self.allowed = {host_name(h) for h in allowed_hosts} if allowed_hosts else None
+        self.application = application
+        self._paths = None
+
+    def _routes(self):
+        """(pattern, methods) of every API path, from the application's OpenAPI document (the one
+        public list of its paths and methods), compiled once."""
+        import re
+
+        if self._paths is None and self.application is not None:
+            paths = []
+            for template, ops in self.application.openapi().get("paths", {}).items():
+                pattern = "^" + re.sub(r"\\\{[^/]+?\\\}", "[^/]+", re.escape(template)) + "$"
+                methods = {m.upper() for m in ops if m.upper() in HTTP_METHODS}  # no HEAD: the API has none
+                paths.append((re.compile(pattern), methods))
+            self._paths = paths
+        return self._paths or []
+
+    def _allow(self, scope) -> list[str] | None:
+        """The methods of the path when the request's method is not one of them; [] for an API
+        path that does not exist; None otherwise."""
+        path, root = scope["path"], scope.get("root_path", "")
+        if root and path.startswith(root):
+            path = path[len(root):]
+        methods = set()
+        for pattern, ms in self._routes():
+            if pattern.match(path):
+                if scope["method"] in ms or scope["method"] == "OPTIONS":
+                    return None
+                methods |= ms
+        if not methods:
+            if path.startswith("/api/"):
+                return [] if self._routes() else None
+            if scope["method"] not in ("GET", "HEAD", "OPTIONS"):
+                methods = {"GET", "HEAD"}  # a static file or page: read-only
+        return sorted(methods) if methods else None
 
     def _host_allowed(self, scope, host: str) -> bool:
         if self.allowed is not None:
@@ -67,6 +106,12 @@ class RequestGuard:
             return await _refuse(send, 400, ["header", "host"],
                                  f"the host name {host!r} is not one this server answers to (BIFAC3_ALLOWED_HOSTS)",
                                  "host_not_allowed")
+        allow = self._allow(scope)
+        if allow == []:  # no such API path, whatever the method (not the static files' 405)
+            return await _refuse(send, 404, ["path"], f"{scope['path']} is no path of the API (see /docs)", "not_found")
+        if allow is not None:
+            return await _refuse(send, 405, ["method"], f"{scope['method']} is not a method of {scope['path']}; "
+                                 f"it has {', '.join(allow)}", "method_not_allowed", [("allow", ", ".join(allow))])
         if scope["method"] in STATE_CHANGING and "authorization" not in headers:
             if headers.get("sec-fetch-site") == "cross-site":
                 return await _refuse(send, 403, ["header", "sec-fetch-site"],
@@ -82,11 +127,12 @@ class RequestGuard:
         return await self.app(scope, receive, send)
 
 
-async def _refuse(send, status: int, loc: list[str], msg: str, kind: str):
+async def _refuse(send, status: int, loc: list[str], msg: str, kind: str, extra=()):
     body = json.dumps({"detail": [{"loc": loc, "msg": msg, "type": kind}]}).encode()
     from .main import SECURITY_HEADERS
 
     headers = [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())]
+    headers += [(k.encode(), v.encode()) for k, v in extra]
     headers += [(k.lower().encode(), v.encode()) for k, v in SECURITY_HEADERS.items()]
     await send({"type": "http.response.start", "status": status, "headers": headers})
     await send({"type": "http.response.body", "body": body})

@@ -86,7 +86,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return response
 
     application.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="static")
-    application.add_middleware(RequestGuard, allowed_hosts=settings.allowed_hosts)  # outermost: refuses first
+    application.add_middleware(RequestGuard, allowed_hosts=settings.allowed_hosts,  # outermost: refuses first
+                               application=application)
     if settings.root_path:
         application.add_middleware(RootPath, root_path=settings.root_path)
     return application

@@ -16,10 +16,58 @@ MAX_SIMULATED_TIME = 5.0
 """Longest simulated time of one load simulation [s]."""
 
 
+MAX_JSON_DEPTH = 32
+"""Deepest nesting accepted in free-form JSON (a design's `results`); deeper gets 422 (300 levels
+made the store's serialiser fail with 500)."""
+
+
+def _has_nul(value) -> bool:
+    """A NUL character in a string or a list's strings (one level: nested models check their own
+    fields; free-form JSON is walked by :func:`plain_json`)."""
+    if isinstance(value, str):
+        return "\x00" in value
+    if isinstance(value, list | tuple):
+        return any(isinstance(v, str) and "\x00" in v for v in value)
+    return False
+
+
+def plain_json(value, name: str):
+    """Free-form JSON as the API accepts it everywhere: at most MAX_JSON_DEPTH levels, finite
+    numbers (NaN and infinity refused as in every other field, not stored as null), no NUL in a
+    string. Walked without recursion. Returns ``value``; raises ValueError naming ``name``."""
+    stack = [(value, 1)]
+    while stack:
+        v, depth = stack.pop()
+        if depth > MAX_JSON_DEPTH:
+            raise ValueError(f"`{name}` is nested more than {MAX_JSON_DEPTH} levels deep")
+        if isinstance(v, float) and v != v or isinstance(v, float) and v in (float("inf"), float("-inf")):
+            raise ValueError(f"`{name}` holds {v!r}: JSON has no NaN or infinity; give null or a number")
+        if isinstance(v, str) and "\x00" in v:
+            raise ValueError(f"`{name}` holds a string with a NUL character (\\0)")
+        if isinstance(v, dict):
+            for k, item in v.items():
+                if "\x00" in str(k):
+                    raise ValueError(f"`{name}` holds a key with a NUL character (\\0)")
+                stack.append((item, depth + 1))
+        elif isinstance(v, list | tuple):
+            stack.extend((item, depth + 1) for item in v)
+    return value
+
+
 class Strict(BaseModel):
-    """Base: unknown fields rejected, NaN and infinity rejected (JSON has neither)."""
+    """Base: unknown fields rejected, NaN and infinity rejected (JSON has neither), and no NUL
+    character in any string (PostgreSQL cannot store one: a name with it answered 500)."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_nul(cls, data):
+        if isinstance(data, dict):
+            for key, value in data.items():
+                if _has_nul(value):
+                    raise ValueError(f"`{key}` contains a NUL character (\\0), which no field accepts")
+        return data
 
 
 class ErrorDetail(BaseModel):
@@ -693,8 +741,15 @@ class DesignContent(Strict):
     chosen_point: dict[str, float] | None = Field(None, description="Chosen (r, L_f) and what came with it [SI]")
     detailed: DetailedIn | None = Field(None, description="Detailed-design inputs")
     identified: ActuatorIn | None = Field(None, description="Identified-evaluation inputs")
-    results: dict[str, Any] = Field(default_factory=dict, description="Chosen results, free-form JSON")
+    results: dict[str, Any] = Field(default_factory=dict, description="Chosen results, free-form JSON (at most 32 "
+                                    "levels deep, finite numbers)")
     notes: str = Field("", max_length=20_000)
+
+    @model_validator(mode="after")
+    def _plain(self):
+        plain_json(self.results, "results")
+        plain_json(self.chosen_point, "chosen_point")
+        return self
 
 
 class DesignIn(Strict):

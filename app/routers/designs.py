@@ -8,7 +8,7 @@ from datetime import UTC, datetime
 from fastapi import APIRouter, HTTPException, Request, Response
 from fastapi.responses import HTMLResponse
 
-from ..design_report import DesignInputError, report_html, safe_filename, summarise, summary_out
+from ..design_report import DesignInputError, content_disposition, report_html, summarise, summary_out
 from ..errors import COMMON_RESPONSES
 from ..schemas import DesignExport, DesignIn, DesignOut, DesignSummary, DesignSummaryOut, DesignUpdate, ErrorResponse
 
@@ -53,9 +53,8 @@ def delete(design_id: str, request: Request) -> Response:
 def export(design_id: str, request: Request) -> Response:
     d = _store(request).get_design(design_id)
     doc = DesignExport(name=d["name"], content=d["content"], exported_at=datetime.now(UTC).isoformat())
-    filename = safe_filename(d["name"])
     return Response(doc.model_dump_json(indent=2), media_type="application/json",
-                    headers={"Content-Disposition": f'attachment; filename="{filename}.bifac3.json"'})
+                    headers={"Content-Disposition": content_disposition(d["name"], ".bifac3.json")})
 
 
 @router.post("/import", response_model=DesignOut, status_code=201, summary="Import an exported design")

@@ -399,7 +399,10 @@ function staleIdentified() {
 
 let identifiedGeometry = null;  // the geometry stage 3 last ran on: a changed one reruns it when its tab opens
 
+let identifiedRun = 0;  // the latest updateIdentified: an older one still waiting on the server gives way to it
+
 async function updateIdentified() {
+  const run = ++identifiedRun;
   identifiedGeometry = JSON.stringify(detailedBody().geometry);
   clearErrors("identified-form");
   state.identified = readForm("identified-form");
@@ -415,15 +418,16 @@ async function updateIdentified() {
   try {
     const { supply_effects: _dynamicOnly, ...statics } = actuator();  // the characteristics are static
     const curves = await api.post("api/v1/identified/characteristics", { ...statics, pressures: v.pressures });
+    if (run !== identifiedRun) return;
     await plots.identifiedCurves("plot-identified-curves", curves);
     const L = v.step_x * Math.min(actuator().geometry.L_fe, actuator().geometry.L_fc);
-    const responses = {};
-    await Promise.all(["tension", "compression_a", "compression_b"].map(async (mode) => {
-      responses[mode] = await api.post("api/v1/identified/step", { ...actuator(), mode, supply_pressure: v.step_pressure,
-                                                                    L, n_samples: 601 });
-    }));
+    const modes = ["tension", "compression_a", "compression_b"];
+    const answers = await Promise.all(modes.map((mode) => api.post("api/v1/identified/step", {
+      ...actuator(), mode, supply_pressure: v.step_pressure, L, n_samples: 601 })));
+    const responses = Object.fromEntries(modes.map((m, k) => [m, answers[k]]));  // always in the modes' order
     const a = actuator();
     await updateCheck("identified", { model: "identified", identified: a.identified, supply: a.supply });
+    if (run !== identifiedRun) return;
     await plots.stepResponses("plot-identified-step", responses);
     const t = $("identified-t99");
     t.innerHTML = "<tr><th>mode</th><th>t99 [ms]</th><th>final force [N]</th></tr>";

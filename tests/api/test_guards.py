@@ -79,3 +79,41 @@ def test_a_request_the_browser_marks_cross_site_is_refused(loopback):
     assert httpx.get(loopback + f"/api/v1/designs/{did}").status_code == 200
     # the dashboard's own requests (same-origin) and body-less DELETEs go through
     assert httpx.delete(loopback + f"/api/v1/designs/{did}", headers={"Sec-Fetch-Site": "same-origin"}).status_code == 204
+
+
+def test_a_wrong_method_is_405_with_the_paths_own_allow(loopback):
+    """Every API path answers a method it does not have with 405 and its own methods in Allow
+    (before the cross-site rules, and not the static files' 'GET, HEAD'); an unknown API path is a
+    404 whatever the method; a static page is read-only."""
+    did = httpx.post(loopback + "/api/v1/designs", json=DESIGN).json()["id"]
+    cases = [("PUT", "/api/v1/designs", "GET, POST"), ("DELETE", "/api/v1/designs", "GET, POST"),
+             ("PATCH", f"/api/v1/designs/{did}", "DELETE, GET, PUT"), ("POST", "/api/v1/health", "GET"),
+             ("GET", "/api/v1/forces", "POST"), ("DELETE", "/api/v1/forces", "POST"), ("HEAD", "/api/v1/health", "GET"),
+             ("POST", "/index.html", "GET, HEAD")]
+    for method, path, allow in cases:
+        r = httpx.request(method, loopback + path)
+        assert (r.status_code, r.headers.get("allow")) == (405, allow), (method, path, r.status_code, r.headers)
+    for method in ("GET", "PUT", "DELETE"):
+        assert httpx.request(method, loopback + "/api/v1/no-such-thing").status_code == 404
+
+
+def test_free_form_json_and_names_the_store_could_not_keep_are_422(loopback):
+    """A design name with a non-Latin-1 character exports (RFC 5987 filename*); results nested 300
+    deep, NaN in results and a NUL in a name or notes are refused with 422 naming the field."""
+    did = httpx.post(loopback + "/api/v1/designs", json={"name": "Δ-design", "content": {}}).json()["id"]
+    r = httpx.get(loopback + f"/api/v1/designs/{did}/export")
+    assert r.status_code == 200 and "filename*=UTF-8''%CE%94-design.bifac3.json" in r.headers["content-disposition"]
+    deep = cur = {}
+    for _ in range(300):
+        cur["a"] = {}
+        cur = cur["a"]
+    bodies = [({"name": "deep", "content": {"results": deep}}, "nested more than 32"),
+              ('{"name": "nan", "content": {"results": {"x": NaN}}}', "NaN"),
+              ({"name": "nul\u0000", "content": {}}, "`name` contains a NUL"),
+              ({"name": "ok", "content": {"notes": "a\u0000b"}}, "`notes` contains a NUL")]
+    for body, words in bodies:
+        if isinstance(body, str):
+            r = httpx.post(loopback + "/api/v1/designs", content=body, headers={"content-type": "application/json"})
+        else:
+            r = httpx.post(loopback + "/api/v1/designs", json=body)
+        assert r.status_code == 422 and words in r.json()["detail"][0]["msg"], (words, r.status_code, r.text)

@@ -130,6 +130,10 @@ def test_journey_through_every_stage(page, server, tmp_path):
     assert page.inner_text("#loop-effects").startswith("friction")
     assert "held-out" in page.inner_text("#loop-metrics")
     assert len(traces(page, "plot-loop-measured")) == 3 and traces(page, "plot-loop-residuals")
+    with page.expect_download() as dl:  # the readable HTML report, from the dashboard
+        page.click("#loop-html")
+    html_report = open(dl.value.path()).read()
+    assert html_report.startswith("<!doctype html") and "friction" in html_report
     screenshot(page, "4-measured-data")
     page.click("#use-model")
     page.wait_for_function("() => document.getElementById('identified-effects').textContent.includes('friction')")
@@ -261,10 +265,12 @@ def test_stage_3_edits_the_supply_and_follows_the_geometry(page, server):
     page.click("#load-run")
     page.wait_for_function("() => (document.getElementById('plot-identified-load').data || []).length == 2")
     assert "must lie" not in page.inner_text("#load-warnings")
-    since = page.evaluate("window.bifac3.timing.lastRender.identified || 0")
     page.fill("#identified-conductance_i", "1.0")  # a smaller intermediate port: every mode fills it
     page.dispatch_event("#identified-form", "input")
-    wait_render(page, "identified", since)
+    # the step plot redrawn with the new port (a render of the old inputs may still land first)
+    page.wait_for_function("(old) => (document.getElementById('plot-identified-step').data || [])"
+                           ".map(t => t.name).sort().join('|') !== old", arg="|".join(sorted(before.values())),
+                           timeout=30_000)
     after = {t["name"].split(":")[0]: t["name"] for t in traces(page, "plot-identified-step")}
 
     def t99(name):
