@@ -324,9 +324,22 @@ def _serve(args) -> int:
         option = "--port" if isinstance(exc, PermissionError) or exc.errno == errno.EADDRINUSE else "--host"
         raise CliError(option, f"cannot listen on {args.host or '0.0.0.0'} port {args.port}: "
                                f"{exc.strerror or exc}") from None
+    from .guards import is_loopback
+
+    loopback = is_loopback(args.host)
+    if settings.auth == "open" and not loopback and not settings.allow_open:
+        raise CliError("--host", f"{args.host or '0.0.0.0'} is reachable from other machines and the API is open "
+                                 "(anyone could read, change and delete every design): set BIFAC3_AUTH=token (users "
+                                 "from `bifac3 users add`) or proxy, or BIFAC3_ALLOW_OPEN=1 on a trusted network")
     from_environment = "database" in settings.model_fields_set
     for line in serve_banner(args.host, args.port, settings.database, from_environment=from_environment):
         print(line, flush=True)
+    if settings.auth == "open":
+        where = " (loopback only: this machine's users and pages)" if loopback else " (BIFAC3_ALLOW_OPEN)"
+        print(f"bifac3: the API is open: no user, no token{where}", flush=True)
+    else:
+        print(f"bifac3: users by {'API token' if settings.auth == 'token' else 'the reverse proxy'} (BIFAC3_AUTH="
+              f"{settings.auth})", flush=True)
     return serve(args.host, args.port, args.workers, **({"access_log": False} if args.no_access_log else {}))
 
 
@@ -752,6 +765,41 @@ def _stored_design(args) -> dict:
     return d
 
 
+def _users(args) -> int:
+    """``bifac3 users add NAME [--admin]`` (the new token alone on the last line, shown once),
+    ``users list``, ``users revoke NAME``, on --database (else BIFAC3_DATABASE)."""
+    from .store import NotFound, Store
+
+    setting = args.database if args.database is not None else _settings().database
+    store = Store(setting)
+    try:
+        if args.action == "add":
+            if not args.name or not args.name.strip() or "\x00" in args.name or len(args.name) > 200:
+                raise CliError("NAME", "give a user name of 1 to 200 characters")
+            try:
+                token = store.add_user(args.name.strip(), admin=args.admin)
+            except ValueError as exc:
+                raise CliError("NAME", str(exc)) from None
+            print(f"bifac3: user {args.name.strip()!r} added{' (admin)' if args.admin else ''}; its API token, "
+                  "shown only now (send it as `Authorization: Bearer TOKEN`):")
+            print(token)
+        elif args.action == "list":
+            for u in store.list_users():
+                flags = ", ".join(f for f, on in (("admin", u["admin"]), ("revoked", u["revoked"])) if on)
+                print(f"{u['name']}\t{u['created_at']}{f'  ({flags})' if flags else ''}")
+        else:
+            if not args.name:
+                raise CliError("NAME", "give the user to revoke")
+            try:
+                store.revoke_user(args.name)
+            except NotFound:
+                raise CliError("NAME", f"no user {args.name!r}") from None
+            print(f"bifac3: user {args.name!r} revoked: its token no longer works")
+    finally:
+        store.close()
+    return 0
+
+
 def _export(args) -> int:
     from .schemas import DesignExport
 
@@ -1016,6 +1064,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="operating mode, repeatable (default: all three)")
     p.add_argument("--seed", type=_integer(0), default=0, help="seed of the noise, >= 0 (default: %(default)s)")
     p.add_argument("-o", "--output", help="file to write (default: standard output)")
+
+    p = command("users", _users, "API users for BIFAC3_AUTH=token: add one (its token is printed once, alone on "
+                                 "the last line), list them, revoke one", json_out=False)
+    p.add_argument("action", choices=("add", "list", "revoke"))
+    p.add_argument("name", metavar="NAME", nargs="?", help="the user (add, revoke)")
+    p.add_argument("--admin", action="store_true", help="add: the user sees and changes every user's designs")
+    p.add_argument("--database", help="database path or URL (default: BIFAC3_DATABASE)")
 
     p = command("export", _export, "export a saved design as JSON", json_out=False)
     p.add_argument("design", metavar="DESIGN", help="design id")

@@ -63,9 +63,13 @@ class RequestGuard:
 
         if self._paths is None and self.application is not None:
             paths = []
-            for template, ops in self.application.openapi().get("paths", {}).items():
+            found = {t: {m.upper() for m in ops if m.upper() in HTTP_METHODS}  # no HEAD: the API has none
+                     for t, ops in self.application.openapi().get("paths", {}).items()}
+            for route in self.application.router.routes:  # and the application's own, documented or not
+                if getattr(route, "methods", None) and getattr(route, "path", "").startswith("/api/"):
+                    found.setdefault(route.path, set()).update(set(route.methods) - {"HEAD"})
+            for template, methods in found.items():
                 pattern = "^" + re.sub(r"\\\{[^/]+?\\\}", "[^/]+", re.escape(template)) + "$"
-                methods = {m.upper() for m in ops if m.upper() in HTTP_METHODS}  # no HEAD: the API has none
                 paths.append((re.compile(pattern), methods))
             self._paths = paths
         return self._paths or []

@@ -46,12 +46,13 @@ class JobRunner:
         self._lock = threading.Lock()
         self._pending: set[str] = set()
 
-    def submit(self, kind: str, work) -> dict:
-        """Start ``work(progress) -> result dict`` as a job of ``kind``; its row, status queued."""
+    def submit(self, kind: str, work, owner: str | None = None) -> dict:
+        """Start ``work(progress) -> result dict`` as a job of ``kind`` for ``owner`` (a user's name,
+        None without users); its row, status queued."""
         with self._lock:
             if len(self._pending) >= self.max_queued:
                 raise Busy(f"{len(self._pending)} jobs are already queued or running in this worker")
-            row = self.store.create_job(kind)
+            row = self.store.create_job(kind, owner=owner)
             self._pending.add(row["id"])
         self._pool.submit(self._run, row["id"], work)
         return row

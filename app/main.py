@@ -4,18 +4,19 @@ from __future__ import annotations
 
 from contextlib import asynccontextmanager
 
-from fastapi import FastAPI
+from fastapi import Depends, FastAPI
 from fastapi.middleware.cors import CORSMiddleware
 from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 
 from . import api_docs
 from .assets import PLOTLY_JS, STATIC_DIR
-from .errors import COMMON_RESPONSES, install_error_handlers
+from .auth import authenticate
+from .errors import COMMON_RESPONSES, ErrorResponse, install_error_handlers
 from .guards import RequestGuard
 from .jobs import JobRunner
 from .limits import BodyLimit
-from .routers import data, designs, detailed, forces, identified, jobs, presets, rapid, supply
+from .routers import data, designs, detailed, forces, identified, jobs, presets, rapid, supply, users
 from .settings import Settings, get_settings
 from .store import Store
 
@@ -28,6 +29,8 @@ injects <style> elements) and draw icons from data: SVGs, which the same two dir
 ReDoc's search runs in a web worker whose code is in ReDoc's own bundle and which it starts from a
 blob: URL, hence worker-src blob: (only a script already running on the page can make such a URL;
 'self' keeps what default-src allowed)."""
+AUTH_RESPONSES = {**COMMON_RESPONSES, 401: {"model": ErrorResponse, "description": "BIFAC3_AUTH needs a user: no, "
+                                            "an unknown or a revoked token (or not through the proxy)"}}
 SECURITY_HEADERS = {"Content-Security-Policy": CSP, "X-Content-Type-Options": "nosniff",
                     "Referrer-Policy": "no-referrer"}
 """Headers set on every answer, including the 500 of an unhandled exception."""
@@ -67,8 +70,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def health() -> dict[str, str]:
         return {"status": "ok"}
 
-    for module in (forces, rapid, detailed, identified, presets, designs, data, supply, jobs):
-        application.include_router(module.router, responses=COMMON_RESPONSES)
+    for module in (forces, rapid, detailed, identified, presets, designs, data, supply, jobs, users):
+        application.include_router(module.router, responses=AUTH_RESPONSES, dependencies=[Depends(authenticate)])
 
     application.include_router(api_docs.router)
 

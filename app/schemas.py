@@ -1166,4 +1166,11 @@ class DesignSummaryOut(BaseModel):
     notes: list[str] = Field(description="What was not computed, or taken by default, and why")
 
 
+class UserOut(BaseModel):
+    name: str
+    admin: bool
+    revoked: bool
+    created_at: str
+
+
 RapidSizeOut.model_rebuild()  # it refers to DetailedCheckOut, defined after it

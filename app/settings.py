@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from functools import lru_cache
 from pathlib import Path
+from typing import Literal
 
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
@@ -25,6 +26,17 @@ class Settings(BaseSettings):
     """Jobs (POST /api/v1/jobs/...) running at once per worker; the others wait in its queue."""
     max_queued_jobs: int = 4
     """Jobs queued or running per worker; more get 503 with Retry-After."""
+    auth: Literal["open", "token", "proxy"] = "open"
+    """Who may use the API: "open" (anyone who reaches the port; `bifac3 serve` refuses it on a
+    non-loopback address unless allow_open), "token" (`Authorization: Bearer` with a token from
+    `bifac3 users add`), "proxy" (the user named by proxy_user_header, trusted only from the
+    addresses in FORWARDED_ALLOW_IPS)."""
+    proxy_user_header: str = "X-Forwarded-User"
+    """With auth = "proxy": the header the reverse proxy sets to the authenticated user's name."""
+    proxy_admins: list[str] = []
+    """With auth = "proxy": the users who see and change every user's designs and datasets."""
+    allow_open: bool = False
+    """Serve with auth = "open" on an address other than loopback anyway (a trusted network only)."""
     allowed_hosts: list[str] | None = None
     """Host names the server answers to (others get 400: DNS rebinding); "*" for any. Unset: the
     loopback names when bound to a loopback address, any name otherwise (app/guards.py)."""

@@ -11,8 +11,10 @@ A store opened with ``read_only=True`` (``bifac3 export``) creates, migrates and
 
 from __future__ import annotations
 
+import hashlib
 import json
 import re
+import secrets
 import sqlite3
 import time
 import uuid
@@ -49,6 +51,7 @@ designs = Table(
     Column("version", Integer, nullable=False),
     Column("created_at", String(40), nullable=False),
     Column("updated_at", String(40), nullable=False),
+    Column("owner", String(200), nullable=True),  # added later (ADDED_COLUMNS); NULL: made with no users
 )
 
 
@@ -63,6 +66,7 @@ datasets = Table(
     # added after the first release (see ADDED_COLUMNS): rows stored before have the default
     Column("kind", String(20), nullable=False, server_default="static"),
     Column("summary", Text, nullable=True),
+    Column("owner", String(200), nullable=True),
 )
 
 jobs = Table(
@@ -79,12 +83,27 @@ jobs = Table(
     Column("created_at", String(40), nullable=False),
     Column("updated_at", String(40), nullable=False),
     Column("heartbeat", Text, nullable=False, server_default="0"),
+    Column("owner", String(200), nullable=True),
 )
+
+users = Table(
+    "users",
+    metadata,
+    Column("name", String(200), primary_key=True),
+    Column("token_hash", String(64), nullable=False, unique=True),
+    Column("admin", Integer, nullable=False, server_default="0"),
+    Column("revoked", Integer, nullable=False, server_default="0"),
+    Column("created_at", String(40), nullable=False),
+)
+"""API users (BIFAC3_AUTH=token): a token is shown once when made and kept only as its SHA-256 (a
+random 256-bit token needs no slow hash: nothing can be guessed from it)."""
 """Long work (loops) run in the background: status, progress, result or error, and a cancel flag
 that the running job reads. Any worker can answer for any job: the state is here, not in memory."""
 
 
-ADDED_COLUMNS = {"datasets": {"kind": "VARCHAR(20) NOT NULL DEFAULT 'static'", "summary": "TEXT"}}
+ADDED_COLUMNS = {"datasets": {"kind": "VARCHAR(20) NOT NULL DEFAULT 'static'", "summary": "TEXT",
+                              "owner": "VARCHAR(200)"},
+                 "designs": {"owner": "VARCHAR(200)"}, "jobs": {"owner": "VARCHAR(200)"}}
 """Columns added to a table after it was first released, with their SQL type and default, added to a
 database made earlier when it is opened. ``summary`` is then NULL: the caller computes it again."""
 
@@ -250,33 +269,39 @@ class Store:
     @staticmethod
     def _row(row) -> dict:
         d = dict(row._mapping)
+        d.pop("owner", None)
         d["content"] = json.loads(d["content"])
         return d
 
-    def create_design(self, name: str, content: dict) -> dict:
+    # ``owner``: the creating user of a create_*; for the others, None sees every row (no users, or
+    # an admin) and a name only that user's rows (another's id is then NotFound, as a missing one)
+
+    def create_design(self, name: str, content: dict, owner: str | None = None) -> dict:
         now = _now()
         row = {"id": str(uuid.uuid4()), "name": name, "content": json.dumps(content, allow_nan=False),
-               "version": 1, "created_at": now, "updated_at": now}
+               "version": 1, "created_at": now, "updated_at": now, "owner": owner}
         with self.engine.begin() as conn:
             conn.execute(insert(designs).values(**row))
-        return row | {"content": content}
+        return {k: v for k, v in row.items() if k != "owner"} | {"content": content}
 
-    def list_designs(self) -> list[dict]:
+    def list_designs(self, owner: str | None = None) -> list[dict]:
         cols = [designs.c.id, designs.c.name, designs.c.version, designs.c.created_at, designs.c.updated_at]
         with self.engine.connect() as conn:
-            rows = conn.execute(select(*cols).order_by(designs.c.updated_at.desc())).all()
+            rows = conn.execute(_owned(select(*cols), designs, owner).order_by(designs.c.updated_at.desc())).all()
         return [dict(r._mapping) for r in rows]
 
-    def get_design(self, design_id: str) -> dict:
+    def get_design(self, design_id: str, owner: str | None = None) -> dict:
         with self.engine.connect() as conn:
-            row = conn.execute(select(designs).where(designs.c.id == design_id)).first()
+            row = conn.execute(_owned(select(designs).where(designs.c.id == design_id), designs, owner)).first()
         if row is None:
             raise NotFound(design_id)
         return self._row(row)
 
-    def update_design(self, design_id: str, name: str, content: dict, version: int | None = None) -> dict:
+    def update_design(self, design_id: str, name: str, content: dict, version: int | None = None,
+                      owner: str | None = None) -> dict:
         with self.engine.begin() as conn:
-            current = conn.execute(select(designs.c.version).where(designs.c.id == design_id)).scalar()
+            current = conn.execute(_owned(select(designs.c.version).where(designs.c.id == design_id), designs,
+                                          owner)).scalar()
             if current is None:
                 raise NotFound(design_id)
             if version is not None and version != current:
@@ -289,35 +314,36 @@ class Store:
             row = conn.execute(select(designs).where(designs.c.id == design_id)).first()
         return self._row(row)
 
-    def delete_design(self, design_id: str) -> None:
+    def delete_design(self, design_id: str, owner: str | None = None) -> None:
         with self.engine.begin() as conn:
-            if conn.execute(sql_delete(designs).where(designs.c.id == design_id)).rowcount != 1:
+            if conn.execute(_owned(sql_delete(designs).where(designs.c.id == design_id), designs, owner)).rowcount != 1:
                 raise NotFound(design_id)
 
     # --- datasets: SI arrays, written in one transaction (all or nothing) ------------------
 
     def create_dataset(self, name: str, arrays: dict[str, list], kind: str = "static",
-                       summary: dict | None = None) -> dict:
+                       summary: dict | None = None, owner: str | None = None) -> dict:
         """Store ``arrays`` (SI lists, ``t`` among them) of a ``kind`` ('static' or 'transient') dataset
         with its ``summary`` (free-form JSON); returns the row without the arrays."""
         row = {"id": str(uuid.uuid4()), "name": name, "n_samples": len(arrays["t"]), "kind": kind,
                "data": json.dumps(arrays, allow_nan=False),
-               "summary": None if summary is None else json.dumps(summary, allow_nan=False), "created_at": _now()}
+               "summary": None if summary is None else json.dumps(summary, allow_nan=False), "created_at": _now(),
+               "owner": owner}
         with self.engine.begin() as conn:
             conn.execute(insert(datasets).values(**row))
-        return {k: v for k, v in row.items() if k != "data"} | {"summary": summary}
+        return {k: v for k, v in row.items() if k not in ("data", "owner")} | {"summary": summary}
 
-    def list_datasets(self) -> list[dict]:
+    def list_datasets(self, owner: str | None = None) -> list[dict]:
         """Every dataset without its arrays, newest first; ``summary`` None for one stored before summaries were."""
         cols = [datasets.c.id, datasets.c.name, datasets.c.kind, datasets.c.n_samples, datasets.c.summary,
                 datasets.c.created_at]
         with self.engine.connect() as conn:
-            rows = conn.execute(select(*cols).order_by(datasets.c.created_at.desc())).all()
+            rows = conn.execute(_owned(select(*cols), datasets, owner).order_by(datasets.c.created_at.desc())).all()
         return [self._dataset_row(r) for r in rows]
 
-    def get_dataset(self, dataset_id: str) -> dict:
+    def get_dataset(self, dataset_id: str, owner: str | None = None) -> dict:
         with self.engine.connect() as conn:
-            row = conn.execute(select(datasets).where(datasets.c.id == dataset_id)).first()
+            row = conn.execute(_owned(select(datasets).where(datasets.c.id == dataset_id), datasets, owner)).first()
         if row is None:
             raise NotFound(dataset_id, "dataset")
         d = self._dataset_row(row)
@@ -333,21 +359,23 @@ class Store:
     @staticmethod
     def _dataset_row(row) -> dict:
         d = dict(row._mapping)
+        d.pop("owner", None)
         d["summary"] = None if d["summary"] is None else json.loads(d["summary"])
         return d
 
-    def delete_dataset(self, dataset_id: str) -> None:
+    def delete_dataset(self, dataset_id: str, owner: str | None = None) -> None:
         with self.engine.begin() as conn:
-            if conn.execute(sql_delete(datasets).where(datasets.c.id == dataset_id)).rowcount != 1:
+            stmt = _owned(sql_delete(datasets).where(datasets.c.id == dataset_id), datasets, owner)
+            if conn.execute(stmt).rowcount != 1:
                 raise NotFound(dataset_id, "dataset")
 
     # --- jobs ----------------------------------------------------------------------------------
 
-    def create_job(self, kind: str) -> dict:
+    def create_job(self, kind: str, owner: str | None = None) -> dict:
         now = _now()
         row = {"id": str(uuid.uuid4()), "kind": kind, "status": "queued", "fraction": "0", "message": "queued",
                "result": None, "error": None, "cancel": 0, "created_at": now, "updated_at": now,
-               "heartbeat": repr(time.time())}
+               "heartbeat": repr(time.time()), "owner": owner}
         with self.engine.begin() as conn:
             conn.execute(insert(jobs).values(**row))
         return self._job_row(row)
@@ -370,29 +398,30 @@ class Store:
         with self.engine.begin() as conn:
             return conn.execute(stmt.values(**values)).rowcount == 1
 
-    def get_job(self, job_id: str, with_result: bool = True) -> dict:
+    def get_job(self, job_id: str, with_result: bool = True, owner: str | None = None) -> dict:
         cols = list(jobs.c) if with_result else [c for c in jobs.c if c.name != "result"]
         with self.engine.connect() as conn:
-            row = conn.execute(select(*cols).where(jobs.c.id == job_id)).first()
+            row = conn.execute(_owned(select(*cols).where(jobs.c.id == job_id), jobs, owner)).first()
         if row is None:
             raise NotFound(job_id, "job")
         return self._job_row(dict(row._mapping))
 
-    def list_jobs(self) -> list[dict]:
+    def list_jobs(self, owner: str | None = None) -> list[dict]:
         """Every job without its result, newest first."""
         cols = [c for c in jobs.c if c.name != "result"]
         with self.engine.connect() as conn:
-            rows = conn.execute(select(*cols).order_by(jobs.c.created_at.desc())).all()
+            rows = conn.execute(_owned(select(*cols), jobs, owner).order_by(jobs.c.created_at.desc())).all()
         return [self._job_row(dict(r._mapping)) for r in rows]
 
-    def delete_job(self, job_id: str) -> None:
+    def delete_job(self, job_id: str, owner: str | None = None) -> None:
         with self.engine.begin() as conn:
-            if conn.execute(sql_delete(jobs).where(jobs.c.id == job_id)).rowcount != 1:
+            if conn.execute(_owned(sql_delete(jobs).where(jobs.c.id == job_id), jobs, owner)).rowcount != 1:
                 raise NotFound(job_id, "job")
 
     @staticmethod
     def _job_row(d: dict) -> dict:
         d = dict(d)
+        d.pop("owner", None)
         for k in ("result", "error"):
             if isinstance(d.get(k), str):
                 d[k] = json.loads(d[k])
@@ -400,3 +429,43 @@ class Store:
         d["heartbeat"] = float(d["heartbeat"])
         d["cancel"] = bool(d["cancel"])
         return d
+
+    # --- users (BIFAC3_AUTH=token) -------------------------------------------------------------
+
+    def add_user(self, name: str, admin: bool = False) -> str:
+        """A new user and their API token, returned once (only its hash is kept)."""
+        token = secrets.token_urlsafe(32)
+        row = {"name": name, "token_hash": token_hash(token), "admin": int(admin), "revoked": 0, "created_at": _now()}
+        try:
+            with self.engine.begin() as conn:
+                conn.execute(insert(users).values(**row))
+        except IntegrityError:
+            raise ValueError(f"a user {name!r} exists already") from None
+        return token
+
+    def list_users(self) -> list[dict]:
+        with self.engine.connect() as conn:
+            rows = conn.execute(select(users.c.name, users.c.admin, users.c.revoked, users.c.created_at)
+                                .order_by(users.c.name)).all()
+        return [{**dict(r._mapping), "admin": bool(r.admin), "revoked": bool(r.revoked)} for r in rows]
+
+    def revoke_user(self, name: str) -> None:
+        with self.engine.begin() as conn:
+            if conn.execute(update(users).where(users.c.name == name).values(revoked=1)).rowcount != 1:
+                raise NotFound(name, "user")
+
+    def user_for_token(self, token: str) -> dict | None:
+        """The user a token belongs to, None for an unknown or revoked one."""
+        with self.engine.connect() as conn:
+            row = conn.execute(select(users.c.name, users.c.admin).where(
+                users.c.token_hash == token_hash(token), users.c.revoked == 0)).first()
+        return None if row is None else {"name": row.name, "admin": bool(row.admin)}
+
+
+def token_hash(token: str) -> str:
+    return hashlib.sha256(token.encode()).hexdigest()
+
+
+def _owned(stmt, table, owner: str | None):
+    """``stmt`` restricted to ``owner``'s rows (None: every row)."""
+    return stmt if owner is None else stmt.where(table.c.owner == owner)

@@ -50,15 +50,27 @@ def test_dockerfile_installs_the_lock():
 
 
 def test_the_exact_cmd_starts_and_the_healthcheck_passes(tmp_path):
+    """The image's command listens on every interface, so it refuses to start with the API open;
+    with BIFAC3_AUTH=token and a user made by `bifac3 users add` it serves, and the health check
+    (no token) passes."""
     cmd = json.loads(_instruction("CMD"))
     port = int(cmd[cmd.index("--port") + 1])
     env = dict(os.environ, BIFAC3_DATABASE=str(tmp_path / "db.sqlite3"), FORWARDED_ALLOW_IPS="127.0.0.1")
+    env.pop("BIFAC3_AUTH", None)
+    refused = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=60)
+    assert refused.returncode != 0 and "BIFAC3_AUTH=token" in refused.stderr, refused.stderr
+    made = subprocess.run(["bifac3", "users", "add", "team"], cwd=tmp_path, env=env, capture_output=True, text=True,
+                          timeout=60)
+    token = made.stdout.strip().splitlines()[-1]
+    env["BIFAC3_AUTH"] = "token"
     proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         wait_healthy(f"http://127.0.0.1:{port}", proc)
         check = json.loads(re.sub(r"^.*?CMD\s+", "", _instruction("HEALTHCHECK")))
         assert subprocess.run(check, env=env, timeout=20).returncode == 0
-        r = httpx.post(f"http://127.0.0.1:{port}/api/v1/designs", json={"name": "in container", "content": {}})
+        body = {"name": "in container", "content": {}}
+        assert httpx.post(f"http://127.0.0.1:{port}/api/v1/designs", json=body).status_code == 401
+        r = httpx.post(f"http://127.0.0.1:{port}/api/v1/designs", json=body, headers={"Authorization": f"Bearer {token}"})
         assert r.status_code == 201
         # behind a proxy: the forwarded scheme is honoured from an allowed proxy address
         r = httpx.get(f"http://127.0.0.1:{port}/api/v1/health", headers={"X-Forwarded-Proto": "https"})

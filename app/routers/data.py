@@ -16,6 +16,7 @@ from bifac3_model.supply_identification import (
     fit_supply_to_step,
 )
 
+from ..auth import store_of
 from ..csv_import import CANONICAL_HEADER, MAX_BYTES, CsvError, parse_csv
 from ..limits import heavy_slot, read_bounded
 from ..report import fit_dict, report_dict, report_html
@@ -90,7 +91,7 @@ async def upload(request: Request, name: str = Query("dataset", min_length=1, ma
     names the line and column) stores nothing."""
     body = await read_bounded(request, MAX_BYTES)
     try:  # parsing 100 000 rows is CPU work, the write waits on the disk: off the event loop
-        row, arrays = await run_in_threadpool(_store_upload, request.app.state.store, name, body)
+        row, arrays = await run_in_threadpool(_store_upload, store_of(request), name, body)
     except CsvError as exc:
         return _csv_error(exc)
     summary = row.pop("summary")
@@ -106,7 +107,7 @@ def _csv_error(exc: CsvError):
 def list_datasets(request: Request) -> list[DatasetSummary]:
     """Newest first: kind, samples and a summary that fits the kind (static: samples per mode and
     sweeps; transient: runs, each with its mode, samples and duration)."""
-    store, out = request.app.state.store, []
+    store, out = store_of(request), []
     for row in store.list_datasets():
         try:
             summary = _stored_summary(store, row)
@@ -119,7 +120,7 @@ def list_datasets(request: Request) -> list[DatasetSummary]:
 @router.get("/datasets/{dataset_id}", response_model=DatasetOut, summary="One dataset, SI arrays",
             responses={404: {"model": ErrorResponse}})
 def get_dataset(dataset_id: str, request: Request) -> DatasetOut:
-    store = request.app.state.store
+    store = store_of(request)
     d = store.get_dataset(dataset_id)
     return DatasetOut(**({k: v for k, v in d.items() if k != "summary"} | _stored_summary(store, d)))
 
@@ -127,7 +128,7 @@ def get_dataset(dataset_id: str, request: Request) -> DatasetOut:
 @router.delete("/datasets/{dataset_id}", status_code=204, summary="Delete a dataset",
                responses={404: {"model": ErrorResponse}})
 def delete_dataset(dataset_id: str, request: Request) -> Response:
-    request.app.state.store.delete_dataset(dataset_id)
+    store_of(request).delete_dataset(dataset_id)
     return Response(status_code=204)
 
 
@@ -136,7 +137,7 @@ def _dataset(body: MeasuredIn, request: Request, field: str = "dataset_id") -> b
     key = getattr(body, field)
     if key is None:
         return body.data.build()
-    row = request.app.state.store.get_dataset(key)
+    row = store_of(request).get_dataset(key)
     if row["kind"] != "static":
         runs = (row["summary"] or {}).get("n_runs")
         raise bm.InvalidInputError(field, f"= {key!r} is a transient dataset (recorded supply transients"

@@ -8,6 +8,7 @@ from datetime import UTC, datetime
 from fastapi import APIRouter, HTTPException, Request, Response
 from fastapi.responses import HTMLResponse
 
+from ..auth import store_of
 from ..design_report import DesignInputError, content_disposition, report_html, summarise, summary_out
 from ..errors import COMMON_RESPONSES
 from ..schemas import DesignExport, DesignIn, DesignOut, DesignSummary, DesignSummaryOut, DesignUpdate, ErrorResponse
@@ -17,7 +18,7 @@ router = APIRouter(prefix="/api/v1/designs", tags=["designs"],
 
 
 def _store(request: Request):
-    return request.app.state.store
+    return store_of(request)
 
 
 @router.post("", response_model=DesignOut, status_code=201, summary="Save a new design")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Request, Response
 
+from ..auth import store_of
 from ..jobs import ACTIVE, public_status
 from ..schemas import ErrorResponse, JobOut
 
@@ -18,19 +19,19 @@ def job_out(row: dict) -> JobOut:
 
 @router.get("", response_model=list[JobOut], summary="Jobs, newest first (without their results)")
 def list_jobs(request: Request) -> list[JobOut]:
-    return [job_out(r) for r in request.app.state.store.list_jobs()]
+    return [job_out(r) for r in store_of(request).list_jobs()]
 
 
 @router.get("/{job_id}", response_model=JobOut, summary="One job: status, progress, and its result once done")
 def get_job(job_id: str, request: Request) -> JobOut:
-    return job_out(request.app.state.store.get_job(job_id))
+    return job_out(store_of(request).get_job(job_id))
 
 
 @router.delete("/{job_id}", summary="Cancel a queued or running job; delete a finished one",
                responses={202: {"model": JobOut, "description": "Cancelling: it stops at its next progress report"},
                           204: {"description": "Deleted"}})
 def delete_job(job_id: str, request: Request, response: Response):
-    store = request.app.state.store
+    store = store_of(request)
     row = store.get_job(job_id, with_result=False)
     if row["status"] in ACTIVE and public_status(row) != "interrupted":
         response.status_code = 202

@@ -10,6 +10,7 @@ from bifac3_model.presets import PROTOTYPE
 from bifac3_model.supply_effects import SUPPLY_LIBRARY
 from bifac3_model.supply_loop import run_supply_loop, split_runs
 
+from ..auth import principal_of, store_of
 from ..jobs import Busy
 from ..limits import heavy_slot
 from ..report import supply_report_dict
@@ -32,7 +33,7 @@ def _prepared(body: SupplyLoopIn, request: Request):
     """Everything the loop needs, checked before any work starts: the work itself, as a function of
     a progress callable."""
     if body.dataset_id is not None:
-        row = request.app.state.store.get_dataset(body.dataset_id)
+        row = store_of(request).get_dataset(body.dataset_id)
         if row["kind"] != "transient":
             raise bm.InvalidInputError("dataset_id", f"= {body.dataset_id!r} is a static campaign: the supply loop "
                                        "needs recorded transients (CSV header run,t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,"
@@ -71,7 +72,7 @@ def supply_loop_job(body: SupplyLoopIn, request: Request, response: Response):
     with `DELETE /api/v1/jobs/{id}`."""
     work = _prepared(body, request)
     try:
-        row = request.app.state.jobs.submit("supply_loop", work)
+        row = request.app.state.jobs.submit("supply_loop", work, owner=principal_of(request).name)
     except Busy as exc:
         return JSONResponse(status_code=503, headers={"Retry-After": "10"},
                             content={"detail": [{"loc": [], "msg": f"{exc}; retry later", "type": "busy"}]})

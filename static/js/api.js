@@ -15,29 +15,63 @@ async function handle(r) {
   return body;
 }
 
-// A 503 (server busy with other fits or simulations) is retried after its Retry-After, three times.
+// The API token (a server with BIFAC3_AUTH=token): asked once, on the first 401, and kept for the
+// browser tab's session only (sessionStorage: gone when the tab closes, never in the URL).
+const TOKEN_KEY = "bifac3-token";
+let asking = null;
+
+export function authHeaders() {
+  const t = sessionStorage.getItem(TOKEN_KEY);
+  return t ? { authorization: `Bearer ${t}` } : {};
+}
+
+async function askToken(reason) {
+  if (!asking) {
+    asking = Promise.resolve().then(() => {
+      const t = window.prompt(`This server needs your API token (from \`bifac3 users add\`). ${reason}`);
+      if (t && t.trim()) sessionStorage.setItem(TOKEN_KEY, t.trim());
+      return Boolean(t && t.trim());
+    }).finally(() => { setTimeout(() => { asking = null; }, 0); });
+  }
+  return asking;
+}
+
+// A 503 (server busy with other fits or simulations) is retried after its Retry-After, three times;
+// a 401 asks for the token once and tries again.
 async function withRetry(request) {
-  for (let attempt = 0; ; attempt++) {
+  for (let attempt = 0, asked = false; ; attempt++) {
     const r = await request();
+    if (r.status === 401 && !asked) {
+      asked = true;
+      let why = "";
+      try { why = (await r.clone().json()).detail[0].msg; } catch { /* not JSON */ }
+      if (await askToken(why)) { attempt--; continue; }
+      return r;
+    }
     if (r.status !== 503 || attempt >= 3) return r;
     const wait = Number(r.headers.get("retry-after") || 1);
     await new Promise((ok) => setTimeout(ok, wait * 1000));
   }
 }
 
+/** fetch with the token and the retries; the raw Response (downloads, HTML). */
+export function raw(path, init = {}) {
+  return withRetry(() => fetch(path, { ...init, headers: { ...(init.headers || {}), ...authHeaders() } }));
+}
+
 export async function post(path, body) {
-  return handle(await withRetry(() => fetch(path, { method: "POST", headers: { "content-type": "application/json" },
-                                                    body: JSON.stringify(body) })));
+  return handle(await raw(path, { method: "POST", headers: { "content-type": "application/json" },
+                                  body: JSON.stringify(body) }));
 }
 export async function postText(path, text, type = "text/csv") {
-  return handle(await fetch(path, { method: "POST", headers: { "content-type": type }, body: text }));
+  return handle(await raw(path, { method: "POST", headers: { "content-type": type }, body: text }));
 }
-export async function get(path) { return handle(await fetch(path)); }
+export async function get(path) { return handle(await raw(path)); }
 export async function put(path, body) {
-  return handle(await fetch(path, { method: "PUT", headers: { "content-type": "application/json" },
-                                    body: JSON.stringify(body) }));
+  return handle(await raw(path, { method: "PUT", headers: { "content-type": "application/json" },
+                                  body: JSON.stringify(body) }));
 }
 export async function del(path) {
-  const r = await fetch(path, { method: "DELETE" });
+  const r = await raw(path, { method: "DELETE" });
   if (!r.ok && r.status !== 204) await handle(r);
 }

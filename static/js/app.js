@@ -606,7 +606,7 @@ function showReport(rep) {
 async function downloadLoopHtml() {
   $("data-error").textContent = "";
   try {
-    const r = await fetch("api/v1/identified/loop?format=html", {
+    const r = await api.raw("api/v1/identified/loop?format=html", {
       method: "POST", headers: { "Content-Type": "application/json" },
       body: JSON.stringify({ geometry: detailedBody().geometry, dataset_id: state.datasetId }) });
     if (!r.ok) throw new Error((await r.json()).detail?.[0]?.msg || r.statusText);
@@ -775,6 +775,11 @@ async function refreshDesigns() {
     report.rel = "noopener";
     report.textContent = "Report";
     report.setAttribute("aria-label", `Printable report of ${d.name}`);
+    report.addEventListener("click", (e) => {  // with a token the page must be fetched with it
+      if (!Object.keys(api.authHeaders()).length) return;
+      e.preventDefault();
+      openReport(d);
+    });
     cell.appendChild(report);
     cell.append(" ");
     for (const [label, fn] of [["Open", () => openDesign(d.id)], ["Rename", () => renameDesign(d)],
@@ -876,6 +881,21 @@ async function updateCompare() {
   timing.lastRender.compare = performance.now();
 }
 
+/** A design's report when the server needs a token: fetched with it and opened from memory, its
+ * links resolved against this server. */
+async function openReport(d) {
+  const win = window.open("", "_blank");
+  try {
+    const r = await api.raw(`api/v1/designs/${encodeURIComponent(d.id)}/report`);
+    if (!r.ok) throw new Error(`${r.status} ${r.statusText}`);
+    const page = (await r.text()).replace("<head>", `<head><base href="${location.origin}/">`);
+    win.location = URL.createObjectURL(new Blob([page], { type: "text/html" }));
+  } catch (err) {
+    if (win) win.close();
+    $("design-error").textContent = `The report failed: ${err.message}`;
+  }
+}
+
 async function saveDesign() {
   $("design-error").textContent = "";
   try {
@@ -914,7 +934,7 @@ async function deleteDesign(d) {
 }
 
 async function exportDesign(d) {
-  const r = await fetch(`api/v1/designs/${d.id}/export`);
+  const r = await api.raw(`api/v1/designs/${d.id}/export`);
   const a = document.createElement("a");
   a.href = URL.createObjectURL(await r.blob());
   a.download = `${d.name}.bifac3.json`;
@@ -972,7 +992,7 @@ async function updateAll() {
 }
 
 async function main() {
-  await loadUnits();
+  await loadUnits(api.raw);
   const restored = loadUrl();
   if (!restored) {
     state.rapid = readForm("rapid-form");

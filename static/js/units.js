@@ -3,8 +3,9 @@
 let TABLE = null;
 let pressureUnit = "kPa";
 
-export async function loadUnits() {
-  const r = await fetch("api/v1/units");
+/** The table from the server; ``fetcher`` sends the request (the dashboard's carries its API token). */
+export async function loadUnits(fetcher = fetch) {
+  const r = await fetcher("api/v1/units");
   TABLE = await r.json();
   return TABLE;
 }

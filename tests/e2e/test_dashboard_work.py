@@ -197,3 +197,50 @@ def test_a_name_with_markup_is_text_in_every_legend_and_table(page, server):
     assert any(EVIL in t for t in items), items
     assert page.locator("a[href*='evil.example']").count() == 0
     assert page.evaluate("document.querySelectorAll('svg a').length") == 0
+
+
+def test_the_dashboard_asks_for_the_token_once_and_keeps_it(browser, tmp_path):
+    """A server with BIFAC3_AUTH=token: the dashboard asks for the token once (the first 401),
+    keeps it for the session (every later request carries it: the page gets ready, a design is
+    saved and listed), and never puts it in the URL."""
+    import os
+    import subprocess
+    import sys
+
+    from benchmarks.serverproc import start_app
+
+    db = str(tmp_path / "t.sqlite3")
+    made = subprocess.run([sys.executable, "-m", "app.cli", "users", "add", "ann", "--database", db],
+                          capture_output=True, text=True, timeout=60)
+    token = made.stdout.strip().splitlines()[-1]
+    proc, url = start_app(["uvicorn", "app.main:app"], db, env=dict(os.environ, BIFAC3_AUTH="token"))
+    context = browser.new_context(viewport={"width": 1400, "height": 1000})
+    page = context.new_page()
+    asked = []
+
+    def answer(dialog):
+        asked.append(dialog.message)
+        dialog.accept(token)
+
+    page.on("dialog", answer)
+    try:
+        page.goto(url + "/")
+        wait_ready(page)
+        assert len(asked) == 1 and "API token" in asked[0], asked
+        page.click("#tab-designs")
+        page.fill("#design-name", "ann's design")
+        page.click("#design-save")
+        page.wait_for_selector("#design-list tr:has-text(\"ann's design\")")
+        assert len(asked) == 1 and token not in page.url
+        listed = _api_with(url, "/api/v1/designs", token)
+        assert [d["name"] for d in listed] == ["ann's design"]
+    finally:
+        context.close()
+        proc.terminate()
+        proc.wait(10)
+
+
+def _api_with(server, path, token):
+    req = urllib.request.Request(server + path, headers={"Authorization": f"Bearer {token}"})
+    with urllib.request.urlopen(req) as r:
+        return json.loads(r.read())
