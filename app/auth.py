@@ -124,3 +124,19 @@ class OwnedStore:
 def store_of(request: Request) -> OwnedStore:
     """The store as the request's user sees it."""
     return OwnedStore(request.app.state.store, principal_of(request))
+
+
+def check_quota(request: Request, *, designs: int = 0, datasets: int = 0, new_bytes: int = 0) -> None:
+    """507 when storing ``designs`` more designs, ``datasets`` more datasets and ``new_bytes`` more
+    bytes would take the request's user past their quota (BIFAC3_MAX_*_PER_USER); a message says
+    which and what to delete."""
+    s = get_settings()
+    who = principal_of(request).name
+    used = request.app.state.store.usage(who)
+    for what, now, more, limit in (("designs", used["designs"], designs, s.max_designs_per_user),
+                                   ("datasets", used["datasets"], datasets, s.max_datasets_per_user),
+                                   ("bytes", used["bytes"], new_bytes, s.max_bytes_per_user)):
+        if more and now + more > limit:
+            raise HTTPException(507, detail=[{"loc": ["body"], "type": "quota", "msg": (
+                f"{'this server' if who is None else f'user {who!r}'} keeps {now} {what} of the {limit} allowed: "
+                f"delete some to store more")}])

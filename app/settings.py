@@ -37,6 +37,14 @@ class Settings(BaseSettings):
     """With auth = "proxy": the users who see and change every user's designs and datasets."""
     allow_open: bool = False
     """Serve with auth = "open" on an address other than loopback anyway (a trusted network only)."""
+    max_design_bytes: int = 2_000_000
+    """Largest design (its content as JSON) [bytes]; larger gets 413."""
+    max_designs_per_user: int = 2000
+    """Designs one user (or the open API, as one) may keep; more get 507."""
+    max_datasets_per_user: int = 200
+    """Datasets one user may keep; more get 507."""
+    max_bytes_per_user: int = 500_000_000
+    """Bytes of designs and datasets one user may keep; more get 507."""
     allowed_hosts: list[str] | None = None
     """Host names the server answers to (others get 400: DNS rebinding); "*" for any. Unset: the
     loopback names when bound to a loopback address, any name otherwise (app/guards.py)."""

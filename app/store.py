@@ -11,6 +11,7 @@ A store opened with ``read_only=True`` (``bifac3 export``) creates, migrates and
 
 from __future__ import annotations
 
+import base64
 import hashlib
 import json
 import re
@@ -28,10 +29,12 @@ from sqlalchemy import (
     String,
     Table,
     Text,
+    and_,
     create_engine,
     event,
     insert,
     inspect,
+    or_,
     select,
     text,
     update,
@@ -284,10 +287,12 @@ class Store:
             conn.execute(insert(designs).values(**row))
         return {k: v for k, v in row.items() if k != "owner"} | {"content": content}
 
-    def list_designs(self, owner: str | None = None) -> list[dict]:
+    def list_designs(self, owner: str | None = None, limit: int | None = None, cursor: str | None = None) -> list[dict]:
+        """Newest change first; ``limit`` rows after ``cursor`` (:func:`next_cursor` of the last page)."""
         cols = [designs.c.id, designs.c.name, designs.c.version, designs.c.created_at, designs.c.updated_at]
+        stmt = _page(_owned(select(*cols), designs, owner), designs, designs.c.updated_at, limit, cursor)
         with self.engine.connect() as conn:
-            rows = conn.execute(_owned(select(*cols), designs, owner).order_by(designs.c.updated_at.desc())).all()
+            rows = conn.execute(stmt).all()
         return [dict(r._mapping) for r in rows]
 
     def get_design(self, design_id: str, owner: str | None = None) -> dict:
@@ -333,12 +338,14 @@ class Store:
             conn.execute(insert(datasets).values(**row))
         return {k: v for k, v in row.items() if k not in ("data", "owner")} | {"summary": summary}
 
-    def list_datasets(self, owner: str | None = None) -> list[dict]:
+    def list_datasets(self, owner: str | None = None, limit: int | None = None,
+                      cursor: str | None = None) -> list[dict]:
         """Every dataset without its arrays, newest first; ``summary`` None for one stored before summaries were."""
         cols = [datasets.c.id, datasets.c.name, datasets.c.kind, datasets.c.n_samples, datasets.c.summary,
                 datasets.c.created_at]
         with self.engine.connect() as conn:
-            rows = conn.execute(_owned(select(*cols), datasets, owner).order_by(datasets.c.created_at.desc())).all()
+            rows = conn.execute(_page(_owned(select(*cols), datasets, owner), datasets, datasets.c.created_at, limit,
+                                      cursor)).all()
         return [self._dataset_row(r) for r in rows]
 
     def get_dataset(self, dataset_id: str, owner: str | None = None) -> dict:
@@ -406,11 +413,12 @@ class Store:
             raise NotFound(job_id, "job")
         return self._job_row(dict(row._mapping))
 
-    def list_jobs(self, owner: str | None = None) -> list[dict]:
+    def list_jobs(self, owner: str | None = None, limit: int | None = None, cursor: str | None = None) -> list[dict]:
         """Every job without its result, newest first."""
         cols = [c for c in jobs.c if c.name != "result"]
         with self.engine.connect() as conn:
-            rows = conn.execute(_owned(select(*cols), jobs, owner).order_by(jobs.c.created_at.desc())).all()
+            rows = conn.execute(_page(_owned(select(*cols), jobs, owner), jobs, jobs.c.created_at, limit,
+                                      cursor)).all()
         return [self._job_row(dict(r._mapping)) for r in rows]
 
     def delete_job(self, job_id: str, owner: str | None = None) -> None:
@@ -429,6 +437,21 @@ class Store:
         d["heartbeat"] = float(d["heartbeat"])
         d["cancel"] = bool(d["cancel"])
         return d
+
+    def usage(self, owner: str | None) -> dict:
+        """What ``owner`` (None: the rows made with no users) keeps: designs, datasets, bytes."""
+        from sqlalchemy import func
+
+        out = {}
+        with self.engine.connect() as conn:
+            for table, blob in ((designs, designs.c.content), (datasets, datasets.c.data)):
+                who = table.c.owner.is_(None) if owner is None else table.c.owner == owner
+                n, size = conn.execute(select(func.count(), func.coalesce(func.sum(func.length(blob)), 0))
+                                       .where(who)).one()
+                out[table.name] = int(n)
+                out[f"{table.name}_bytes"] = int(size)
+        out["bytes"] = out["designs_bytes"] + out["datasets_bytes"]
+        return out
 
     # --- users (BIFAC3_AUTH=token) -------------------------------------------------------------
 
@@ -469,3 +492,28 @@ def token_hash(token: str) -> str:
 def _owned(stmt, table, owner: str | None):
     """``stmt`` restricted to ``owner``'s rows (None: every row)."""
     return stmt if owner is None else stmt.where(table.c.owner == owner)
+
+
+class BadCursor(ValueError):
+    """A list's ``cursor`` that no page gave."""
+
+
+def next_cursor(row: dict, sort_key: str) -> str:
+    """The cursor of the page after the one ending with ``row`` (opaque to clients)."""
+    raw = json.dumps([row[sort_key], row["id"]]).encode()
+    return base64.urlsafe_b64encode(raw).decode().rstrip("=")
+
+
+def _page(stmt, table, sort_col, limit: int | None, cursor: str | None):
+    """``stmt`` newest first by ``sort_col`` then id (a total order, so that pages neither skip nor
+    repeat a row), from after ``cursor``, at most ``limit`` rows."""
+    if cursor:
+        try:
+            value, key = json.loads(base64.urlsafe_b64decode(cursor + "=" * (-len(cursor) % 4)))
+            if not isinstance(value, str) or not isinstance(key, str):
+                raise TypeError
+        except (ValueError, TypeError):
+            raise BadCursor("`cursor` is not one a page of this list gave") from None
+        stmt = stmt.where(or_(sort_col < value, and_(sort_col == value, table.c.id < key)))
+    stmt = stmt.order_by(sort_col.desc(), table.c.id.desc())
+    return stmt if limit is None else stmt.limit(limit)

@@ -16,9 +16,10 @@ from bifac3_model.supply_identification import (
     fit_supply_to_step,
 )
 
-from ..auth import store_of
+from ..auth import check_quota, store_of
 from ..csv_import import CANONICAL_HEADER, MAX_BYTES, CsvError, parse_csv
 from ..limits import heavy_slot, read_bounded
+from ..pages import PageParams, listed
 from ..report import fit_dict, report_dict, report_html
 from ..schemas import (
     DatasetKind,
@@ -80,7 +81,7 @@ def _store_upload(store, name: str, body: bytes):
 
 
 @router.post("/datasets", response_model=DatasetOut, status_code=201, summary="Upload a CSV campaign",
-             responses={413: {"model": ErrorResponse}},
+             responses={413: {"model": ErrorResponse}, 507: {"model": ErrorResponse}},
              openapi_extra={"requestBody": {"required": True, "content": {"text/csv": {"schema": {"type": "string"}}}}})
 async def upload(request: Request, name: str = Query("dataset", min_length=1, max_length=200)) -> DatasetOut:
     """The body is the CSV file: a static campaign (header `t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N`), or
@@ -90,6 +91,7 @@ async def upload(request: Request, name: str = Query("dataset", min_length=1, ma
     100 000 samples (20 001 per run). The whole file is checked before it is stored: an error (which
     names the line and column) stores nothing."""
     body = await read_bounded(request, MAX_BYTES)
+    await run_in_threadpool(check_quota, request, datasets=1, new_bytes=len(body))
     try:  # parsing 100 000 rows is CPU work, the write waits on the disk: off the event loop
         row, arrays = await run_in_threadpool(_store_upload, store_of(request), name, body)
     except CsvError as exc:
@@ -104,11 +106,12 @@ def _csv_error(exc: CsvError):
 
 
 @router.get("/datasets", response_model=list[DatasetSummary], summary="Stored datasets")
-def list_datasets(request: Request) -> list[DatasetSummary]:
+def list_datasets(request: Request, response: Response, page: PageParams) -> list[DatasetSummary]:
     """Newest first: kind, samples and a summary that fits the kind (static: samples per mode and
-    sweeps; transient: runs, each with its mode, samples and duration)."""
+    sweeps; transient: runs, each with its mode, samples and duration). A page of `limit`; a full
+    page gives the next one's `cursor` in `X-Next-Cursor` and `Link`."""
     store, out = store_of(request), []
-    for row in store.list_datasets():
+    for row in listed(store.list_datasets, page, request, response, "created_at"):
         try:
             summary = _stored_summary(store, row)
         except NotFound:  # deleted since it was listed

@@ -8,10 +8,12 @@ from datetime import UTC, datetime
 from fastapi import APIRouter, HTTPException, Request, Response
 from fastapi.responses import HTMLResponse
 
-from ..auth import store_of
+from ..auth import check_quota, store_of
 from ..design_report import DesignInputError, content_disposition, report_html, summarise, summary_out
 from ..errors import COMMON_RESPONSES
+from ..pages import PageParams, listed
 from ..schemas import DesignExport, DesignIn, DesignOut, DesignSummary, DesignSummaryOut, DesignUpdate, ErrorResponse
+from ..settings import get_settings
 
 router = APIRouter(prefix="/api/v1/designs", tags=["designs"],
                    responses={404: {"model": ErrorResponse}, 422: {"model": ErrorResponse}})
@@ -21,14 +23,31 @@ def _store(request: Request):
     return store_of(request)
 
 
-@router.post("", response_model=DesignOut, status_code=201, summary="Save a new design")
+def _content(body, request: Request, new: bool) -> dict:
+    """The design's content as stored, refused (413) past BIFAC3_MAX_DESIGN_BYTES and (507) past the
+    user's quota."""
+    import json
+
+    content = body.content.model_dump(mode="json")
+    size = len(json.dumps(content))
+    limit = get_settings().max_design_bytes
+    if size > limit:
+        raise HTTPException(413, detail=[{"loc": ["body", "content"], "type": "too_large",
+                                          "msg": f"the design has {size} bytes; the limit is {limit}"}])
+    check_quota(request, designs=1 if new else 0, new_bytes=size)
+    return content
+
+
+@router.post("", response_model=DesignOut, status_code=201, summary="Save a new design",
+             responses={507: {"model": ErrorResponse}})
 def create(body: DesignIn, request: Request) -> DesignOut:
-    return DesignOut(**_store(request).create_design(body.name, body.content.model_dump(mode="json")))
+    return DesignOut(**_store(request).create_design(body.name, _content(body, request, True)))
 
 
 @router.get("", response_model=list[DesignSummary], summary="List saved designs, newest first")
-def list_designs(request: Request) -> list[DesignSummary]:
-    return [DesignSummary(**d) for d in _store(request).list_designs()]
+def list_designs(request: Request, response: Response, page: PageParams) -> list[DesignSummary]:
+    """A page of `limit` designs; a full page gives the next one's `cursor` in `X-Next-Cursor` and `Link`."""
+    return [DesignSummary(**d) for d in listed(_store(request).list_designs, page, request, response, "updated_at")]
 
 
 @router.get("/{design_id}", response_model=DesignOut, summary="One design")
@@ -40,7 +59,7 @@ def get(design_id: str, request: Request) -> DesignOut:
             responses={409: {"model": ErrorResponse}})
 def put(design_id: str, body: DesignUpdate, request: Request) -> DesignOut:
     """Give `version` (from the last GET) to be told (409) if someone changed it meanwhile."""
-    return DesignOut(**_store(request).update_design(design_id, body.name, body.content.model_dump(mode="json"),
+    return DesignOut(**_store(request).update_design(design_id, body.name, _content(body, request, False),
                                                      body.version))
 
 
@@ -58,9 +77,10 @@ def export(design_id: str, request: Request) -> Response:
                     headers={"Content-Disposition": content_disposition(d["name"], ".bifac3.json")})
 
 
-@router.post("/import", response_model=DesignOut, status_code=201, summary="Import an exported design")
+@router.post("/import", response_model=DesignOut, status_code=201, summary="Import an exported design",
+             responses={507: {"model": ErrorResponse}})
 def import_design(body: DesignExport, request: Request) -> DesignOut:
-    return DesignOut(**_store(request).create_design(body.name, body.content.model_dump(mode="json")))
+    return DesignOut(**_store(request).create_design(body.name, _content(body, request, True)))
 
 
 def _stored_design_error(exc: DesignInputError) -> HTTPException:

@@ -6,6 +6,7 @@ from fastapi import APIRouter, Request, Response
 
 from ..auth import store_of
 from ..jobs import ACTIVE, public_status
+from ..pages import PageParams, listed
 from ..schemas import ErrorResponse, JobOut
 
 router = APIRouter(prefix="/api/v1/jobs", tags=["jobs"], responses={404: {"model": ErrorResponse}})
@@ -18,8 +19,9 @@ def job_out(row: dict) -> JobOut:
 
 
 @router.get("", response_model=list[JobOut], summary="Jobs, newest first (without their results)")
-def list_jobs(request: Request) -> list[JobOut]:
-    return [job_out(r) for r in store_of(request).list_jobs()]
+def list_jobs(request: Request, response: Response, page: PageParams) -> list[JobOut]:
+    """A page of `limit` jobs; a full page gives the next one's `cursor` in `X-Next-Cursor` and `Link`."""
+    return [job_out(r) for r in listed(store_of(request).list_jobs, page, request, response, "created_at")]
 
 
 @router.get("/{job_id}", response_model=JobOut, summary="One job: status, progress, and its result once done")
