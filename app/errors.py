@@ -69,7 +69,8 @@ def install_error_handlers(app: FastAPI, security_headers: Mapping[str, str]) ->
 
     @app.exception_handler(bm.ComputeBudgetError)
     async def _budget(_request: Request, exc: bm.ComputeBudgetError):
-        return JSONResponse(status_code=422, content=_detail(["body", "duration"], str(exc), "compute_budget"))
+        loc = ["body", "duration"] if "simulat" in str(exc) else ["body"]  # the load simulation's own budget
+        return JSONResponse(status_code=422, content=_detail(loc, str(exc), "compute_budget"))
 
     @app.exception_handler(bm.InvalidInputError)
     async def _invalid(_request: Request, exc: bm.InvalidInputError):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import threading
 
 from fastapi import HTTPException, Request
@@ -52,18 +53,85 @@ class BodyLimit:
 
 
 _heavy = threading.BoundedSemaphore(get_settings().max_heavy_requests)
+_quick = threading.BoundedSemaphore(get_settings().max_quick_requests)
+QUICK_WAIT = 10.0
+"""How long a quick computation (a step response, a check, a summary) waits for a slot [s] before 503."""
+_running: set = set()
+"""The budgets of the expensive requests running in this worker (stopped all at once on shutdown)."""
 
 
-def heavy_slot():
-    """FastAPI dependency: one of the few slots for expensive work, or 503 at once (no queueing
-    that would leave clients waiting on a saturated server)."""
+async def heavy_work(request: Request):
+    """FastAPI dependency of every expensive computation (fit, loop, supply fit, simulation,
+    replay): one of the few slots (503 at once when none is free) and a budget (:func:`_budgeted`)."""
     if not _heavy.acquire(blocking=False):
-        raise HTTPException(503, detail=[{"loc": [], "msg": "the server is busy with other fits or simulations; "
-                                          "retry in a few seconds", "type": "busy"}], headers={"Retry-After": "2"})
+        raise _busy("fits or simulations")
+    async with _budgeted(request, _heavy) as b:
+        yield b
+
+
+async def quick_work(request: Request):
+    """FastAPI dependency of the computations of tens of milliseconds that a dashboard asks several
+    of at once (step responses, a check with its response time, a design's summary): one of
+    BIFAC3_MAX_QUICK_REQUESTS slots, waited for up to QUICK_WAIT s (without holding the event
+    loop) before 503, and a budget. Bounded so that many clients cannot take every thread and the
+    interpreter from the cheap requests (/health, static files)."""
+    import asyncio
+    import time
+
+    give_up = time.monotonic() + QUICK_WAIT
+    while not _quick.acquire(blocking=False):
+        if time.monotonic() > give_up:
+            raise _busy("step responses")
+        await asyncio.sleep(0.005)
+    async with _budgeted(request, _quick) as b:
+        yield b
+
+
+def _busy(what: str) -> HTTPException:
+    return HTTPException(503, detail=[{"loc": [], "msg": f"the server is busy with other {what}; retry in a few "
+                                       "seconds", "type": "busy"}], headers={"Retry-After": "2"})
+
+
+@contextlib.asynccontextmanager
+async def _budgeted(request: Request, slot):
+    """Run the request, holding ``slot`` (acquired), under a computing budget of
+    BIFAC3_MAX_COMPUTE_SECONDS that the library's fitting loops check (:mod:`bifac3_model.budget`),
+    stopped as soon as the client goes away (watched every 0.25 s) or the server shuts down
+    (:func:`stop_all`): the slot is free again within a fraction of a second instead of when the
+    computation would have ended."""
+    import asyncio
+
+    from bifac3_model.budget import Budget, _current
+
+    b = Budget(get_settings().max_compute_seconds)
+    _running.add(b)
+
+    async def watch():
+        while not b.cancel.is_set():
+            if await request.is_disconnected():
+                b.cancel.set()
+                return
+            await asyncio.sleep(0.25)
+
+    task = asyncio.create_task(watch())
+    token = _current.set(b)
     try:
-        yield
+        yield b
     finally:
-        _heavy.release()
+        task.cancel()
+        _running.discard(b)
+        slot.release()
+        try:
+            _current.reset(token)
+        except ValueError:  # the teardown runs in another context: nothing to reset there
+            pass
+
+
+def stop_all(reason: str = "the server is shutting down") -> None:
+    """Stop every expensive computation of this worker at its next check (shutdown: SIGTERM)."""
+    for b in list(_running):
+        b.reason = reason
+        b.cancel.set()
 
 
 class PayloadTooLarge(Exception):

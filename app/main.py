@@ -15,7 +15,7 @@ from .auth import authenticate
 from .errors import COMMON_RESPONSES, ErrorResponse, install_error_handlers
 from .guards import RequestGuard
 from .jobs import JobRunner
-from .limits import BodyLimit
+from .limits import BodyLimit, stop_all
 from .routers import data, designs, detailed, forces, identified, jobs, presets, rapid, supply, users
 from .settings import Settings, get_settings
 from .store import Store
@@ -45,6 +45,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @asynccontextmanager
     async def lifespan(_application: FastAPI):
         yield
+        stop_all()  # SIGTERM: the running fits and simulations stop at their next check
         runner.shutdown()
         store.close()
 
@@ -81,12 +82,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return FileResponse(PLOTLY_JS, media_type="text/javascript",
                             headers={"Cache-Control": "public, max-age=604800"})
 
-    @application.middleware("http")
-    async def security_headers(request, call_next):
-        response = await call_next(request)
-        for name, value in SECURITY_HEADERS.items():
-            response.headers.setdefault(name, value)
-        return response
+    application.add_middleware(SecurityHeaders)
 
     application.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="static")
     application.add_middleware(RequestGuard, allowed_hosts=settings.allowed_hosts,  # outermost: refuses first
@@ -94,6 +90,29 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     if settings.root_path:
         application.add_middleware(RootPath, root_path=settings.root_path)
     return application
+
+
+class SecurityHeaders:
+    """ASGI middleware: SECURITY_HEADERS on every answer that does not set its own. Plain ASGI, not
+    Starlette's BaseHTTPMiddleware: that one hides a client's disconnect from the application
+    (``request.is_disconnected()`` stayed false), and a loop whose client had gone ran on."""
+
+    def __init__(self, app):
+        self.app = app
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+
+        async def with_headers(message):
+            if message["type"] == "http.response.start":
+                have = {k.lower() for k, _ in message.get("headers", [])}
+                extra = [(k.lower().encode(), v.encode()) for k, v in SECURITY_HEADERS.items()
+                         if k.lower().encode() not in have]
+                message = {**message, "headers": [*message.get("headers", []), *extra]}
+            await send(message)
+
+        return await self.app(scope, receive, with_headers)
 
 
 class RootPath:

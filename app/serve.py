@@ -19,6 +19,12 @@ import uvicorn
 
 APP = "app.main:app"
 MAX_PORT = 65535
+LIMITS = {"limit_concurrency": 200, "backlog": 512, "timeout_keep_alive": 5, "timeout_graceful_shutdown": 10,
+          "h11_max_incomplete_event_size": 64 * 1024}
+"""uvicorn's own limits: connections served at once per worker (more get 503), the listen queue,
+idle keep-alive [s], how long a SIGTERM waits for requests in flight before cancelling them [s]
+(the expensive ones are stopped at their next check, app.limits.stop_all), and the largest
+request head [bytes]."""
 
 
 def _bind(host: str, port: int) -> socket.socket:
@@ -48,7 +54,7 @@ def check_address(host: str, port: int) -> None:
 
 
 def _worker(host: str, port: int, options: dict) -> None:
-    config = uvicorn.Config(APP, host=host, port=port, proxy_headers=True, **options)
+    config = uvicorn.Config(APP, host=host, port=port, proxy_headers=True, **{**LIMITS, **options})
     uvicorn.Server(config).run(sockets=[_bind(host, port)])
 
 
@@ -60,7 +66,7 @@ def serve(host: str = "127.0.0.1", port: int = 8000, workers: int = 1, **options
         raise ValueError(f"`workers` must be >= 1; got {workers}")
     check_address(host, port)
     if workers <= 1 or not hasattr(socket, "SO_REUSEPORT"):
-        uvicorn.run(APP, host=host, port=port, workers=workers, proxy_headers=True, **options)
+        uvicorn.run(APP, host=host, port=port, workers=workers, proxy_headers=True, **{**LIMITS, **options})
         return 0
     ctx = multiprocessing.get_context("spawn")
     stopping = False

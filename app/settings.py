@@ -22,6 +22,11 @@ class Settings(BaseSettings):
     """Largest request body [bytes]; larger ones get 413."""
     max_heavy_requests: int = 2
     """Fits, loops and simulations running at once per worker; more get 503 with Retry-After."""
+    max_quick_requests: int = 4
+    """Step responses, checks and summaries computed at once per worker; more wait up to 10 s, then 503."""
+    max_compute_seconds: float = 120.0
+    """Computing budget of one expensive request (fit, loop, supply fit, step, simulation, replay,
+    check with response time, summary) [s]; past it the answer is 422 saying what to reduce."""
     max_jobs: int = 1
     """Jobs (POST /api/v1/jobs/...) running at once per worker; the others wait in its queue."""
     max_queued_jobs: int = 4

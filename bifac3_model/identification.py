@@ -27,6 +27,7 @@ import numpy as np
 from scipy import stats
 from scipy.optimize import least_squares
 
+from .budget import check as check_budget
 from .dataset import Dataset
 from .effects import DATA_DRIVEN, LIBRARY, Effect, augmented_force, data_driven_terms
 from .errors import InvalidInputError, ModelDomainError
@@ -199,6 +200,7 @@ def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, i
         return x
 
     def residuals(z):
+        check_budget()
         try:
             return (_predict(template, full(z), data, geometry, direction, noise) - data.F) * w
         except ModelDomainError:

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
+from .budget import check as check_budget
 from .dynamics import SupplyParameters, step_response
 from .errors import InvalidInputError, SolverError
 from .forces import IdentifiedParameters
@@ -146,6 +147,7 @@ def fit_supply_to_response_times(geometry: Geometry, params: IdentifiedParameter
     pairs = _trend_pairs(tests)
 
     def residuals(x):
+        check_budget()
         try:
             log_ratio = np.log(simulated_response_times(geometry, params, _supply_from(unpack(x)), tests) / measured)
         except SolverError:
@@ -189,6 +191,7 @@ def fit_supply_to_step(geometry: Geometry, params: IdentifiedParameters, *, mode
         return _supply_from(values)
 
     def residuals(x):
+        check_budget()
         try:
             r = step_response(geometry, params, build(x), mode=mode, supply_pressure=supply_pressure, L=L,
                               duration=float(t[-1]), n_samples=2001)

@@ -25,6 +25,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from .batch_replay import replay_batch
+from .budget import check as check_budget
 from .dataset import TransientDataset
 from .dynamics import SupplyParameters
 from .errors import InvalidInputError, SolverError
@@ -281,6 +282,7 @@ def _fit(data, geometry, start, free, supply_effects, free_effects, runs, subste
     last_good: list = [None]
 
     def residuals(x):
+        check_budget()
         if tick is not None:
             tick()
         key = x.tobytes()

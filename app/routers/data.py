@@ -18,7 +18,7 @@ from bifac3_model.supply_identification import (
 
 from ..auth import check_quota, store_of
 from ..csv_import import CANONICAL_HEADER, MAX_BYTES, CsvError, parse_csv
-from ..limits import heavy_slot, read_bounded
+from ..limits import heavy_work, read_bounded
 from ..pages import PageParams, listed
 from ..report import fit_dict, report_dict, report_html
 from ..schemas import (
@@ -151,7 +151,7 @@ def _dataset(body: MeasuredIn, request: Request, field: str = "dataset_id") -> b
 
 @router.post("/identified/fit", response_model=FitOut, summary="Fit the identified parameters to data",
              responses={404: {"model": ErrorResponse}})
-def fit_data(body: FitIn, request: Request, _slot: None = Depends(heavy_slot)) -> FitOut:
+def fit_data(body: FitIn, request: Request, _slot: None = Depends(heavy_work)) -> FitOut:
     """Bounded nonlinear least squares of (k, c_m, c_e, c_c) with standard errors, correlation and
     identifiability warnings; or the paper's sequential procedure."""
     data, g = _dataset(body, request), body.geometry.build()
@@ -162,7 +162,7 @@ def fit_data(body: FitIn, request: Request, _slot: None = Depends(heavy_slot)) -
 @router.post("/identified/loop", response_model=LoopOut, summary="The measured-data loop",
              responses={404: {"model": ErrorResponse}, 200: {"content": {"text/html": {}}}})
 def loop(body: LoopIn, request: Request, format: str = Query("json", pattern="^(json|html)$"),
-         _slot: None = Depends(heavy_slot)):
+         _slot: None = Depends(heavy_work)):
     """Fit, residual diagnostics, trace to a missing effect, add it, repeat; report the error before
     and after on training and held-out data. `format=html` returns the readable report page."""
     data, g = _dataset(body, request), body.geometry.build()
@@ -175,7 +175,7 @@ def loop(body: LoopIn, request: Request, format: str = Query("json", pattern="^(
 
 
 @router.post("/identified/supply-fit", response_model=SupplyFitOut, summary="Identify the supply parameters")
-def supply_fit(body: SupplyFitIn, _slot: None = Depends(heavy_slot)) -> SupplyFitOut:
+def supply_fit(body: SupplyFitIn, _slot: None = Depends(heavy_work)) -> SupplyFitOut:
     """From measured response times (t99), or from a measured isometric step response."""
     g, k, s = body.parts()
     if body.response_times is not None:

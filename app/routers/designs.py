@@ -5,12 +5,13 @@ from __future__ import annotations
 
 from datetime import UTC, datetime
 
-from fastapi import APIRouter, HTTPException, Request, Response
+from fastapi import APIRouter, Depends, HTTPException, Request, Response
 from fastapi.responses import HTMLResponse
 
 from ..auth import check_quota, store_of
 from ..design_report import DesignInputError, content_disposition, report_html, summarise, summary_out
 from ..errors import COMMON_RESPONSES
+from ..limits import quick_work
 from ..pages import PageParams, listed
 from ..schemas import DesignExport, DesignIn, DesignOut, DesignSummary, DesignSummaryOut, DesignUpdate, ErrorResponse
 from ..settings import get_settings
@@ -89,7 +90,8 @@ def _stored_design_error(exc: DesignInputError) -> HTTPException:
 
 
 @router.get("/{design_id}/summary", response_model=DesignSummaryOut, response_model_by_alias=True,
-            summary="A design at a glance: checks, envelope, stroke, forces, response times")
+            summary="A design at a glance: checks, envelope, stroke, forces, response times",
+            dependencies=[Depends(quick_work)])
 def summary(design_id: str, request: Request) -> DesignSummaryOut:
     """The saved design's geometry (`content.detailed`, else `content.identified`, else its preset's)
     checked against its requirements (`content.rapid`) with the ideal and the identified model
@@ -116,7 +118,7 @@ them as the route's text/html)."""
 
 
 @router.get("/{design_id}/report", response_class=HTMLResponse, summary="A printable report of a design (HTML)",
-            responses=HTML_PAGE_RESPONSES)
+            responses=HTML_PAGE_RESPONSES, dependencies=[Depends(quick_work)])
 def report(design_id: str, request: Request) -> HTMLResponse:
     """One page with the design's requirements and their check (ideal, identified with the response
     time), geometry, envelope, stroke, forces, t99, warnings, notes, the characteristic and

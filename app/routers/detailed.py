@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
-from fastapi import APIRouter
+from fastapi import APIRouter, Depends
 
 import bifac3_model as bm
 from bifac3_model.design import characteristic, check_design, detailed_design, force_range
 from bifac3_model.modes import MODES
 
+from ..limits import quick_work
 from ..schemas import (
     CurveOut,
     DetailedCheckIn,
@@ -61,7 +62,8 @@ def characteristics(body: DetailedIn) -> DetailedOut:
 
 
 @router.post("/check", response_model=DetailedCheckOut, response_model_by_alias=True,
-             summary="A geometry against the requirements, over the working stroke")
+             summary="A geometry against the requirements, over the working stroke",
+             dependencies=[Depends(quick_work)])
 def check(body: DetailedCheckIn) -> DetailedCheckOut:
     """Each requirement (tensile and compressive force with the safety factor, envelope, validity
     over the stroke, and with the identified model the response time: the longest t99 of a supply

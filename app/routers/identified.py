@@ -9,7 +9,7 @@ import bifac3_model as bm
 from bifac3_model.design import characteristic, force_range, tensile_stroke
 from bifac3_model.modes import MODES
 
-from ..limits import heavy_slot
+from ..limits import heavy_work, quick_work
 from ..schemas import (
     ErrorResponse,
     IdentifiedCharacteristicsIn,
@@ -47,7 +47,8 @@ def characteristics(body: IdentifiedCharacteristicsIn) -> IdentifiedCharacterist
                                         force_range=force_range([c for cs in model.values() for c in cs], g, k))
 
 
-@router.post("/step", response_model=StepOut, summary="Isometric step response (Table 1)")
+@router.post("/step", response_model=StepOut, summary="Isometric step response (Table 1)",
+             dependencies=[Depends(quick_work)])
 def step(body: StepIn) -> StepOut:
     """Supply step from ambient to `supply_pressure` on the ports of `mode`, plate distance held at
     `L`; the response is simulated until the force has settled within 1 % (at most 19.2 s)."""
@@ -65,7 +66,7 @@ def step_out(r: bm.StepResponse) -> StepOut:
 
 
 @router.post("/simulate", response_model=SimulateOut, summary="The actuator driving a load")
-def simulate(body: SimulateIn, _slot: None = Depends(heavy_slot)) -> SimulateOut:
+def simulate(body: SimulateIn, _slot: None = Depends(heavy_work)) -> SimulateOut:
     """Mass, spring, damper and external force on the moving plate, supply-pressure histories per
     port. Bounded: at most 5 s simulated and 5 s of computing time per request."""
     g, k, s = body.parts(need_supply=True)
@@ -84,7 +85,7 @@ def simulate(body: SimulateIn, _slot: None = Depends(heavy_slot)) -> SimulateOut
 
 
 @router.post("/replay", response_model=ReplayOut, summary="The model driven by a recorded run's inputs")
-def replay(body: ReplayIn, _slot: None = Depends(heavy_slot)) -> ReplayOut:
+def replay(body: ReplayIn, _slot: None = Depends(heavy_work)) -> ReplayOut:
     """Chamber pressures and force of the identified model at exactly the recorded times, driven by
     the recorded supply pressures (upstream of each port's valve) and plate distance: how a
     recorded transient is compared with the model. Inputs are linear between samples (first-order

@@ -12,7 +12,7 @@ from bifac3_model.supply_loop import run_supply_loop, split_runs
 
 from ..auth import principal_of, store_of
 from ..jobs import Busy
-from ..limits import heavy_slot
+from ..limits import heavy_work
 from ..report import supply_report_dict
 from ..schemas import ErrorResponse, JobOut, SupplyLoopIn, SupplyLoopOut
 from .jobs import job_out
@@ -56,7 +56,7 @@ def _prepared(body: SupplyLoopIn, request: Request):
 
 @router.post("/supply/loop", response_model=SupplyLoopOut, summary="The supply loop on recorded transients",
              responses={404: {"model": ErrorResponse}})
-def supply_loop(body: SupplyLoopIn, request: Request, _slot: None = Depends(heavy_slot)) -> SupplyLoopOut:
+def supply_loop(body: SupplyLoopIn, request: Request, _slot: None = Depends(heavy_work)) -> SupplyLoopOut:
     """Fit the supply side (conductances, b) to recorded transients, find which named supply effect
     the residual needs (score tests, held-out runs), add it, repeat; a labelled data-driven
     correction for what none explains. Pressures RMSE in Pa over the three chambers, forces apart.
