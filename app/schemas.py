@@ -325,7 +325,17 @@ class ForcesIn(Strict):
             raise ValueError("`identified` parameters are required when `model` is 'identified'")
         if self.effects and self.model != "identified":
             raise ValueError("`effects` extend the identified model: use `model` 'identified'")
+        n = len(self.points.L) * (1 + len(self.effects))
+        if n > MAX_POINT_EFFECTS:
+            raise ValueError(f"`points` x (1 + effects) = {len(self.points.L)} x {1 + len(self.effects)} = {n} is more "
+                             f"than the {MAX_POINT_EFFECTS} one request may compute (its memory grows with both): "
+                             "send fewer points per request")
         return self
+
+
+MAX_POINT_EFFECTS = 500_000
+"""Points times (1 + effects) of one /forces request: 100 000 points with 20 effects took a worker to
+1 GB; this bound keeps one request near 100 MB."""
 
 
 class ForcesOut(BaseModel):

@@ -68,3 +68,22 @@ def test_a_design_too_large_is_413_and_a_full_quota_507(tmp_path, monkeypatch):
         assert c.post("/api/v1/designs", json={"name": "d4", "content": {}}).status_code == 201
     finally:
         get_settings.cache_clear()
+
+
+def test_forces_memory_is_bounded_by_points_times_effects(tmp_path, monkeypatch):
+    """100 000 points with 20 effects (1 GB in a worker) is refused naming `points`; so are 25 000 with
+    20 (525 000 > 500 000); 100 000 points alone and 20 000 with 20 effects (420 000) are computed."""
+    c = _client(tmp_path, monkeypatch)
+    g = {"r_e": 0.0658, "r_i": 0.0601, "r_c": 0.0501, "L_fe": 0.0856, "L_fc": 0.0856}
+    ident = {"k": 7800, "c_m": 0.005, "c_e": 0.1134, "c_c": 0.2269}
+    effects = [{"name": "friction", "params": {"F_fr": 1.0}}] * 20
+
+    def body(n, fx):
+        return {"model": "identified", "geometry": g, "identified": ident, "effects": fx,
+                "points": {"L": [0.07] * n, "p_c": [0.0] * n, "p_i": [5e4] * n, "p_e": [5e4] * n}}
+
+    r = c.post("/api/v1/forces", json=body(100_000, effects))
+    assert r.status_code == 422 and "`points` x (1 + effects)" in r.json()["detail"][0]["msg"]
+    assert c.post("/api/v1/forces", json=body(100_000, [])).status_code == 200
+    assert c.post("/api/v1/forces", json=body(25_000, effects)).status_code == 422
+    assert c.post("/api/v1/forces", json=body(20_000, effects)).status_code == 200
