@@ -7,6 +7,7 @@ from collections.abc import Mapping
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from sqlalchemy.exc import OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 import bifac3_model as bm
@@ -50,6 +51,15 @@ def install_error_handlers(app: FastAPI, security_headers: Mapping[str, str]) ->
         return JSONResponse(status_code=500, headers=dict(security_headers),
                             content=_detail([], "internal server error", "internal_error"))
 
+    @app.exception_handler(OperationalError)
+    async def _database(_request: Request, exc: OperationalError):
+        if disk_full(exc):
+            return JSONResponse(status_code=507, content=_detail(
+                [], "the server's disk is full: nothing was stored; delete designs or datasets to free space, or "
+                    "ask the administrator", "disk_full"))
+        return JSONResponse(status_code=500, headers=dict(security_headers),
+                            content=_detail([], "internal server error", "internal_error"))
+
     @app.exception_handler(PayloadTooLarge)
     async def _too_large(_request: Request, exc: PayloadTooLarge):
         return JSONResponse(status_code=413, content=_detail(["body"], str(exc), "too_large"))
@@ -89,3 +99,10 @@ def install_error_handlers(app: FastAPI, security_headers: Mapping[str, str]) ->
     @app.exception_handler(VersionConflict)
     async def _conflict(_request: Request, exc: VersionConflict):
         return JSONResponse(status_code=409, content=_detail(["body", "version"], str(exc), "version_conflict"))
+
+
+def disk_full(exc: Exception) -> bool:
+    """A database error that says the disk (or the database's file system) is full: SQLite's
+    SQLITE_FULL, PostgreSQL's disk_full (SQLSTATE 53100)."""
+    orig = getattr(exc, "orig", exc)
+    return "disk is full" in str(orig).lower() or getattr(orig, "sqlstate", None) == "53100"

@@ -12,6 +12,7 @@ A store opened with ``read_only=True`` (``bifac3 export``) creates, migrates and
 from __future__ import annotations
 
 import base64
+import contextlib
 import hashlib
 import json
 import re
@@ -250,6 +251,36 @@ class Store:
                     raise
                 time.sleep(0.1)
         self._add_missing_columns()
+        file = sqlite_file(setting)
+        self._reserve = None if file is None else file.with_name(file.name + ".reserve")
+        self._keep_reserve()
+
+    RESERVE_BYTES = 512 * 1024
+    """Space a SQLite store keeps aside in a file beside the database, given up to let a delete
+    through when the disk is full (SQLite's deletes write to its log too): so that space can
+    always be freed through the API."""
+
+    def _keep_reserve(self) -> None:
+        if self._reserve is None or self._reserve.exists():
+            return
+        try:
+            with open(self._reserve, "wb") as f:
+                f.write(b"\0" * self.RESERVE_BYTES)
+        except OSError:  # no space yet: made again after the next delete
+            with contextlib.suppress(OSError):
+                self._reserve.unlink()
+
+    def _deleting(self, run):
+        """``run()`` (a delete); if the disk is full, once more after giving up the reserve."""
+        try:
+            return run()
+        except OperationalError as exc:
+            if self._reserve is None or "disk is full" not in str(exc.orig).lower() or not self._reserve.exists():
+                raise
+            self._reserve.unlink()
+            return run()
+        finally:
+            self._keep_reserve()
 
     def _add_missing_columns(self) -> None:
         for table, added in ADDED_COLUMNS.items():
@@ -320,9 +351,12 @@ class Store:
         return self._row(row)
 
     def delete_design(self, design_id: str, owner: str | None = None) -> None:
-        with self.engine.begin() as conn:
-            if conn.execute(_owned(sql_delete(designs).where(designs.c.id == design_id), designs, owner)).rowcount != 1:
-                raise NotFound(design_id)
+        def run():
+            with self.engine.begin() as conn:
+                stmt = _owned(sql_delete(designs).where(designs.c.id == design_id), designs, owner)
+                if conn.execute(stmt).rowcount != 1:
+                    raise NotFound(design_id)
+        self._deleting(run)
 
     # --- datasets: SI arrays, written in one transaction (all or nothing) ------------------
 
@@ -371,6 +405,9 @@ class Store:
         return d
 
     def delete_dataset(self, dataset_id: str, owner: str | None = None) -> None:
+        self._deleting(lambda: self._delete_dataset(dataset_id, owner))
+
+    def _delete_dataset(self, dataset_id: str, owner: str | None) -> None:
         with self.engine.begin() as conn:
             stmt = _owned(sql_delete(datasets).where(datasets.c.id == dataset_id), datasets, owner)
             if conn.execute(stmt).rowcount != 1:

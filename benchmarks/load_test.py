@@ -96,12 +96,73 @@ def run_wrk(url: str, path: str, body: dict, duration: float, connections: int, 
     return res
 
 
+SIMULATE_BODY = {"preset": "prototype", "load": {"mass": 5, "stiffness": 0, "damping": 2000,
+                                                 "external_force": {"type": "constant", "value": 200}},
+                 "supply_pressures": {"i": {"type": "step", "final": 75e3, "time": 0.01},
+                                      "e": {"type": "step", "final": 75e3, "time": 0.01}},
+                 "duration": 0.3, "L0": 0.0753, "n_samples": 601}
+MEMORY_BOUND_MIB = 1500
+"""What the server's processes (2 workers and their parent) may hold while saturated [MiB]."""
+
+
+def saturate(duration: float, workers: int, clients: int) -> None:
+    """``clients`` wrk connections on the expensive endpoints (half on step responses, half on load
+    simulations) for ``duration`` s while a probe asks /health every 20 ms: its latency
+    percentiles (target p99 < 100 ms), the expensive answers (2xx and 503 - a full pool answers 503
+    at once, which is the bound working) and the peak memory (bound MEMORY_BOUND_MIB)."""
+    proc, url = start_server(workers)
+    try:
+        pids = _tree(proc.pid)
+        lat, rss, stop = [], [], threading.Event()
+
+        def probe():
+            with httpx.Client(timeout=10) as c:
+                while not stop.is_set():
+                    t0 = time.perf_counter()
+                    c.get(url + "/api/v1/health").raise_for_status()
+                    lat.append((time.perf_counter() - t0) * 1e3)
+                    rss.append(_rss_kb(pids))
+                    stop.wait(0.02)
+
+        th = threading.Thread(target=probe)
+        th.start()
+        results = {}
+
+        def hammer(path, body, n):
+            results[path] = run_wrk(url, path, body, duration, n, threads=1)
+
+        jobs = [threading.Thread(target=hammer, args=("/api/v1/identified/step", STEP_BODY, clients // 2)),
+                threading.Thread(target=hammer, args=("/api/v1/identified/simulate", SIMULATE_BODY,
+                                                      clients - clients // 2))]
+        for j in jobs:
+            j.start()
+        for j in jobs:
+            j.join()
+        stop.set()
+        th.join()
+    finally:
+        proc.terminate()
+        proc.wait(30)
+    p50, p99 = np.percentile(lat, [50, 99])
+    print(f"saturated {duration:g} s, {workers} workers, {clients} clients on the expensive endpoints:")
+    for path, r in results.items():
+        print(f"  {path}: {r['requests_per_s']:.0f} req/s answered, {r['non_2xx']} of {r['requests']} were 503 "
+              f"(pool full), {r['socket_errors']} socket errors")
+    print(f"  GET /api/v1/health meanwhile: {len(lat)} probes, p50 {p50:.1f} ms, p99 {p99:.1f} ms, max "
+          f"{max(lat):.1f} ms (target p99 < 100 ms)")
+    print(f"  server memory peak {max(rss) / 1024:.0f} MiB (bound {MEMORY_BOUND_MIB} MiB)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--duration", type=float, default=60)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--connections", type=int, default=8)
+    ap.add_argument("--saturate", type=int, metavar="CLIENTS",
+                    help="instead: CLIENTS on the expensive endpoints while /health is probed (e.g. 16)")
     args = ap.parse_args()
+    if args.saturate:
+        return saturate(args.duration, args.workers, args.saturate)
     proc, url = start_server(args.workers)
     try:
         pids = _tree(proc.pid)
