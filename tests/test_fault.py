@@ -21,6 +21,17 @@ def _start(db, port):
     return proc
 
 
+def _all(client, url):
+    """Every row of a list, page after page (X-Next-Cursor)."""
+    rows, params = [], {"limit": 500}
+    while True:
+        r = client.get(url, params=params)
+        rows += r.json()
+        if "x-next-cursor" not in r.headers:
+            return rows
+        params = {"limit": 500, "cursor": r.headers["x-next-cursor"]}
+
+
 def test_sigkill_during_writes_loses_no_acknowledged_write(tmp_path):
     db = str(tmp_path / "fault.sqlite3")
     port = free_port()
@@ -63,11 +74,11 @@ def test_sigkill_during_writes_loses_no_acknowledged_write(tmp_path):
     proc = _start(db, port)
     try:
         with httpx.Client(timeout=10) as c:
-            stored = {d["id"]: d["name"] for d in c.get(url + "/api/v1/designs").json()}
+            stored = {d["id"]: d["name"] for d in _all(c, url + "/api/v1/designs")}
             for i, name in acked_designs.items():
                 assert stored.get(i) == name
                 assert c.get(url + f"/api/v1/designs/{i}").json()["content"]["notes"] == name * 20
-            datasets = {d["id"]: d["n_samples"] for d in c.get(url + "/api/v1/datasets").json()}
+            datasets = {d["id"]: d["n_samples"] for d in _all(c, url + "/api/v1/datasets")}
             for i, n in acked_datasets.items():
                 assert datasets.get(i) == n == 40
     finally:

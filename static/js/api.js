@@ -67,6 +67,18 @@ export async function postText(path, text, type = "text/csv") {
   return handle(await raw(path, { method: "POST", headers: { "content-type": type }, body: text }));
 }
 export async function get(path) { return handle(await raw(path)); }
+/** Every row of a paginated list: page after page, by the X-Next-Cursor each full page gives. */
+export async function getAll(path) {
+  const rows = [];
+  let cursor = null;
+  for (;;) {
+    const sep = path.includes("?") ? "&" : "?";
+    const r = await raw(`${path}${sep}limit=500${cursor ? `&cursor=${encodeURIComponent(cursor)}` : ""}`);
+    rows.push(...await handle(r));
+    cursor = r.headers.get("x-next-cursor");
+    if (!cursor) return rows;
+  }
+}
 export async function put(path, body) {
   return handle(await raw(path, { method: "PUT", headers: { "content-type": "application/json" },
                                   body: JSON.stringify(body) }));

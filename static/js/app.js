@@ -498,7 +498,7 @@ async function runLoad() {
 const datasetKinds = {};
 async function refreshDatasets() {
   const sel = $("dataset-select");
-  const list = await api.get("api/v1/datasets");
+  const list = await api.getAll("api/v1/datasets");
   sel.innerHTML = '<option value="">(none)</option>';
   for (const d of list) {
     datasetKinds[d.id] = d.kind;
@@ -742,7 +742,7 @@ function designContent() {
 async function refreshDesigns() {
   const body = $("design-list").tBodies[0];
   body.innerHTML = "";
-  for (const d of await api.get("api/v1/designs")) {
+  for (const d of await api.getAll("api/v1/designs")) {
     const tr = body.insertRow();
     tr.insertCell().textContent = d.name;
     tr.insertCell().textContent = new Date(d.updated_at).toLocaleString();
