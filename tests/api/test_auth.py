@@ -166,3 +166,21 @@ def test_serve_refuses_to_be_open_on_all_interfaces(tmp_path):
             proc.terminate()
             text = proc.communicate(timeout=20)[0]
         assert ("the API is open" in text) == ("BIFAC3_ALLOW_OPEN" in extra), text
+
+
+def test_every_operation_of_the_api_refuses_a_request_without_a_valid_token(token_server):
+    """Every operation in /openapi.json but the health check (open for load balancers), asked with
+    no token, an unknown one and a revoked one: 401 before anything is parsed or computed (the path
+    parameters filled with a made-up id, bodies of the right type)."""
+    url, tokens, _ = token_server
+    doc = httpx.get(url + "/openapi.json").json()
+    ops = [(m.upper(), p) for p, item in doc["paths"].items() for m in item if m in ("get", "post", "put", "delete")]
+    assert len(ops) >= 30
+    for method, path in ops:
+        concrete = path.replace("{", "").replace("}", "")  # /designs/design_id: any id
+        kind = "csv" if path == "/api/v1/datasets" and method == "POST" else None
+        for headers in ({}, _h("not-a-token"), _h(tokens["eve"])):
+            r = _call(url, method, concrete, kind, headers) if kind else httpx.request(
+                method, url + concrete, json={} if method in ("POST", "PUT") else None, headers=headers)
+            expected = 200 if path == "/api/v1/health" else 401
+            assert r.status_code == expected, (method, path, headers, r.status_code, r.text[:200])
