@@ -96,7 +96,7 @@ def _busy(what: str) -> HTTPException:
 async def _budgeted(request: Request, slot):
     """Run the request, holding ``slot`` (acquired), under a computing budget of
     BIFAC3_MAX_COMPUTE_SECONDS that the library's fitting loops check (:mod:`bifac3_model.budget`),
-    stopped as soon as the client goes away (watched every 0.25 s) or the server shuts down
+    stopped as soon as the client goes away (watched every 0.1 s) or the server shuts down
     (:func:`stop_all`): the slot is free again within a fraction of a second instead of when the
     computation would have ended."""
     import asyncio
@@ -111,7 +111,7 @@ async def _budgeted(request: Request, slot):
             if await request.is_disconnected():
                 b.cancel.set()
                 return
-            await asyncio.sleep(0.25)
+            await asyncio.sleep(0.1)
 
     task = asyncio.create_task(watch())
     token = _current.set(b)

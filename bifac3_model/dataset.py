@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .budget import check as check_budget
 from .errors import InvalidInputError, as_finite_array, as_gauge_pressure
 from .modes import MODES
 
@@ -159,6 +160,7 @@ class Dataset:
         # merge runs shorter than 3 samples (turning points) into the previous sweep
         counts = np.bincount(ids)
         for s in np.flatnonzero(counts < 3):
+            check_budget()  # one pass over the samples per short run: long on a noisy bench file
             if s > 0:
                 ids[ids == s] = ids[np.flatnonzero(ids == s)[0] - 1] if np.flatnonzero(ids == s)[0] > 0 else s
         _, ids = np.unique(ids, return_inverse=True)

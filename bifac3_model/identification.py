@@ -519,6 +519,7 @@ def cv_rmse(data: Dataset, geometry: Geometry, template: Template, groups: np.nd
     direction = data.direction()
     noise = data.membrane_noise() if noise is None else noise
     for held in _folds(groups, k):
+        check_budget()
         f = fit(data.subset(~held), geometry, template, initial=initial, noise=noise)
         pred = _predict(template, f.values, data.subset(held), geometry, direction[held], noise)
         errs.append(pred - data.F[held])
@@ -540,6 +541,7 @@ def _select_data_driven(data: Dataset, geometry: Geometry, current: FitResult, g
         X = np.column_stack([cols[t] for t in terms])
         errs = []
         for held in folds:
+            check_budget()
             beta, *_ = np.linalg.lstsq(X[~held], y[~held], rcond=None)
             errs.append(X[held] @ beta - y[held])
         return float(np.sqrt(np.mean(np.concatenate(errs) ** 2)))
@@ -641,6 +643,7 @@ def prediction_band(result: FitResult, data: Dataset, geometry: Geometry, level:
     base = _predict(result.template, x0, data, geometry, direction, result.noise)
     G = np.zeros((data.n, x0.size))
     for j in range(x0.size):
+        check_budget()
         if result.stderr[j] == 0:
             continue
         h = max(result.stderr[j], scales[j] * 1e-6) * 1e-2
