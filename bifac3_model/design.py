@@ -811,6 +811,16 @@ class DesignCheck:
     notes: tuple[str, ...] = ()
 
 
+def stroke_ends(geometry, req: RapidRequirements | None) -> tuple[float, float]:
+    """(L_min, L_max) of the working stroke [m]: the requirements' (L_max = max_reduced_length L_f,
+    L_min = L_max - stroke, L_f the shorter fibre length), or without requirements the working
+    range of :func:`working_range`."""
+    if req is None:
+        return working_range(geometry)
+    L_max = req.max_reduced_length * min(geometry.L_fe, geometry.L_fc)
+    return L_max - req.stroke, L_max
+
+
 CHECK_POINTS = 201
 """Plate distances over the working stroke at which :func:`check_design` evaluates the forces."""
 
@@ -840,8 +850,7 @@ def check_design(geometry: Geometry, req: RapidRequirements, *, model: str = "id
     sf = req.safety_factor
     p = req.supply_pressure
     L_f = min(geometry.L_fe, geometry.L_fc)
-    L_max = req.max_reduced_length * L_f
-    L_min = L_max - req.stroke
+    L_min, L_max = stroke_ends(geometry, req)
     criteria, notes = [], []
     if L_min <= 0.05 * L_f:
         criteria.append(Criterion("stroke", req.stroke, L_max - 0.05 * L_f, (L_max - 0.05 * L_f) / req.stroke - 1,

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from .design import DesignCheck, RapidRequirements, check_design, outer_diameter, tensile_stroke, working_range
+from .design import DesignCheck, RapidRequirements, check_design, outer_diameter, stroke_ends, tensile_stroke
 from .dynamics import StepResponse, SupplyParameters, step_response
 from .errors import Bifac3Error, InvalidInputError, as_finite_array
 from .forces import IdentifiedParameters
@@ -97,16 +97,6 @@ class DesignSummary:
     warnings: tuple[ValidityWarning, ...]
     warning_sources: tuple[str, ...]
     notes: tuple[str, ...]
-
-
-def stroke_ends(geometry: Geometry, req: RapidRequirements | None) -> tuple[float, float]:
-    """(L_min, L_max) of the working stroke [m]: the requirements' (L_max = max_reduced_length L_f,
-    L_min = L_max - stroke, L_f the shorter fibre length, as :func:`check_design` takes them), or
-    without requirements the working range of :func:`working_range`."""
-    if req is None:
-        return working_range(geometry)
-    L_max = req.max_reduced_length * geometry.L_f
-    return L_max - req.stroke, L_max
 
 
 def design_summary(geometry: Geometry, requirements: RapidRequirements | None = None, *,
