@@ -351,12 +351,13 @@ class Store:
         return self._row(row)
 
     def delete_design(self, design_id: str, owner: str | None = None) -> None:
-        def run():
-            with self.engine.begin() as conn:
-                stmt = _owned(sql_delete(designs).where(designs.c.id == design_id), designs, owner)
-                if conn.execute(stmt).rowcount != 1:
-                    raise NotFound(design_id)
-        self._deleting(run)
+        self._deleting(lambda: self._delete(designs, design_id, owner, "design"))
+
+    def _delete(self, table, key: str, owner: str | None, what: str) -> None:
+        """Delete row ``key`` of ``table`` (``owner``'s, None: anyone's); NotFound if there is none."""
+        with self.engine.begin() as conn:
+            if conn.execute(_owned(sql_delete(table).where(table.c.id == key), table, owner)).rowcount != 1:
+                raise NotFound(key, what)
 
     # --- datasets: SI arrays, written in one transaction (all or nothing) ------------------
 
@@ -405,13 +406,7 @@ class Store:
         return d
 
     def delete_dataset(self, dataset_id: str, owner: str | None = None) -> None:
-        self._deleting(lambda: self._delete_dataset(dataset_id, owner))
-
-    def _delete_dataset(self, dataset_id: str, owner: str | None) -> None:
-        with self.engine.begin() as conn:
-            stmt = _owned(sql_delete(datasets).where(datasets.c.id == dataset_id), datasets, owner)
-            if conn.execute(stmt).rowcount != 1:
-                raise NotFound(dataset_id, "dataset")
+        self._deleting(lambda: self._delete(datasets, dataset_id, owner, "dataset"))
 
     # --- jobs ----------------------------------------------------------------------------------
 
@@ -459,9 +454,7 @@ class Store:
         return [self._job_row(dict(r._mapping)) for r in rows]
 
     def delete_job(self, job_id: str, owner: str | None = None) -> None:
-        with self.engine.begin() as conn:
-            if conn.execute(_owned(sql_delete(jobs).where(jobs.c.id == job_id), jobs, owner)).rowcount != 1:
-                raise NotFound(job_id, "job")
+        self._delete(jobs, job_id, owner, "job")
 
     @staticmethod
     def _job_row(d: dict) -> dict:
