@@ -133,10 +133,7 @@ class RequestGuard:
 
 async def _refuse(send, status: int, loc: list[str], msg: str, kind: str, extra=()):
     body = json.dumps({"detail": [{"loc": loc, "msg": msg, "type": kind}]}).encode()
-    from .main import SECURITY_HEADERS
-
     headers = [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())]
-    headers += [(k.encode(), v.encode()) for k, v in extra]
-    headers += [(k.lower().encode(), v.encode()) for k, v in SECURITY_HEADERS.items()]
+    headers += [(k.encode(), v.encode()) for k, v in extra]  # the security headers: app.main.SecurityHeaders
     await send({"type": "http.response.start", "status": status, "headers": headers})
     await send({"type": "http.response.body", "body": body})

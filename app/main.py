@@ -82,11 +82,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return FileResponse(PLOTLY_JS, media_type="text/javascript",
                             headers={"Cache-Control": "public, max-age=604800"})
 
-    application.add_middleware(SecurityHeaders)
 
     application.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="static")
-    application.add_middleware(RequestGuard, allowed_hosts=settings.allowed_hosts,  # outermost: refuses first
+    application.add_middleware(RequestGuard, allowed_hosts=settings.allowed_hosts,  # refuses before any route
                                application=application)
+    application.add_middleware(SecurityHeaders)  # around everything, the guard's refusals included
     if settings.root_path:
         application.add_middleware(RootPath, root_path=settings.root_path)
     return application
