@@ -50,10 +50,11 @@ class RequestGuard:
     from the static files' catch-all, which said "GET, HEAD" for every API path), then the
     cross-site rules above, before any route runs."""
 
-    def __init__(self, app, allowed_hosts: list[str] | None = None, application=None):
+    def __init__(self, app, allowed_hosts: list[str] | None = None, application=None, cors: bool = False):
         self.app = app
         self.allowed = {host_name(h) for h in allowed_hosts} if allowed_hosts else None
         self.application = application
+        self.cors = cors  # CORS configured: its preflight OPTIONS goes on to the CORS middleware
         self._paths = None
 
     def _routes(self):
@@ -70,26 +71,27 @@ class RequestGuard:
                     found.setdefault(route.path, set()).update(set(route.methods) - {"HEAD"})
             for template, methods in found.items():
                 pattern = "^" + re.sub(r"\\\{[^/]+?\\\}", "[^/]+", re.escape(template)) + "$"
-                paths.append((re.compile(pattern), methods))
+                paths.append((re.compile(pattern), methods, template.count("{")))
             self._paths = paths
         return self._paths or []
 
-    def _allow(self, scope) -> list[str] | None:
+    def _allow(self, scope, preflight: bool = False) -> list[str] | None:
         """The methods of the path when the request's method is not one of them; [] for an API
-        path that does not exist; None otherwise."""
+        path that does not exist; None otherwise. OPTIONS is no method of any path but a CORS
+        ``preflight`` (when CORS is configured)."""
         path, root = scope["path"], scope.get("root_path", "")
         if root and path.startswith(root):
             path = path[len(root):]
-        methods = set()
-        for pattern, ms in self._routes():
-            if pattern.match(path):
-                if scope["method"] in ms or scope["method"] == "OPTIONS":
-                    return None
-                methods |= ms
+        matching = [(params, ms) for pattern, ms, params in self._routes() if pattern.match(path)]
+        if any(scope["method"] in ms or preflight for _, ms in matching):
+            return None
+        # the path's own methods: those of its most literal template (/designs/import, not /designs/{id})
+        fewest = min((params for params, _ in matching), default=0)
+        methods = set().union(*(ms for params, ms in matching if params == fewest))
         if not methods:
             if path.startswith("/api/"):
                 return [] if self._routes() else None
-            if scope["method"] not in ("GET", "HEAD", "OPTIONS"):
+            if scope["method"] not in ("GET", "HEAD"):
                 methods = {"GET", "HEAD"}  # a static file or page: read-only
         return sorted(methods) if methods else None
 
@@ -110,7 +112,9 @@ class RequestGuard:
             return await _refuse(send, 400, ["header", "host"],
                                  f"the host name {host!r} is not one this server answers to (BIFAC3_ALLOWED_HOSTS)",
                                  "host_not_allowed")
-        allow = self._allow(scope)
+        preflight = (self.cors and scope["method"] == "OPTIONS" and "origin" in headers
+                     and "access-control-request-method" in headers)
+        allow = self._allow(scope, preflight)
         if allow == []:  # no such API path, whatever the method (not the static files' 405)
             return await _refuse(send, 404, ["path"], f"{scope['path']} is no path of the API (see /docs)", "not_found")
         if allow is not None:

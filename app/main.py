@@ -85,7 +85,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     application.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="static")
     application.add_middleware(RequestGuard, allowed_hosts=settings.allowed_hosts,  # refuses before any route
-                               application=application)
+                               application=application, cors=bool(settings.cors_origins))
     application.add_middleware(SecurityHeaders)  # around everything, the guard's refusals included
     if settings.root_path:
         application.add_middleware(RootPath, root_path=settings.root_path)

@@ -3,7 +3,8 @@
     python benchmarks/cancel_loops.py
 
 `bifac3 serve --workers 2` (2 slots per worker, 4 in all) and a ~96 000-sample campaign; four
-clients start the measured-data loop on it and give up after 3 s; then four small fits are asked
+clients start the measured-data loop on it (retrying at once on 503 until their loop runs: the two
+workers do not share connections evenly) and give up after 3 s; then four small fits are asked
 by four clients, each retrying at once on 503 until answered: the time from the last client
 leaving to each fit that got a slot being sent (target: within 1 s).
 """
@@ -21,7 +22,7 @@ import httpx
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import bifac3_model as bm  # noqa: E402
-from benchmarks.serverproc import start_app  # noqa: E402
+from benchmarks.serverproc import impatient_post, start_app  # noqa: E402
 from tests.api.test_bounded_work import GEOMETRY, _big_csv  # noqa: E402
 
 
@@ -35,16 +36,12 @@ def main() -> None:
         fit = {"geometry": GEOMETRY, "data": {k: getattr(d, k).tolist() for k in ("t", "L", "p_c", "p_i", "p_e", "F")}}
         gone = []
 
-        def impatient():
-            try:
-                httpx.post(url + "/api/v1/identified/loop", json={"geometry": GEOMETRY, "dataset_id": ds}, timeout=3)
-            except httpx.TimeoutException:
-                gone.append(time.monotonic())
-
-        clients = [threading.Thread(target=impatient) for _ in range(4)]
+        loop = {"geometry": GEOMETRY, "dataset_id": ds}
+        clients = [threading.Thread(target=impatient_post, args=(url + "/api/v1/identified/loop", loop, 3, gone))
+                   for _ in range(4)]
         for c in clients:
             c.start()
-        time.sleep(1.5)
+        time.sleep(2)
         busy = [httpx.post(url + "/api/v1/identified/fit", json=fit, timeout=60).status_code for _ in range(4)]
         for c in clients:
             c.join()

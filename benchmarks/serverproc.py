@@ -52,3 +52,18 @@ def start_app(module_args: list[str], database: str, *, port: int | None = None,
         proc.kill()
         raise
     return proc, url
+
+
+def impatient_post(url: str, body: dict, give_up_after: float, gone: list) -> None:
+    """POST ``body`` as a client that gives up after ``give_up_after`` s, retrying at once while the
+    server answers 503 (every slot of the worker it reached held) so that the work does start;
+    appends the time.monotonic() at which it gave up to ``gone`` (nothing if it was answered)."""
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        try:
+            r = httpx.post(url, json=body, timeout=give_up_after)
+        except httpx.TimeoutException:
+            gone.append(time.monotonic())
+            return
+        if r.status_code != 503:
+            return

@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 import bifac3_model as bm
+from tests.backends import BACKENDS, fresh_database
 
 
 @pytest.fixture
@@ -35,3 +36,17 @@ def client_factory(tmp_path):
     yield make
     for c in clients:
         c.close()
+
+
+@pytest.fixture(params=BACKENDS)
+def database(request, tmp_path):
+    """A new, empty database on each backend available here (its BIFAC3_DATABASE setting)."""
+    with fresh_database(request.param, tmp_path) as setting:
+        yield setting
+
+
+@pytest.fixture(scope="module", params=BACKENDS)
+def module_database(request, tmp_path_factory):
+    """The same, shared by a module's tests (for a server started once per module)."""
+    with fresh_database(request.param, tmp_path_factory.mktemp("db")) as setting:
+        yield setting

@@ -33,9 +33,10 @@ def _serve(db, env_extra, tmp_path):
 
 
 @pytest.fixture(scope="module")
-def token_server(tmp_path_factory):
+def token_server(module_database, tmp_path_factory):
+    """A server with BIFAC3_AUTH=token on each database backend; users alice, bob, eve (revoked), root (admin)."""
     tmp = tmp_path_factory.mktemp("auth")
-    db = str(tmp / "auth.sqlite3")
+    db = module_database
     tokens = {name: _cli(db, "users", "add", name).strip().splitlines()[-1] for name in ("alice", "bob", "eve")}
     tokens["root"] = _cli(db, "users", "add", "root", "--admin").strip().splitlines()[-1]
     _cli(db, "users", "revoke", "eve")
@@ -124,11 +125,11 @@ def test_designs_and_datasets_belong_to_their_creator(token_server):
     assert {u["name"]: u["revoked"] for u in users} == {"alice": False, "bob": False, "eve": True, "root": False}
 
 
-def test_proxy_mode_trusts_the_user_header_only_from_the_proxy(tmp_path):
+def test_proxy_mode_trusts_the_user_header_only_from_the_proxy(tmp_path, database):
     """BIFAC3_AUTH=proxy: the header names the user when the request comes from an address in
     FORWARDED_ALLOW_IPS (here 127.0.0.1); without the header 401; from an address not listed (the
     list set to another host) the header is not believed: 401."""
-    proc, url = _serve(str(tmp_path / "p.sqlite3"), {"BIFAC3_AUTH": "proxy", "FORWARDED_ALLOW_IPS": "127.0.0.1"},
+    proc, url = _serve(database, {"BIFAC3_AUTH": "proxy", "FORWARDED_ALLOW_IPS": "127.0.0.1"},
                        tmp_path)
     try:
         did = httpx.post(url + "/api/v1/designs", json=DESIGN, headers={"X-Forwarded-User": "carol"}).json()["id"]

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import bifac3_model as bm
-from benchmarks.serverproc import free_port, start_app, wait_healthy
+from benchmarks.serverproc import free_port, impatient_post, start_app, wait_healthy
 
 from ..helpers import dataset_csv
 
@@ -58,13 +58,8 @@ def test_a_loop_whose_client_leaves_frees_its_slot_within_a_second(tmp_path, big
                                                                                       "F")}}
         gone = []
 
-        def impatient():
-            try:
-                httpx.post(url + "/api/v1/identified/loop", json={"geometry": GEOMETRY, "dataset_id": ds}, timeout=3)
-            except httpx.TimeoutException:
-                gone.append(time.monotonic())
-
-        client = threading.Thread(target=impatient)
+        client = threading.Thread(target=impatient_post, args=(url + "/api/v1/identified/loop",
+                                                               {"geometry": GEOMETRY, "dataset_id": ds}, 3, gone))
         client.start()
         time.sleep(1.5)
         held = httpx.post(url + "/api/v1/identified/fit", json=fit_body, timeout=60)

@@ -6,10 +6,12 @@ import pytest
 import schemathesis
 from hypothesis import HealthCheck, settings
 from schemathesis.checks import (
+    allow_header_conformance,
     content_type_conformance,
     not_a_server_error,
     response_schema_conformance,
     status_code_conformance,
+    unsupported_method,
 )
 
 from app.main import create_app
@@ -35,4 +37,4 @@ def fuzz_schema(fuzz_app):
 def test_api_never_errors_and_keeps_its_schema(case, monkeypatch):
     monkeypatch.setattr(identified, "SIMULATION_BUDGET", 0.5)
     case.call_and_validate(checks=[not_a_server_error, status_code_conformance, content_type_conformance,
-                                   response_schema_conformance])
+                                   response_schema_conformance, unsupported_method, allow_header_conformance])

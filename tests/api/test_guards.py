@@ -11,10 +11,11 @@ DESIGN = {"name": "guarded", "content": {}}
 
 
 @pytest.fixture(scope="module")
-def loopback(tmp_path_factory):
-    """A server bound to 127.0.0.1 without BIFAC3_ALLOWED_HOSTS: only its loopback names."""
+def loopback(module_database):
+    """A server bound to 127.0.0.1 without BIFAC3_ALLOWED_HOSTS: only its loopback names (on each
+    database backend)."""
     env = {k: v for k, v in os.environ.items() if k != "BIFAC3_ALLOWED_HOSTS"}
-    proc, url = start_app(["uvicorn", "app.main:app"], str(tmp_path_factory.mktemp("g") / "g.sqlite3"), env=env)
+    proc, url = start_app(["uvicorn", "app.main:app"], module_database, env=env)
     yield url
     proc.terminate()
     proc.wait(10)
@@ -83,13 +84,15 @@ def test_a_request_the_browser_marks_cross_site_is_refused(loopback):
 
 def test_a_wrong_method_is_405_with_the_paths_own_allow(loopback):
     """Every API path answers a method it does not have with 405 and its own methods in Allow
-    (before the cross-site rules, and not the static files' 'GET, HEAD'); an unknown API path is a
-    404 whatever the method; a static page is read-only."""
+    (before the cross-site rules, and not the static files' 'GET, HEAD'), OPTIONS included (no CORS
+    configured); an unknown API path is a 404 whatever the method; a static page is read-only."""
     did = httpx.post(loopback + "/api/v1/designs", json=DESIGN).json()["id"]
     cases = [("PUT", "/api/v1/designs", "GET, POST"), ("DELETE", "/api/v1/designs", "GET, POST"),
              ("PATCH", f"/api/v1/designs/{did}", "DELETE, GET, PUT"), ("POST", "/api/v1/health", "GET"),
              ("GET", "/api/v1/forces", "POST"), ("DELETE", "/api/v1/forces", "POST"), ("HEAD", "/api/v1/health", "GET"),
-             ("POST", "/index.html", "GET, HEAD")]
+             ("POST", "/index.html", "GET, HEAD"), ("OPTIONS", "/api/v1/designs", "GET, POST"),
+             ("OPTIONS", f"/api/v1/datasets/{did}", "DELETE, GET"), ("OPTIONS", "/index.html", "GET, HEAD"),
+             ("OPTIONS", "/api/v1/designs/import", "POST"), ("PUT", "/api/v1/jobs/supply-loop", "POST")]
     for method, path, allow in cases:
         r = httpx.request(method, loopback + path)
         assert (r.status_code, r.headers.get("allow")) == (405, allow), (method, path, r.status_code, r.headers)

@@ -56,6 +56,11 @@ def test_cors_only_for_configured_origins(tmp_path):
         assert ok.headers["access-control-allow-origin"] == "https://lab.example"
         other = c.get("/api/v1/health", headers={"Origin": "https://evil.example"})
         assert "access-control-allow-origin" not in other.headers
+        preflight = c.options("/api/v1/designs", headers={"Origin": "https://lab.example",
+                                                          "Access-Control-Request-Method": "POST"})
+        assert preflight.status_code == 200 and preflight.headers["access-control-allow-origin"] == "https://lab.example"
+        plain = c.options("/api/v1/designs")  # not a preflight: OPTIONS is no method of the path
+        assert plain.status_code == 405 and plain.headers["allow"] == "GET, POST"
 
 
 def test_request_body_limit_413(tmp_path):

@@ -9,17 +9,17 @@ CSV = "t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N\n" + "".join(f"{i * 0.1:.1f},{70 + i
                                                          for i in range(12))
 
 
-def _client(tmp_path, monkeypatch, **env):
+def _client(database, monkeypatch, **env):
     for k, v in env.items():
         monkeypatch.setenv(k, str(v))
     get_settings.cache_clear()
-    return TestClient(create_app(Settings(database=str(tmp_path / "s.sqlite3"))))
+    return TestClient(create_app(Settings(database=database)))
 
 
-def test_every_list_comes_in_pages_that_neither_skip_nor_repeat(tmp_path, monkeypatch):
+def test_every_list_comes_in_pages_that_neither_skip_nor_repeat(database, monkeypatch):
     """Seven designs and five datasets listed three at a time: every row once, newest first, the
     next page's cursor in X-Next-Cursor and Link on full pages only; a made-up cursor is 422."""
-    c = _client(tmp_path, monkeypatch)
+    c = _client(database, monkeypatch)
     made = [c.post("/api/v1/designs", json={"name": f"d{k}", "content": {}}).json()["id"] for k in range(7)]
     for k in range(5):
         assert c.post(f"/api/v1/datasets?name=s{k}", content=CSV, headers={"content-type": "text/csv"}).status_code \
@@ -48,11 +48,11 @@ def test_every_list_comes_in_pages_that_neither_skip_nor_repeat(tmp_path, monkey
     assert c.get("/api/v1/jobs", params={"limit": 501}).status_code == 422
 
 
-def test_a_design_too_large_is_413_and_a_full_quota_507(tmp_path, monkeypatch):
+def test_a_design_too_large_is_413_and_a_full_quota_507(database, monkeypatch):
     """With a 10 kB design limit and a quota of three designs and one dataset: a 20 kB design is 413
     naming content; the fourth design and the second dataset are 507 with a message; deleting one
     makes room again; an update within the size passes."""
-    c = _client(tmp_path, monkeypatch, BIFAC3_MAX_DESIGN_BYTES=10_000, BIFAC3_MAX_DESIGNS_PER_USER=3,
+    c = _client(database, monkeypatch, BIFAC3_MAX_DESIGN_BYTES=10_000, BIFAC3_MAX_DESIGNS_PER_USER=3,
                 BIFAC3_MAX_DATASETS_PER_USER=1)
     try:
         big = c.post("/api/v1/designs", json={"name": "big", "content": {"notes": "x" * 19_000}})
@@ -73,7 +73,7 @@ def test_a_design_too_large_is_413_and_a_full_quota_507(tmp_path, monkeypatch):
 def test_forces_memory_is_bounded_by_points_times_effects(tmp_path, monkeypatch):
     """100 000 points with 20 effects (1 GB in a worker) is refused naming `points`; so are 25 000 with
     20 (525 000 > 500 000); 100 000 points alone and 20 000 with 20 effects (420 000) are computed."""
-    c = _client(tmp_path, monkeypatch)
+    c = _client(str(tmp_path / "f.sqlite3"), monkeypatch)
     g = {"r_e": 0.0658, "r_i": 0.0601, "r_c": 0.0501, "L_fe": 0.0856, "L_fc": 0.0856}
     ident = {"k": 7800, "c_m": 0.005, "c_e": 0.1134, "c_c": 0.2269}
     effects = [{"name": "friction", "params": {"F_fr": 1.0}}] * 20

@@ -2,38 +2,17 @@
 command could start one (BIFAC3_TEST_POSTGRES_URL, set by scripts/test.sh)."""
 
 import json
-import os
 import threading
-import uuid
 
 import pytest
-from sqlalchemy import Column, Integer, MetaData, String, Table, Text, create_engine, insert, inspect, text
+from sqlalchemy import Column, Integer, MetaData, String, Table, Text, insert, inspect
 
 from app.store import NotFound, Store, VersionConflict, make_engine
 
-BACKENDS = ["sqlite"] + (["postgresql"] if os.environ.get("BIFAC3_TEST_POSTGRES_URL") else [])
-
-
-@pytest.fixture(params=BACKENDS)
-def empty_database(request, tmp_path):
-    """The setting of an empty database on each backend (a SQLite file path, or a PostgreSQL URL)."""
-    if request.param == "sqlite":
-        yield str(tmp_path / "s.sqlite3")
-        return
-    base = os.environ["BIFAC3_TEST_POSTGRES_URL"]
-    name = "t" + uuid.uuid4().hex[:12]
-    admin = create_engine(base, isolation_level="AUTOCOMMIT")
-    with admin.connect() as c:
-        c.execute(text(f"CREATE DATABASE {name}"))
-    yield base.rsplit("/", 1)[0] + "/" + name
-    with admin.connect() as c:
-        c.execute(text(f"DROP DATABASE {name} WITH (FORCE)"))
-    admin.dispose()
-
 
 @pytest.fixture
-def store(empty_database):
-    s = Store(empty_database)
+def store(database):
+    s = Store(database)
     yield s
     s.close()
 
@@ -97,10 +76,10 @@ def _previous_version_database(setting: str, arrays: dict) -> None:
     engine.dispose()
 
 
-def test_a_database_of_the_previous_version_opens_and_gains_the_columns(empty_database):
+def test_a_database_of_the_previous_version_opens_and_gains_the_columns(database):
     arrays = {k: [float(i) for i in range(12)] for k in ("t", "L", "p_c", "p_i", "p_e", "F")}
-    _previous_version_database(empty_database, arrays)
-    s = Store(empty_database)
+    _previous_version_database(database, arrays)
+    s = Store(database)
     try:
         columns = {c["name"]: c for c in inspect(s.engine).get_columns("datasets")}
         assert {"kind", "summary"} <= set(columns) and not columns["kind"]["nullable"]
@@ -110,18 +89,18 @@ def test_a_database_of_the_previous_version_opens_and_gains_the_columns(empty_da
         assert {d["id"]: d["kind"] for d in s.list_datasets()} == {"old-1": "static", new["id"]: "transient"}
     finally:
         s.close()
-    Store(empty_database).close()  # opening it again finds nothing to add
+    Store(database).close()  # opening it again finds nothing to add
 
 
-def test_workers_opening_an_old_database_together_all_start(empty_database):
+def test_workers_opening_an_old_database_together_all_start(database):
     """Several workers upgrade the same old database at once: one adds each column, the others see
     it added and start."""
-    _previous_version_database(empty_database, {"t": [0.0]})
+    _previous_version_database(database, {"t": [0.0]})
     errors, stores = [], []
 
     def open_store():
         try:
-            stores.append(Store(empty_database))
+            stores.append(Store(database))
         except Exception as exc:  # surfaced below
             errors.append(exc)
 
@@ -133,7 +112,7 @@ def test_workers_opening_an_old_database_together_all_start(empty_database):
     for s in stores:
         s.close()
     assert not errors and len(stores) == 6
-    s = Store(empty_database)
+    s = Store(database)
     assert s.get_dataset("old-1")["kind"] == "static"
     s.close()
 
