@@ -461,7 +461,7 @@ def _on_data(path: str, func, *args, **kwargs):
 
 
 def _fit(args) -> int:
-    from bifac3_model.identification import fit, fit_sequential
+    from bifac3_model.loop import fit, fit_sequential
 
     from .report import fit_dict
 
@@ -489,7 +489,7 @@ def _effect_units(name: str) -> tuple[str, ...]:
 
 
 def _loop(args) -> int:
-    from bifac3_model.identification import run_loop
+    from bifac3_model.loop import run_loop
 
     from .report import report_dict, report_html
 

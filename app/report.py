@@ -9,7 +9,7 @@ from dataclasses import asdict
 import numpy as np
 import plotly.io as pio
 
-from bifac3_model.identification import BASE, LoopReport
+from bifac3_model.loop import BASE, LoopReport
 
 from .plots import loop_figures, supply_loop_figures
 

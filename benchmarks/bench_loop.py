@@ -14,7 +14,7 @@ import time
 
 import bifac3_model as bm
 from bifac3_model.effects import Effect
-from bifac3_model.identification import fit, run_loop
+from bifac3_model.loop import fit, run_loop
 
 CASES = {
     "no effect": [],

@@ -43,7 +43,7 @@ from .forces import (
 )
 from .geometry import TWO_OVER_PI, Geometry, SimplifiedGeometry, Stack, inverse_sinc, membrane_sag, phi_of_length
 from .histories import Constant, Ramp, Sine, Step, Table
-from .identification import LoopReport, fit, fit_sequential, residual_diagnostics, run_loop
+from .loop import LoopReport, fit, fit_sequential, residual_diagnostics, run_loop
 from .modes import MODES, mode_pressures
 from .presets import PRESETS, PROTOTYPE, TABLE_1
 from .supply_identification import ResponseTime, fit_supply_to_response_times

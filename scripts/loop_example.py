@@ -11,7 +11,7 @@ import sys
 
 import bifac3_model as bm
 from bifac3_model.effects import Effect
-from bifac3_model.identification import run_loop
+from bifac3_model.loop import run_loop
 
 EFFECTS = [Effect("friction", (15.0,)), Effect("load_cell_gain", (0.02,))]
 

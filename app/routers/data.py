@@ -9,7 +9,7 @@ from fastapi.responses import HTMLResponse, JSONResponse
 
 import bifac3_model as bm
 from bifac3_model.effects import DATA_DRIVEN, LIBRARY, data_driven_terms
-from bifac3_model.identification import fit, fit_sequential, run_loop
+from bifac3_model.loop import fit, fit_sequential, run_loop
 from bifac3_model.supply_identification import (
     ResponseTime,
     fit_supply_to_response_times,

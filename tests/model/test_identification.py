@@ -6,7 +6,7 @@ from numpy.testing import assert_allclose
 
 import bifac3_model as bm
 from bifac3_model.effects import LIBRARY, Effect, augmented_force
-from bifac3_model.identification import fit, fit_sequential, residual_diagnostics, run_loop
+from bifac3_model.loop import fit, fit_sequential, residual_diagnostics, run_loop
 from bifac3_model.testbench import Noise, synthetic_campaign
 
 P = bm.PROTOTYPE

@@ -1,0 +1,105 @@
+"""Residual diagnostics: structure left against each variable, and the error metrics."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+
+from ..dataset import Dataset
+
+
+@dataclass(frozen=True)
+class Diagnostics:
+    """Residual structure: per variable, a test statistic, its p-value and binned means.
+
+    ``tests[name] = {"statistic", "p_value", "x", "mean", "count"}``; ``p_adjusted`` is the
+    Bonferroni-corrected smallest p-value; ``structure_left`` when it is below ``alpha``.
+    """
+
+    tests: dict[str, dict]
+    p_adjusted: float
+    structure_left: bool
+    alpha: float
+
+
+def _anova(residuals: np.ndarray, groups: np.ndarray):
+    labels = [g for g in np.unique(groups) if (groups == g).sum() >= 2]
+    if len(labels) < 2:
+        return 0.0, 1.0
+    samples = [residuals[groups == g] for g in labels]
+    if all(np.ptp(s) == 0 for s in samples):
+        return 0.0, 1.0
+    stat, p = stats.f_oneway(*samples)
+    return float(stat), float(p) if np.isfinite(p) else 1.0
+
+
+def _runs_test(residuals: np.ndarray):
+    s = residuals > np.median(residuals)
+    n1, n2 = int(s.sum()), int((~s).sum())
+    if n1 == 0 or n2 == 0:
+        return 0.0, 1.0
+    runs = 1 + int(np.sum(s[1:] != s[:-1]))
+    mean = 2 * n1 * n2 / (n1 + n2) + 1
+    var = 2 * n1 * n2 * (2 * n1 * n2 - n1 - n2) / ((n1 + n2) ** 2 * (n1 + n2 - 1))
+    z = (runs - mean) / np.sqrt(var) if var > 0 else 0.0
+    return float(z), float(2 * stats.norm.sf(abs(z)))
+
+
+def _grouped_test(r: np.ndarray, x: np.ndarray, group: np.ndarray) -> dict:
+    stat, p = _anova(r, group)
+    u = np.unique(group)
+    return {"statistic": stat, "p_value": p, "x": [float(x[group == g].mean()) for g in u],
+            "mean": [float(r[group == g].mean()) for g in u], "count": [int((group == g).sum()) for g in u]}
+
+
+def residual_diagnostics(data: Dataset, residuals, fitted, *, alpha: float = 1e-3, bins: int = 8) -> Diagnostics:
+    """Residual against L, p_c, p_i, p_e, fitted force, sample order, mode and direction."""
+    r = np.asarray(residuals, dtype=float)
+    tests: dict[str, dict] = {}
+    continuous = {"L": data.L, "fitted_force": np.asarray(fitted), "sample_order": np.arange(data.n, dtype=float)}
+    for name, x in continuous.items():
+        edges = np.unique(np.quantile(x, np.linspace(0, 1, bins + 1)))
+        group = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, max(len(edges) - 2, 0))
+        tests[name] = _grouped_test(r, x, group)
+    # Pressures are regulated levels: group by the level of each sweep (its median), not by the noisy
+    # reading, whose noise the residual shares through the model (errors in variables).
+    sweeps = data.sweeps()
+    for name in ("p_c", "p_i", "p_e"):
+        p = getattr(data, name)
+        ids, inverse = np.unique(sweeps, return_inverse=True)
+        level = np.array([np.median(p[sweeps == s]) for s in ids])[inverse]
+        group = np.round(level / 1e3).astype(int)
+        tests[name] = _grouped_test(r, level, group)
+    for name, labels in (("mode", data.modes()), ("direction", data.direction())):
+        stat, p = _anova(r, np.asarray(labels))
+        u = np.unique(labels)
+        tests[name] = {"statistic": stat, "p_value": p, "x": [str(v) for v in u],
+                       "mean": [float(r[labels == v].mean()) for v in u],
+                       "count": [int((labels == v).sum()) for v in u]}
+    z, p = _runs_test(r)
+    tests["runs_in_order"] = {"statistic": z, "p_value": p, "x": [], "mean": [], "count": []}
+    p_min = min(t["p_value"] for t in tests.values())
+    p_adj = min(1.0, p_min * len(tests))
+    return Diagnostics(tests, p_adj, p_adj < alpha, alpha)
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """Errors of a model on a dataset [N], and relative to the measured force range [%]."""
+
+    rmse: float
+    mae: float
+    max_error: float
+    rmse_percent: float
+    mae_percent: float
+    max_percent: float
+    n: int
+
+
+def metrics(predicted, measured, force_range: float) -> Metrics:
+    e = np.asarray(predicted) - np.asarray(measured)
+    rmse, mae, mx = float(np.sqrt(np.mean(e**2))), float(np.mean(np.abs(e))), float(np.max(np.abs(e)))
+    fr = max(force_range, 1e-12)
+    return Metrics(rmse, mae, mx, 100 * rmse / fr, 100 * mae / fr, 100 * mx / fr, int(e.size))

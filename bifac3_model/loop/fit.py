@@ -1,0 +1,361 @@
+"""Fitting the identified model and its effects to a static campaign: bounded nonlinear least
+squares, standard errors, identifiability warnings, jackknife errors, the prediction band."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+from scipy.optimize import least_squares
+
+from ..budget import check as check_budget
+from ..dataset import Dataset
+from ..effects import DATA_DRIVEN, LIBRARY, Effect, augmented_force
+from ..errors import InvalidInputError, ModelDomainError
+from ..forces import IdentifiedParameters
+from ..geometry import Geometry
+
+BASE = ("k", "c_m", "c_e", "c_c")
+
+
+_BASE_SCALE = (1e3, 1e-3, 0.05, 0.05)
+
+
+def _base_bounds(geometry: Geometry):
+    return ((0.0, 1e6), (-0.5 * geometry.L_f, 0.5 * geometry.L_f), (1e-3, 1.2), (1e-3, 1.2))
+
+
+@dataclass(frozen=True)
+class Template:
+    """The structure of a model: which effects, and for the data-driven one which terms."""
+
+    effects: tuple[tuple[str, tuple[str, ...]], ...] = ()
+
+    def names(self) -> list[str]:
+        out = list(BASE)
+        for name, terms in self.effects:
+            pnames = terms if name == DATA_DRIVEN else LIBRARY[name].params
+            out += [f"{name}.{p}" for p in pnames]
+        return out
+
+    def with_effect(self, name: str, terms: tuple[str, ...] = ()) -> Template:
+        return Template(self.effects + ((name, terms),))
+
+    def scales_bounds(self, geometry: Geometry):
+        scales, bounds = list(_BASE_SCALE), list(_base_bounds(geometry))
+        for name, terms in self.effects:
+            if name == DATA_DRIVEN:
+                scales += [10.0] * len(terms)
+                bounds += [(-1e6, 1e6)] * len(terms)
+            else:
+                scales += list(LIBRARY[name].scales)
+                bounds += list(LIBRARY[name].bounds)
+        return np.array(scales), np.array(bounds).T
+
+    def build(self, theta) -> tuple[IdentifiedParameters, tuple[Effect, ...]]:
+        theta = np.asarray(theta, dtype=float)
+        params = IdentifiedParameters(*theta[:4])
+        effects, j = [], 4
+        for name, terms in self.effects:
+            q = len(terms) if name == DATA_DRIVEN else len(LIBRARY[name].params)
+            effects.append(Effect(name, tuple(theta[j:j + q]), terms))
+            j += q
+        return params, tuple(effects)
+
+
+def _predict(template: Template, theta, data: Dataset, geometry: Geometry, direction, noise) -> np.ndarray:
+    """What the bench reads according to the model, at the measured (noisy) inputs.
+
+    ``noise`` - the membranes' pressure-difference noise (Dataset.membrane_noise) [Pa].
+    """
+    params, effects = template.build(theta)
+    return augmented_force(data.L, data.p_c, data.p_i, data.p_e, geometry, params, effects,
+                           direction=direction, measured=True, pressure_noise=noise)
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """Result of :func:`fit`.
+
+    Attributes
+    ----------
+    params : identified parameters.  effects : fitted effects.
+    names, values, stderr : every fitted parameter (SI) and its standard error.
+    correlation : parameter correlation matrix (order of ``names``).
+    covariance : parameter covariance (order of ``names``).
+    residuals : model - measured [N].  rmse [N].
+    warnings : identifiability warnings, in words.
+    success, message : from the solver.
+    """
+
+    template: Template
+    params: IdentifiedParameters
+    effects: tuple[Effect, ...]
+    names: tuple[str, ...]
+    values: np.ndarray
+    stderr: np.ndarray
+    correlation: np.ndarray
+    covariance: np.ndarray
+    jacobian: np.ndarray
+    residuals: np.ndarray
+    rmse: float
+    warnings: tuple[str, ...]
+    success: bool
+    message: str
+    noise: tuple[float, float] = (0.0, 0.0)
+
+    def value(self, name: str) -> float:
+        return float(self.values[self.names.index(name)])
+
+    def error(self, name: str) -> float:
+        return float(self.stderr[self.names.index(name)])
+
+
+def _covariance(J: np.ndarray, residuals: np.ndarray, n_params: int):
+    n = residuals.size
+    dof = max(n - n_params, 1)
+    sigma2 = float(residuals @ residuals) / dof
+    scale = np.linalg.norm(J, axis=0)
+    scale[scale == 0] = 1.0
+    U, s, Vt = np.linalg.svd(J / scale, full_matrices=False)
+    cond = s[0] / s[-1] if s[-1] > 0 else np.inf
+    keep = s > s[0] * 1e-12
+    inv = (Vt[keep].T / s[keep] ** 2) @ Vt[keep]
+    cov = sigma2 * inv / np.outer(scale, scale)
+    return cov, cond
+
+
+def check_lengths(data: Dataset, geometry: Geometry, name: str = "data") -> None:
+    """Raise :class:`ModelDomainError` naming the first sample whose plate distance lies outside the
+    model (L <= 0 or L > L_f): a fit to it would compare the data with no model at all."""
+    bad = (data.L <= 0) | (data.L > geometry.L_f)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise ModelDomainError("L", f"of {name} sample {k + 1} = {float(data.L[k]) * 1e3:.6g} mm lies outside the "
+                               f"model (0 < L <= L_f = {geometry.L_f * 1e3:.6g} mm); {int(bad.sum())} samples do")
+
+
+def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, initial=None,
+        fixed: dict[str, float] | None = None, noise: tuple[float, float] | None = None,
+        multistart: bool = False) -> FitResult:
+    """Fit ``template``'s parameters to ``data`` by bounded nonlinear least squares.
+
+    ``initial`` - starting values by name (defaults: the prototype's values, effects at zero);
+    ``fixed`` - parameters held at a value (they get no standard error);
+    ``noise`` - pressure-difference noise [Pa], estimated from ``data`` when not given;
+    ``multistart`` - also start each effect parameter left at zero from -3, -1, +1 and +3 times its
+    typical scale, and keep the best fit: |dp| in eq. (9) makes the least-squares surface kinked
+    where a pressure difference is near zero, with local minima on either side.
+    """
+    check_lengths(data, geometry)
+    if multistart:
+        names = template.names()
+        scales, _ = template.scales_bounds(geometry)
+        base_init = dict(initial or {})
+        starts = [base_init]
+        for j, n in enumerate(names[4:], start=4):
+            if n not in base_init or base_init[n] == 0:
+                starts += [base_init | {n: m * scales[j]} for m in (-3, -1, 1, 3)]
+        fits = [fit(data, geometry, template, initial=s0, fixed=fixed, noise=noise) for s0 in starts]
+        return min(fits, key=lambda f: f.rmse)
+    noise = data.membrane_noise() if noise is None else noise
+    names = template.names()
+    scales, (lower, upper) = template.scales_bounds(geometry)
+    start = {"k": 7800.0, "c_m": 0.005, "c_e": np.radians(6.5), "c_c": np.radians(13.0)}
+    x0 = np.array([start.get(n, 0.0) for n in names])
+    for n, v in (initial or {}).items():
+        if n in names:
+            x0[names.index(n)] = v
+    fixed = dict(fixed or {})
+    unknown = set(fixed) - set(names)
+    if unknown:
+        raise InvalidInputError("fixed", f"names parameters not in the model: {sorted(unknown)}")
+    free = np.array([n not in fixed for n in names])
+    for n, v in fixed.items():
+        x0[names.index(n)] = v
+    x0 = np.clip(x0, lower + 1e-12 * np.abs(lower), upper)
+    direction = data.direction()
+    w = 1.0 / data.F_sigma if data.F_sigma is not None else np.ones(data.n)
+
+    def full(z):
+        x = x0.copy()
+        x[free] = z
+        return x
+
+    def residuals(z):
+        check_budget()
+        try:
+            return (_predict(template, full(z), data, geometry, direction, noise) - data.F) * w
+        except ModelDomainError:
+            return np.full(data.n, 1e9)
+
+    sol = least_squares(residuals, x0[free], bounds=(lower[free], upper[free]), x_scale=scales[free],
+                        method="trf", xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=500)
+    x = full(sol.x)
+    J = sol.jac if sol.jac.ndim == 2 else np.atleast_2d(sol.jac)
+    cov_free, cond = _covariance(J, sol.fun, int(free.sum()))
+    r = sol.fun / w  # back to newtons
+    J = J / w[:, None]
+    cov = np.zeros((len(names), len(names)))
+    cov[np.ix_(free, free)] = cov_free
+    se = np.sqrt(np.clip(np.diag(cov), 0, None))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(se, se)
+    corr[~np.isfinite(corr)] = 0.0
+    np.fill_diagonal(corr, 1.0)
+    warnings = _identifiability_warnings(names, x, se, corr, free, lower, upper, cond)
+    params, effects = template.build(x)
+    full_J = np.zeros((data.n, len(names)))
+    full_J[:, free] = J
+    return FitResult(template, params, effects, tuple(names), x, se, corr, cov, full_J, r,
+                     float(np.sqrt(np.mean(r**2))), tuple(warnings), bool(sol.success), str(sol.message), noise)
+
+
+def _identifiability_warnings(names, x, se, corr, free, lower, upper, cond) -> list[str]:
+    out = []
+    idx = np.flatnonzero(free)
+    for a in range(len(idx)):
+        for b in range(a + 1, len(idx)):
+            i, j = idx[a], idx[b]
+            if abs(corr[i, j]) > 0.995:
+                out.append(f"{names[i]} and {names[j]} cannot be separated by these data "
+                           f"(correlation {corr[i, j]:+.4f}); their individual values are not reliable")
+    for i in idx:
+        if se[i] > 0 and (abs(x[i]) < 2 * se[i] or se[i] > 0.1 * (upper[i] - lower[i])):
+            out.append(f"{names[i]} is not determined by these data: {x[i]:.4g} +- {se[i]:.2g} (one standard error)")
+        if np.isclose(x[i], lower[i], rtol=1e-9, atol=1e-15) or np.isclose(x[i], upper[i], rtol=1e-9, atol=1e-15):
+            out.append(f"{names[i]} sits at its bound ({x[i]:.4g}): the data push it beyond the plausible range")
+    if cond > 1e10:
+        out.append(f"the fit is ill-conditioned (condition number {cond:.2g}): some parameter combination is "
+                   "not identifiable from these data")
+    return out
+
+
+def noise_model(data: Dataset, geometry: Geometry, result: FitResult) -> np.ndarray:
+    """Standard deviation of each force residual [N] from the sensor noise (effective variance).
+
+    sigma_i^2 = sigma_F^2 + (dF/dL sigma_L)^2 + sum_k (dF/dp_k sigma_pk)^2: noise on L and on the
+    pressures reaches the residual through the local slopes of the model, which are steep near
+    L_f. sigma_L and sigma_p are estimated from the data (Dataset.length_noise, pressure_noise);
+    sigma_F is what remains of the residual variance. Weighting by 1/sigma_i makes the least-squares
+    estimates efficient and their standard errors honest on such heteroscedastic data.
+    """
+    direction = data.direction()
+    x = result.values
+    base = _predict(result.template, x, data, geometry, direction, result.noise)
+    sig_p = data.pressure_noise()
+    var_in = np.zeros(data.n)
+    h_L = 1e-6 * geometry.L_f
+    fields = {"L": (data.L, data.length_noise(), h_L)}
+    fields |= {n: (getattr(data, n), s, 10.0) for n, s in zip(("p_c", "p_i", "p_e"), sig_p, strict=True)}
+    for name, (values, sigma, h) in fields.items():
+        if sigma <= 0:
+            continue
+        shifted = data.replace_arrays(**{name: np.minimum(values + h, geometry.L_f) if name == "L" else values + h})
+        slope = (_predict(result.template, x, shifted, geometry, direction, result.noise) - base) / (
+            shifted.L - data.L if name == "L" else h)
+        var_in += (np.nan_to_num(slope) * sigma) ** 2
+    r2 = result.residuals**2
+    var_F = max(float(np.mean(r2 - var_in)), (1e-4 * max(np.ptp(data.F), 1.0)) ** 2)
+    return np.sqrt(var_F + var_in)
+
+
+def with_jackknife_errors(result: FitResult, data: Dataset, geometry: Geometry, groups: np.ndarray) -> FitResult:
+    """Standard errors as the larger of the linearised and the delete-one-group jackknife estimate.
+
+    The linearised errors assume a smooth least-squares surface; |dp| in eq. (9) makes it kinked
+    where a pressure difference is near zero (two chambers at one regulated pressure), and there
+    the linearisation is optimistic. The jackknife refits the model with each sweep left out in
+    turn. The covariance is rescaled to the new errors (correlations kept).
+    """
+    from dataclasses import replace
+
+    u = np.unique(groups)
+    if u.size < 3:
+        return result
+    init = dict(zip(result.names, result.values, strict=True))
+    est = np.array([fit(data.subset(groups != g), geometry, result.template, initial=init,
+                        noise=result.noise).values for g in u])
+    G = u.size
+    se_jack = np.sqrt((G - 1) / G * ((est - est.mean(axis=0)) ** 2).sum(axis=0))
+    se = np.maximum(result.stderr, se_jack)
+    ratio = np.divide(se, result.stderr, out=np.ones_like(se), where=result.stderr > 0)
+    cov = result.covariance * np.outer(ratio, ratio)
+    x = result.values
+    _, (lower, upper) = result.template.scales_bounds(geometry)
+    free = result.stderr > 0
+    warnings = _identifiability_warnings(list(result.names), x, se, result.correlation, free, lower, upper, 0.0)
+    return replace(result, stderr=se, covariance=cov, warnings=tuple(dict.fromkeys(result.warnings + tuple(warnings))))
+
+
+def fit_sequential(data: Dataset, geometry: Geometry) -> FitResult:
+    """The paper's sequential identification (section 6).
+
+    k and c_m from the exhausted actuator (a straight line F = k (L - L_f + c_m)); then c_e from
+    compression B (the central membrane carries no load there); then c_c from tension with c_e = 0,
+    as the paper states. Each step is a bounded least-squares fit on its own subset; the standard
+    errors are those of the final joint linearisation at the sequential estimate.
+    """
+    check_lengths(data, geometry)
+    modes = data.modes()
+    need = {"exhausted": "k and c_m", "compression_b": "c_e", "tension": "c_c"}
+    for mode, what in need.items():
+        if not (modes == mode).sum() >= 3:
+            raise InvalidInputError("data", f"has no {mode.replace('_', ' ')} samples: the sequential procedure "
+                                    f"identifies {what} from them")
+    ex = data.subset(modes == "exhausted")
+    A = np.column_stack([ex.L, np.ones(ex.n)])
+    (k, b), *_ = np.linalg.lstsq(A, ex.F, rcond=None)
+    k = max(k, 0.0)
+    c_m = b / k + geometry.L_f if k > 0 else 0.0
+    noise = data.membrane_noise()
+    c_e = fit(data.subset(modes == "compression_b"), geometry, fixed={"k": k, "c_m": c_m, "c_c": 0.1},
+              noise=noise).value("c_e")
+    c_c = fit(data.subset(modes == "tension"), geometry, fixed={"k": k, "c_m": c_m, "c_e": 1e-3},
+              noise=noise).value("c_c")
+    return _linearised(data, geometry, np.array([k, c_m, c_e, c_c]))
+
+
+def _linearised(data: Dataset, geometry: Geometry, x: np.ndarray) -> FitResult:
+    """A FitResult at given base parameters, with the Jacobian-based uncertainty there."""
+    template = Template()
+    direction = data.direction()
+    noise = data.membrane_noise()
+    r = _predict(template, x, data, geometry, direction, noise) - data.F
+    scales, (lower, upper) = template.scales_bounds(geometry)
+    J = np.empty((data.n, 4))
+    for j in range(4):
+        h = scales[j] * 1e-6
+        xp, xm = x.copy(), x.copy()
+        xp[j] += h
+        xm[j] -= h
+        J[:, j] = (_predict(template, xp, data, geometry, direction, noise)
+                   - _predict(template, xm, data, geometry, direction, noise)) / (2 * h)
+    cov, cond = _covariance(J, r, 4)
+    se = np.sqrt(np.clip(np.diag(cov), 0, None))
+    corr = cov / np.outer(se, se)
+    free = np.ones(4, dtype=bool)
+    warnings = _identifiability_warnings(list(BASE), x, se, corr, free, lower, upper, cond)
+    params, effects = template.build(x)
+    return FitResult(template, params, effects, BASE, x, se, corr, cov, J, r, float(np.sqrt(np.mean(r**2))),
+                     tuple(warnings), True, "sequential identification (paper, section 6)", noise)
+
+
+def prediction_band(result: FitResult, data: Dataset, geometry: Geometry, level: float = 0.95) -> np.ndarray:
+    """Half-width of the ``level`` band that the parameter uncertainty gives on ``data`` [N]."""
+    direction = data.direction()
+    x0 = result.values
+    scales, _ = result.template.scales_bounds(geometry)
+    base = _predict(result.template, x0, data, geometry, direction, result.noise)
+    G = np.zeros((data.n, x0.size))
+    for j in range(x0.size):
+        check_budget()
+        if result.stderr[j] == 0:
+            continue
+        h = max(result.stderr[j], scales[j] * 1e-6) * 1e-2
+        x = x0.copy()
+        x[j] += h
+        G[:, j] = (_predict(result.template, x, data, geometry, direction, result.noise) - base) / h
+    var = np.einsum("ij,jk,ik->i", G, result.covariance, G)
+    return stats.norm.ppf(0.5 + level / 2) * np.sqrt(np.clip(var, 0, None))

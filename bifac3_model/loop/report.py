@@ -1,0 +1,79 @@
+"""What the loop found: its rounds, its report and the conclusion in words."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..dataset import Dataset
+from ..effects import DATA_DRIVEN
+from ..geometry import Geometry
+from .diagnostics import Diagnostics, Metrics
+from .fit import FitResult, _predict
+from .selection import CandidateScore
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """One round of the loop: the candidates' evidence and what was decided."""
+
+    scores: tuple[CandidateScore, ...]
+    cv_rmse_current: float
+    cv_rmse_data_driven: float | None
+    data_driven_terms: tuple[str, ...]
+    added: str | None
+    reason: str
+
+
+@dataclass(frozen=True)
+class LoopReport:
+    """Everything the loop found (see module notes).
+
+    baseline, final : fits on the training data.  train_*/heldout_* : error metrics.
+    added : the effects added, in order, with their evidence; rejected : name -> reason.
+    steps : the rounds.  diagnostics_before/after : residual structure.
+    band_before/after : 95 % prediction half-width from parameter uncertainty, on the held-out
+    samples [N].  physical_explanation : False when only the data-driven correction was added.
+    """
+
+    geometry: Geometry
+    train: Dataset
+    heldout: Dataset
+    baseline: FitResult
+    final: FitResult
+    train_before: Metrics
+    train_after: Metrics
+    heldout_before: Metrics
+    heldout_after: Metrics
+    added: tuple[dict, ...]
+    rejected: dict[str, str]
+    steps: tuple[StepRecord, ...]
+    diagnostics_before: Diagnostics
+    diagnostics_after: Diagnostics
+    band_before: np.ndarray
+    band_after: np.ndarray
+    physical_explanation: bool
+    conclusion: str = field(default="")
+
+    def predict(self, which: str, data: Dataset) -> np.ndarray:
+        f = self.final if which == "final" else self.baseline
+        return _predict(f.template, f.values, data, self.geometry, data.direction(), f.noise)
+
+
+def _with_conclusion(report: LoopReport) -> LoopReport:
+    names = [a["name"] for a in report.added]
+    hb, ha = report.heldout_before.rmse, report.heldout_after.rmse
+    if not names:
+        text = (f"The identified model leaves no structure that a named effect explains; nothing was added "
+                f"(held-out RMSE {hb:.3g} N).")
+    elif not report.physical_explanation:
+        phys = [n for n in names if n != DATA_DRIVEN]
+        text = ((f"Added {', '.join(phys)}; then " if phys else "") +
+                f"a data-driven correction: no physical explanation was found for the remaining structure. "
+                f"Held-out RMSE {hb:.3g} -> {ha:.3g} N.")
+    else:
+        text = f"Added {', '.join(names)}. Held-out RMSE {hb:.3g} -> {ha:.3g} N."
+    from dataclasses import replace
+
+    return replace(report, conclusion=text)

@@ -1,0 +1,153 @@
+"""The loop itself: fit, diagnose, trace, add, report (see the package's notes)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..dataset import Dataset
+from ..effects import DATA_DRIVEN, LIBRARY
+from ..errors import InvalidInputError
+from ..geometry import Geometry
+from .diagnostics import metrics, residual_diagnostics
+from .fit import _predict, check_lengths, fit, noise_model, prediction_band, with_jackknife_errors
+from .report import LoopReport, StepRecord, _with_conclusion
+from .selection import CandidateScore, _select_data_driven, cv_rmse, score_candidates
+
+
+def split_heldout(data: Dataset, every: int = 4) -> np.ndarray:
+    """Held-out mask: every ``every``-th pair of consecutive sweeps (an up and a down sweep of one
+    pressure level), never used for fitting or selection."""
+    return (data.sweeps() // 2) % every == every - 1
+
+
+def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = None, candidates=None,
+             alpha: float = 1e-3, min_gain: float = 0.05, claim_fraction: float = 0.7,
+             support_fraction: float = 0.5, max_effects: int = 4) -> LoopReport:
+    """Fit, diagnose, trace, add, report (module notes).
+
+    ``heldout`` - a separate held-out dataset; without it every 4th sweep of ``data`` is held out.
+    ``alpha`` - level of the Holm-corrected score test; ``min_gain`` - smallest relative
+    improvement of the cross-validated RMSE that justifies a term (5 %: below that, what is
+    gained is within what noise on L and on the pressures, passed through the steep
+    characteristic near L_f, lets a flexible term pick up). A named effect is claimed only if
+    its gain in mean square error reaches ``claim_fraction`` of what a data-driven correction
+    with as many terms achieves and ``support_fraction`` of what the full data-driven correction
+    achieves; otherwise it would be claiming structure it does not explain.
+    """
+    check_lengths(data, geometry)
+    if heldout is not None:
+        check_lengths(heldout, geometry, "held-out")
+    if heldout is None:
+        mask = split_heldout(data)
+        if mask.all() or not mask.any():
+            raise InvalidInputError("data", "needs at least two sweeps to hold one out")
+        train, heldout = data.subset(~mask), data.subset(mask)
+    else:
+        train = data
+    groups = train.sweeps()
+    force_range = float(np.ptp(train.F))
+    candidates = list(candidates or LIBRARY)
+
+    noise = train.membrane_noise()
+    ols = fit(train, geometry, noise=noise)
+    train = train.with_sigma(noise_model(train, geometry, ols))
+    baseline = fit(train, geometry, noise=noise, initial=dict(zip(ols.names, ols.values, strict=True)))
+    current = baseline
+    steps, added, rejected = [], [], {}
+    for _ in range(max_effects + 1):
+        scores = score_candidates(current, train, geometry, [c for c in candidates if c not in rejected])
+        init = dict(zip(current.names, current.values, strict=True))
+        cv_now = cv_rmse(train, geometry, current.template, groups, initial=init, noise=noise)
+        terms = _select_data_driven(train, geometry, current, groups)
+        cv_dd = None
+        if terms and DATA_DRIVEN not in {e.name for e in current.effects}:
+            cv_dd = cv_rmse(train, geometry, current.template.with_effect(DATA_DRIVEN, terms), groups,
+                            initial=init, noise=noise)
+        scored, full_fits = [], {}
+        for s in scores:
+            if s.distinguishability < 0.03:
+                rejected[s.name] = (f"cannot be told apart from {s.confused_with} with these data (only "
+                                    f"{100 * s.distinguishability:.1f} % of its effect is independent of the model's "
+                                    "parameters)")
+                scored.append(s)
+            elif s.p_holm >= alpha:
+                scored.append(s)
+            else:
+                template_c = current.template.with_effect(s.name)
+                full_fits[s.name] = fit(train, geometry, template_c, initial=init, noise=noise, multistart=True)
+                cv = cv_rmse(train, geometry, template_c, groups, noise=noise,
+                             initial=dict(zip(full_fits[s.name].names, full_fits[s.name].values, strict=True)))
+                scored.append(CandidateScore(s.name, s.lm_statistic, s.p_value, s.p_holm, s.distinguishability,
+                                             s.confused_with, cv))
+        tested = [s for s in scored if s.cv_rmse is not None]
+        best = min(tested, key=lambda s: s.cv_rmse) if tested else None
+        decision, reason = None, "no candidate is significant"
+        if best is not None:
+            gain_named = cv_now**2 - best.cv_rmse**2
+            gain_dd = (cv_now**2 - cv_dd**2) if cv_dd is not None else 0.0
+            q = len(LIBRARY[best.name].params)
+            gain_dd_q = gain_dd
+            if cv_dd is not None and len(terms) > q:
+                cv_q = cv_rmse(train, geometry, current.template.with_effect(DATA_DRIVEN, terms[:q]), groups,
+                               initial=init, noise=noise)
+                gain_dd_q = cv_now**2 - cv_q**2
+            if best.cv_rmse > cv_now * (1 - min_gain):
+                reason = f"{best.name} is significant but does not lower the held-out error enough"
+            elif gain_dd > 0 and (gain_named < claim_fraction * gain_dd_q or gain_named < support_fraction * gain_dd):
+                reason = (f"{best.name} explains only {100 * gain_named / gain_dd:.0f} % of what a generic correction "
+                          "explains: no named effect is claimed")
+            else:
+                decision = best.name
+                reason = (f"{best.name}: score test p = {best.p_holm:.2g} (Holm), cross-validated RMSE "
+                          f"{cv_now:.3g} -> {best.cv_rmse:.3g} N")
+        if decision is None and cv_dd is not None and cv_dd < cv_now * (1 - min_gain):
+            diag = residual_diagnostics(train, current.residuals, current.residuals + train.F, alpha=alpha)
+            if diag.structure_left:
+                decision = DATA_DRIVEN
+                reason += (f"; structure is left in the residual (p = {diag.p_adjusted:.2g}) and no named effect "
+                           f"explains it: a data-driven correction ({', '.join(terms)}) is added, cross-validated "
+                           f"RMSE {cv_now:.3g} -> {cv_dd:.3g} N. No physical explanation was found.")
+        steps.append(StepRecord(tuple(scored), cv_now, cv_dd, terms, decision, reason))
+        if decision is None:
+            break
+        if decision in full_fits:
+            current = full_fits[decision]
+        else:
+            template = current.template.with_effect(decision, terms if decision == DATA_DRIVEN else ())
+            current = fit(train, geometry, template, initial=init, noise=noise)
+        evidence = next((s for s in scored if s.name == decision), None)
+        added.append({"name": decision, "reason": reason, "cv_rmse_before": cv_now,
+                      "cv_rmse_after": evidence.cv_rmse if evidence else cv_dd,
+                      "lm_statistic": evidence.lm_statistic if evidence else None,
+                      "p_holm": evidence.p_holm if evidence else None})
+        if decision == DATA_DRIVEN:
+            break
+    last = steps[-1] if steps else None
+    for s in last.scores if last else ():
+        if s.name in rejected or s.name in {a["name"] for a in added}:
+            continue
+        if s.p_holm >= alpha:
+            rejected[s.name] = f"not significant (score test p = {s.p_holm:.2g} after Holm correction)"
+        else:
+            rejected[s.name] = (f"significant (p = {s.p_holm:.2g}) but not justified: cross-validated RMSE "
+                                f"{last.cv_rmse_current:.3g} N now, {s.cv_rmse:.3g} N with it")
+    physical = not any(a["name"] == DATA_DRIVEN for a in added)
+    baseline = with_jackknife_errors(baseline, train, geometry, groups)
+    final = with_jackknife_errors(current, train, geometry, groups) if added else baseline
+    dir_h = heldout.direction()
+    pred = {w: _predict(f.template, f.values, heldout, geometry, dir_h, f.noise)
+            for w, f in (("b", baseline), ("f", final))}
+    report = LoopReport(
+        geometry=geometry, train=train, heldout=heldout, baseline=baseline, final=final,
+        train_before=metrics(baseline.residuals + train.F, train.F, force_range),
+        train_after=metrics(final.residuals + train.F, train.F, force_range),
+        heldout_before=metrics(pred["b"], heldout.F, force_range),
+        heldout_after=metrics(pred["f"], heldout.F, force_range),
+        added=tuple(added), rejected=rejected, steps=tuple(steps),
+        diagnostics_before=residual_diagnostics(train, baseline.residuals, baseline.residuals + train.F, alpha=alpha),
+        diagnostics_after=residual_diagnostics(train, final.residuals, final.residuals + train.F, alpha=alpha),
+        band_before=prediction_band(baseline, heldout, geometry),
+        band_after=prediction_band(final, heldout, geometry),
+        physical_explanation=physical,
+    )
+    return _with_conclusion(report)
