@@ -58,7 +58,7 @@ class Strict(BaseModel):
     """Base: unknown fields rejected, NaN and infinity rejected (JSON has neither), and no NUL
     character in any string (PostgreSQL cannot store one: a name with it answered 500)."""
 
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
 
     @model_validator(mode="before")
     @classmethod

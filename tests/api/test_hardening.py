@@ -180,3 +180,16 @@ def test_transient_upload_fuzz_imports_all_or_nothing(rows, fault, tmp_path_fact
             TransientDataset.from_dict(c.get(f"/api/v1/datasets/{stored[0]['id']}").json()["data"])
         else:
             assert stored == [] and r.json()["detail"][0]["msg"]
+
+
+@pytest.mark.parametrize("value", [True, False, "5e4", "0.07", None])
+def test_a_number_sent_as_a_boolean_or_a_string_is_refused(client, value):
+    """JSON booleans and strings are not numbers: `true` for a fibre length was read as 1 m and a
+    dead volume `false` stored as 0 (found by schemathesis' negative-data check). 422 naming the field."""
+    g = {"r_e": 0.0658, "r_i": 0.0601, "r_c": 0.0501, "L_fe": 0.0856, "L_fc": value}
+    r = client.post("/api/v1/forces", json={"model": "ideal", "geometry": g,
+                                            "points": {"L": [0.07], "p_c": [0], "p_i": [5e4], "p_e": [5e4]}})
+    assert r.status_code == 422 and r.json()["detail"][0]["loc"][-1] == "L_fc", r.text
+    supply = {"conductance_c": 1e-8, "conductance_i": 1e-8, "conductance_e": 1e-8, "dead_volume_e": value}
+    r = client.post("/api/v1/designs", json={"name": "d", "content": {"identified": {"supply": supply}}})
+    assert r.status_code == 422 and "dead_volume_e" in str(r.json()["detail"][0]["loc"]), r.text
