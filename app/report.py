@@ -36,8 +36,12 @@ def _metrics(m) -> dict:
 
 
 def model_dict(f) -> dict:
-    """The fitted model, ready for POST /api/v1/forces (``identified`` and ``effects``)."""
-    return {"identified": f.params.as_dict(), "effects": [e.as_dict() for e in f.effects]}
+    """The fitted model, ready for POST /api/v1/forces (add ``geometry`` and ``points``): what the
+    test bench reads (``measured``: sensor effects applied, the force averaged over the noise of
+    the measured pressures as in the fit). For the force the actuator exerts in an application,
+    send ``measured`` false and ``pressure_noise`` [0, 0]."""
+    return {"model": "identified", "identified": f.params.as_dict(), "effects": [e.as_dict() for e in f.effects],
+            "measured": True, "pressure_noise": [float(s) for s in f.noise]}
 
 
 def report_dict(rep: LoopReport, *, figures: bool = True) -> dict:

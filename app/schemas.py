@@ -296,12 +296,27 @@ class PointsIn(Strict):
     p_e: PressureArray = Field(description="Gauge pressure of the external chamber [Pa]")
 
     dL_dt: list[Annotated[float, Field(ge=-100, le=100)]] | None = Field(
-        None, max_length=MAX_POINTS, description="Plate velocity for rate-dependent effects (friction) [m/s]")
+        None, max_length=MAX_POINTS, description="Plate velocity for rate-dependent effects (friction) [m/s]; "
+                                                 "the direction of motion is tanh(dL_dt / 0.1 mm/s)")
+    direction: list[Annotated[float, Field(ge=-1, le=1)]] | None = Field(
+        None, max_length=MAX_POINTS, description="Direction of motion given explicitly (-1 shortening, 0 at rest, "
+                                                 "+1 extending) instead of `dL_dt`")
+    t: list[Annotated[float, Field(ge=-1e9, le=1e9)]] | None = Field(
+        None, max_length=MAX_POINTS, description="Time of each point [s], strictly increasing: the points are a "
+                                                 "recorded time series, whose smoothed velocity gives the direction "
+                                                 "of motion when neither `dL_dt` nor `direction` is given (as the "
+                                                 "measured-data loop does)")
 
     @model_validator(mode="after")
     def _same_length(self):
         n = len(self.L)
-        for name in ("p_c", "p_i", "p_e", "dL_dt"):
+        if self.dL_dt is not None and self.direction is not None:
+            raise ValueError("give the direction of motion as `dL_dt` or as `direction`, not both")
+        if self.t is not None and any(b <= a for a, b in zip(self.t, self.t[1:], strict=False)):
+            k = next(j for j in range(1, len(self.t)) if self.t[j] <= self.t[j - 1])
+            raise ValueError(f"`t` must be strictly increasing: t[{k}] = {self.t[k]} s follows t[{k - 1}] = "
+                             f"{self.t[k - 1]} s")
+        for name in ("p_c", "p_i", "p_e", "dL_dt", "direction", "t"):
             if getattr(self, name) is None:
                 continue
             if len(getattr(self, name)) != n:
@@ -317,6 +332,10 @@ class ForcesIn(Strict):
     effects: Effects = Field(description="Effects added to the identified model")
     measured: bool = Field(False, description="Include measurement effects (sensor and load-cell errors) to "
                                               "reproduce what the test bench reads")
+    pressure_noise: list[Annotated[float, Field(ge=0, le=1e5)]] = Field(
+        [0.0, 0.0], min_length=2, max_length=2,
+        description="Noise of the measured membrane pressure differences (p_i - p_c, p_e) [Pa] the force is averaged "
+                    "over (identified model; from the loop's `model`, to predict what the bench reads)")
     points: PointsIn
 
     @model_validator(mode="after")
@@ -926,8 +945,13 @@ class EffectOut(BaseModel):
 
 
 class ModelOut(BaseModel):
+    model: Literal["identified"] = "identified"
     identified: dict[str, float]
     effects: list[dict[str, Any]]
+    measured: bool = Field(description="true: what the test bench reads (sensor effects, pressure noise) - the "
+                                       "loop's own predictions; false: the force the actuator exerts")
+    pressure_noise: list[float] = Field(description="Noise of the measured membrane pressure differences "
+                                                    "(p_i - p_c, p_e) the fit averaged over [Pa]")
 
 
 class LoopOut(BaseModel):

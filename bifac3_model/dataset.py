@@ -124,18 +124,22 @@ class Dataset:
         """-1 shortening, +1 extending, 0 at rest (from the whole series, see _direction_from_series)."""
         return self.directions
 
+    def moving(self) -> np.ndarray:
+        """The direction of motion as a label: -1 shortening, +1 extending, 0 at rest or turning
+        (|direction| <= 0.5)."""
+        d = self.direction()
+        return np.where(np.abs(d) > 0.5, np.sign(d), 0.0)
+
     def sweeps(self) -> np.ndarray:
         """Sweep index of each sample (from the whole series, see _sweeps_from_series)."""
         return self.sweep_ids
 
     def _direction_from_series(self) -> np.ndarray:
-        """-1 shortening, +1 extending, 0 at rest, from the slope of L over +-2 samples."""
-        L = self.L
-        k = 2
-        padded = np.concatenate([np.full(k, L[0]), L, np.full(k, L[-1])])
-        slope = padded[2 * k:] - padded[:-2 * k]
-        scale = max(np.ptp(L), 1e-12)
-        return np.where(np.abs(slope) > 1e-4 * scale, np.sign(slope), 0.0)
+        """Direction of motion in [-1, 1]: :func:`~bifac3_model.effects.direction_from_velocity`
+        (the one function of velocity every part of the tool uses) of the smoothed velocity."""
+        from .effects import direction_from_velocity
+
+        return direction_from_velocity(series_velocity(self.t, self.L))
 
     def modes(self) -> np.ndarray:
         """Operating mode of each sample from its pressures (tolerance 3 % of the largest, >= 2 kPa)."""
@@ -151,20 +155,82 @@ class Dataset:
         return labels.astype(str)
 
     def _sweeps_from_series(self) -> np.ndarray:
-        """Sweep index of each sample: runs of equal mode, pressure level (5 kPa) and direction."""
-        level = np.round(np.max(np.abs(np.vstack(self.pressures)), axis=0) / 5e3)
-        key = list(zip(self.modes(), level, self.direction(), strict=True))
-        ids = np.zeros(self.n, dtype=int)
-        for j in range(1, self.n):
-            ids[j] = ids[j - 1] + (key[j] != key[j - 1])
-        # merge runs shorter than 3 samples (turning points) into the previous sweep
-        counts = np.bincount(ids)
-        for s in np.flatnonzero(counts < 3):
-            check_budget()  # one pass over the samples per short run: long on a noisy bench file
-            if s > 0:
-                ids[ids == s] = ids[np.flatnonzero(ids == s)[0] - 1] if np.flatnonzero(ids == s)[0] > 0 else s
-        _, ids = np.unique(ids, return_inverse=True)
-        return ids
+        """Sweep index of each sample: runs of equal mode, pressure level and direction of motion.
+
+        Levels are clusters of the largest chamber pressure (split where sorted values leave a gap
+        wider than the regulation's spread), not roundings, so that a level near a rounding
+        boundary stays one level; runs shorter than 3 samples (turning points) join the run before
+        them. Cost: linear in the samples (a sort for the levels).
+        """
+        level = pressure_levels(np.max(np.abs(np.vstack(self.pressures)), axis=0))
+        moving = self.moving()
+        mode = np.unique(self.modes(), return_inverse=True)[1]
+        change = np.zeros(self.n, dtype=bool)
+        change[1:] = (mode[1:] != mode[:-1]) | (level[1:] != level[:-1]) | (moving[1:] != moving[:-1])
+        runs = np.cumsum(change)
+        counts = np.bincount(runs)
+        long = counts >= 3
+        if long.any():
+            index = np.arange(counts.size)
+            before = np.maximum.accumulate(np.where(long, index, -1))
+            first_long = int(np.flatnonzero(long)[0])
+            target = np.where(before >= 0, before, first_long)  # short runs at the very start: the first long one
+            runs = target[runs]
+        check_budget()
+        return np.unique(runs, return_inverse=True)[1]
+
+
+LEVEL_GAP = 2e3
+"""Smallest gap between two regulated pressure levels [Pa] (with 8 noise standard deviations)."""
+
+
+def pressure_levels(p: np.ndarray) -> np.ndarray:
+    """Cluster index of each sample's regulated pressure ``p`` [Pa]: sorted values are split where
+    they leave a gap wider than max(LEVEL_GAP, 8 sigma), sigma the noise from successive
+    differences (robust)."""
+    p = np.asarray(p, dtype=float)
+    sigma = float(np.median(np.abs(np.diff(p))) / (0.6745 * np.sqrt(2))) if p.size > 1 else 0.0
+    order = np.argsort(p, kind="stable")
+    gaps = np.diff(p[order]) > max(LEVEL_GAP, 8 * sigma)
+    cluster_sorted = np.concatenate([[0], np.cumsum(gaps)])
+    out = np.empty(p.size, dtype=int)
+    out[order] = cluster_sorted
+    return out
+
+
+MOTION_SPAN = 20.0
+"""The smoothed velocity's window spans at least this many standard deviations of the noise on L."""
+
+
+def series_velocity(t, L) -> np.ndarray:
+    """Plate velocity dL/dt of each sample of a time series [m/s], robust to the noise on L.
+
+    A central difference over +-h samples, h the smallest power of two for which the plate
+    travels (75th percentile of |L[j+h] - L[j-h]|) at least MOTION_SPAN standard deviations of the
+    noise on L (estimated from second differences, robustly): on a 23-sample sweep h = 1, on a
+    1 kHz recording with 10 um of noise at 1 mm/s h is about 128 (0.26 s). Ends use the samples
+    there are. Cost: linear in the samples.
+    """
+    t = np.asarray(t, dtype=float)
+    L = np.asarray(L, dtype=float)
+    n = L.size
+    if n < 3:
+        return np.zeros(n)
+    d2 = L[2:] - 2 * L[1:-1] + L[:-2]
+    sigma = float(np.median(np.abs(d2)) / (0.6745 * np.sqrt(6)))
+    h, cap = 1, max(1, n // 20)
+    while h < cap:
+        travel = np.abs(L[2 * h:] - L[:-2 * h])
+        if travel.size == 0 or np.percentile(travel, 75) >= MOTION_SPAN * sigma:
+            break
+        h *= 2
+    h = min(h, cap)
+    j = np.arange(n)
+    hi, lo = np.minimum(j + h, n - 1), np.maximum(j - h, 0)
+    dt = t[hi] - t[lo]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v = np.where(dt > 0, (L[hi] - L[lo]) / dt, 0.0)
+    return v
 
 
 # --- recorded supply transients ----------------------------------------------------------

@@ -10,8 +10,11 @@ Each effect is a documented extension of eq. (21) with its own parameters. Three
 Measurement effects (``input``, ``output``) describe the test bench, not the actuator: they are
 used when fitting measured data and left out when the actuator is simulated in an application.
 
-Direction of motion: ``direction`` is -1 (shortening), 0 (at rest) or +1 (extending); from a
-velocity, direction = tanh(dL/dt / FRICTION_VELOCITY).
+Direction of motion: ``direction`` in [-1, 1] is -1 shortening, 0 at rest, +1 extending. Every
+part of the tool (the loop on measured data, /forces, the step response, the load simulation, the
+dashboard) gets it from a velocity by the one function :func:`direction_from_velocity`,
+tanh(dL/dt / FRICTION_VELOCITY), or takes it given explicitly; measured series get their velocity
+from :func:`bifac3_model.dataset.series_velocity`.
 """
 
 from __future__ import annotations
@@ -24,8 +27,10 @@ from .errors import InvalidInputError, as_finite_array
 from .forces import IdentifiedParameters, identified_force, noise_corrected_abs
 from .geometry import inverse_sinc, membrane_sag
 
-FRICTION_VELOCITY = 1e-3
-"""Velocity below which friction fades out smoothly, tanh(v / v_s) [m/s]."""
+FRICTION_VELOCITY = 1e-4
+"""Velocity below which friction fades out smoothly, tanh(v / v_s) [m/s]: 0.1 mm/s, so that at a
+bench's sweep speeds (0.5 mm/s and up: tanh(5) = 0.9999) friction is the full Coulomb force the
+loop fits, and /forces applies the same at the same speed."""
 
 
 @dataclass(frozen=True)

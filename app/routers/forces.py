@@ -6,6 +6,7 @@ import numpy as np
 from fastapi import APIRouter
 
 import bifac3_model as bm
+from bifac3_model.dataset import series_velocity
 from bifac3_model.design import model_force
 from bifac3_model.effects import direction_from_velocity
 
@@ -24,11 +25,22 @@ def forces(body: ForcesIn) -> ForcesOut:
     L, p_c, p_i, p_e = (np.asarray(v, dtype=float) for v in (pts.L, pts.p_c, pts.p_i, pts.p_e))
     if body.model == "simplified":
         geometry = bm.SimplifiedGeometry(r=geometry.r_e, L_f=geometry.L_fc)
-    if body.effects:
-        direction = direction_from_velocity(pts.dL_dt) if pts.dL_dt is not None else 0.0
+    noise = tuple(body.pressure_noise)
+    if body.effects or (body.model == "identified" and any(noise)):
         F = bm.augmented_force(L, p_c, p_i, p_e, geometry, params, build_effects(body.effects),
-                               direction=direction, measured=body.measured)
+                               direction=_direction(pts, L), measured=body.measured, pressure_noise=noise)
     else:
         F = model_force(body.model, L, p_c, p_i, p_e, geometry, params)
     warnings = bm.check_validity(L, p_c, p_i, p_e, geometry, params if body.model == "identified" else None)
     return ForcesOut(F=F.tolist(), warnings=warnings_out(warnings))
+
+
+def _direction(pts, L):
+    """The direction of motion of the points, by the one rule of the tool (effects.direction_from_velocity)."""
+    if pts.direction is not None:
+        return np.asarray(pts.direction, dtype=float)
+    if pts.dL_dt is not None:
+        return direction_from_velocity(pts.dL_dt)
+    if pts.t is not None:
+        return direction_from_velocity(series_velocity(np.asarray(pts.t, dtype=float), L))
+    return 0.0

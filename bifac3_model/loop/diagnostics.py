@@ -72,7 +72,7 @@ def residual_diagnostics(data: Dataset, residuals, fitted, *, alpha: float = 1e-
         level = np.array([np.median(p[sweeps == s]) for s in ids])[inverse]
         group = np.round(level / 1e3).astype(int)
         tests[name] = _grouped_test(r, level, group)
-    for name, labels in (("mode", data.modes()), ("direction", data.direction())):
+    for name, labels in (("mode", data.modes()), ("direction", data.moving())):
         stat, p = _anova(r, np.asarray(labels))
         u = np.unique(labels)
         tests[name] = {"statistic": stat, "p_value": p, "x": [str(v) for v in u],

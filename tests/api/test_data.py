@@ -104,8 +104,9 @@ def test_loop_over_http_and_the_model_it_returns(client, friction_data):
                                             "points": pts}).json()["F"]
     params = bm.IdentifiedParameters(**m["identified"])
     eff = [Effect("friction", (m["effects"][0]["params"]["F_fr"],))]
+    # the documented direction rule: tanh(v / 0.1 mm/s)
     expected = bm.augmented_force(np.array(pts["L"]), 0, 5e4, 5e4, P.geometry, params, eff,
-                                  direction=np.tanh(np.array(pts["dL_dt"]) / 1e-3), measured=False)
+                                  direction=np.tanh(np.array(pts["dL_dt"]) / 1e-4), measured=False)
     assert_allclose(F, expected, rtol=1e-9)
     assert F[0] - F[1] == pytest.approx(2 * m["effects"][0]["params"]["F_fr"], rel=1e-3, abs=1.0)
     # ... and the identified stage runs with it; a design keeps it
@@ -428,3 +429,36 @@ def test_transient_units_any_order_and_extra_columns(client):
     assert_allclose(data["p_e"], 1e4, rtol=1e-15)
     assert_allclose(data["p_c"], [30e3, 31e3, 32e3], rtol=1e-15)
     assert_allclose(data["F"], 100.0, rtol=1e-15)
+
+
+@pytest.mark.parametrize("effects", [[Effect("friction", (6.0,))],
+                                     [Effect("friction", (6.0,)), Effect("load_cell_gain", (0.03,)),
+                                      Effect("pressure_sensor_i", (2e3, 0.0))]])
+def test_the_loops_model_through_forces_predicts_what_the_loop_reported(client, effects):
+    """The loop's `model`, sent to POST /forces as returned (plus the geometry and the held-out
+    series with its times), predicts the held-out readings with the RMSE the loop reported: the
+    same friction direction (from the series' smoothed velocity), the same sensor effects, the
+    same pressure-noise averaging. At the bench's speed the whole fitted friction is applied."""
+    train = bm.synthetic_campaign(P.geometry, P.identified, effects, seed=21)[0]
+    hold = bm.synthetic_campaign(P.geometry, P.identified, effects, seed=22)[0]
+    ids = [upload(client, dataset_csv(d), name=n).json()["id"] for d, n in ((train, "train"), (hold, "hold"))]
+    r = client.post("/api/v1/identified/loop", json={"geometry": P.geometry.as_dict(), "dataset_id": ids[0],
+                                                     "heldout_dataset_id": ids[1]})
+    assert r.status_code == 200, r.text
+    loop = r.json()
+    assert "friction" in {e["name"] for e in loop["model"]["effects"]}
+    data = client.get(f"/api/v1/datasets/{ids[1]}").json()["data"]
+    points = {k: data[k] for k in ("L", "p_c", "p_i", "p_e", "t")}
+    f = client.post("/api/v1/forces", json=loop["model"] | {"geometry": P.geometry.as_dict(), "points": points})
+    assert f.status_code == 200, f.text
+    rmse = float(np.sqrt(np.mean((np.asarray(f.json()["F"]) - np.asarray(data["F"])) ** 2)))
+    assert rmse == pytest.approx(loop["heldout"]["after"]["rmse"], rel=1e-9), (rmse, loop["heldout"])
+    truth = bm.augmented_force(hold.L, hold.p_c, hold.p_i, hold.p_e, P.geometry, P.identified, effects,
+                               direction=hold.direction(), measured=True, pressure_noise=hold.membrane_noise())
+    floor = float(np.sqrt(np.mean((truth - hold.F) ** 2)))  # the injected model's own held-out error
+    assert rmse < 1.3 * floor, (rmse, floor)
+    # the same points with the direction given as the commanded +-1: the same prediction to 0.01 N
+    v = np.gradient(np.asarray(data["L"]), np.asarray(data["t"]))
+    g = client.post("/api/v1/forces", json=loop["model"] | {"geometry": P.geometry.as_dict(), "points": {
+        k: data[k] for k in ("L", "p_c", "p_i", "p_e")} | {"direction": np.sign(v).tolist()}})
+    assert np.abs(np.asarray(g.json()["F"]) - np.asarray(f.json()["F"])).max() < 1e-2
