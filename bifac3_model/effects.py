@@ -44,35 +44,45 @@ class EffectSpec:
     units: tuple[str, ...]
     scales: tuple[float, ...]
     bounds: tuple[tuple[float, float], ...]
+    """The plausible range of each parameter (its physical sign and size): the fit stays inside it,
+    and a fit that ends on its edge is refused with ``plausibility`` as the reason."""
     description: str
+    plausibility: str = ""
 
 
 _LIBRARY = [
-    EffectSpec("friction", "force", "physical", ("F_fr",), ("N",), (10.0,), ((-1e4, 1e4),),
+    EffectSpec("friction", "force", "physical", ("F_fr",), ("N",), (10.0,), ((0.0, 1e4),),
                "Direction-dependent (Coulomb) friction of the rubber and fibres: hysteresis between extending "
-               "and shortening sweeps. dF = F_fr * direction."),
+               "and shortening sweeps. dF = F_fr * direction.",
+               "friction opposes the motion (F_fr >= 0): a hysteresis of the other sign is not friction - a force "
+               "reading that lags the motion gives one"),
     EffectSpec("nonlinear_stiffness", "force", "physical", ("k3",), ("N/m^3",), (1e7,), ((-1e13, 1e13),),
                "Cubic hardening of the membranes' axial stiffness, eq. (18) extended: "
                "dF = k3 (L - L_f + c_m)^3."),
     *[EffectSpec(f"pressure_sensor_{c}", "input", "measurement", ("offset", "gain"), ("Pa", "-"),
-                 (1e3, 1e-2), ((-5e4, 5e4), (-0.5, 0.5)),
+                 (1e3, 1e-2), ((-2e4, 2e4), (-0.1, 0.1)),
                  f"Offset and gain error of the pressure transducer of the {n} chamber: the true pressure is "
-                 f"(p_{c} - offset) / (1 + gain).")
+                 f"(p_{c} - offset) / (1 + gain).",
+                 "a transducer in use is off by at most a few per cent (gain within +-10 %, offset within "
+                 "+-20 kPa); a larger error is a fault to repair, not to fit")
       for c, n in (("c", "central"), ("i", "intermediate"), ("e", "external"))],
-    EffectSpec("load_cell_gain", "output", "measurement", ("gain",), ("-",), (1e-2,), ((-0.5, 0.5),),
-               "Gain error of the load cell: F_measured = (1 + gain) F."),
+    EffectSpec("load_cell_gain", "output", "measurement", ("gain",), ("-",), (1e-2,), ((-0.1, 0.1),),
+               "Gain error of the load cell: F_measured = (1 + gain) F.",
+               "a load cell in use is off by at most a few per cent (gain within +-10 %)"),
     EffectSpec("load_cell_offset", "output", "measurement", ("offset",), ("N",), (10.0,), ((-1e5, 1e5),),
                "Offset of the load cell: F_measured = F + offset. A constant force is already in eq. (18) "
                "(k (c_m - L_f)): this one cannot be told apart from c_m."),
     EffectSpec("intermediate_axial_stiffness", "force", "physical", ("k_ip",), ("N/(m Pa)",), (1e-2,),
-               ((-1e3, 1e3),),
+               ((0.0, 1e3),),
                "Axial stiffness of the intermediate membrane (hypothesis 3 relaxed), growing with the pressure "
                "difference that holds it round: dF = k_ip max(p_i - p_e, 0) (L - L_f + c_m). Its "
-               "pressure-independent part is not distinguishable from k."),
+               "pressure-independent part is not distinguishable from k.",
+               "a membrane adds stiffness, it cannot take it away (k_ip >= 0)"),
     EffectSpec("circumferential_stretch", "force", "physical", ("E_h",), ("Pa",), (1e4,), ((0.0, 1e6),),
                "Circumferential stretch of the rubber: the hoop stress of a bulging membrane takes "
                "p_h = E_h sag / r of its pressure difference, dF = -pi r L_f cos(phi + c)/(phi + c) "
-               "min(p_h, |dp|) for each loaded fibre membrane."),
+               "min(p_h, |dp|) for each loaded fibre membrane.",
+               "stretched rubber pulls back (E_h >= 0)"),
 ]
 LIBRARY: dict[str, EffectSpec] = {e.name: e for e in _LIBRARY}
 """The named candidate effects, by name."""
@@ -139,7 +149,8 @@ class Effect:
                                     f"({', '.join(spec.params)}); got {len(values)}")
         for v, (lo, hi), pname in zip(values, spec.bounds, spec.params, strict=True):
             if not lo <= v <= hi:
-                raise InvalidInputError(pname, f"of {self.name} = {v!r} lies outside its plausible range [{lo}, {hi}]")
+                raise InvalidInputError(pname, f"of {self.name} = {v!r} lies outside its plausible range [{lo:g}, "
+                                        f"{hi:g}]" + (f": {spec.plausibility}" if spec.plausibility else ""))
 
     @property
     def kind(self) -> str:

@@ -108,6 +108,17 @@ class FitResult:
     def value(self, name: str) -> float:
         return float(self.values[self.names.index(name)])
 
+    def at_bounds(self, geometry: Geometry) -> list[tuple[str, float, float]]:
+        """(name, value, bound) of every parameter that ended on the edge of its range (within
+        1e-3 of its typical scale): the data asked for a value beyond it."""
+        scales, (lower, upper) = self.template.scales_bounds(geometry)
+        out = []
+        for n, v, s, lo, hi in zip(self.names, self.values, scales, lower, upper, strict=True):
+            for b in (lo, hi):
+                if abs(v - b) <= 1e-3 * s:
+                    out.append((n, float(v), float(b)))
+        return out
+
     def error(self, name: str) -> float:
         return float(self.stderr[self.names.index(name)])
 

@@ -14,6 +14,18 @@ from .report import LoopReport, StepRecord, _with_conclusion
 from .selection import CandidateScore, _select_data_driven, cv_rmse, score_candidates
 
 
+def implausible(name: str, edge) -> str:
+    """Why an effect whose fit ends on the edge of its plausible range is refused."""
+    spec = LIBRARY[name]
+    parts = []
+    for full, value, bound in edge:
+        p = full.split(".", 1)[1]
+        unit = spec.units[spec.params.index(p)]
+        parts.append(f"{p} = {value:.3g} {unit}, on the edge of its plausible range at {bound:g} {unit}")
+    return (f"implausible: the data ask for {name} beyond what it can physically be ({'; '.join(parts)}): "
+            f"{spec.plausibility or 'outside its physical range'}")
+
+
 def split_heldout(data: Dataset, every: int = 4) -> np.ndarray:
     """Held-out mask: every ``every``-th pair of consecutive sweeps (an up and a down sweep of one
     pressure level), never used for fitting or selection."""
@@ -74,7 +86,13 @@ def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = Non
                 scored.append(s)
             else:
                 template_c = current.template.with_effect(s.name)
-                full_fits[s.name] = fit(train, geometry, template_c, initial=init, noise=noise, multistart=True)
+                candidate_fit = fit(train, geometry, template_c, initial=init, noise=noise, multistart=True)
+                edge = [(n, v, b) for n, v, b in candidate_fit.at_bounds(geometry) if n.startswith(s.name + ".")]
+                if edge:
+                    rejected[s.name] = implausible(s.name, edge)
+                    scored.append(s)
+                    continue
+                full_fits[s.name] = candidate_fit
                 cv = cv_rmse(train, geometry, template_c, groups, noise=noise,
                              initial=dict(zip(full_fits[s.name].names, full_fits[s.name].values, strict=True)))
                 scored.append(CandidateScore(s.name, s.lm_statistic, s.p_value, s.p_holm, s.distinguishability,
