@@ -23,6 +23,13 @@ class Diagnostics:
     structure_left: bool
     alpha: float
 
+    def structured(self) -> list[tuple[str, float]]:
+        """(variable, Bonferroni-adjusted p) of every variable the residual still depends on, the
+        strongest first."""
+        m = len(self.tests)
+        out = [(name, min(1.0, t["p_value"] * m)) for name, t in self.tests.items()]
+        return sorted([(n, p) for n, p in out if p < self.alpha], key=lambda x: x[1])
+
 
 def _anova(residuals: np.ndarray, groups: np.ndarray):
     labels = [g for g in np.unique(groups) if (groups == g).sum() >= 2]
@@ -55,10 +62,15 @@ def _grouped_test(r: np.ndarray, x: np.ndarray, group: np.ndarray) -> dict:
 
 
 def residual_diagnostics(data: Dataset, residuals, fitted, *, alpha: float = 1e-3, bins: int = 8) -> Diagnostics:
-    """Residual against L, p_c, p_i, p_e, fitted force, sample order, mode and direction."""
+    """Residual against L, p_c, p_i, p_e, fitted force, sample order, time, sweep speed, mode and
+    direction of motion."""
     r = np.asarray(residuals, dtype=float)
     tests: dict[str, dict] = {}
-    continuous = {"L": data.L, "fitted_force": np.asarray(fitted), "sample_order": np.arange(data.n, dtype=float)}
+    continuous = {"L": data.L, "fitted_force": np.asarray(fitted), "sample_order": np.arange(data.n, dtype=float),
+                  "time": data.t}
+    speed = _sweep_speed(data)
+    if np.ptp(speed) > 0.05 * max(float(speed.max()), 1e-12):  # swept at more than one speed
+        continuous["speed"] = speed
     for name, x in continuous.items():
         edges = np.unique(np.quantile(x, np.linspace(0, 1, bins + 1)))
         group = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, max(len(edges) - 2, 0))
@@ -83,6 +95,18 @@ def residual_diagnostics(data: Dataset, residuals, fitted, *, alpha: float = 1e-
     p_min = min(t["p_value"] for t in tests.values())
     p_adj = min(1.0, p_min * len(tests))
     return Diagnostics(tests, p_adj, p_adj < alpha, alpha)
+
+
+def _sweep_speed(data: Dataset) -> np.ndarray:
+    """Plate speed of each sample's sweep [m/s]: the median |dL/dt| between its consecutive samples."""
+    sweeps = data.sweeps()
+    same = sweeps[1:] == sweeps[:-1]
+    dt = np.diff(data.t)
+    rate = np.where(same & (dt > 0), np.abs(np.diff(data.L)) / np.where(dt > 0, dt, 1.0), np.nan)
+    ids, inverse = np.unique(sweeps, return_inverse=True)
+    owner = sweeps[1:]
+    per = np.array([np.nanmedian(rate[(owner == s) & same]) if ((owner == s) & same).any() else 0.0 for s in ids])
+    return np.nan_to_num(per)[inverse]
 
 
 @dataclass(frozen=True)

@@ -74,6 +74,16 @@ def _with_conclusion(report: LoopReport) -> LoopReport:
                 f"Held-out RMSE {hb:.3g} -> {ha:.3g} N.")
     else:
         text = f"Added {', '.join(names)}. Held-out RMSE {hb:.3g} -> {ha:.3g} N."
+    left = report.diagnostics_after.structured()
+    if left:
+        text += (" Structure is left in the residual against " +
+                 ", ".join(f"{LEFT_NAMES.get(n, n)} (p = {p:.2g})" for n, p in left) +
+                 ": the model still misses something that depends on " + ("it" if len(left) == 1 else "these") + ".")
     from dataclasses import replace
 
     return replace(report, conclusion=text)
+
+
+LEFT_NAMES = {"sample_order": "sample order", "runs_in_order": "runs in sample order",
+              "fitted_force": "the fitted force", "time": "time", "speed": "the sweep speed",
+              "direction": "the direction of motion"}

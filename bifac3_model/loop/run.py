@@ -155,6 +155,12 @@ def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = Non
     dir_h = heldout.direction()
     pred = {w: _predict(f.template, f.values, heldout, geometry, dir_h, f.noise)
             for w, f in (("b", baseline), ("f", final))}
+    before, after = (float(np.sqrt(np.mean((pred[w] - heldout.F) ** 2))) for w in ("b", "f"))
+    if added and after >= before:  # an effect that does not pay on held-out data is not claimed
+        for a in added:
+            rejected[a["name"]] = (f"lowered the training error but not the held-out error ({before:.3g} -> "
+                                   f"{after:.3g} N with {', '.join(x['name'] for x in added)}): not claimed")
+        added, final, physical, pred["f"] = [], baseline, True, pred["b"]
     report = LoopReport(
         geometry=geometry, train=train, heldout=heldout, baseline=baseline, final=final,
         train_before=metrics(baseline.residuals + train.F, train.F, force_range),

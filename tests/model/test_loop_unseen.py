@@ -59,3 +59,26 @@ def test_an_implausible_effect_value_is_refused_with_its_physical_reason(name, v
     with pytest.raises(InvalidInputError) as e:
         Effect(name, values)
     assert e.value.argument == field and "plausible range" in str(e.value)
+
+
+def test_an_effect_that_does_not_pay_on_held_out_data_is_not_claimed():
+    """Training sweeps with a 6 N friction, held-out sweeps from a bench without it: friction lowers
+    the training error but raises the held-out one. It is not claimed: the final model is the
+    baseline, and the reason (both held-out errors) is in `rejected`."""
+    train, _ = synthetic_campaign(P.geometry, P.identified, [Effect("friction", (6.0,))], seed=51)
+    held, _ = synthetic_campaign(P.geometry, P.identified, seed=52)
+    rep = run_loop(train, P.geometry, heldout=held)
+    assert rep.added == () and rep.final is rep.baseline
+    assert "not the held-out error" in rep.rejected["friction"]
+    assert rep.heldout_after.rmse == rep.heldout_before.rmse
+
+
+def test_a_drifting_load_cell_leaves_structure_in_time_and_the_conclusion_says_so():
+    """A load cell drifting +0.08 N/s over the campaign: whatever is added, the conclusion says that
+    structure is left against time (the drift itself is not in the library yet)."""
+    data, _ = synthetic_campaign(P.geometry, P.identified, seed=5, force_drift=0.08)
+    rep = run_loop(data, P.geometry)
+    assert "time (p = " in rep.conclusion, rep.conclusion
+    assert dict(rep.diagnostics_after.structured())["time"] < 1e-10
+    clean = run_loop(synthetic_campaign(P.geometry, P.identified, seed=5)[0], P.geometry)
+    assert "time" not in dict(clean.diagnostics_after.structured())
