@@ -185,3 +185,22 @@ def test_every_operation_of_the_api_refuses_a_request_without_a_valid_token(toke
                 method, url + concrete, json={} if method in ("POST", "PUT") else None, headers=headers)
             expected = 200 if path == "/api/v1/health" else 401
             assert r.status_code == expected, (method, path, headers, r.status_code, r.text[:200])
+
+
+def test_jobs_belong_to_their_creator_too(token_server):
+    """A job of Alice's (a supply loop she started): listed, read and cancelled by her and the admin
+    only; Bob gets 404 for its id and does not see it in his list."""
+    url, tokens, db = token_server
+    from app.store import Store
+
+    store = Store(db)
+    job = store.create_job("supply_loop", owner="alice")["id"]
+    store.close()
+    alice, bob, root = _h(tokens["alice"]), _h(tokens["bob"]), _h(tokens["root"])
+    assert httpx.get(url + f"/api/v1/jobs/{job}", headers=alice).status_code == 200
+    assert job in [j["id"] for j in httpx.get(url + "/api/v1/jobs", headers=alice).json()]
+    assert job not in [j["id"] for j in httpx.get(url + "/api/v1/jobs", headers=bob).json()]
+    for method in ("GET", "DELETE"):
+        assert httpx.request(method, url + f"/api/v1/jobs/{job}", headers=bob).status_code == 404, method
+    assert httpx.get(url + f"/api/v1/jobs/{job}", headers=root).status_code == 200
+    assert httpx.delete(url + f"/api/v1/jobs/{job}", headers=alice).status_code in (200, 202, 204)
