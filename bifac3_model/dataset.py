@@ -96,7 +96,7 @@ class Dataset:
         sweeps = self.sweeps()
         d2 = self.L[2:] - 2 * self.L[1:-1] + self.L[:-2]
         same = (sweeps[2:] == sweeps[1:-1]) & (sweeps[1:-1] == sweeps[:-2])
-        return float(np.median(np.abs(d2[same])) / (0.6745 * np.sqrt(6))) if same.any() else 0.0
+        return noise_from_differences(d2[same], 2)
 
     def as_dict(self) -> dict[str, list[float]]:
         return {n: getattr(self, n).tolist() for n in ("t", "L", "p_c", "p_i", "p_e", "F")}
@@ -112,7 +112,7 @@ class Dataset:
         out = []
         for p in self.pressures:
             d = np.diff(p)[same]
-            out.append(float(np.median(np.abs(d)) / (0.6745 * np.sqrt(2))) if d.size else 0.0)
+            out.append(noise_from_differences(d, 1))
         return tuple(out)
 
     def membrane_noise(self) -> tuple[float, float]:
@@ -180,6 +180,15 @@ class Dataset:
         return np.unique(runs, return_inverse=True)[1]
 
 
+def noise_from_differences(d, order: int) -> float:
+    """Standard deviation of white noise on a signal from its first (``order`` 1) or second (2)
+    differences ``d``, robustly: median |d| / (0.6745 sqrt(2) or sqrt(6)) (a ramp's or a constant's
+    differences vanish or are constant and small against the noise; the median ignores the few
+    steps and turning points). 0 without differences."""
+    d = np.asarray(d, dtype=float)
+    return float(np.median(np.abs(d)) / (0.6745 * np.sqrt((2.0, 6.0)[order - 1]))) if d.size else 0.0
+
+
 LEVEL_GAP = 2e3
 """Smallest gap between two regulated pressure levels [Pa] (with 8 noise standard deviations)."""
 
@@ -189,7 +198,7 @@ def pressure_levels(p: np.ndarray) -> np.ndarray:
     they leave a gap wider than max(LEVEL_GAP, 8 sigma), sigma the noise from successive
     differences (robust)."""
     p = np.asarray(p, dtype=float)
-    sigma = float(np.median(np.abs(np.diff(p))) / (0.6745 * np.sqrt(2))) if p.size > 1 else 0.0
+    sigma = noise_from_differences(np.diff(p), 1)
     order = np.argsort(p, kind="stable")
     gaps = np.diff(p[order]) > max(LEVEL_GAP, 8 * sigma)
     cluster_sorted = np.concatenate([[0], np.cumsum(gaps)])
@@ -217,7 +226,7 @@ def series_velocity(t, L) -> np.ndarray:
     if n < 3:
         return np.zeros(n)
     d2 = L[2:] - 2 * L[1:-1] + L[:-2]
-    sigma = float(np.median(np.abs(d2)) / (0.6745 * np.sqrt(6)))
+    sigma = noise_from_differences(d2, 2)
     h, cap = 1, max(1, n // 20)
     while h < cap:
         travel = np.abs(L[2 * h:] - L[:-2 * h])
