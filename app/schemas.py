@@ -312,8 +312,8 @@ class PointsIn(Strict):
         n = len(self.L)
         if self.dL_dt is not None and self.direction is not None:
             raise ValueError("give the direction of motion as `dL_dt` or as `direction`, not both")
-        if self.t is not None and any(b <= a for a, b in zip(self.t, self.t[1:], strict=False)):
-            k = next(j for j in range(1, len(self.t)) if self.t[j] <= self.t[j - 1])
+        k = next((j for j in range(1, len(self.t)) if self.t[j] <= self.t[j - 1]), None) if self.t else None
+        if k is not None:
             raise ValueError(f"`t` must be strictly increasing: t[{k}] = {self.t[k]} s follows t[{k - 1}] = "
                              f"{self.t[k - 1]} s")
         for name in ("p_c", "p_i", "p_e", "dL_dt", "direction", "t"):

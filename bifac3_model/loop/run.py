@@ -155,23 +155,29 @@ def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = Non
     dir_h = heldout.direction()
     pred = {w: _predict(f.template, f.values, heldout, geometry, dir_h, f.noise)
             for w, f in (("b", baseline), ("f", final))}
-    before, after = (float(np.sqrt(np.mean((pred[w] - heldout.F) ** 2))) for w in ("b", "f"))
-    if added and after >= before:  # an effect that does not pay on held-out data is not claimed
+    heldout_before = metrics(pred["b"], heldout.F, force_range)
+    heldout_after = metrics(pred["f"], heldout.F, force_range)
+    if added and heldout_after.rmse >= heldout_before.rmse:  # what does not pay on held-out data is not claimed
         for a in added:
-            rejected[a["name"]] = (f"lowered the training error but not the held-out error ({before:.3g} -> "
-                                   f"{after:.3g} N with {', '.join(x['name'] for x in added)}): not claimed")
-        added, final, physical, pred["f"] = [], baseline, True, pred["b"]
+            rejected[a["name"]] = (f"lowered the training error but not the held-out error ({heldout_before.rmse:.3g}"
+                                   f" -> {heldout_after.rmse:.3g} N with {', '.join(x['name'] for x in added)}): "
+                                   "not claimed")
+        added, final, physical, heldout_after = [], baseline, True, heldout_before
+    train_before = metrics(baseline.residuals + train.F, train.F, force_range)
+    diagnostics_before = residual_diagnostics(train, baseline.residuals, baseline.residuals + train.F, alpha=alpha)
+    band_before = prediction_band(baseline, heldout, geometry)
+    same = final is baseline  # nothing added (or nothing kept): the "after" figures are the "before" ones
     report = LoopReport(
         geometry=geometry, train=train, heldout=heldout, baseline=baseline, final=final,
-        train_before=metrics(baseline.residuals + train.F, train.F, force_range),
-        train_after=metrics(final.residuals + train.F, train.F, force_range),
-        heldout_before=metrics(pred["b"], heldout.F, force_range),
-        heldout_after=metrics(pred["f"], heldout.F, force_range),
+        train_before=train_before,
+        train_after=train_before if same else metrics(final.residuals + train.F, train.F, force_range),
+        heldout_before=heldout_before, heldout_after=heldout_after,
         added=tuple(added), rejected=rejected, steps=tuple(steps),
-        diagnostics_before=residual_diagnostics(train, baseline.residuals, baseline.residuals + train.F, alpha=alpha),
-        diagnostics_after=residual_diagnostics(train, final.residuals, final.residuals + train.F, alpha=alpha),
-        band_before=prediction_band(baseline, heldout, geometry),
-        band_after=prediction_band(final, heldout, geometry),
+        diagnostics_before=diagnostics_before,
+        diagnostics_after=diagnostics_before if same else residual_diagnostics(
+            train, final.residuals, final.residuals + train.F, alpha=alpha),
+        band_before=band_before,
+        band_after=band_before if same else prediction_band(final, heldout, geometry),
         physical_explanation=physical,
     )
     return _with_conclusion(report)
