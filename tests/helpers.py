@@ -10,3 +10,19 @@ TRANSIENT_HEADER = _TRANSIENT_HEADER + "\n"
 """The canonical header line of a transient file (recorded runs), ready to prepend rows to."""
 
 __all__ = ["CANONICAL_HEADER", "TRANSIENT_HEADER", "dataset_csv"]
+
+
+def unsettled_step_in(monkeypatch, failing: str) -> None:
+    """Make the design summary's step response of mode ``failing`` fail as a response that never
+    settles does (SolverError); the other modes run as usual."""
+    import bifac3_model as bm
+    import bifac3_model.summary as summary_module
+
+    real = summary_module.step_response
+
+    def step(*args, mode, **kwargs):
+        if mode == failing:
+            raise bm.SolverError("the response has not settled within 1% by t = 19.2 s; simulate longer")
+        return real(*args, mode=mode, **kwargs)
+
+    monkeypatch.setattr(summary_module, "step_response", step)

@@ -13,6 +13,7 @@ from numpy.testing import assert_allclose
 import bifac3_model as bm
 from bifac3_model.geometry import inverse_sinc, membrane_sag
 
+from ..helpers import unsettled_step_in
 from .conftest import assert_error_names
 
 P = 150e3
@@ -207,16 +208,7 @@ def test_report_under_a_root_path(db_path, geometry):
 
 
 def test_a_step_that_does_not_settle_is_null_with_a_note(client, geometry, monkeypatch):
-    import bifac3_model.summary as summary_module
-
-    real = summary_module.step_response
-
-    def step(*args, mode, **kwargs):
-        if mode == "tension":
-            raise bm.SolverError("the response has not settled within 1% by t = 19.2 s; simulate longer")
-        return real(*args, mode=mode, **kwargs)
-
-    monkeypatch.setattr(summary_module, "step_response", step)
+    unsettled_step_in(monkeypatch, "tension")
     design_id = _save(client, "slow", {"rapid": REQUIREMENTS, "detailed": {"geometry": geometry, "pressures": [P]}})
     s = client.get(f"/api/v1/designs/{design_id}/summary").json()
     assert s["steps"]["t99"]["tension"] is None and s["steps"]["F_final"]["tension"] is None

@@ -4,6 +4,7 @@ SQLite file on it, or (where the test command runs PostgreSQL) a PostgreSQL clus
 
 import glob
 import os
+import shutil
 import subprocess
 import tempfile
 from pathlib import Path
@@ -25,7 +26,7 @@ def _mount(path, size):
 def _postgres_on(disk):
     """A PostgreSQL cluster whose data (and WAL, in 1 MB segments) lives on ``disk``; its stop command."""
     pgbin = os.path.dirname(sorted(glob.glob("/usr/lib/postgresql/*/bin/initdb"))[-1])
-    os.chown(disk, *_postgres_ids())
+    shutil.chown(disk, "postgres", "postgres")
     port = free_port()
     data = disk / "pg"
     subprocess.run(["su", "postgres", "-c", f"{pgbin}/initdb -D {data} -A trust -U postgres --wal-segsize=1"],
@@ -35,13 +36,6 @@ def _postgres_on(disk):
                    check=True, capture_output=True)
     return (f"postgresql+psycopg://postgres@127.0.0.1:{port}/postgres",
             ["su", "postgres", "-c", f"{pgbin}/pg_ctl -D {data} -m immediate stop"])
-
-
-def _postgres_ids():
-    import pwd
-
-    entry = pwd.getpwnam("postgres")
-    return entry.pw_uid, entry.pw_gid
 
 
 @pytest.fixture(params=BACKENDS)

@@ -4,9 +4,10 @@ import pytest
 from numpy.testing import assert_allclose
 
 import bifac3_model as bm
-import bifac3_model.summary as summary_module
 from bifac3_model.design import RapidRequirements, working_range
 from bifac3_model.summary import design_summary
+
+from ..helpers import unsettled_step_in
 
 G = bm.PROTOTYPE.geometry
 P = 150e3
@@ -47,14 +48,7 @@ def test_without_requirements_the_working_range_and_the_prototype_by_default():
 
 
 def test_a_step_that_does_not_settle_has_no_response_and_a_note(monkeypatch):
-    real = summary_module.step_response
-
-    def step(*args, mode, **kwargs):
-        if mode == "compression_b":
-            raise bm.SolverError("the response has not settled within 1% by t = 19.2 s; simulate longer")
-        return real(*args, mode=mode, **kwargs)
-
-    monkeypatch.setattr(summary_module, "step_response", step)
+    unsettled_step_in(monkeypatch, "compression_b")
     s = design_summary(G)
     assert s.steps.responses["compression_b"] is None
     assert s.steps.responses["tension"].t99 > 0
