@@ -89,9 +89,27 @@ def diagnostics_figure(rep: LoopReport) -> go.Figure:
     return _layout(fig, "Residual structure against each variable")
 
 
+def outliers_figure(rep: LoopReport) -> go.Figure:
+    """Standardised residual of the robust baseline fit against time, the flagged samples marked."""
+    o = rep.outliers
+    fig = go.Figure()
+    keep = ~o.flagged
+    fig.add_scatter(x=o.t[keep], y=o.z[keep], mode="markers", name="samples kept",
+                    marker={"color": "#1f77b4", "size": 4})
+    fig.add_scatter(x=o.t[o.flagged], y=o.z[o.flagged], mode="markers", name=f"outliers ({int(o.flagged.sum())})",
+                    marker={"color": "#d62728", "symbol": "x", "size": 8})
+    for sign in (-1, 1):
+        fig.add_hline(y=sign * o.threshold, line_dash="dash", line_color="#d62728")
+    fig.update_xaxes(title="time [s]")
+    fig.update_yaxes(title="residual / its standard deviation [-]")
+    return _layout(fig, f"Training samples: outliers beyond {o.threshold:.2g} robust standard deviations (dashed) "
+                        "are left out of the fits")
+
+
 def loop_figures(rep: LoopReport) -> dict[str, go.Figure]:
     return {"measured_vs_model": measured_vs_model(rep), "residuals": residuals_before_after(rep),
-            "residual_structure": residual_structure(rep), "diagnostics": diagnostics_figure(rep)}
+            "residual_structure": residual_structure(rep), "diagnostics": diagnostics_figure(rep),
+            "outliers": outliers_figure(rep)}
 
 
 # --- the supply loop ------------------------------------------------------------------------

@@ -80,6 +80,8 @@ def report_dict(rep: LoopReport, *, figures: bool = True) -> dict:
                    "candidates": [{k: _finite(v) for k, v in asdict(c).items()} for c in s.scores]}
                   for s in rep.steps],
         "physical_explanation": rep.physical_explanation,
+        "outliers": {"threshold": rep.outliers.threshold, "count": rep.outliers.count,
+                     "train_indices": rep.outliers.train.tolist(), "heldout_indices": rep.outliers.heldout.tolist()},
         "conclusion": rep.conclusion,
         "model": model_dict(rep.final),
     }
@@ -101,6 +103,7 @@ def report_html(rep: LoopReport) -> str:
         for when in ("before", "after"):
             m = d[key][when]
             metric_rows.append([label, "baseline" if when == "before" else "final", f"{m['rmse']:.3g}",
+                                f"{m['rmse_inliers']:.3g}", f"{m['robust_scale']:.3g}",
                                 f"{m['mae']:.3g}", f"{m['max_error']:.3g}", f"{m['rmse_percent']:.2f}",
                                 f"{m['max_percent']:.2f}", m["n"]])
     effect_rows = [[e["name"], e["kind"], ", ".join(f"{p} = {v:.4g} ± {e['stderr'][p]:.2g}" for p, v in
@@ -119,7 +122,10 @@ def report_html(rep: LoopReport) -> str:
 <h1>Measured-data loop report</h1>
 <p><strong>{html.escape(d['conclusion'])}</strong></p>
 <h2>Errors (N, and % of the measured force range)</h2>
-{_table(metric_rows, ["data", "model", "RMSE [N]", "MAE [N]", "max [N]", "RMSE [%]", "max [%]", "samples"])}
+{_table(metric_rows, ["data", "model", "RMSE [N]", "RMSE without outliers [N]", "robust scale [N]", "MAE [N]",
+                       "max [N]", "RMSE [%]", "max [%]", "samples"])}
+<h2>Outliers</h2>
+<p>{_outlier_text(d['outliers'])}</p>
 <h2>Effects added</h2>
 {_table(effect_rows, ["effect", "kind", "parameters (± standard error)", "evidence"]) if effect_rows else "None."}
 <h2>Effects considered and rejected</h2>
@@ -131,6 +137,16 @@ def report_html(rep: LoopReport) -> str:
 <h2>Warnings</h2><ul>{''.join(f'<li>{html.escape(w)}</li>' for w in d['final']['warnings']) or '<li>none</li>'}</ul>
 <h2>Plots</h2>{plots}
 </body></html>"""
+
+
+def _outlier_text(o: dict) -> str:
+    if not o["count"]:
+        return (f"None: no sample lies beyond {o['threshold']:.2g} robust standard deviations of the residual.")
+    def listed(ix):
+        return ", ".join(map(str, ix[:50])) + (f" and {len(ix) - 50} more" if len(ix) > 50 else "")
+    return html.escape(f"{o['count']} samples lie beyond {o['threshold']:.2g} robust standard deviations of the "
+                       f"residual and were left out of the fits. Training samples (0-based, in time order): "
+                       f"{listed(o['train_indices']) or 'none'}; held-out: {listed(o['heldout_indices']) or 'none'}.")
 
 
 # --- the supply loop ------------------------------------------------------------------------

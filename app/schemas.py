@@ -296,16 +296,17 @@ class PointsIn(Strict):
     p_e: PressureArray = Field(description="Gauge pressure of the external chamber [Pa]")
 
     dL_dt: list[Annotated[float, Field(ge=-100, le=100)]] | None = Field(
-        None, max_length=MAX_POINTS, description="Plate velocity for rate-dependent effects (friction) [m/s]; "
-                                                 "the direction of motion is tanh(dL_dt / 0.1 mm/s)")
+        None, max_length=MAX_POINTS, description="Plate velocity for rate-dependent effects (friction, viscous "
+                                                 "damping) [m/s]; the direction of motion is tanh(dL_dt / 0.1 mm/s)")
     direction: list[Annotated[float, Field(ge=-1, le=1)]] | None = Field(
         None, max_length=MAX_POINTS, description="Direction of motion given explicitly (-1 shortening, 0 at rest, "
                                                  "+1 extending) instead of `dL_dt`")
     t: list[Annotated[float, Field(ge=-1e9, le=1e9)]] | None = Field(
         None, max_length=MAX_POINTS, description="Time of each point [s], strictly increasing: the points are a "
-                                                 "recorded time series, whose smoothed velocity gives the direction "
-                                                 "of motion when neither `dL_dt` nor `direction` is given (as the "
-                                                 "measured-data loop does)")
+                                                 "recorded time series, whose smoothed velocity gives the velocity "
+                                                 "and direction of motion when neither `dL_dt` nor `direction` is "
+                                                 "given (as the measured-data loop does); needed by the time "
+                                                 "effects (load_cell_lag, load_cell_drift)")
 
     @model_validator(mode="after")
     def _same_length(self):
@@ -344,6 +345,15 @@ class ForcesIn(Strict):
             raise ValueError("`identified` parameters are required when `model` is 'identified'")
         if self.effects and self.model != "identified":
             raise ValueError("`effects` extend the identified model: use `model` 'identified'")
+        from bifac3_model.effects import needs
+
+        need = needs([e.build() for e in self.effects], measured=self.measured)
+        if need["t"] and self.points.t is None:
+            raise ValueError(f"`points.t` is needed by {', '.join(need['t'])} with `measured` true: these effects act "
+                             "along the time series, so every point needs its time t [s], strictly increasing")
+        if need["velocity"] and self.points.dL_dt is None and self.points.t is None:
+            raise ValueError(f"`points.dL_dt` (or `points.t`) is needed by {', '.join(need['velocity'])}: it acts "
+                             "with the plate velocity, which an explicit `direction` does not give")
         n = len(self.points.L) * (1 + len(self.effects))
         if n > MAX_POINT_EFFECTS:
             raise ValueError(f"`points` x (1 + effects) = {len(self.points.L)} x {1 + len(self.effects)} = {n} is more "
@@ -920,6 +930,19 @@ class MetricsOut(BaseModel):
     mae_percent: float
     max_percent: float
     n: int
+    rmse_inliers: float = Field(description="RMSE over the samples not flagged as outliers [N]")
+    robust_scale: float = Field(description="1.4826 x the median absolute deviation of the error [N]")
+    n_outliers: int
+
+
+class OutliersOut(BaseModel):
+    threshold: float = Field(description="|residual| / its robust standard deviation beyond which a sample is an "
+                                         "outlier [-]")
+    count: int
+    train_indices: list[int] = Field(description="Flagged training samples: indices into the dataset, 0-based, in "
+                                                 "time order")
+    heldout_indices: list[int] = Field(description="Flagged held-out samples: indices into the held-out dataset (or "
+                                                   "into the one dataset when the held-out sweeps come from it)")
 
 
 class HeldoutOut(BaseModel):
@@ -966,6 +989,7 @@ class LoopOut(BaseModel):
     diagnostics: dict[str, Any]
     steps: list[dict[str, Any]]
     physical_explanation: bool
+    outliers: OutliersOut
     conclusion: str
     model: ModelOut = Field(description="Ready for POST /api/v1/forces (model 'identified')")
     figures: dict[str, Any] | None = Field(None, description="Plotly figures of the report")

@@ -24,6 +24,9 @@ UNITS: dict[str, dict[str, float]] = {
     "flow_resistance": {"Pa s/kg": 1.0, "kPa s/g": 1e6},
     "mass": {"kg": 1.0},
     "damping": {"N s/m": 1.0},
+    "force_per_pressure": {"N/Pa": 1.0, "N/kPa": 1e-3},
+    "compliance": {"1/Pa": 1.0, "1/MPa": 1e-6},
+    "force_rate": {"N/s": 1.0},
     "ratio": {"-": 1.0},
 }
 """quantity -> unit -> factor to SI (value_SI = value * factor). Pressures are gauge."""
@@ -42,6 +45,9 @@ ENGINEERING: dict[str, tuple[str, str]] = {
     "m^3/(s Pa)": ("conductance", "dm^3/(s bar)"),
     "Pa s/kg": ("flow_resistance", "kPa s/g"),
     "N s/m": ("damping", "N s/m"),
+    "N/Pa": ("force_per_pressure", "N/kPa"),
+    "1/Pa": ("compliance", "1/MPa"),
+    "N/s": ("force_rate", "N/s"),
     "-": ("ratio", "-"),
 }
 """SI unit -> (quantity, the unit a mechanical engineer types and reads): what the command line uses."""

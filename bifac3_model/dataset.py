@@ -35,6 +35,8 @@ class Dataset:
     """Sweep of each sample; computed from the time series when not given (kept by subsets)."""
     directions: np.ndarray | None = None
     """Direction of motion of each sample; computed from the time series when not given."""
+    velocities: np.ndarray | None = None
+    """Plate velocity dL/dt of each sample [m/s]; computed from the time series when not given."""
 
     def __post_init__(self) -> None:
         arrays = {}
@@ -55,7 +57,11 @@ class Dataset:
             if sigma.size != n or (sigma <= 0).any():
                 raise InvalidInputError("F_sigma", "must hold one positive standard deviation per sample")
             object.__setattr__(self, "F_sigma", sigma[order])
-        # direction and sweeps come from the whole time series, before any subset is taken
+        # velocity, direction and sweeps come from the whole time series, before any subset is taken
+        if self.velocities is None:
+            object.__setattr__(self, "velocities", series_velocity(self.t, self.L))
+        else:
+            object.__setattr__(self, "velocities", np.asarray(self.velocities, dtype=float)[order])
         if self.directions is None:
             object.__setattr__(self, "directions", self._direction_from_series())
         else:
@@ -77,15 +83,17 @@ class Dataset:
         mask = np.asarray(mask)
         return Dataset(self.t[mask], self.L[mask], self.p_c[mask], self.p_i[mask], self.p_e[mask], self.F[mask],
                        None if self.F_sigma is None else self.F_sigma[mask], self.sweep_ids[mask],
-                       self.directions[mask])
+                       self.directions[mask], self.velocities[mask])
 
     def with_sigma(self, sigma) -> Dataset:
-        return Dataset(self.t, self.L, self.p_c, self.p_i, self.p_e, self.F, sigma, self.sweep_ids, self.directions)
+        return Dataset(self.t, self.L, self.p_c, self.p_i, self.p_e, self.F, sigma, self.sweep_ids, self.directions,
+                       self.velocities)
 
     def replace_arrays(self, **arrays) -> Dataset:
-        """The same samples (sweeps, directions, weights kept) with some arrays replaced."""
+        """The same samples (sweeps, directions, velocities, weights kept) with some arrays replaced."""
         d = {k: getattr(self, k) for k in ("t", "L", "p_c", "p_i", "p_e", "F")} | arrays
-        return Dataset(**d, F_sigma=self.F_sigma, sweep_ids=self.sweep_ids, directions=self.directions)
+        return Dataset(**d, F_sigma=self.F_sigma, sweep_ids=self.sweep_ids, directions=self.directions,
+                       velocities=self.velocities)
 
     def length_noise(self) -> float:
         """Standard deviation of the noise on L [m], from second differences within sweeps.
@@ -130,6 +138,10 @@ class Dataset:
         d = self.direction()
         return np.where(np.abs(d) > 0.5, np.sign(d), 0.0)
 
+    def velocity(self) -> np.ndarray:
+        """Plate velocity dL/dt [m/s] (the smoothed slope of the whole series, see series_velocity)."""
+        return self.velocities
+
     def sweeps(self) -> np.ndarray:
         """Sweep index of each sample (from the whole series, see _sweeps_from_series)."""
         return self.sweep_ids
@@ -139,7 +151,7 @@ class Dataset:
         (the one function of velocity every part of the tool uses) of the smoothed velocity."""
         from .effects import direction_from_velocity
 
-        return direction_from_velocity(series_velocity(self.t, self.L))
+        return direction_from_velocity(self.velocities)
 
     def modes(self) -> np.ndarray:
         """Operating mode of each sample from its pressures (tolerance 3 % of the largest, >= 2 kPa)."""
@@ -187,6 +199,14 @@ def noise_from_differences(d, order: int) -> float:
     steps and turning points). 0 without differences."""
     d = np.asarray(d, dtype=float)
     return float(np.median(np.abs(d)) / (0.6745 * np.sqrt((2.0, 6.0)[order - 1]))) if d.size else 0.0
+
+
+def robust_scale(r) -> float:
+    """Robust standard deviation of ``r``: 1.4826 x its median absolute deviation (equal to the
+    standard deviation for Gaussian samples; a few per cent of gross errors barely move it). 0 when
+    empty."""
+    r = np.asarray(r, dtype=float)
+    return float(1.4826 * np.median(np.abs(r - np.median(r)))) if r.size else 0.0
 
 
 LEVEL_GAP = 2e3

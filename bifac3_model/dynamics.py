@@ -205,10 +205,10 @@ def _actuator_force(L, p_c, p_i, p_e, geometry, params, effects=(), v=0.0) -> np
     describe a test bench and are left out)."""
     if not effects:
         return _force(OperatingPoints(*np.broadcast_arrays(L, p_c, p_i, p_e)), geometry, params)
-    from .effects import augmented_force, direction_from_velocity
+    from .effects import augmented_force
 
     return augmented_force(L, p_c, p_i, p_e, geometry, params, effects, measured=False,
-                           direction=direction_from_velocity(v))
+                           velocity=np.broadcast_to(np.asarray(v, dtype=float), np.shape(L)))
 
 
 def steady_pressures(supply: SupplyParameters, supply_effects, P_supply, V) -> np.ndarray:

@@ -24,8 +24,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import InvalidInputError, as_finite_array
-from .forces import IdentifiedParameters, identified_force, noise_corrected_abs
+from .forces import IdentifiedParameters, identified_force, membrane_axial_force, noise_corrected_abs
 from .geometry import inverse_sinc, membrane_sag
+from .signals import first_order_lag
 
 FRICTION_VELOCITY = 1e-4
 """Velocity below which friction fades out smoothly, tanh(v / v_s) [m/s]: 0.1 mm/s, so that at a
@@ -83,7 +84,40 @@ _LIBRARY = [
                "p_h = E_h sag / r of its pressure difference, dF = -pi r L_f cos(phi + c)/(phi + c) "
                "min(p_h, |dp|) for each loaded fibre membrane.",
                "stretched rubber pulls back (E_h >= 0)"),
+    EffectSpec("pressure_friction", "force", "physical", ("F_0", "beta"), ("N", "N/Pa"), (10.0, 1e-4),
+               ((0.0, 1e4), (0.0, 1e-2)),
+               "Friction that grows with the pressure pressing the membranes on each other and on their fibres "
+               "(a normal force proportional to the pressure): dF = (F_0 + beta p_max) * direction, p_max the "
+               "highest chamber pressure (the supply pressure in every mode).",
+               "friction opposes the motion and a higher contact pressure cannot lower it (F_0 >= 0, beta >= 0)"),
+    EffectSpec("viscous_damping", "force", "physical", ("c_v",), ("N s/m",), (1e3,), ((0.0, 1e6),),
+               "Rate-dependent (viscous) damping of the rubber and of the air pushed through the fibres: "
+               "dF = c_v dL/dt, growing with the sweep speed (friction does not). Needs the velocity (dL_dt, or "
+               "the points' times t).",
+               "a damper takes energy out of the motion (c_v >= 0): a hysteresis of the other sign is not damping"),
+    EffectSpec("fibre_extensibility", "force", "physical", ("lambda",), ("1/Pa",), (1e-8,), ((0.0, 2e-7),),
+               "Fibres that stretch under the pressure difference they carry (hypothesis 1 relaxed): each fibre "
+               "membrane's fibre length is L_f (1 + lambda max(dp, 0)) in eqs. (7) and (9), dp = p_e for the "
+               "external membrane and p_i - p_c for the central one; the rubber's elastic term, eq. (18), keeps "
+               "the nominal L_f.",
+               "a loaded fibre gets longer, not shorter (lambda >= 0), and by far less than 4 % at 200 kPa "
+               "(lambda <= 2e-7 1/Pa)"),
+    EffectSpec("load_cell_lag", "output", "measurement", ("tau",), ("s",), (0.1,), ((0.0, 5.0),),
+               "First-order lag of the force reading (the load cell's amplifier filter, a damped mounting): "
+               "tau dF_read/dt + F_read = F, with F linear between samples. On a sweep the reading trails "
+               "by tau dF/dt, a hysteresis that grows with the speed: identifiable from two or more sweep speeds. "
+               "Needs the points' times t.",
+               "a reading can lag, it cannot lead (tau >= 0); an amplifier's filter lags by less than 5 s"),
+    EffectSpec("load_cell_drift", "output", "measurement", ("rate",), ("N/s",), (1e-2,), ((-1.0, 1.0),),
+               "Drift of the load cell's reading with time (warm-up, creep of the strain gauges): "
+               "F_read = F + rate t, t the time since the reading was zeroed (the start of the series). "
+               "Needs the points' times t.",
+               "a load cell in use drifts by well under 1 N/s; more is a fault to repair, not to fit"),
 ]
+TIME_EFFECTS = frozenset({"load_cell_lag", "load_cell_drift"})
+"""Effects that act along the time series: they need each point's time t."""
+VELOCITY_EFFECTS = frozenset({"viscous_damping"})
+"""Effects that need the plate velocity (dL_dt, or the times t of the series)."""
 LIBRARY: dict[str, EffectSpec] = {e.name: e for e in _LIBRARY}
 """The named candidate effects, by name."""
 
@@ -176,24 +210,50 @@ def _stage(effects, stage):
     return [e for e in effects if e.name != DATA_DRIVEN and LIBRARY[e.name].stage == stage]
 
 
+def needs(effects, *, measured: bool = True) -> dict[str, list[str]]:
+    """What the ``effects`` need besides the operating points: {"t": [names], "velocity": [names]}
+    (time effects are measurement effects: only what the bench reads, ``measured``, needs t)."""
+    names = [e.name for e in effects]
+    return {"t": [n for n in names if n in TIME_EFFECTS and measured],
+            "velocity": [n for n in names if n in VELOCITY_EFFECTS]}
+
+
 def augmented_force(L, p_c, p_i, p_e, geometry, params: IdentifiedParameters, effects=(), *,
-                    direction=0.0, measured: bool = True,
+                    direction=None, velocity=None, t=None, measured: bool = True,
                     pressure_noise: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
     """Eq. (21) with ``effects`` [N].
 
     ``measured=True`` gives what the test bench reads (measurement effects included);
     ``measured=False`` the force the actuator exerts (physical effects only).
+    ``direction`` - of motion in [-1, 1]; by default direction_from_velocity(``velocity``), or at
+    rest without a velocity. ``velocity`` - dL/dt [m/s], needed by viscous damping.
+    ``t`` - time of each point [s], strictly increasing (a series in order), needed by the time
+    effects (load-cell lag and drift) when ``measured``.
     ``pressure_noise`` - see :func:`bifac3_model.forces.identified_force`.
     """
     L = as_finite_array("L", L)
     p = [as_finite_array(n, v) for n, v in (("p_c", p_c), ("p_i", p_i), ("p_e", p_e))]
+    need = needs(effects, measured=measured)
+    if need["t"] and t is None:
+        raise InvalidInputError("t", f"is needed by {', '.join(need['t'])}: these effects act along the time "
+                                "series, so every point needs its time t [s], in order")
+    if need["velocity"] and velocity is None:
+        raise InvalidInputError("dL_dt", f"is needed by {', '.join(need['velocity'])}: give the plate velocity "
+                                "dL_dt [m/s] of every point, or their times t [s] as a series")
+    if velocity is not None:
+        velocity = as_finite_array("dL_dt", velocity)
+    if direction is None:
+        direction = 0.0 if velocity is None else direction_from_velocity(velocity)
     direction = np.asarray(direction, dtype=float)
     if measured:
         for e in _stage(effects, "input"):
             k = "cie".index(e.name[-1])
             offset, gain = e.values
             p[k] = (p[k] - offset) / (1.0 + gain)
+    stretch = next((e.values[0] for e in effects if e.name == "fibre_extensibility"), 0.0)
     F = identified_force(L, *p, geometry, params, pressure_noise=pressure_noise)
+    if stretch:
+        F = F + _fibre_stretch_force(L, p, geometry, params, stretch, pressure_noise)
     dL = L - geometry.L_f + params.c_m
     for e in effects:
         if e.name == DATA_DRIVEN:
@@ -201,6 +261,11 @@ def augmented_force(L, p_c, p_i, p_e, geometry, params: IdentifiedParameters, ef
                 F = F + coef * _data_driven_column(term, L, p, direction, geometry.L_f)
         elif e.name == "friction":
             F = F + e.values[0] * direction
+        elif e.name == "pressure_friction":
+            p_max = np.maximum(np.maximum(p[0], p[1]), np.maximum(p[2], 0.0))
+            F = F + (e.values[0] + e.values[1] * p_max) * direction
+        elif e.name == "viscous_damping":
+            F = F + e.values[0] * velocity
         elif e.name == "nonlinear_stiffness":
             F = F + e.values[0] * dL**3
         elif e.name == "intermediate_axial_stiffness":
@@ -208,9 +273,31 @@ def augmented_force(L, p_c, p_i, p_e, geometry, params: IdentifiedParameters, ef
         elif e.name == "circumferential_stretch":
             F = F + _hoop_force(L, p, geometry, params, e.values[0], pressure_noise)
     if measured:
-        for e in _stage(effects, "output"):
-            F = F * (1.0 + e.values[0]) if e.name == "load_cell_gain" else F + e.values[0]
+        output = {e.name: e.values for e in _stage(effects, "output")}
+        if "load_cell_lag" in output:
+            F = first_order_lag(t, np.broadcast_to(F, np.shape(t)), output["load_cell_lag"][0])
+        if "load_cell_gain" in output:
+            F = F * (1.0 + output["load_cell_gain"][0])
+        if "load_cell_offset" in output:
+            F = F + output["load_cell_offset"][0]
+        if "load_cell_drift" in output:
+            F = F + output["load_cell_drift"][0] * np.asarray(t, dtype=float)
     return F
+
+
+def _fibre_stretch_force(L, p, geometry, params, lam, pressure_noise=(0.0, 0.0)) -> np.ndarray:
+    """Change of eq. (9)'s membrane pulls when each membrane's fibres are longer by the factor
+    (1 + lam max(dp, 0)) [N] (eq. (7) at the longer fibre; eq. (18) unchanged)."""
+    g = geometry
+    out = np.zeros(np.broadcast(L, *p).shape)
+    for name, r, L_f, c, dp, sigma in (("external", g.r_e, g.L_fe, params.c_e, p[2], pressure_noise[1]),
+                                       ("central", g.r_c, g.L_fc, params.c_c, p[1] - p[0], pressure_noise[0])):
+        longer = L_f * (1.0 + lam * np.maximum(dp, 0.0))
+        nominal = membrane_axial_force(r, L_f, inverse_sinc(np.asarray(L) / L_f) + c, dp, membrane=name, noise=sigma)
+        stretched = membrane_axial_force(r, longer, inverse_sinc(np.asarray(L) / longer) + c, dp, membrane=name,
+                                         noise=sigma)
+        out = out + stretched - nominal
+    return out
 
 
 def _hoop_force(L, p, geometry, params, E_h, pressure_noise=(0.0, 0.0)) -> np.ndarray:

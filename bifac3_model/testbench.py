@@ -98,9 +98,10 @@ def synthetic_campaign(geometry: Geometry, params: IdentifiedParameters, effects
         dp = p_i - p_c for the central one (L_fc). The actuator's force is the identified model's,
         eq. (21), on the geometry with these fibre lengths (the arc of eqs. (6)-(7) then bulges
         more at a given L); the library's force effects are added as computed on the nominal
-        geometry. Eq. (18)'s L_f is that geometry's shorter fibre, so the elastic term moves with
-        it. A lengthening that takes a membrane past the model's geometry (a half-circle arc,
-        touching membranes) raises :class:`~bifac3_model.errors.InvalidInputError`.
+        geometry. Eq. (18) keeps the nominal L_f: the rubber's elastic term describes a membrane
+        whose unloaded shape was made at the nominal fibre length. A lengthening that takes a
+        membrane past the model's geometry (a half-circle arc, touching membranes) raises
+        :class:`~bifac3_model.errors.InvalidInputError`.
 
     Use :func:`synthetic_campaign_with_truth` for the true force, the spiked samples and the speeds.
     """
@@ -126,6 +127,15 @@ def synthetic_campaign_with_truth(geometry: Geometry, params: IdentifiedParamete
     speed_list = (speed,) if speeds is None else _sweep_speeds(speeds)
     force_lag = _non_negative("force_lag", force_lag, "s (a time constant)")
     force_drift = float(as_finite_array("force_drift", force_drift))
+    for e in effects:  # the library's time effects are the bench's own lag and drift
+        for name, keyword, given in (("load_cell_lag", "force_lag", force_lag),
+                                     ("load_cell_drift", "force_drift", force_drift)):
+            if e.name == name:
+                if given:
+                    raise InvalidInputError(keyword, f"and the effect {name} both give the load cell's {keyword[6:]}: "
+                                            "give one")
+                force_lag, force_drift = (e.values[0], force_drift) if name == "load_cell_lag" else (
+                    force_lag, e.values[0])
     spike_fraction, spike_amplitude = _spikes(spikes)
     fibre_compliance = _non_negative("fibre_compliance", fibre_compliance, "1/Pa (an extensibility)")
 
@@ -146,7 +156,8 @@ def synthetic_campaign_with_truth(geometry: Geometry, params: IdentifiedParamete
                 sweep.append(np.full(path.size, len(sweep)))
     t, L, p_c, p_i, p_e, direction, plate_speed = (np.concatenate(c) for c in zip(*rows, strict=True))
     force_effects = [e for e in effects if LIBRARY.get(e.name) is None or LIBRARY[e.name].stage == "force"]
-    F = augmented_force(L, p_c, p_i, p_e, geometry, params, force_effects, direction=direction, measured=False)
+    F = augmented_force(L, p_c, p_i, p_e, geometry, params, force_effects, direction=direction, velocity=plate_speed,
+                        measured=False)
     if fibre_compliance:
         # eq. (21) on the lengthened fibres, the force effects' part as on the nominal geometry
         F = (_stretched_fibre_force(L, p_c, p_i, p_e, geometry, params, fibre_compliance)
@@ -162,8 +173,10 @@ def synthetic_campaign_with_truth(geometry: Geometry, params: IdentifiedParamete
         if spec is not None and spec.stage == "input":
             k = "cie".index(e.name[-1])
             p_meas[k] = p_meas[k] * (1.0 + e.values[1]) + e.values[0]
-        elif spec is not None and spec.stage == "output":
-            F = F * (1.0 + e.values[0]) if e.name == "load_cell_gain" else F + e.values[0]
+        elif e.name == "load_cell_gain":
+            F = F * (1.0 + e.values[0])
+        elif e.name == "load_cell_offset":
+            F = F + e.values[0]
     if force_drift:
         F = F + force_drift * (t - t[0])
     spiked = np.zeros(t.size, dtype=bool)
@@ -259,7 +272,8 @@ def _stretched_fibre_force(L, p_c, p_i, p_e, geometry: Geometry, params: Identif
                  f"L_fe = {L_fe:.6g} m, L_fc = {L_fc:.6g} m")
         try:
             stretched = replace(geometry, L_fe=L_fe, L_fc=L_fc)
-            F[at] = identified_force(L[at], pc, pi, pe, stretched, params)
+            # the rubber's elastic term, eq. (18), keeps the nominal L_f: its unloaded shape is made there
+            F[at] = identified_force(L[at], pc, pi, pe, stretched, params) + params.k * (stretched.L_f - geometry.L_f)
             nominal = check_validity(L[at], pc, pi, pe, geometry, params)
             found = check_validity(L[at], pc, pi, pe, stretched, params)
         except InvalidInputError as exc:

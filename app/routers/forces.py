@@ -8,7 +8,6 @@ from fastapi import APIRouter
 import bifac3_model as bm
 from bifac3_model.dataset import series_velocity
 from bifac3_model.design import model_force
-from bifac3_model.effects import direction_from_velocity
 
 from ..schemas import ErrorResponse, ForcesIn, ForcesOut, build_effects, warnings_out
 
@@ -27,20 +26,23 @@ def forces(body: ForcesIn) -> ForcesOut:
         geometry = bm.SimplifiedGeometry(r=geometry.r_e, L_f=geometry.L_fc)
     noise = tuple(body.pressure_noise)
     if body.effects or (body.model == "identified" and any(noise)):
-        F = bm.augmented_force(L, p_c, p_i, p_e, geometry, params, build_effects(body.effects),
-                               direction=_direction(pts, L), measured=body.measured, pressure_noise=noise)
+        t = None if pts.t is None else np.asarray(pts.t, dtype=float)
+        velocity = _velocity(pts, t, L)
+        direction = np.asarray(pts.direction, dtype=float) if pts.direction is not None else None
+        F = bm.augmented_force(L, p_c, p_i, p_e, geometry, params, build_effects(body.effects), direction=direction,
+                               velocity=velocity, t=t, measured=body.measured, pressure_noise=noise)
     else:
         F = model_force(body.model, L, p_c, p_i, p_e, geometry, params)
     warnings = bm.check_validity(L, p_c, p_i, p_e, geometry, params if body.model == "identified" else None)
     return ForcesOut(F=F.tolist(), warnings=warnings_out(warnings))
 
 
-def _direction(pts, L):
-    """The direction of motion of the points, by the one rule of the tool (effects.direction_from_velocity)."""
-    if pts.direction is not None:
-        return np.asarray(pts.direction, dtype=float)
+def _velocity(pts, t, L):
+    """The plate velocity of the points [m/s]: given (dL_dt), or the smoothed slope of their time
+    series (the loop's rule); None without either. The direction of motion follows from it by the one
+    rule of the tool (effects.direction_from_velocity) unless it is given explicitly."""
     if pts.dL_dt is not None:
-        return direction_from_velocity(pts.dL_dt)
-    if pts.t is not None:
-        return direction_from_velocity(series_velocity(np.asarray(pts.t, dtype=float), L))
-    return 0.0
+        return np.asarray(pts.dL_dt, dtype=float)
+    if t is not None:
+        return series_velocity(t, L)
+    return None

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-from ..dataset import Dataset
+from ..dataset import Dataset, robust_scale
 
 
 @dataclass(frozen=True)
@@ -68,9 +68,8 @@ def residual_diagnostics(data: Dataset, residuals, fitted, *, alpha: float = 1e-
     tests: dict[str, dict] = {}
     continuous = {"L": data.L, "fitted_force": np.asarray(fitted), "sample_order": np.arange(data.n, dtype=float),
                   "time": data.t}
-    speed = _sweep_speed(data)
-    if np.ptp(speed) > 0.05 * max(float(speed.max()), 1e-12):  # swept at more than one speed
-        continuous["speed"] = speed
+    if several_speeds(data):
+        continuous["speed"] = sweep_speed(data)
     for name, x in continuous.items():
         edges = np.unique(np.quantile(x, np.linspace(0, 1, bins + 1)))
         group = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, max(len(edges) - 2, 0))
@@ -97,16 +96,24 @@ def residual_diagnostics(data: Dataset, residuals, fitted, *, alpha: float = 1e-
     return Diagnostics(tests, p_adj, p_adj < alpha, alpha)
 
 
-def _sweep_speed(data: Dataset) -> np.ndarray:
-    """Plate speed of each sample's sweep [m/s]: the median |dL/dt| between its consecutive samples."""
-    sweeps = data.sweeps()
-    same = sweeps[1:] == sweeps[:-1]
-    dt = np.diff(data.t)
-    rate = np.where(same & (dt > 0), np.abs(np.diff(data.L)) / np.where(dt > 0, dt, 1.0), np.nan)
-    ids, inverse = np.unique(sweeps, return_inverse=True)
-    owner = sweeps[1:]
-    per = np.array([np.nanmedian(rate[(owner == s) & same]) if ((owner == s) & same).any() else 0.0 for s in ids])
-    return np.nan_to_num(per)[inverse]
+def sweep_speed(data: Dataset) -> np.ndarray:
+    """Plate speed of each sample's sweep [m/s]: the median |dL/dt| (the smoothed velocity) over its
+    sweep. Cost: one sort."""
+    v = np.abs(data.velocity())
+    _, inverse, counts = np.unique(data.sweeps(), return_inverse=True, return_counts=True)
+    inverse = inverse.reshape(-1)
+    ordered = v[np.lexsort((v, inverse))]
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    median = 0.5 * (ordered[starts + (counts - 1) // 2] + ordered[starts + counts // 2])
+    return median[inverse]
+
+
+def several_speeds(data: Dataset, spread: float = 0.05) -> bool:
+    """Whether the campaign was swept at more than one speed (sweep speeds differ by more than
+    ``spread`` of the fastest): rate effects (a lagging reading, viscous damping) are identifiable
+    only then."""
+    speed = sweep_speed(data)
+    return bool(np.ptp(speed) > spread * max(float(speed.max()), 1e-12))
 
 
 @dataclass(frozen=True)
@@ -120,10 +127,18 @@ class Metrics:
     mae_percent: float
     max_percent: float
     n: int
+    rmse_inliers: float
+    """RMSE over the samples not flagged as outliers [N] (equal to ``rmse`` when none is)."""
+    robust_scale: float
+    """1.4826 x the median absolute deviation of the error [N]: its standard deviation, robust to outliers."""
+    n_outliers: int = 0
 
 
-def metrics(predicted, measured, force_range: float) -> Metrics:
+def metrics(predicted, measured, force_range: float, outliers=None) -> Metrics:
     e = np.asarray(predicted) - np.asarray(measured)
     rmse, mae, mx = float(np.sqrt(np.mean(e**2))), float(np.mean(np.abs(e))), float(np.max(np.abs(e)))
     fr = max(force_range, 1e-12)
-    return Metrics(rmse, mae, mx, 100 * rmse / fr, 100 * mae / fr, 100 * mx / fr, int(e.size))
+    out = np.zeros(e.size, dtype=bool) if outliers is None else np.asarray(outliers, dtype=bool)
+    inliers = e[~out] if (~out).any() else e
+    return Metrics(rmse, mae, mx, 100 * rmse / fr, 100 * mae / fr, 100 * mx / fr, int(e.size),
+                   float(np.sqrt(np.mean(inliers**2))), robust_scale(e), int(out.sum()))

@@ -10,7 +10,7 @@ from scipy import stats
 from scipy.optimize import least_squares
 
 from ..budget import check as check_budget
-from ..dataset import Dataset
+from ..dataset import Dataset, robust_scale
 from ..effects import DATA_DRIVEN, LIBRARY, Effect, augmented_force
 from ..errors import InvalidInputError, ModelDomainError
 from ..forces import IdentifiedParameters
@@ -71,7 +71,8 @@ def _predict(template: Template, theta, data: Dataset, geometry: Geometry, direc
     """
     params, effects = template.build(theta)
     return augmented_force(data.L, data.p_c, data.p_i, data.p_e, geometry, params, effects,
-                           direction=direction, measured=True, pressure_noise=noise)
+                           direction=direction, velocity=data.velocity(), t=data.t, measured=True,
+                           pressure_noise=noise)
 
 
 @dataclass(frozen=True)
@@ -119,6 +120,33 @@ class FitResult:
                     out.append((n, float(v), float(b)))
         return out
 
+    def beyond_edges(self, data: Dataset, geometry: Geometry, z: float = 2.0) -> list[tuple[str, float, float]]:
+        """Of the parameters on the edge of their plausible range (:meth:`at_bounds`), those the data
+        push beyond it: the Gauss-Newton step from this fit with every parameter free takes them past
+        the edge by more than ``z`` standard errors. A parameter whose truth lies on the edge (no
+        friction at zero pressure, F_0 = 0) sits there with a step of either sign within the noise;
+        a lagging reading fitted as friction asks for F_fr < 0 by many standard errors."""
+        edges = self.at_bounds(geometry)
+        if not edges:
+            return []
+        w = 1.0 / data.F_sigma if data.F_sigma is not None else np.ones(data.n)
+        J = self.jacobian * w[:, None]
+        r = self.residuals * w
+        free = np.linalg.norm(J, axis=0) > 0
+        step = np.zeros(len(self.names))
+        step[free] = np.linalg.lstsq(J[:, free], -r, rcond=None)[0]
+        cov, _ = _covariance(J[:, free], r, int(free.sum()))
+        se = np.zeros(len(self.names))
+        se[free] = np.sqrt(np.clip(np.diag(cov), 0, None))
+        _, (lower, _) = self.template.scales_bounds(geometry)
+        out = []
+        for name, value, bound in edges:
+            j = self.names.index(name)
+            outward = -1.0 if bound == lower[j] else 1.0
+            if outward * (value + step[j] - bound) > z * se[j]:
+                out.append((name, float(value + step[j]), bound))
+        return out
+
     def error(self, name: str) -> float:
         return float(self.stderr[self.names.index(name)])
 
@@ -149,7 +177,7 @@ def check_lengths(data: Dataset, geometry: Geometry, name: str = "data") -> None
 
 def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, initial=None,
         fixed: dict[str, float] | None = None, noise: tuple[float, float] | None = None,
-        multistart: bool = False) -> FitResult:
+        multistart: bool = False, loss: str = "linear", f_scale: float = 1.0) -> FitResult:
     """Fit ``template``'s parameters to ``data`` by bounded nonlinear least squares.
 
     ``initial`` - starting values by name (defaults: the prototype's values, effects at zero);
@@ -157,7 +185,10 @@ def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, i
     ``noise`` - pressure-difference noise [Pa], estimated from ``data`` when not given;
     ``multistart`` - also start each effect parameter left at zero from -3, -1, +1 and +3 times its
     typical scale, and keep the best fit: |dp| in eq. (9) makes the least-squares surface kinked
-    where a pressure difference is near zero, with local minima on either side.
+    where a pressure difference is near zero, with local minima on either side;
+    ``loss``, ``f_scale`` - ``least_squares``' robust loss ("huber", "soft_l1") and the residual
+    [weighted units] where it starts to down-weight (used to find outliers; the standard errors
+    assume the plain loss).
     """
     check_lengths(data, geometry)
     if multistart:
@@ -168,7 +199,8 @@ def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, i
         for j, n in enumerate(names[4:], start=4):
             if n not in base_init or base_init[n] == 0:
                 starts += [base_init | {n: m * scales[j]} for m in (-3, -1, 1, 3)]
-        fits = [fit(data, geometry, template, initial=s0, fixed=fixed, noise=noise) for s0 in starts]
+        fits = [fit(data, geometry, template, initial=s0, fixed=fixed, noise=noise, loss=loss, f_scale=f_scale)
+                for s0 in starts]
         return min(fits, key=lambda f: f.rmse)
     noise = data.membrane_noise() if noise is None else noise
     names = template.names()
@@ -202,7 +234,7 @@ def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, i
             return np.full(data.n, 1e9)
 
     sol = least_squares(residuals, x0[free], bounds=(lower[free], upper[free]), x_scale=scales[free],
-                        method="trf", xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=500)
+                        method="trf", xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=500, loss=loss, f_scale=f_scale)
     x = full(sol.x)
     J = sol.jac if sol.jac.ndim == 2 else np.atleast_2d(sol.jac)
     cov_free, cond = _covariance(J, sol.fun, int(free.sum()))
@@ -243,15 +275,9 @@ def _identifiability_warnings(names, x, se, corr, free, lower, upper, cond) -> l
     return out
 
 
-def noise_model(data: Dataset, geometry: Geometry, result: FitResult) -> np.ndarray:
-    """Standard deviation of each force residual [N] from the sensor noise (effective variance).
-
-    sigma_i^2 = sigma_F^2 + (dF/dL sigma_L)^2 + sum_k (dF/dp_k sigma_pk)^2: noise on L and on the
-    pressures reaches the residual through the local slopes of the model, which are steep near
-    L_f. sigma_L and sigma_p are estimated from the data (Dataset.length_noise, pressure_noise);
-    sigma_F is what remains of the residual variance. Weighting by 1/sigma_i makes the least-squares
-    estimates efficient and their standard errors honest on such heteroscedastic data.
-    """
+def input_variance(data: Dataset, geometry: Geometry, result: FitResult) -> np.ndarray:
+    """Variance each force residual gets from the noise on L and on the pressures [N^2]:
+    sum over the inputs of (dF/dx sigma_x)^2, the local slopes of ``result``'s model at ``data``."""
     direction = data.direction()
     x = result.values
     base = _predict(result.template, x, data, geometry, direction, result.noise)
@@ -267,8 +293,29 @@ def noise_model(data: Dataset, geometry: Geometry, result: FitResult) -> np.ndar
         slope = (_predict(result.template, x, shifted, geometry, direction, result.noise) - base) / (
             shifted.L - data.L if name == "L" else h)
         var_in += (np.nan_to_num(slope) * sigma) ** 2
-    r2 = result.residuals**2
-    var_F = max(float(np.mean(r2 - var_in)), (1e-4 * max(np.ptp(data.F), 1.0)) ** 2)
+    return var_in
+
+
+def noise_model(data: Dataset, geometry: Geometry, result: FitResult, *, robust: bool = False,
+                residuals=None) -> np.ndarray:
+    """Standard deviation of each force residual [N] from the sensor noise (effective variance).
+
+    sigma_i^2 = sigma_F^2 + (dF/dL sigma_L)^2 + sum_k (dF/dp_k sigma_pk)^2: noise on L and on the
+    pressures reaches the residual through the local slopes of the model, which are steep near
+    L_f. sigma_L and sigma_p are estimated from the data (Dataset.length_noise, pressure_noise);
+    sigma_F is what remains of the residual variance - with ``robust``, of its robust scale
+    (1.4826 x the median absolute deviation), which spikes on a few samples do not inflate.
+    Weighting by 1/sigma_i makes the least-squares estimates efficient and their standard errors
+    honest on such heteroscedastic data. ``residuals`` - of ``result`` on ``data`` when ``data`` is
+    not what it was fitted to (held-out data).
+    """
+    var_in = input_variance(data, geometry, result)
+    r = result.residuals if residuals is None else np.asarray(residuals, dtype=float)
+    if robust:
+        var_F = robust_scale(r) ** 2 - float(np.median(var_in))
+    else:
+        var_F = float(np.mean(r**2 - var_in))
+    var_F = max(var_F, (1e-4 * max(np.ptp(data.F), 1.0)) ** 2)
     return np.sqrt(var_F + var_in)
 
 

@@ -9,8 +9,9 @@ import numpy as np
 from ..dataset import Dataset
 from ..effects import DATA_DRIVEN
 from ..geometry import Geometry
-from .diagnostics import Diagnostics, Metrics
+from .diagnostics import Diagnostics, Metrics, several_speeds
 from .fit import FitResult, _predict
+from .outliers import Outliers
 from .selection import CandidateScore
 
 
@@ -54,6 +55,7 @@ class LoopReport:
     band_before: np.ndarray
     band_after: np.ndarray
     physical_explanation: bool
+    outliers: Outliers | None = None
     conclusion: str = field(default="")
 
     def predict(self, which: str, data: Dataset) -> np.ndarray:
@@ -74,6 +76,19 @@ def _with_conclusion(report: LoopReport) -> LoopReport:
                 f"Held-out RMSE {hb:.3g} -> {ha:.3g} N.")
     else:
         text = f"Added {', '.join(names)}. Held-out RMSE {hb:.3g} -> {ha:.3g} N."
+    out = report.outliers
+    if out is not None and out.count:
+        text += (f" {out.train.size} training and {out.heldout.size} held-out samples were flagged as outliers "
+                 f"(beyond {out.threshold:.2g} robust standard deviations of the residual: spikes, a loose "
+                 "connector) and left out of the fits; held-out RMSE on the other samples "
+                 f"{report.heldout_before.rmse_inliers:.3g} -> {report.heldout_after.rmse_inliers:.3g} N.")
+    one_speed = not several_speeds(report.train)
+    rate = [n for n in names if n in RATE_EFFECTS]
+    if rate and one_speed:
+        text += (f" {', '.join(rate)} {'was' if len(rate) == 1 else 'were'} identified from one sweep speed: at one "
+                 "speed a rate effect cannot be told apart from a rate-independent hysteresis of the same shape "
+                 "(friction, or a stiffness that depends on the direction); record a sweep at a second speed to "
+                 "confirm it.")
     left = report.diagnostics_after.structured()
     if left:
         text += (" Structure is left in the residual against " +
@@ -83,6 +98,9 @@ def _with_conclusion(report: LoopReport) -> LoopReport:
 
     return replace(report, conclusion=text)
 
+
+RATE_EFFECTS = ("load_cell_lag", "viscous_damping")
+"""Effects whose size grows with the sweep speed: identifiable from two or more speeds."""
 
 LEFT_NAMES = {"sample_order": "sample order", "runs_in_order": "runs in sample order",
               "fitted_force": "the fitted force", "time": "time", "speed": "the sweep speed",

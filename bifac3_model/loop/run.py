@@ -2,16 +2,25 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from ..dataset import Dataset
 from ..effects import DATA_DRIVEN, LIBRARY
 from ..errors import InvalidInputError
 from ..geometry import Geometry
-from .diagnostics import metrics, residual_diagnostics
+from .diagnostics import metrics, residual_diagnostics, several_speeds
 from .fit import _predict, check_lengths, fit, noise_model, prediction_band, with_jackknife_errors
-from .report import LoopReport, StepRecord, _with_conclusion
+from .outliers import HUBER_SCALE, Outliers, flag, threshold
+from .report import RATE_EFFECTS, LoopReport, StepRecord, _with_conclusion
 from .selection import CandidateScore, _select_data_driven, cv_rmse, score_candidates
+
+PARSIMONY = 0.01
+"""Candidates whose cross-validated RMSE is within this fraction of the best are as good: the one with
+the fewest parameters is taken (a friction that does not grow with pressure is named friction, not
+pressure_friction with beta = 0); at one sweep speed a rate effect counts one parameter more (friction,
+not viscous damping, for a hysteresis seen at one speed)."""
 
 
 def implausible(name: str, edge) -> str:
@@ -21,7 +30,8 @@ def implausible(name: str, edge) -> str:
     for full, value, bound in edge:
         p = full.split(".", 1)[1]
         unit = spec.units[spec.params.index(p)]
-        parts.append(f"{p} = {value:.3g} {unit}, on the edge of its plausible range at {bound:g} {unit}")
+        parts.append(f"{p} = {value:.3g} {unit} (unconstrained), beyond the edge of its plausible range at "
+                     f"{bound:g} {unit}")
     return (f"implausible: the data ask for {name} beyond what it can physically be ({'; '.join(parts)}): "
             f"{spec.plausibility or 'outside its physical range'}")
 
@@ -34,7 +44,7 @@ def split_heldout(data: Dataset, every: int = 4) -> np.ndarray:
 
 def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = None, candidates=None,
              alpha: float = 1e-3, min_gain: float = 0.05, claim_fraction: float = 0.7,
-             support_fraction: float = 0.5, max_effects: int = 4) -> LoopReport:
+             support_fraction: float = 0.5, max_effects: int = 4, exclude=None) -> LoopReport:
     """Fit, diagnose, trace, add, report (module notes).
 
     ``heldout`` - a separate held-out dataset; without it every 4th sweep of ``data`` is held out.
@@ -45,8 +55,13 @@ def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = Non
     its gain in mean square error reaches ``claim_fraction`` of what a data-driven correction
     with as many terms achieves and ``support_fraction`` of what the full data-driven correction
     achieves; otherwise it would be claiming structure it does not explain.
+    ``exclude`` - indices into ``data`` (0-based, in time order) of samples to leave out of the fits
+    as outliers. By default they are found (module :mod:`~bifac3_model.loop.outliers`) from the robust
+    baseline and confirmed against the final model: samples the final model explains (a lagging
+    reading's turn-around, not a spike) are put back and the loop runs once more.
     """
     check_lengths(data, geometry)
+    held_given = heldout
     if heldout is not None:
         check_lengths(heldout, geometry, "held-out")
     if heldout is None:
@@ -54,19 +69,43 @@ def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = Non
         if mask.all() or not mask.any():
             raise InvalidInputError("data", "needs at least two sweeps to hold one out")
         train, heldout = data.subset(~mask), data.subset(mask)
+        train_index, heldout_index = np.flatnonzero(~mask), np.flatnonzero(mask)
     else:
         train = data
-    groups = train.sweeps()
-    force_range = float(np.ptp(train.F))
+        train_index, heldout_index = np.arange(data.n), np.arange(heldout.n)
+    one_speed = not several_speeds(train)
+
+    def complexity(name: str) -> int:
+        # at one sweep speed a rate effect's growth with speed is an assumption the data cannot check
+        return len(LIBRARY[name].params) + (1 if one_speed and name in RATE_EFFECTS else 0)
+
     candidates = list(candidates or LIBRARY)
 
     noise = train.membrane_noise()
     ols = fit(train, geometry, noise=noise)
+    # gross errors: a robust (Huber) fit on residuals standardised by the robust noise model flags them
+    weighted = train.with_sigma(noise_model(train, geometry, ols, robust=True))
+    robust = fit(weighted, geometry, noise=noise, initial=dict(zip(ols.names, ols.values, strict=True)),
+                 loss="huber", f_scale=HUBER_SCALE)
+    z = robust.residuals / weighted.F_sigma
+    flagged = flag(z, train.sweeps()) if exclude is None else np.isin(train_index, np.asarray(exclude, dtype=int))
+    outliers = Outliers(threshold(z.size), train_index[flagged], np.array([], dtype=int), train.t, z, flagged)
+    train_all = train
+    if flagged.any():
+        train = train.subset(~flagged)
+        ols = fit(train, geometry, noise=noise, initial=dict(zip(robust.names, robust.values, strict=True)))
+    groups = train.sweeps()
+    force_range = float(np.ptp(train.F))
     train = train.with_sigma(noise_model(train, geometry, ols))
     baseline = fit(train, geometry, noise=noise, initial=dict(zip(ols.names, ols.values, strict=True)))
     current = baseline
     steps, added, rejected = [], [], {}
+    earlier: dict[str, str] = {}  # why a candidate was refused as implausible before others were added
     for _ in range(max_effects + 1):
+        # an effect refused as implausible is tested again once others are in the model (they may explain
+        # what pushed it past its range); one that cannot be told apart from the model stays out
+        for c in [c for c, why in rejected.items() if why.startswith("implausible")]:
+            earlier[c] = rejected.pop(c)
         scores = score_candidates(current, train, geometry, [c for c in candidates if c not in rejected])
         init = dict(zip(current.names, current.values, strict=True))
         cv_now = cv_rmse(train, geometry, current.template, groups, initial=init, noise=noise)
@@ -87,7 +126,8 @@ def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = Non
             else:
                 template_c = current.template.with_effect(s.name)
                 candidate_fit = fit(train, geometry, template_c, initial=init, noise=noise, multistart=True)
-                edge = [(n, v, b) for n, v, b in candidate_fit.at_bounds(geometry) if n.startswith(s.name + ".")]
+                edge = [(n, v, b) for n, v, b in candidate_fit.beyond_edges(train, geometry)
+                        if n.startswith(s.name + ".")]
                 if edge:
                     rejected[s.name] = implausible(s.name, edge)
                     scored.append(s)
@@ -99,6 +139,12 @@ def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = Non
                                              s.confused_with, cv))
         tested = [s for s in scored if s.cv_rmse is not None]
         best = min(tested, key=lambda s: s.cv_rmse) if tested else None
+        if best is not None:  # parsimony: the fewest parameters among those as good as the best
+            def as_good(s, best=best):
+                # at one speed, a rate effect must beat a rate-independent one by a justified margin
+                rate_only = one_speed and best.name in RATE_EFFECTS and s.name not in RATE_EFFECTS
+                return s.cv_rmse <= best.cv_rmse * (1 + (min_gain if rate_only else PARSIMONY))
+            best = min([s for s in tested if as_good(s)], key=lambda s: (complexity(s.name), s.cv_rmse))
         decision, reason = None, "no candidate is significant"
         if best is not None:
             gain_named = cv_now**2 - best.cv_rmse**2
@@ -145,23 +191,33 @@ def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = Non
         if s.name in rejected or s.name in {a["name"] for a in added}:
             continue
         if s.p_holm >= alpha:
-            rejected[s.name] = f"not significant (score test p = {s.p_holm:.2g} after Holm correction)"
+            why = f"not significant (score test p = {s.p_holm:.2g} after Holm correction)"
         else:
-            rejected[s.name] = (f"significant (p = {s.p_holm:.2g}) but not justified: cross-validated RMSE "
-                                f"{last.cv_rmse_current:.3g} N now, {s.cv_rmse:.3g} N with it")
+            why = (f"significant (p = {s.p_holm:.2g}) but not justified: cross-validated RMSE "
+                   f"{last.cv_rmse_current:.3g} N now, {s.cv_rmse:.3g} N with it")
+        if s.name in earlier:
+            why = f"{earlier[s.name]}; with {', '.join(a['name'] for a in added)} in the model it is {why}"
+        rejected[s.name] = why
+    for c, why in earlier.items():  # refused again at the last step, or never scored again
+        rejected.setdefault(c, why)
     physical = not any(a["name"] == DATA_DRIVEN for a in added)
     baseline = with_jackknife_errors(baseline, train, geometry, groups)
     final = with_jackknife_errors(current, train, geometry, groups) if added else baseline
     dir_h = heldout.direction()
     pred = {w: _predict(f.template, f.values, heldout, geometry, dir_h, f.noise)
             for w, f in (("b", baseline), ("f", final))}
-    heldout_before = metrics(pred["b"], heldout.F, force_range)
-    heldout_after = metrics(pred["f"], heldout.F, force_range)
-    if added and heldout_after.rmse >= heldout_before.rmse:  # what does not pay on held-out data is not claimed
+    # held-out outliers: gross errors of the best model there, the same samples for before and after
+    r_h = pred["f"] - heldout.F
+    out_h = flag(r_h / noise_model(heldout, geometry, final, robust=True, residuals=r_h), heldout.sweeps())
+    outliers = replace(outliers, heldout=heldout_index[out_h])
+    heldout_before = metrics(pred["b"], heldout.F, force_range, out_h)
+    heldout_after = metrics(pred["f"], heldout.F, force_range, out_h)
+    # what does not pay on held-out data (its inliers: spikes there favour no model) is not claimed
+    if added and heldout_after.rmse_inliers >= heldout_before.rmse_inliers:
         for a in added:
-            rejected[a["name"]] = (f"lowered the training error but not the held-out error ({heldout_before.rmse:.3g}"
-                                   f" -> {heldout_after.rmse:.3g} N with {', '.join(x['name'] for x in added)}): "
-                                   "not claimed")
+            rejected[a["name"]] = (f"lowered the training error but not the held-out error "
+                                   f"({heldout_before.rmse_inliers:.3g} -> {heldout_after.rmse_inliers:.3g} N with "
+                                   f"{', '.join(x['name'] for x in added)}): not claimed")
         added, final, physical, heldout_after = [], baseline, True, heldout_before
     train_before = metrics(baseline.residuals + train.F, train.F, force_range)
     diagnostics_before = residual_diagnostics(train, baseline.residuals, baseline.residuals + train.F, alpha=alpha)
@@ -179,5 +235,16 @@ def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = Non
         band_before=band_before,
         band_after=band_before if same else prediction_band(final, heldout, geometry),
         physical_explanation=physical,
+        outliers=outliers,
     )
+    if exclude is None and flagged.any():  # confirm the outliers against the final model
+        r = (_predict(final.template, final.values, train_all, geometry, train_all.direction(), final.noise)
+             - train_all.F)
+        confirmed = flag(r / noise_model(train_all, geometry, final, robust=True, residuals=r), train_all.sweeps())
+        confirmed &= flagged  # a sample kept in the fits is not taken out afterwards
+        if (confirmed != flagged).any():
+            return run_loop(data, geometry, heldout=None if held_given is None else heldout, candidates=candidates,
+                            alpha=alpha, min_gain=min_gain, claim_fraction=claim_fraction,
+                            support_fraction=support_fraction, max_effects=max_effects,
+                            exclude=train_index[confirmed])
     return _with_conclusion(report)

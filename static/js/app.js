@@ -556,16 +556,26 @@ function showReport(rep) {
   const t = document.createElement("table");
   t.className = "table";
   t.id = "loop-metrics";
-  t.innerHTML = "<tr><th>data</th><th>model</th><th>RMSE [N]</th><th>MAE [N]</th><th>max [N]</th><th>RMSE [% of range]</th></tr>";
+  t.innerHTML = "<tr><th>data</th><th>model</th><th>RMSE [N]</th><th>RMSE without outliers [N]</th>"
+    + "<th>robust scale [N]</th><th>MAE [N]</th><th>max [N]</th><th>RMSE [% of range]</th></tr>";
   for (const [label, key] of [["training", "train"], ["held-out", "heldout"]]) {
     for (const when of ["before", "after"]) {
       const m = rep[key][when];
       const tr = t.insertRow();
-      for (const v of [label, when === "before" ? "baseline" : "final", fmt(m.rmse, 3), fmt(m.mae, 3), fmt(m.max_error, 3),
-                       fmt(m.rmse_percent, 3)]) tr.insertCell().textContent = v;
+      for (const v of [label, when === "before" ? "baseline" : "final", fmt(m.rmse, 3), fmt(m.rmse_inliers, 3),
+                       fmt(m.robust_scale, 3), fmt(m.mae, 3), fmt(m.max_error, 3), fmt(m.rmse_percent, 3)])
+        tr.insertCell().textContent = v;
     }
   }
   box.appendChild(t);
+  const o = document.createElement("p");
+  o.id = "loop-outliers";
+  o.textContent = rep.outliers.count
+    ? `${rep.outliers.count} samples flagged as outliers (beyond ${fmt(rep.outliers.threshold, 2)} robust standard `
+      + `deviations of the residual) and left out of the fits: ${rep.outliers.train_indices.length} training, `
+      + `${rep.outliers.heldout_indices.length} held-out (indices in the JSON report; plot below).`
+    : "No outliers.";
+  box.appendChild(o);
   const h = document.createElement("h3");
   h.textContent = "Effects added";
   box.appendChild(h);
@@ -597,6 +607,7 @@ function showReport(rep) {
   plots.showFigure("plot-loop-residuals", rep.figures.residuals);
   plots.showFigure("plot-loop-structure", rep.figures.residual_structure);
   plots.showFigure("plot-loop-diagnostics", rep.figures.diagnostics);
+  plots.showFigure("plot-loop-outliers", rep.figures.outliers);
   $("use-model").hidden = false;
   $("loop-html").hidden = false;
   offerJson("report-json", rep);

@@ -94,7 +94,8 @@ def test_loop_over_http_and_the_model_it_returns(client, friction_data):
     assert [e["name"] for e in rep["effects"]] == ["friction"]
     assert rep["heldout"]["after_rmse"] < 0.5 * rep["heldout"]["before_rmse"]
     assert set(rep["baseline"]["params"]) == {"k", "c_m", "c_e", "c_c"}
-    assert set(rep["figures"]) == {"measured_vs_model", "residuals", "residual_structure", "diagnostics"}
+    assert set(rep["figures"]) == {"measured_vs_model", "residuals", "residual_structure", "diagnostics", "outliers"}
+    assert rep["outliers"]["count"] == 0 and rep["heldout"]["after"]["rmse_inliers"] == rep["heldout"]["after"]["rmse"]
     assert "friction" not in rep["rejected"] and rep["physical_explanation"]
     # the returned model is first-class: /forces reproduces the library's augmented model
     m = rep["model"]
@@ -462,3 +463,30 @@ def test_the_loops_model_through_forces_predicts_what_the_loop_reported(client, 
     g = client.post("/api/v1/forces", json=loop["model"] | {"geometry": P.geometry.as_dict(), "points": {
         k: data[k] for k in ("L", "p_c", "p_i", "p_e")} | {"direction": np.sign(v).tolist()}})
     assert np.abs(np.asarray(g.json()["F"]) - np.asarray(f.json()["F"])).max() < 1e-2
+
+
+def test_a_loop_model_with_a_lagging_reading_needs_the_times_and_then_predicts_what_the_loop_reported(client):
+    """A bench whose load cell lags (tau = 0.5 s, simulated by the bench) swept at 1 and 3 mm/s: the
+    loop's `model` names load_cell_lag. Through /forces with the held-out series' times it gives the
+    loop's own held-out RMSE; without the times it is a 422 that names `points.t` and says why."""
+    bench = {"force_lag": 0.5, "speeds": (1e-3, 3e-3)}
+    train = bm.synthetic_campaign(P.geometry, P.identified, seed=31, **bench)[0]
+    hold = bm.synthetic_campaign(P.geometry, P.identified, seed=32, **bench)[0]
+    ids = [upload(client, dataset_csv(d), name=n).json()["id"] for d, n in ((train, "train"), (hold, "hold"))]
+    loop = client.post("/api/v1/identified/loop", json={"geometry": P.geometry.as_dict(), "dataset_id": ids[0],
+                                                        "heldout_dataset_id": ids[1]}).json()
+    assert [e["name"] for e in loop["model"]["effects"]] == ["load_cell_lag"], loop["model"]
+    data = client.get(f"/api/v1/datasets/{ids[1]}").json()["data"]
+    points = {k: data[k] for k in ("L", "p_c", "p_i", "p_e", "t")}
+    f = client.post("/api/v1/forces", json=loop["model"] | {"geometry": P.geometry.as_dict(), "points": points})
+    assert f.status_code == 200, f.text
+    rmse = float(np.sqrt(np.mean((np.asarray(f.json()["F"]) - np.asarray(data["F"])) ** 2)))
+    assert rmse == pytest.approx(loop["heldout"]["after"]["rmse"], rel=1e-9)
+    no_t = {k: data[k] for k in ("L", "p_c", "p_i", "p_e")}
+    r = client.post("/api/v1/forces", json=loop["model"] | {"geometry": P.geometry.as_dict(), "points": no_t})
+    body = assert_error_names(r, "points.t")
+    assert "load_cell_lag" in str(body) and "time" in str(body)
+    # what the actuator itself does (measured false) has no lag and needs no times
+    a = client.post("/api/v1/forces", json=loop["model"] | {"geometry": P.geometry.as_dict(), "points": no_t,
+                                                            "measured": False})
+    assert a.status_code == 200

@@ -20,6 +20,8 @@ INJECTED = {
     "intermediate_axial_stiffness": (0.05,),
     "circumferential_stretch": (1.5e4,),
 }
+FROM_BENCH_PHYSICS = {"pressure_friction", "viscous_damping", "fibre_extensibility", "load_cell_lag", "load_cell_drift"}
+"""Found by the loop on campaigns whose imperfection the bench simulates itself (tests/model/test_loop_unseen.py)."""
 
 
 def campaign(effects=(), seed=1, extra=None):
@@ -37,7 +39,7 @@ def noise_floor(hold, effects, extra=None):
 
 
 def test_library_has_the_required_effects():
-    assert set(INJECTED) | {"load_cell_offset"} == set(LIBRARY)
+    assert set(INJECTED) | {"load_cell_offset"} | FROM_BENCH_PHYSICS == set(LIBRARY)
     for spec in LIBRARY.values():
         assert spec.description and len(spec.params) == len(spec.units) == len(spec.bounds)
 

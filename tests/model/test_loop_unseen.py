@@ -4,34 +4,88 @@ physics (bifac3_model.testbench), never through the loop's effect library."""
 
 import numpy as np
 import pytest
+from numpy.testing import assert_array_equal
 
 import bifac3_model as bm
 from bifac3_model.effects import Effect
 from bifac3_model.errors import InvalidInputError
 from bifac3_model.loop import run_loop
-from bifac3_model.testbench import synthetic_campaign
+from bifac3_model.testbench import synthetic_campaign, synthetic_campaign_with_truth
 
 P = bm.PROTOTYPE
 
 
-def _pair(seed, **bench):
-    train, _ = synthetic_campaign(P.geometry, P.identified, seed=seed, **bench)
-    held, _ = synthetic_campaign(P.geometry, P.identified, seed=seed + 1, **bench)
+def _pair(seed, effects=(), **bench):
+    train, _ = synthetic_campaign(P.geometry, P.identified, effects, seed=seed, **bench)
+    held, _ = synthetic_campaign(P.geometry, P.identified, effects, seed=seed + 1, **bench)
     return train, held
 
 
-def test_a_lagging_force_reading_is_not_claimed_as_friction():
-    """A load cell lagging the motion (first order, tau = 0.5 s), swept at 1 and 3 mm/s, shows a
-    hysteresis of the wrong sign for friction: the fit would need F_fr < 0. Friction is refused as
-    implausible with that reason; no named effect is claimed for it; nothing reported has a
-    negative friction."""
+def _floor(held, effects):
+    """RMSE of the truth (the true parameters and effects, at the measured inputs) on held-out data."""
+    truth = bm.augmented_force(held.L, held.p_c, held.p_i, held.p_e, P.geometry, P.identified, effects,
+                               velocity=held.velocity(), t=held.t, measured=True, pressure_noise=held.membrane_noise())
+    return float(np.sqrt(np.mean((truth - held.F) ** 2)))
+
+
+def _named(rep, name, truth):
+    """The loop named exactly ``name``; each parameter within 3 of its standard errors of the truth."""
+    assert [a["name"] for a in rep.added] == [name], (rep.added, rep.rejected)
+    effect = next(e for e in rep.final.effects if e.name == name)
+    for p, true, value in zip(effect.param_names, truth, effect.values, strict=True):
+        error = rep.final.error(f"{name}.{p}")
+        assert abs(value - true) < 3 * error, (p, value, true, error)
+
+
+def test_a_lagging_force_reading_is_named_as_lag_not_friction():
+    """A load cell lagging the motion (first order, tau = 0.5 s, simulated by the bench), swept at 1 and
+    3 mm/s: a hysteresis of the wrong sign for friction, growing with the speed. Friction is refused as
+    implausible with that reason (it would need F_fr < 0); the lag is named, tau within 3 standard
+    errors of 0.5 s, and the held-out RMSE is within 1.3 x the truth's."""
     train, held = _pair(31, force_lag=0.5, speeds=(1e-3, 3e-3))
     rep = run_loop(train, P.geometry, heldout=held)
-    assert "friction" not in {a["name"] for a in rep.added}
+    _named(rep, "load_cell_lag", (0.5,))
     assert rep.rejected["friction"].startswith("implausible") and "F_fr" in rep.rejected["friction"]
     assert "lags the motion" in rep.rejected["friction"]
-    assert all(e.name != "friction" or e.values[0] >= 0 for e in rep.final.effects)
-    assert not rep.physical_explanation or not rep.added
+    assert rep.heldout_after.rmse < 1.3 * _floor(held, [Effect("load_cell_lag", (0.5,))])
+    assert "one sweep speed" not in rep.conclusion
+
+
+def test_a_lag_seen_at_one_speed_is_reported_as_needing_a_second_speed():
+    train, held = _pair(33, force_lag=0.5)
+    rep = run_loop(train, P.geometry, heldout=held)
+    assert "load_cell_lag" in {a["name"] for a in rep.added}
+    assert "identified from one sweep speed" in rep.conclusion and "second speed" in rep.conclusion
+
+
+def test_viscous_damping_is_named_at_two_speeds():
+    """c_v = 3000 N s/m (3 N at 1 mm/s, 9 N at 3 mm/s), applied by the bench with the commanded speed."""
+    effects = [Effect("viscous_damping", (3000.0,))]
+    train, held = _pair(35, speeds=(1e-3, 3e-3), effects=effects)
+    rep = run_loop(train, P.geometry, heldout=held)
+    _named(rep, "viscous_damping", (3000.0,))
+    assert rep.heldout_after.rmse < 1.3 * _floor(held, effects)
+
+
+def test_pressure_dependent_friction_is_named_with_both_parameters():
+    """F_fr = 8 N + 1.5e-4 N/Pa x p, simulated by the bench as an extra force (p the highest chamber
+    pressure): pressure_friction is named with F_0 and beta each within 3 standard errors."""
+    def friction(L, p_c, p_i, p_e, direction):
+        return (8.0 + 1.5e-4 * np.maximum(np.maximum(p_c, p_i), p_e)) * direction
+
+    train, held = _pair(37, extra_force=friction)
+    rep = run_loop(train, P.geometry, heldout=held)
+    _named(rep, "pressure_friction", (8.0, 1.5e-4))
+    assert rep.heldout_after.rmse < 1.3 * _floor(held, [Effect("pressure_friction", (8.0, 1.5e-4))])
+
+
+def test_extensible_fibres_are_named():
+    """Fibres 0.75 % longer under 150 kPa (lambda = 5e-8 1/Pa, the bench's own eq. (21) on the
+    lengthened fibres): fibre_extensibility is named, lambda within 3 standard errors."""
+    train, held = _pair(39, fibre_compliance=5e-8)
+    rep = run_loop(train, P.geometry, heldout=held)
+    _named(rep, "fibre_extensibility", (5e-8,))
+    assert rep.heldout_after.rmse < 1.3 * _floor(held, [Effect("fibre_extensibility", (5e-8,))])
 
 
 def test_real_friction_is_still_found_at_two_speeds():
@@ -73,12 +127,49 @@ def test_an_effect_that_does_not_pay_on_held_out_data_is_not_claimed():
     assert rep.heldout_after.rmse == rep.heldout_before.rmse
 
 
-def test_a_drifting_load_cell_leaves_structure_in_time_and_the_conclusion_says_so():
-    """A load cell drifting +0.08 N/s over the campaign: whatever is added, the conclusion says that
-    structure is left against time (the drift itself is not in the library yet)."""
+def test_a_drifting_load_cell_is_named_as_drift_never_as_a_gain():
+    """A load cell drifting +0.08 N/s over the campaign (simulated by the bench): the drift is named,
+    its rate within 3 standard errors, no gain is claimed, and no structure in time is left."""
+    train, held = _pair(5, force_drift=0.08)
+    rep = run_loop(train, P.geometry, heldout=held)
+    _named(rep, "load_cell_drift", (0.08,))
+    assert "time" not in dict(rep.diagnostics_after.structured())
+    assert "time" in dict(rep.diagnostics_before.structured())
+    assert rep.heldout_after.rmse < 1.3 * _floor(held, [Effect("load_cell_drift", (0.08,))])
+
+
+def test_drift_outside_the_candidates_is_reported_as_structure_in_time():
+    """Without the drift among the candidates, the conclusion says structure is left against time."""
+    from bifac3_model.effects import LIBRARY
+
     data, _ = synthetic_campaign(P.geometry, P.identified, seed=5, force_drift=0.08)
-    rep = run_loop(data, P.geometry)
+    rep = run_loop(data, P.geometry, candidates=[c for c in LIBRARY if c != "load_cell_drift"])
     assert "time (p = " in rep.conclusion, rep.conclusion
-    assert dict(rep.diagnostics_after.structured())["time"] < 1e-10
-    clean = run_loop(synthetic_campaign(P.geometry, P.identified, seed=5)[0], P.geometry)
-    assert "time" not in dict(clean.diagnostics_after.structured())
+
+
+def test_spikes_are_flagged_and_the_friction_under_them_is_found():
+    """1 % of the load-cell samples spiked by +-200 N (a loose connector, simulated by the bench) over a
+    6 N friction. Every spike is flagged (and nothing else), the friction is found within 3 standard
+    errors, and on the held-out samples that are not spikes the RMSE is within 1.3 x the truth's; the
+    plain RMSE, which the spikes dominate, is reported beside it."""
+    effects = [Effect("friction", (6.0,))]
+    train = synthetic_campaign_with_truth(P.geometry, P.identified, effects, seed=61, spikes=(0.01, 200.0))
+    held = synthetic_campaign_with_truth(P.geometry, P.identified, effects, seed=62, spikes=(0.01, 200.0))
+    rep = run_loop(train.data, P.geometry, heldout=held.data)
+    assert_array_equal(rep.outliers.train, np.flatnonzero(train.spiked))
+    assert_array_equal(rep.outliers.heldout, np.flatnonzero(held.spiked))
+    _named(rep, "friction", (6.0,))
+    clean = held.data.subset(~held.spiked)
+    assert rep.heldout_after.rmse_inliers < 1.3 * _floor(clean, effects)
+    assert rep.heldout_after.rmse > 3 * rep.heldout_after.rmse_inliers  # the spikes' plain RMSE, reported too
+    assert f"{train.spiked.sum()} training and {held.spiked.sum()} held-out samples were flagged" in rep.conclusion
+
+
+def test_a_clean_campaign_has_no_outliers_and_a_lag_turn_around_is_not_one():
+    """No spike: nothing flagged, on a clean campaign nor on a lagging reading's sharp turn-arounds
+    (which the baseline cannot follow, but the final model with the lag explains)."""
+    for bench in ({}, {"force_lag": 0.5, "speeds": (1e-3, 3e-3)}):
+        data, _ = synthetic_campaign(P.geometry, P.identified, [Effect("friction", (6.0,))] if not bench else (),
+                                     seed=7, **bench)
+        rep = run_loop(data, P.geometry)
+        assert rep.outliers.count == 0, (bench, rep.outliers.train, rep.outliers.heldout)

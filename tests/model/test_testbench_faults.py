@@ -247,13 +247,15 @@ def test_fibre_compliance_is_eq_21_on_the_lengthened_fibres(stretched):
         at = (d.p_c == pc) & (d.p_i == pi) & (d.p_e == pe)
         g = bm.Geometry(r_e=G.r_e, r_i=G.r_i, r_c=G.r_c, L_fe=G.L_fe * (1 + LAMBDA * max(pe, 0.0)),
                         L_fc=G.L_fc * (1 + LAMBDA * max(pi - pc, 0.0)))
-        assert_allclose(truth.F_true[at], bm.identified_force(d.L[at], pc, pi, pe, g, ID), rtol=1e-13, atol=1e-9)
+        rubber = ID.k * (g.L_f - G.L_f)  # eq. (18) keeps the nominal L_f
+        assert_allclose(truth.F_true[at], bm.identified_force(d.L[at], pc, pi, pe, g, ID) + rubber, rtol=1e-13,
+                        atol=1e-9)
 
 
 def test_fibre_compliance_against_eq_21_written_out():
     """Tension mode at 150 kPa, L = 0.9 L_f: eq. (7) solved by brentq for each lengthened fibre, then
     eq. (21) = eq. (9) for both membranes with the angles of eqs. (19)-(20), minus eq. (10), plus eq. (18)
-    with L_f the shorter (lengthened) fibre."""
+    with the nominal L_f (the rubber's unloaded shape)."""
     p = 150e3
     truth = synthetic_campaign_with_truth(G, ID, noise=QUIET, modes=("tension",), pressures=(p,), exhausted_sweeps=0,
                                           reduced_lengths=(0.8, 0.95), samples_per_sweep=7, fibre_compliance=LAMBDA)
@@ -264,7 +266,7 @@ def test_fibre_compliance_against_eq_21_written_out():
     phi = brentq(lambda a: np.sin(a) / a - L / L_fe, 1e-9, np.pi / 2)
     ang_e, ang_c = phi + ID.c_e, phi + ID.c_c
     F = (np.pi * (G.r_e * L_fe * np.cos(ang_e) / ang_e * p + G.r_c * L_fc * np.cos(ang_c) / ang_c * p)
-         - np.pi * ((G.r_i**2 - G.r_c**2) * p + (G.r_e**2 - G.r_i**2) * p) + ID.k * (L - L_fe + ID.c_m))
+         - np.pi * ((G.r_i**2 - G.r_c**2) * p + (G.r_e**2 - G.r_i**2) * p) + ID.k * (L - G.L_f + ID.c_m))
     assert truth.F_true[i] == pytest.approx(F, rel=1e-10)
 
 
@@ -274,7 +276,7 @@ def test_longer_fibres_weaken_the_tension_and_leave_compression_a_alone(stretche
     pi r dp L phi cos(phi + c) / (sin(phi) (phi + c)), whose log-derivative in phi,
     1/phi - cot(phi) - tan(phi + c) - 1/(phi + c), is negative for c >= 0 and phi + c < pi/2
     (1/phi - cot(phi) < tan(phi) as sin(2 phi) < 2 phi): a longer fibre bulges more and pulls less
-    axially. Eq. (18)'s k (L - L_f + c_m) also falls when the shorter fibre lengthens. So in tension
+    axially; eq. (18) keeps the nominal L_f. So in tension
     (both membranes loaded) and compression B (the external one) the tensile force drops at every L;
     in compression A (p_c = p_i, p_e = 0) no membrane carries a pressure difference, no fibre is
     stretched and the force stays eq. (14)'s -pA plus eq. (18); the exhausted sweeps do not move either."""
