@@ -80,6 +80,9 @@ def report_dict(rep: LoopReport, *, figures: bool = True) -> dict:
                    "candidates": [{k: _finite(v) for k, v in asdict(c).items()} for c in s.scores]}
                   for s in rep.steps],
         "physical_explanation": rep.physical_explanation,
+        "equivalent_explanations": [
+            {"effects": [e.as_dict() for e in q.effects], "heldout_rmse": q.heldout_rmse, "train_rmse": q.train_rmse,
+             "differs": list(q.differs), "tell_apart": q.tell_apart} for q in rep.equivalents],
         "outliers": {"threshold": rep.outliers.threshold, "count": rep.outliers.count,
                      "train_indices": rep.outliers.train.tolist(), "heldout_indices": rep.outliers.heldout.tolist()},
         "conclusion": rep.conclusion,
@@ -110,6 +113,9 @@ def report_html(rep: LoopReport) -> str:
                                                      e["params"].items()), e["evidence"].get("reason", "")]
                    for e in d["effects"]]
     rejected_rows = [[k, v] for k, v in d["rejected"].items()]
+    equivalent_rows = [["; ".join(f"{e['name']} (" + ", ".join(f"{p} = {v:.4g}" for p, v in e["params"].items()) + ")"
+                                  for e in q["effects"]), f"{q['heldout_rmse']:.3g}", q["tell_apart"]]
+                       for q in d["equivalent_explanations"]]
     move_rows = [[n, f"{v['baseline']:.5g} ± {v['baseline_stderr']:.2g}", f"{v['final']:.5g} ± {v['final_stderr']:.2g}"]
                  for n, v in d["parameter_movement"].items()]
     figs = loop_figures(rep)
@@ -128,6 +134,9 @@ def report_html(rep: LoopReport) -> str:
 <p>{_outlier_text(d['outliers'])}</p>
 <h2>Effects added</h2>
 {_table(effect_rows, ["effect", "kind", "parameters (± standard error)", "evidence"]) if effect_rows else "None."}
+<h2>Equivalent explanations</h2>
+{_table(equivalent_rows, ["effects (parameters, SI)", "held-out RMSE [N]", "to tell them apart"])
+ if equivalent_rows else "<p>None found: no other set of the candidates explains the data as well.</p>"}
 <h2>Effects considered and rejected</h2>
 {_table(rejected_rows, ["effect", "reason"])}
 <h2>How the identified parameters moved</h2>

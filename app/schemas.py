@@ -945,6 +945,14 @@ class OutliersOut(BaseModel):
                                                    "into the one dataset when the held-out sweeps come from it)")
 
 
+class EquivalentOut(BaseModel):
+    effects: list[dict[str, Any]] = Field(description="The set's effects with their fitted parameters [SI]")
+    heldout_rmse: float = Field(description="[N], on the held-out samples not flagged as outliers")
+    train_rmse: float = Field(description="[N]")
+    differs: list[str] = Field(description="Effects in this set and not in the loop's, or the other way round")
+    tell_apart: str = Field(description="The measurements that would tell this set from the loop's")
+
+
 class HeldoutOut(BaseModel):
     before_rmse: float = Field(description="[N]")
     after_rmse: float = Field(description="[N]")
@@ -990,6 +998,9 @@ class LoopOut(BaseModel):
     steps: list[dict[str, Any]]
     physical_explanation: bool
     outliers: OutliersOut
+    equivalent_explanations: list[EquivalentOut] = Field(
+        description="Other sets of effects that predict the held-out data as well as the loop's (the data cannot tell "
+                    "them apart), the fewest effects first")
     conclusion: str
     model: ModelOut = Field(description="Ready for POST /api/v1/forces (model 'identified')")
     figures: dict[str, Any] | None = Field(None, description="Plotly figures of the report")

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import InvalidInputError, as_finite_array
-from .forces import IdentifiedParameters, identified_force, membrane_axial_force, noise_corrected_abs
+from .forces import IdentifiedParameters, _fibre_angles, identified_force, membrane_axial_force, noise_corrected_abs
 from .geometry import inverse_sinc, membrane_sag
 from .signals import first_order_lag
 
@@ -49,6 +49,8 @@ class EffectSpec:
     and a fit that ends on its edge is refused with ``plausibility`` as the reason."""
     description: str
     plausibility: str = ""
+    separated_by: str = ""
+    """The measurement that tells this effect apart from others that explain the data as well."""
 
 
 _LIBRARY = [
@@ -56,63 +58,76 @@ _LIBRARY = [
                "Direction-dependent (Coulomb) friction of the rubber and fibres: hysteresis between extending "
                "and shortening sweeps. dF = F_fr * direction.",
                "friction opposes the motion (F_fr >= 0): a hysteresis of the other sign is not friction - a force "
-               "reading that lags the motion gives one"),
+               "reading that lags the motion gives one",
+               separated_by="sweeps at a second speed (viscous damping grows with it) and at more pressure levels "
+                            "(pressure-dependent friction grows with them)"),
     EffectSpec("nonlinear_stiffness", "force", "physical", ("k3",), ("N/m^3",), (1e7,), ((-1e13, 1e13),),
                "Cubic hardening of the membranes' axial stiffness, eq. (18) extended: "
-               "dF = k3 (L - L_f + c_m)^3."),
+               "dF = k3 (L - L_f + c_m)^3.",
+               separated_by="sweeps over a wider range of plate distance"),
     *[EffectSpec(f"pressure_sensor_{c}", "input", "measurement", ("offset", "gain"), ("Pa", "-"),
                  (1e3, 1e-2), ((-2e4, 2e4), (-0.1, 0.1)),
                  f"Offset and gain error of the pressure transducer of the {n} chamber: the true pressure is "
                  f"(p_{c} - offset) / (1 + gain).",
                  "a transducer in use is off by at most a few per cent (gain within +-10 %, offset within "
-                 "+-20 kPa); a larger error is a fault to repair, not to fit")
+                 "+-20 kPa); a larger error is a fault to repair, not to fit",
+                 f"a calibration of the {n} chamber's pressure transducer against a reference gauge")
       for c, n in (("c", "central"), ("i", "intermediate"), ("e", "external"))],
     EffectSpec("load_cell_gain", "output", "measurement", ("gain",), ("-",), (1e-2,), ((-0.1, 0.1),),
                "Gain error of the load cell: F_measured = (1 + gain) F.",
-               "a load cell in use is off by at most a few per cent (gain within +-10 %)"),
+               "a load cell in use is off by at most a few per cent (gain within +-10 %)",
+               separated_by="a calibration of the load cell with a known weight"),
     EffectSpec("load_cell_offset", "output", "measurement", ("offset",), ("N",), (10.0,), ((-1e5, 1e5),),
                "Offset of the load cell: F_measured = F + offset. A constant force is already in eq. (18) "
-               "(k (c_m - L_f)): this one cannot be told apart from c_m."),
+               "(k (c_m - L_f)): this one cannot be told apart from c_m.",
+               separated_by="a reading of the load cell with the actuator detached"),
     EffectSpec("intermediate_axial_stiffness", "force", "physical", ("k_ip",), ("N/(m Pa)",), (1e-2,),
                ((0.0, 1e3),),
                "Axial stiffness of the intermediate membrane (hypothesis 3 relaxed), growing with the pressure "
                "difference that holds it round: dF = k_ip max(p_i - p_e, 0) (L - L_f + c_m). Its "
                "pressure-independent part is not distinguishable from k.",
-               "a membrane adds stiffness, it cannot take it away (k_ip >= 0)"),
+               "a membrane adds stiffness, it cannot take it away (k_ip >= 0)",
+               separated_by="sweeps at more intermediate-chamber pressures"),
     EffectSpec("circumferential_stretch", "force", "physical", ("E_h",), ("Pa",), (1e4,), ((0.0, 1e6),),
                "Circumferential stretch of the rubber: the hoop stress of a bulging membrane takes "
                "p_h = E_h sag / r of its pressure difference, dF = -pi r L_f cos(phi + c)/(phi + c) "
                "min(p_h, |dp|) for each loaded fibre membrane.",
-               "stretched rubber pulls back (E_h >= 0)"),
+               "stretched rubber pulls back (E_h >= 0)",
+               separated_by="sweeps at more pressure levels close to the fibre length"),
     EffectSpec("pressure_friction", "force", "physical", ("F_0", "beta"), ("N", "N/Pa"), (10.0, 1e-4),
                ((0.0, 1e4), (0.0, 1e-2)),
                "Friction that grows with the pressure pressing the membranes on each other and on their fibres "
                "(a normal force proportional to the pressure): dF = (F_0 + beta p_max) * direction, p_max the "
                "highest chamber pressure (the supply pressure in every mode).",
-               "friction opposes the motion and a higher contact pressure cannot lower it (F_0 >= 0, beta >= 0)"),
+               "friction opposes the motion and a higher contact pressure cannot lower it (F_0 >= 0, beta >= 0)",
+               separated_by="sweeps at more pressure levels"),
     EffectSpec("viscous_damping", "force", "physical", ("c_v",), ("N s/m",), (1e3,), ((0.0, 1e6),),
                "Rate-dependent (viscous) damping of the rubber and of the air pushed through the fibres: "
                "dF = c_v dL/dt, growing with the sweep speed (friction does not). Needs the velocity (dL_dt, or "
                "the points' times t).",
-               "a damper takes energy out of the motion (c_v >= 0): a hysteresis of the other sign is not damping"),
+               "a damper takes energy out of the motion (c_v >= 0): a hysteresis of the other sign is not damping",
+               separated_by="a sweep at a second speed"),
     EffectSpec("fibre_extensibility", "force", "physical", ("lambda",), ("1/Pa",), (1e-8,), ((0.0, 2e-7),),
                "Fibres that stretch under the pressure difference they carry (hypothesis 1 relaxed): each fibre "
                "membrane's fibre length is L_f (1 + lambda max(dp, 0)) in eqs. (7) and (9), dp = p_e for the "
                "external membrane and p_i - p_c for the central one; the rubber's elastic term, eq. (18), keeps "
                "the nominal L_f.",
                "a loaded fibre gets longer, not shorter (lambda >= 0), and by far less than 4 % at 200 kPa "
-               "(lambda <= 2e-7 1/Pa)"),
+               "(lambda <= 2e-7 1/Pa)",
+               separated_by="a measurement of the fibre length under pressure, or sweeps at higher pressures"),
     EffectSpec("load_cell_lag", "output", "measurement", ("tau",), ("s",), (0.1,), ((0.0, 5.0),),
                "First-order lag of the force reading (the load cell's amplifier filter, a damped mounting): "
                "tau dF_read/dt + F_read = F, with F linear between samples. On a sweep the reading trails "
                "by tau dF/dt, a hysteresis that grows with the speed: identifiable from two or more sweep speeds. "
                "Needs the points' times t.",
-               "a reading can lag, it cannot lead (tau >= 0); an amplifier's filter lags by less than 5 s"),
+               "a reading can lag, it cannot lead (tau >= 0); an amplifier's filter lags by less than 5 s",
+               separated_by="a sweep at a second speed, or a step of known force on the load cell"),
     EffectSpec("load_cell_drift", "output", "measurement", ("rate",), ("N/s",), (1e-2,), ((-1.0, 1.0),),
                "Drift of the load cell's reading with time (warm-up, creep of the strain gauges): "
                "F_read = F + rate t, t the time since the reading was zeroed (the start of the series). "
                "Needs the points' times t.",
-               "a load cell in use drifts by well under 1 N/s; more is a fault to repair, not to fit"),
+               "a load cell in use drifts by well under 1 N/s; more is a fault to repair, not to fit",
+               separated_by="readings of the unloaded load cell at the start and at the end of the campaign"),
 ]
 TIME_EFFECTS = frozenset({"load_cell_lag", "load_cell_drift"})
 """Effects that act along the time series: they need each point's time t."""
@@ -290,10 +305,12 @@ def _fibre_stretch_force(L, p, geometry, params, lam, pressure_noise=(0.0, 0.0))
     (1 + lam max(dp, 0)) [N] (eq. (7) at the longer fibre; eq. (18) unchanged)."""
     g = geometry
     out = np.zeros(np.broadcast(L, *p).shape)
-    for name, r, L_f, c, dp, sigma in (("external", g.r_e, g.L_fe, params.c_e, p[2], pressure_noise[1]),
-                                       ("central", g.r_c, g.L_fc, params.c_c, p[1] - p[0], pressure_noise[0])):
+    phi_e, phi_c = _fibre_angles(np.broadcast_to(L, out.shape), g)
+    for name, r, L_f, c, dp, sigma, phi in (
+            ("external", g.r_e, g.L_fe, params.c_e, p[2], pressure_noise[1], phi_e),
+            ("central", g.r_c, g.L_fc, params.c_c, p[1] - p[0], pressure_noise[0], phi_c)):
         longer = L_f * (1.0 + lam * np.maximum(dp, 0.0))
-        nominal = membrane_axial_force(r, L_f, inverse_sinc(np.asarray(L) / L_f) + c, dp, membrane=name, noise=sigma)
+        nominal = membrane_axial_force(r, L_f, phi + c, dp, membrane=name, noise=sigma)
         stretched = membrane_axial_force(r, longer, inverse_sinc(np.asarray(L) / longer) + c, dp, membrane=name,
                                          noise=sigma)
         out = out + stretched - nominal
@@ -303,9 +320,9 @@ def _fibre_stretch_force(L, p, geometry, params, lam, pressure_noise=(0.0, 0.0))
 def _hoop_force(L, p, geometry, params, E_h, pressure_noise=(0.0, 0.0)) -> np.ndarray:
     g = geometry
     out = np.zeros(np.broadcast(L, *p).shape)
-    for r, L_f, c, dp, sigma in ((g.r_e, g.L_fe, params.c_e, p[2], pressure_noise[1]),
-                                 (g.r_c, g.L_fc, params.c_c, p[1] - p[0], pressure_noise[0])):
-        phi = inverse_sinc(np.asarray(L) / L_f)
+    phi_e, phi_c = _fibre_angles(np.broadcast_to(L, out.shape), g)
+    for r, L_f, c, dp, sigma, phi in ((g.r_e, g.L_fe, params.c_e, p[2], pressure_noise[1], phi_e),
+                                      (g.r_c, g.L_fc, params.c_c, p[1] - p[0], pressure_noise[0], phi_c)):
         angle = phi + c
         p_h = E_h * membrane_sag(phi, L_f) / r
         load = np.maximum(noise_corrected_abs(dp, sigma), 0.0)  # a slack membrane takes no hoop stress

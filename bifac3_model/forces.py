@@ -17,6 +17,8 @@ a reversal is reported by :func:`bifac3_model.validity.check_validity` as
 
 from __future__ import annotations
 
+import hashlib
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -154,10 +156,39 @@ def simplified_force(L, p_c, p_i, p_e, geometry: SimplifiedGeometry) -> np.ndarr
     return membranes - np.pi * r**2 * op.p_c
 
 
+_ANGLES: dict = {}
+_ANGLES_LOCK = threading.Lock()
+ANGLE_CACHE_ENTRIES = 32
+"""The membrane angles phi(L) of the last distinct plate-distance arrays (of up to ANGLE_CACHE_SIZE
+samples) are kept: a fit evaluates the model thousands of times at the same L with other parameters."""
+ANGLE_CACHE_SIZE = 200_000
+
+
 def _membrane_angles(L: np.ndarray, geometry: AnyGeometry, c_e: float, c_c: float):
+    phi_e, phi_c = _fibre_angles(L, geometry)
+    return phi_e, phi_c, phi_e + c_e, phi_c + c_c
+
+
+def _fibre_angles(L: np.ndarray, geometry: AnyGeometry):
+    """phi_e, phi_c of eq. (7) at ``L`` (read-only arrays), remembered by the content of ``L``."""
+    key = None
+    if L.size <= ANGLE_CACHE_SIZE:
+        key = (L.shape, float(geometry.L_fe), float(geometry.L_fc),
+               hashlib.blake2b(np.ascontiguousarray(L, dtype=float).tobytes(), digest_size=16).digest())
+        with _ANGLES_LOCK:
+            hit = _ANGLES.get(key)
+        if hit is not None:
+            return hit
     phi_e = inverse_sinc(L / geometry.L_fe)
     phi_c = phi_e if np.array_equal(geometry.L_fc, geometry.L_fe) else inverse_sinc(L / geometry.L_fc)
-    return phi_e, phi_c, phi_e + c_e, phi_c + c_c
+    if key is not None:
+        phi_e.flags.writeable = False
+        phi_c.flags.writeable = False
+        with _ANGLES_LOCK:
+            _ANGLES[key] = (phi_e, phi_c)
+            while len(_ANGLES) > ANGLE_CACHE_ENTRIES:
+                _ANGLES.pop(next(iter(_ANGLES)))
+    return phi_e, phi_c
 
 
 def _force(op: OperatingPoints, geometry: AnyGeometry, params: IdentifiedParameters,

@@ -10,6 +10,7 @@ from ..dataset import Dataset
 from ..effects import DATA_DRIVEN
 from ..geometry import Geometry
 from .diagnostics import Diagnostics, Metrics, several_speeds
+from .equivalence import Equivalent
 from .fit import FitResult, _predict
 from .outliers import Outliers
 from .selection import CandidateScore
@@ -56,6 +57,8 @@ class LoopReport:
     band_after: np.ndarray
     physical_explanation: bool
     outliers: Outliers | None = None
+    equivalents: tuple[Equivalent, ...] = ()
+    """Other sets of effects that predict the held-out data as well (bifac3_model.loop.equivalence)."""
     conclusion: str = field(default="")
 
     def predict(self, which: str, data: Dataset) -> np.ndarray:
@@ -76,6 +79,13 @@ def _with_conclusion(report: LoopReport) -> LoopReport:
                 f"Held-out RMSE {hb:.3g} -> {ha:.3g} N.")
     else:
         text = f"Added {', '.join(names)}. Held-out RMSE {hb:.3g} -> {ha:.3g} N."
+    if report.equivalents:
+        sets = "; ".join(f"{' + '.join(e.name for e in q.effects)} (held-out RMSE {q.heldout_rmse:.3g} N)"
+                         for q in report.equivalents)
+        how = "; ".join(dict.fromkeys(part for q in report.equivalents for part in q.tell_apart.split("; ") if part))
+        text += (f" These data cannot tell {' + '.join(names)} apart from {sets}: "
+                 f"{'it explains' if len(report.equivalents) == 1 else 'each explains'} them as well. "
+                 f"To tell them apart: {how}.")
     out = report.outliers
     if out is not None and out.count:
         text += (f" {out.train.size} training and {out.heldout.size} held-out samples were flagged as outliers "

@@ -11,10 +11,11 @@ from ..effects import DATA_DRIVEN, LIBRARY
 from ..errors import InvalidInputError
 from ..geometry import Geometry
 from .diagnostics import metrics, residual_diagnostics, several_speeds
+from .equivalence import equivalent_explanations
 from .fit import _predict, check_lengths, fit, noise_model, prediction_band, with_jackknife_errors
 from .outliers import HUBER_SCALE, Outliers, flag, threshold
 from .report import RATE_EFFECTS, LoopReport, StepRecord, _with_conclusion
-from .selection import CandidateScore, _select_data_driven, cv_rmse, score_candidates
+from .selection import DISTINGUISHABLE, CandidateScore, _select_data_driven, cv_rmse, score_candidates
 
 PARSIMONY = 0.01
 """Candidates whose cross-validated RMSE is within this fraction of the best are as good: the one with
@@ -116,7 +117,7 @@ def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = Non
                             initial=init, noise=noise)
         scored, full_fits = [], {}
         for s in scores:
-            if s.distinguishability < 0.03:
+            if s.distinguishability < DISTINGUISHABLE:
                 rejected[s.name] = (f"cannot be told apart from {s.confused_with} with these data (only "
                                     f"{100 * s.distinguishability:.1f} % of its effect is independent of the model's "
                                     "parameters)")
@@ -219,6 +220,10 @@ def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = Non
                                    f"({heldout_before.rmse_inliers:.3g} -> {heldout_after.rmse_inliers:.3g} N with "
                                    f"{', '.join(x['name'] for x in added)}): not claimed")
         added, final, physical, heldout_after = [], baseline, True, heldout_before
+    significant = {s.name for s in steps[0].scores if s.p_holm < alpha} if steps else set()
+    equivalents = equivalent_explanations(final, train, heldout, geometry,
+                                          [c for c in candidates if c in significant], ~out_h, noise,
+                                          tolerance=min_gain)
     train_before = metrics(baseline.residuals + train.F, train.F, force_range)
     diagnostics_before = residual_diagnostics(train, baseline.residuals, baseline.residuals + train.F, alpha=alpha)
     band_before = prediction_band(baseline, heldout, geometry)
@@ -236,6 +241,7 @@ def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = Non
         band_after=band_before if same else prediction_band(final, heldout, geometry),
         physical_explanation=physical,
         outliers=outliers,
+        equivalents=tuple(equivalents),
     )
     if exclude is None and flagged.any():  # confirm the outliers against the final model
         r = (_predict(final.template, final.values, train_all, geometry, train_all.direction(), final.noise)

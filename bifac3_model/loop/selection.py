@@ -14,14 +14,20 @@ from ..effects import LIBRARY, data_driven_terms
 from ..geometry import Geometry
 from .fit import FitResult, Template, _predict, fit
 
+DISTINGUISHABLE = 0.03
+"""A candidate parameter whose Jacobian column has less than this fraction outside the span of the
+current parameters cannot be told apart from them."""
+
 
 @dataclass(frozen=True)
 class CandidateScore:
     """Evidence for one candidate effect against the current fit.
 
-    lm_statistic, p_value (chi^2 score test), p_holm (corrected for the number of candidates),
-    distinguishability (smallest fraction of a candidate Jacobian column outside the span of the
-    current parameters), confused_with (the current parameter it most resembles), cv_rmse (grouped
+    lm_statistic, p_value (chi^2 score test, over the parameters that can be told apart), p_holm
+    (corrected for the number of candidates), distinguishability (largest fraction of a candidate
+    Jacobian column outside the span of the current parameters: below DISTINGUISHABLE the whole
+    effect cannot be told apart), confused_with (the current parameter its least distinguishable
+    parameter most resembles), cv_rmse (grouped
     cross-validated RMSE with the candidate added, when computed) [N].
     """
 
@@ -64,13 +70,19 @@ def score_candidates(current: FitResult, data: Dataset, geometry: Geometry, name
             continue
         perp = Jc - Q @ (Q.T @ Jc)
         frac = np.linalg.norm(perp, axis=0) / norms
-        Qc, _ = np.linalg.qr(perp / np.maximum(np.linalg.norm(perp, axis=0), 1e-300))
-        lm = float((Qc.T @ r) @ (Qc.T @ r)) / sigma2 if frac.min() > 1e-6 else 0.0
-        p = float(stats.chi2.sf(lm, Jc.shape[1]))
-        col = Jc[:, int(np.argmin(frac))]
-        cos = [abs(col @ current.jacobian[:, j]) / (norms.min() * max(np.linalg.norm(current.jacobian[:, j]), 1e-300))
+        # the parameters that add something the model cannot do already (an offset of p_i that the
+        # offset of p_c stands for leaves its gain to be tested)
+        new = frac > DISTINGUISHABLE
+        lm, dof = 0.0, max(int(new.sum()), 1)
+        if new.any():
+            Qc, _ = np.linalg.qr(perp[:, new] / np.linalg.norm(perp[:, new], axis=0))
+            lm = float((Qc.T @ r) @ (Qc.T @ r)) / sigma2
+        p = float(stats.chi2.sf(lm, dof))
+        worst = int(np.argmin(frac))
+        col = Jc[:, worst]
+        cos = [abs(col @ current.jacobian[:, j]) / (norms[worst] * max(np.linalg.norm(current.jacobian[:, j]), 1e-300))
                for j in range(current.jacobian.shape[1])]
-        out.append(CandidateScore(name, lm, p, p, float(frac.min()), current.names[int(np.argmax(cos))]))
+        out.append(CandidateScore(name, lm, p, p, float(frac.max()), current.names[int(np.argmax(cos))]))
     # Holm step-down correction
     order = np.argsort([s.p_value for s in out])
     m, running = len(out), 0.0

@@ -173,3 +173,25 @@ def test_a_clean_campaign_has_no_outliers_and_a_lag_turn_around_is_not_one():
                                      seed=7, **bench)
         rep = run_loop(data, P.geometry)
         assert rep.outliers.count == 0, (bench, rep.outliers.train, rep.outliers.heldout)
+
+
+def test_aliased_gains_are_reported_as_equivalent_explanations_with_the_calibration_that_separates_them():
+    """+4 % gain on the intermediate transducer and +2.5 % on the load cell (issue's case): the force is
+    nearly proportional to the three pressures together, so other transducers' gains explain the data
+    as well. Unless the loop names the true set itself, the report lists it among the equivalent
+    explanations (its gains 4 % and 2.5 % to within 0.5 %, its held-out error within 5 % of the loop's),
+    and says that calibrating the transducers and the load cell would tell them apart."""
+    effects = [Effect("pressure_sensor_i", (0.0, 0.04)), Effect("load_cell_gain", (0.025,))]
+    train, _ = synthetic_campaign(P.geometry, P.identified, effects, seed=1)
+    held, _ = synthetic_campaign(P.geometry, P.identified, effects, seed=101)
+    rep = run_loop(train, P.geometry, heldout=held)
+    named = {e.name for e in rep.final.effects}
+    sets = [{e.name: e.values for e in q.effects} for q in rep.equivalents]
+    truth = next((s for s in sets if set(s) == {"pressure_sensor_i", "load_cell_gain"}), None)
+    assert named == {"pressure_sensor_i", "load_cell_gain"} or truth is not None, (named, sets)
+    if truth is not None:
+        assert abs(truth["pressure_sensor_i"][1] - 0.04) < 0.005 and abs(truth["load_cell_gain"][0] - 0.025) < 0.005
+        q = next(q for q in rep.equivalents if {e.name for e in q.effects} == set(truth))
+        assert "intermediate chamber's pressure transducer" in q.tell_apart
+        assert q.heldout_rmse <= 1.05 * rep.heldout_after.rmse_inliers
+    assert "cannot tell" in rep.conclusion and "calibration" in rep.conclusion
