@@ -488,6 +488,25 @@ def _effect_units(name: str) -> tuple[str, ...]:
     return LIBRARY[name].units if name in LIBRARY else ()
 
 
+def progress_bar(enabled: bool, stream=None):
+    """A progress(fraction, message) callable drawing a bar on standard error: redrawn in place on a
+    terminal, one line per 5 % otherwise (a log file)."""
+    stream = stream or sys.stderr
+    last = [-1.0]
+    tty = stream.isatty()
+
+    def progress(fraction, message):
+        if not enabled or (not tty and fraction - last[0] < 0.05):
+            return
+        last[0] = fraction
+        filled = int(round(20 * fraction))
+        text = f"[{'#' * filled}{'.' * (20 - filled)}] {100 * fraction:3.0f} % {message}"
+        stream.write(f"\r{text[:100]:100s}" if tty else text + "\n")
+        stream.flush()
+
+    return progress
+
+
 def _loop(args) -> int:
     from bifac3_model.loop import run_loop
 
@@ -496,7 +515,11 @@ def _loop(args) -> int:
     g = _geometry(args).build()
     data = _load_data(args.data)
     heldout = _load_data(args.heldout, "--heldout") if args.heldout else None
-    rep = _on_data(args.data, run_loop, data, g, heldout=heldout)
+    bar = progress_bar(args.progress)
+    rep = _on_data(args.data, run_loop, data, g, heldout=heldout, progress=bar)
+    bar(1.0, "done")
+    if args.progress and sys.stderr.isatty():
+        sys.stderr.write("\n")
     if args.html:
         try:
             Path(args.html).write_text(report_html(rep))
@@ -573,13 +596,7 @@ def _supply_loop(args) -> int:
     unknown = [c for c in args.candidate or () if c not in SUPPLY_LIBRARY]
     if unknown:
         raise CliError("--candidate", f"unknown supply effects {unknown}; known: {', '.join(SUPPLY_LIBRARY)}")
-    last = [-1.0]
-
-    def progress(fraction, message):
-        if args.progress and fraction - last[0] >= 0.05:
-            last[0] = fraction
-            print(f"[{fraction:4.0%}] {message}", file=sys.stderr)
-
+    progress = progress_bar(args.progress)
     rep = _on_data(args.data, run_supply_loop, data, g, preset.supply, identified, heldout_runs=args.heldout_run,
                    candidates=args.candidate, progress=progress)
     d = supply_report_dict(rep, figures=bool(args.figures))
@@ -1020,6 +1037,7 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--heldout", metavar="FILE", help="a separate held-out campaign (CSV); default: every "
                                                              "4th pair of sweeps of DATA is held out")
             p.add_argument("--html", help="also write the readable report to this file")
+            p.add_argument("--progress", action="store_true", help="a progress bar on standard error")
 
     p = command("supply-loop", _supply_loop, "the supply loop on recorded transients: fit the ports, find the "
                                              "supply effects the records show (valves, tubes, leaks...)")

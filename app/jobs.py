@@ -19,11 +19,16 @@ import traceback
 from concurrent.futures import ThreadPoolExecutor
 
 import bifac3_model as bm
+from bifac3_model.budget import Budget, budget
 
 from .store import Store
 
 PROGRESS_INTERVAL = 0.5
 """Seconds between two writes of a job's progress (and two reads of its cancel flag)."""
+CANCEL_POLL = 0.2
+"""Seconds between two reads of a running job's cancel flag by its watcher."""
+JOB_SECONDS = 3600.0
+"""Computing budget of one job [s]."""
 STALE_AFTER = 120.0
 """A running job not heard of for this long [s] has lost its worker."""
 ACTIVE = ("queued", "running")
@@ -78,10 +83,23 @@ class JobRunner:
                 self.store.update_job(job_id, only_if_active=True, fraction=min(max(fraction, 0.0), 1.0),
                                       message=message)
 
+            # the work also stops inside a long computation: its budget's cancel flag is set by a watcher
+            # that reads the job's cancel flag every CANCEL_POLL (the library checks it at every evaluation)
+            b = Budget(JOB_SECONDS, reason="cancelled by request")
+            done = threading.Event()
+            watcher = threading.Thread(target=self._watch, args=(job_id, b, done), daemon=True,
+                                       name=f"bifac3-job-watch-{job_id[:8]}")
+            watcher.start()
             try:
-                result = work(progress)
+                with budget(b):
+                    result = work(progress)
             except JobCancelled as exc:
                 self.store.update_job(job_id, status="cancelled", message=str(exc))
+            except bm.ComputeBudgetError as exc:
+                cancelled = b.cancel.is_set()
+                self.store.update_job(job_id, status="cancelled" if cancelled else "failed",
+                                      message=b.reason if cancelled else "over its budget",
+                                      error=None if cancelled else {"loc": [], "msg": str(exc), "type": "budget"})
             except bm.InvalidInputError as exc:
                 self.store.update_job(job_id, status="failed", message="invalid input",
                                       error={"loc": ["body", exc.argument], "msg": str(exc), "type": "value_error"})
@@ -95,9 +113,24 @@ class JobRunner:
                                              "type": "internal_error"})
             else:
                 self.store.update_job(job_id, status="done", fraction=1.0, message="done", result=result)
+            finally:
+                done.set()
         finally:
             with self._lock:
                 self._pending.discard(job_id)
+
+    def _watch(self, job_id: str, b: Budget, done: threading.Event) -> None:
+        while not done.wait(CANCEL_POLL):
+            if self._stopping.is_set():
+                b.reason = "the server is shutting down"
+                b.cancel.set()
+                return
+            try:
+                if self.store.get_job(job_id, with_result=False)["cancel"]:
+                    b.cancel.set()
+                    return
+            except Exception:  # noqa: BLE001 - a store hiccup: look again at the next poll
+                continue
 
     def cancel(self, job_id: str) -> dict:
         """Ask an active job to stop; its row."""

@@ -1179,6 +1179,19 @@ class JobOut(BaseModel):
     error: dict[str, Any] | None = Field(None, description="Why it failed: loc, msg, type")
 
 
+class LoopJobOut(BaseModel):
+    id: str
+    status: JobStatus
+    progress: float = Field(description="Fraction done [-]")
+    message: str = Field(description="What it is doing now, or how it ended")
+    cancel_requested: bool
+    created_at: str
+    updated_at: str
+    report: dict[str, Any] | None = Field(None, description="The loop's report once done (as POST "
+                                                            "/api/v1/identified/loop answers)")
+    error: dict[str, Any] | None = Field(None, description="Why it failed: loc, msg, type")
+
+
 # --- the design summary and report --------------------------------------------------------
 
 

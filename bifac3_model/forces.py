@@ -172,7 +172,7 @@ def _membrane_angles(L: np.ndarray, geometry: AnyGeometry, c_e: float, c_c: floa
 def _fibre_angles(L: np.ndarray, geometry: AnyGeometry):
     """phi_e, phi_c of eq. (7) at ``L`` (read-only arrays), remembered by the content of ``L``."""
     key = None
-    if L.size <= ANGLE_CACHE_SIZE:
+    if L.size <= ANGLE_CACHE_SIZE and np.ndim(geometry.L_fe) == 0 and np.ndim(geometry.L_fc) == 0:
         key = (L.shape, float(geometry.L_fe), float(geometry.L_fc),
                hashlib.blake2b(np.ascontiguousarray(L, dtype=float).tobytes(), digest_size=16).digest())
         with _ANGLES_LOCK:

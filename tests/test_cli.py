@@ -194,6 +194,17 @@ def test_loop_cli_prints_the_report_and_its_json(capsys, campaign_csv, tmp_path)
     assert out["model"]["effects"][0]["name"] == "friction"
 
 
+def test_loop_cli_draws_a_progress_bar_on_standard_error(capsys, campaign_csv):
+    data, geometry = campaign_csv
+    assert main(["loop", str(data), "--geometry", str(geometry), "--progress"]) == 0
+    captured = capsys.readouterr()
+    bars = [line for line in captured.err.splitlines() if line.startswith("[")]
+    assert len(bars) >= 5 and bars[-1].startswith("[" + "#" * 20 + "] 100 % done"), captured.err
+    fractions = [int(re.search(r"\] +(\d+) %", b).group(1)) for b in bars]
+    assert fractions == sorted(fractions) and "round 1" in captured.err
+    assert "[" not in captured.out.splitlines()[0]  # the report itself stays on standard output
+
+
 def test_fit_cli(capsys, campaign_csv):
     data, geometry = campaign_csv
     out = run_json(capsys, "fit", str(data), "--geometry", str(geometry), "--sequential")

@@ -159,14 +159,41 @@ def fit_data(body: FitIn, request: Request, _slot: None = Depends(heavy_work)) -
     return FitOut(**fit_dict(f))
 
 
+def loop_inputs(body: LoopIn, request: Request):
+    """The loop's campaign, held-out campaign (or None) and geometry."""
+    data, g = _dataset(body, request), body.geometry.build()
+    heldout = _dataset(body, request, "heldout_dataset_id") if body.heldout_dataset_id else None
+    return data, heldout, g
+
+
+LOOP_BUDGET = {"request": 300_000, "job": 4_000_000}
+"""Samples x (candidate effects + 1) one loop may take: a request answered at once (about 20 000 samples
+with the whole library, a few tens of seconds), a job (about 250 000 samples). The loop's cost grows
+linearly with both (benchmarks/loop_scaling.py)."""
+
+
+def check_loop_budget(data: bm.Dataset, candidates, where: str) -> None:
+    """A 422 naming `data` when the loop would cost more than its budget."""
+    m = len(candidates) if candidates else len(LIBRARY)
+    cost = data.n * (m + 1)
+    if cost > LOOP_BUDGET[where]:
+        hint = ("; or run it as a job, POST /api/v1/loops, which may take "
+                f"{LOOP_BUDGET['job'] // (m + 1)} samples") if where == "request" else ""
+        raise bm.InvalidInputError("data", f"has {data.n} samples for {m} candidate effects: {data.n} x {m + 1} = "
+                                   f"{cost} is more than the {LOOP_BUDGET[where]} one loop "
+                                   f"{'request ' if where == 'request' else ''}may compute (the cost grows with "
+                                   f"both): send at most {LOOP_BUDGET[where] // (m + 1)} samples, or fewer "
+                                   f"`candidates`{hint}")
+
+
 @router.post("/identified/loop", response_model=LoopOut, summary="The measured-data loop",
              responses={404: {"model": ErrorResponse}, 200: {"content": {"text/html": {}}}})
 def loop(body: LoopIn, request: Request, format: str = Query("json", pattern="^(json|html)$"),
          _slot: None = Depends(heavy_work)):
     """Fit, residual diagnostics, trace to a missing effect, add it, repeat; report the error before
     and after on training and held-out data. `format=html` returns the readable report page."""
-    data, g = _dataset(body, request), body.geometry.build()
-    heldout = _dataset(body, request, "heldout_dataset_id") if body.heldout_dataset_id else None
+    data, heldout, g = loop_inputs(body, request)
+    check_loop_budget(data, body.candidates, "request")
     rep = run_loop(data, g, heldout=heldout, candidates=body.candidates, alpha=body.alpha)
     if format == "html":
         return HTMLResponse(report_html(rep),

@@ -9,7 +9,8 @@ and a load-cell gain. Recalibrating the instruments the report names would then 
 
 Alternatives tried (:func:`alternatives`): each named effect replaced by another candidate that was
 significant against the baseline, and the pressure transducers' errors traded for those of the
-other transducers with a load-cell gain. Each is fitted to the training data; it is equivalent when
+other transducers with a load-cell gain. Each is fitted to the training data (to every k-th sample,
+about CV_SAMPLES, of a large campaign); it is equivalent when
 its held-out error is not larger than the loop's by more than two standard errors of the difference
 (the paired squared errors, averaged per sweep, as the sweeps are the independent units) nor by more
 than the 5 % the loop asks of a justified term.
@@ -25,6 +26,7 @@ from ..dataset import Dataset
 from ..effects import DATA_DRIVEN, LIBRARY, Effect
 from ..geometry import Geometry
 from .fit import BASE, FitResult, Template, _predict, fit
+from .selection import CV_SAMPLES
 
 PRESSURE_SENSORS = ("pressure_sensor_c", "pressure_sensor_i", "pressure_sensor_e")
 
@@ -90,6 +92,8 @@ def equivalent_explanations(final: FitResult, train: Dataset, heldout: Dataset, 
     groups = np.unique(h.sweeps(), return_inverse=True)[1].reshape(-1)
     counts = np.bincount(groups)
     start = {n: final.value(n) for n in BASE}
+    if train.n > 2 * CV_SAMPLES:  # alternatives are compared, not reported to the last digit
+        train = train.subset(np.arange(train.n) % (train.n // CV_SAMPLES) == 0)
     found = []
     for alt in alternatives(names, candidates):
         template = Template(tuple((n, ()) for n in alt))

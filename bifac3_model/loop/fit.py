@@ -18,6 +18,16 @@ from ..geometry import Geometry
 
 BASE = ("k", "c_m", "c_e", "c_c")
 
+MULTISTART_SAMPLES = 1000
+"""Above twice this many samples, the starts of a multistart fit run on a subsample of about this
+size (every k-th sample) and only the best is refined on all the data: the cost of finding the basin
+stays constant while the data grow."""
+
+JACKKNIFE_GROUPS = 10
+"""At most this many groups of sweeps for the jackknife: with more sweeps, whole pairs of up and
+down sweeps are pooled into this many groups (the delete-a-group jackknife), so its cost is ten
+refits whatever the campaign."""
+
 
 _BASE_SCALE = (1e3, 1e-3, 0.05, 0.05)
 
@@ -191,6 +201,16 @@ def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, i
     assume the plain loss).
     """
     check_lengths(data, geometry)
+    if multistart and data.n > 2 * MULTISTART_SAMPLES:
+        # the starts find the basin on every k-th sample; the best is refined on all of them
+        sub = data.subset(np.arange(data.n) % (data.n // MULTISTART_SAMPLES) == 0)
+        noise = data.membrane_noise() if noise is None else noise
+        best = fit(sub, geometry, template, initial=initial, fixed=fixed, noise=noise, multistart=True, loss=loss,
+                   f_scale=f_scale)
+        local = fit(data, geometry, template, initial=initial, fixed=fixed, noise=noise, loss=loss, f_scale=f_scale)
+        refined = fit(data, geometry, template, initial=dict(zip(best.names, best.values, strict=True)), fixed=fixed,
+                      noise=noise, loss=loss, f_scale=f_scale)
+        return min((local, refined), key=lambda f: f.rmse)
     if multistart:
         names = template.names()
         scales, _ = template.scales_bounds(geometry)
@@ -324,14 +344,19 @@ def with_jackknife_errors(result: FitResult, data: Dataset, geometry: Geometry, 
 
     The linearised errors assume a smooth least-squares surface; |dp| in eq. (9) makes it kinked
     where a pressure difference is near zero (two chambers at one regulated pressure), and there
-    the linearisation is optimistic. The jackknife refits the model with each sweep left out in
-    turn. The covariance is rescaled to the new errors (correlations kept).
+    the linearisation is optimistic. The jackknife refits the model with each group of sweeps left
+    out in turn (each sweep, or JACKKNIFE_GROUPS pools of sweep pairs). The covariance is rescaled to
+    the new errors (correlations kept).
     """
     from dataclasses import replace
 
     u = np.unique(groups)
     if u.size < 3:
         return result
+    if u.size > JACKKNIFE_GROUPS:  # pool pairs of sweeps into JACKKNIFE_GROUPS groups
+        rank = np.searchsorted(u, groups)
+        groups = (rank // 2) % JACKKNIFE_GROUPS
+        u = np.unique(groups)
     init = dict(zip(result.names, result.values, strict=True))
     est = np.array([fit(data.subset(groups != g), geometry, result.template, initial=init,
                         noise=result.noise).values for g in u])

@@ -45,7 +45,7 @@ def split_heldout(data: Dataset, every: int = 4) -> np.ndarray:
 
 def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = None, candidates=None,
              alpha: float = 1e-3, min_gain: float = 0.05, claim_fraction: float = 0.7,
-             support_fraction: float = 0.5, max_effects: int = 4, exclude=None) -> LoopReport:
+             support_fraction: float = 0.5, max_effects: int = 4, exclude=None, progress=None) -> LoopReport:
     """Fit, diagnose, trace, add, report (module notes).
 
     ``heldout`` - a separate held-out dataset; without it every 4th sweep of ``data`` is held out.
@@ -60,7 +60,10 @@ def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = Non
     as outliers. By default they are found (module :mod:`~bifac3_model.loop.outliers`) from the robust
     baseline and confirmed against the final model: samples the final model explains (a lagging
     reading's turn-around, not a spike) are put back and the loop runs once more.
+    ``progress`` - called as progress(fraction, message) as the loop goes (a job's progress bar);
+    it may raise to stop the loop.
     """
+    tell = progress or (lambda fraction, message: None)
     check_lengths(data, geometry)
     held_given = heldout
     if heldout is not None:
@@ -83,6 +86,7 @@ def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = Non
     candidates = list(candidates or LIBRARY)
 
     noise = train.membrane_noise()
+    tell(0.02, "fitting the baseline")
     ols = fit(train, geometry, noise=noise)
     # gross errors: a robust (Huber) fit on residuals standardised by the robust noise model flags them
     weighted = train.with_sigma(noise_model(train, geometry, ols, robust=True))
@@ -102,7 +106,9 @@ def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = Non
     current = baseline
     steps, added, rejected = [], [], {}
     earlier: dict[str, str] = {}  # why a candidate was refused as implausible before others were added
-    for _ in range(max_effects + 1):
+    for round_ in range(max_effects + 1):
+        at = 0.1 + 0.6 * round_ / (max_effects + 1)
+        tell(at, f"round {round_ + 1}: scoring the candidate effects")
         # an effect refused as implausible is tested again once others are in the model (they may explain
         # what pushed it past its range); one that cannot be told apart from the model stays out
         for c in [c for c, why in rejected.items() if why.startswith("implausible")]:
@@ -125,6 +131,7 @@ def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = Non
             elif s.p_holm >= alpha:
                 scored.append(s)
             else:
+                tell(at, f"round {round_ + 1}: fitting {s.name}")
                 template_c = current.template.with_effect(s.name)
                 candidate_fit = fit(train, geometry, template_c, initial=init, noise=noise, multistart=True)
                 edge = [(n, v, b) for n, v, b in candidate_fit.beyond_edges(train, geometry)
@@ -202,6 +209,7 @@ def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = Non
     for c, why in earlier.items():  # refused again at the last step, or never scored again
         rejected.setdefault(c, why)
     physical = not any(a["name"] == DATA_DRIVEN for a in added)
+    tell(0.75, "standard errors (one refit per sweep left out)")
     baseline = with_jackknife_errors(baseline, train, geometry, groups)
     final = with_jackknife_errors(current, train, geometry, groups) if added else baseline
     dir_h = heldout.direction()
@@ -220,6 +228,7 @@ def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = Non
                                    f"({heldout_before.rmse_inliers:.3g} -> {heldout_after.rmse_inliers:.3g} N with "
                                    f"{', '.join(x['name'] for x in added)}): not claimed")
         added, final, physical, heldout_after = [], baseline, True, heldout_before
+    tell(0.85, "looking for equivalent explanations")
     significant = {s.name for s in steps[0].scores if s.p_holm < alpha} if steps else set()
     equivalents = equivalent_explanations(final, train, heldout, geometry,
                                           [c for c in candidates if c in significant], ~out_h, noise,
@@ -252,5 +261,7 @@ def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = Non
             return run_loop(data, geometry, heldout=None if held_given is None else heldout, candidates=candidates,
                             alpha=alpha, min_gain=min_gain, claim_fraction=claim_fraction,
                             support_fraction=support_fraction, max_effects=max_effects,
-                            exclude=train_index[confirmed])
+                            exclude=train_index[confirmed],
+                            progress=lambda f, m: tell(0.9 + 0.1 * f, f"again without the samples the final model "
+                                                                         f"explains: {m}"))
     return _with_conclusion(report)

@@ -14,6 +14,9 @@ from ..effects import LIBRARY, data_driven_terms
 from ..geometry import Geometry
 from .fit import FitResult, Template, _predict, fit
 
+CV_SAMPLES = 5000
+"""Samples the cross-validation works on at most (see :func:`cv_rmse`)."""
+
 DISTINGUISHABLE = 0.03
 """A candidate parameter whose Jacobian column has less than this fraction outside the span of the
 current parameters cannot be told apart from them."""
@@ -102,7 +105,12 @@ def _folds(groups: np.ndarray, k: int) -> list[np.ndarray]:
 
 def cv_rmse(data: Dataset, geometry: Geometry, template: Template, groups: np.ndarray, *, initial=None,
             k: int = 5, noise: tuple[float, float] | None = None) -> float:
-    """Grouped cross-validated RMSE [N]: whole groups (sweeps) are held out in turn."""
+    """Grouped cross-validated RMSE [N]: whole groups (sweeps) are held out in turn. Above twice
+    CV_SAMPLES samples it is computed on every k-th sample (about CV_SAMPLES of them): it compares
+    models, which that many samples do as well, at a cost that stops growing with the data."""
+    if data.n > 2 * CV_SAMPLES:
+        keep = np.arange(data.n) % (data.n // CV_SAMPLES) == 0
+        data, groups = data.subset(keep), np.asarray(groups)[keep]
     errs = []
     direction = data.direction()
     noise = data.membrane_noise() if noise is None else noise

@@ -533,17 +533,36 @@ async function runLoop() {
   saveUrl();
   if (!state.datasetId) { $("data-error").textContent = "Choose a CSV file or a stored dataset first."; return; }
   if (datasetKinds[state.datasetId] === "transient") { await runSupplyLoop(); return; }
-  $("data-busy").hidden = false;
   $("run-loop").disabled = true;
+  $("loop-report").innerHTML = "";
   try {
-    lastReport = await api.post("api/v1/identified/loop", { geometry: detailedBody().geometry, dataset_id: state.datasetId });
-    showReport(lastReport);
+    // a job: followed every half second with its progress bar, cancellable
+    let job = await api.post("api/v1/loops", { geometry: detailedBody().geometry, dataset_id: state.datasetId });
+    loopJob = job.id;
+    $("loop-job").hidden = false;
+    while (job.status === "queued" || job.status === "running") {
+      $("loop-progress").value = job.progress;
+      $("loop-message").textContent = `${Math.round(100 * job.progress)} %: ${job.message}`;
+      await new Promise((ok) => setTimeout(ok, 500));
+      job = await api.get(`api/v1/loops/${job.id}`);
+    }
+    $("loop-progress").value = job.progress;
+    $("loop-message").textContent = job.status === "done" ? "done" : `${job.status}: ${job.message}`;
+    if (job.status === "failed") $("data-error").textContent = job.error ? job.error.msg : job.message;
+    if (job.status === "done") { lastReport = job.report; showReport(lastReport); }
   } catch (err) {
     $("data-error").textContent = err.message;
   } finally {
-    $("data-busy").hidden = true;
+    loopJob = null;
     $("run-loop").disabled = false;
   }
+}
+
+let loopJob = null;
+async function cancelLoop() {
+  if (!loopJob) return;
+  try { await api.del(`api/v1/loops/${loopJob}`); $("loop-message").textContent = "cancelling…"; }
+  catch (err) { $("data-error").textContent = err.message; }
 }
 
 function showReport(rep) {
@@ -1071,6 +1090,7 @@ async function main() {
     updateIdentified();
   });
   $("supply-cancel").addEventListener("click", cancelSupplyLoop);
+  $("loop-cancel").addEventListener("click", cancelLoop);
   $("use-supply").addEventListener("click", () => {
     if (!lastSupplyReport) return;
     state.supplyModel = lastSupplyReport.model;

@@ -1,0 +1,74 @@
+"""The measured-data loop as a job resource: POST /api/v1/loops starts it, GET follows it (status,
+progress, the report when done), DELETE cancels it. For large campaigns; POST
+/api/v1/identified/loop answers small ones at once."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Request, Response
+from fastapi.responses import JSONResponse
+
+from bifac3_model.loop import run_loop
+
+from ..auth import principal_of, store_of
+from ..jobs import ACTIVE, Busy, public_status
+from ..report import report_dict
+from ..schemas import ErrorResponse, LoopIn, LoopJobOut
+from ..store import NotFound
+from .data import check_loop_budget, loop_inputs
+
+router = APIRouter(prefix="/api/v1/loops", tags=["measured data"],
+                   responses={404: {"model": ErrorResponse}, 422: {"model": ErrorResponse}})
+KIND = "loop"
+
+
+def loop_job_out(row: dict) -> LoopJobOut:
+    return LoopJobOut(id=row["id"], status=public_status(row), progress=row["fraction"], message=row["message"],
+                      cancel_requested=row["cancel"], created_at=row["created_at"], updated_at=row["updated_at"],
+                      report=row.get("result"), error=row.get("error"))
+
+
+def _loop_row(job_id: str, request: Request, with_result: bool = True) -> dict:
+    row = store_of(request).get_job(job_id, with_result=with_result)
+    if row["kind"] != KIND:
+        raise NotFound(job_id, "loop")
+    return row
+
+
+@router.post("", response_model=LoopJobOut, status_code=202, summary="Start the measured-data loop as a job",
+             responses={503: {"model": ErrorResponse}})
+def start_loop(body: LoopIn, request: Request, response: Response):
+    """Checks the input at once (a 422 names the field, as `POST /api/v1/identified/loop`, with a larger
+    budget), then runs the loop in the background. Follow it with `GET /api/v1/loops/{id}`: status,
+    progress 0-1 and, once done, the report; stop it with `DELETE /api/v1/loops/{id}`."""
+    data, heldout, geometry = loop_inputs(body, request)
+    check_loop_budget(data, body.candidates, "job")
+
+    def work(progress):
+        rep = run_loop(data, geometry, heldout=heldout, candidates=body.candidates, alpha=body.alpha,
+                       progress=progress)
+        return report_dict(rep)
+
+    try:
+        row = request.app.state.jobs.submit(KIND, work, owner=principal_of(request).name)
+    except Busy as exc:
+        return JSONResponse(status_code=503, headers={"Retry-After": "10"},
+                            content={"detail": [{"loc": [], "msg": f"{exc}; retry later", "type": "busy"}]})
+    response.headers["Location"] = f"{request.scope.get('root_path', '')}/api/v1/loops/{row['id']}"
+    return loop_job_out(row)
+
+
+@router.get("/{loop_id}", response_model=LoopJobOut, summary="One loop: status, progress, the report when done")
+def get_loop(loop_id: str, request: Request) -> LoopJobOut:
+    return loop_job_out(_loop_row(loop_id, request))
+
+
+@router.delete("/{loop_id}", summary="Cancel a queued or running loop; delete a finished one",
+               responses={202: {"model": LoopJobOut, "description": "Cancelling: it stops within a second"},
+                          204: {"description": "Deleted"}})
+def delete_loop(loop_id: str, request: Request, response: Response):
+    row = _loop_row(loop_id, request, with_result=False)
+    if row["status"] in ACTIVE and public_status(row) != "interrupted":
+        response.status_code = 202
+        return loop_job_out(request.app.state.jobs.cancel(loop_id))
+    store_of(request).delete_job(loop_id)
+    return Response(status_code=204)
