@@ -18,15 +18,26 @@
    data-driven correction achieves; otherwise that generic correction, clearly labelled, is used
    and the report says that no physical explanation was found.
 
-Modules: :mod:`.fit`, :mod:`.diagnostics`, :mod:`.selection`, :mod:`.report`, :mod:`.run`.
+Modules: :mod:`.fit`, :mod:`.outliers`, :mod:`.diagnostics`, :mod:`.selection`, :mod:`.equivalence`,
+:mod:`.report`, :mod:`.run`.
 """
 
 from .diagnostics import Diagnostics, Metrics, metrics, residual_diagnostics
-from .fit import BASE, FitResult, Template, fit, fit_sequential, noise_model, prediction_band, with_jackknife_errors
+from .fit import (
+    BASE,
+    FitResult,
+    Template,
+    fit,
+    fit_sequential,
+    global_fit,
+    noise_model,
+    prediction_band,
+    with_jackknife_errors,
+)
 from .report import LoopReport, StepRecord
 from .run import run_loop, split_heldout
 from .selection import CandidateScore, cv_rmse, score_candidates
 
 __all__ = ["BASE", "CandidateScore", "Diagnostics", "FitResult", "LoopReport", "Metrics", "StepRecord", "Template",
-           "cv_rmse", "fit", "fit_sequential", "metrics", "noise_model", "prediction_band", "residual_diagnostics",
-           "run_loop", "score_candidates", "split_heldout", "with_jackknife_errors"]
+           "cv_rmse", "fit", "fit_sequential", "global_fit", "metrics", "noise_model", "prediction_band",
+           "residual_diagnostics", "run_loop", "score_candidates", "split_heldout", "with_jackknife_errors"]

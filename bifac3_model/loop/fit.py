@@ -23,10 +23,12 @@ MULTISTART_SAMPLES = 1000
 size (every k-th sample) and only the best is refined on all the data: the cost of finding the basin
 stays constant while the data grow."""
 
-JACKKNIFE_GROUPS = 10
-"""At most this many groups of sweeps for the jackknife: with more sweeps, whole pairs of up and
-down sweeps are pooled into this many groups (the delete-a-group jackknife), so its cost is ten
-refits whatever the campaign."""
+JACKKNIFE_GROUPS = 30
+"""At most this many groups of sweeps for the jackknife: with more sweeps, every JACKKNIFE_GROUPS-th
+sweep is pooled into one group (the delete-a-group jackknife; an even number keeps each group to
+one direction of motion, as single sweeps are), so its cost is at most 30 refits whatever the
+campaign. Fewer groups make a noisier standard error: with 10 groups the errors of the synthetic
+campaign's 26 sweeps came out 0.75 to 0.95 times those of the delete-one-sweep jackknife."""
 
 
 _BASE_SCALE = (1e3, 1e-3, 0.05, 0.05)
@@ -275,6 +277,33 @@ def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, i
                      float(np.sqrt(np.mean(r**2))), tuple(warnings), bool(sol.success), str(sol.message), noise)
 
 
+BOX_STARTS = 8
+"""Starts of the global baseline fit besides the default one (a scrambled Sobol design, fixed seed)."""
+
+
+def global_fit(data: Dataset, geometry: Geometry, *, noise=None, starts: int = BOX_STARTS) -> FitResult:
+    """The identified model without effects, never worse than a multistart over its plausible box.
+
+    Fitted from the default start (the prototype's values) and from ``starts`` points of a Sobol
+    design over the box: k from 10 to 1e5 N/m (log-uniform), c_m within +-L_f/4, c_e and c_c from
+    0.001 to 0.8 rad. The starts run on every k-th sample (about MULTISTART_SAMPLES) of a large
+    campaign; the best is refined on all the data and kept if it beats the default-start fit.
+    """
+    from scipy.stats import qmc
+
+    noise = data.membrane_noise() if noise is None else noise
+    local = fit(data, geometry, noise=noise)
+    sub = data if data.n <= 2 * MULTISTART_SAMPLES else data.subset(
+        np.arange(data.n) % (data.n // MULTISTART_SAMPLES) == 0)
+    u = qmc.Sobol(4, scramble=True, seed=0).random(starts)
+    box = [{"k": 10 ** (1 + 4 * a), "c_m": (b - 0.5) * geometry.L_f / 2, "c_e": 1e-3 + 0.8 * c, "c_c": 1e-3 + 0.8 * d}
+           for a, b, c, d in u]
+    tried = [fit(sub, geometry, noise=noise, initial=start) for start in box]
+    best = min(tried, key=lambda f: f.rmse)
+    refined = fit(data, geometry, noise=noise, initial=dict(zip(best.names, best.values, strict=True)))
+    return refined if refined.rmse < local.rmse else local
+
+
 def _identifiability_warnings(names, x, se, corr, free, lower, upper, cond) -> list[str]:
     out = []
     idx = np.flatnonzero(free)
@@ -345,7 +374,7 @@ def with_jackknife_errors(result: FitResult, data: Dataset, geometry: Geometry, 
     The linearised errors assume a smooth least-squares surface; |dp| in eq. (9) makes it kinked
     where a pressure difference is near zero (two chambers at one regulated pressure), and there
     the linearisation is optimistic. The jackknife refits the model with each group of sweeps left
-    out in turn (each sweep, or JACKKNIFE_GROUPS pools of sweep pairs). The covariance is rescaled to
+    out in turn (each sweep, or JACKKNIFE_GROUPS pools of sweeps). The covariance is rescaled to
     the new errors (correlations kept).
     """
     from dataclasses import replace
@@ -353,9 +382,8 @@ def with_jackknife_errors(result: FitResult, data: Dataset, geometry: Geometry, 
     u = np.unique(groups)
     if u.size < 3:
         return result
-    if u.size > JACKKNIFE_GROUPS:  # pool pairs of sweeps into JACKKNIFE_GROUPS groups
-        rank = np.searchsorted(u, groups)
-        groups = (rank // 2) % JACKKNIFE_GROUPS
+    if u.size > JACKKNIFE_GROUPS:  # pool the sweeps into JACKKNIFE_GROUPS groups, every JACKKNIFE_GROUPS-th
+        groups = np.searchsorted(u, groups) % JACKKNIFE_GROUPS
         u = np.unique(groups)
     init = dict(zip(result.names, result.values, strict=True))
     est = np.array([fit(data.subset(groups != g), geometry, result.template, initial=init,

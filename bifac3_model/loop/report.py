@@ -11,7 +11,7 @@ from ..effects import DATA_DRIVEN
 from ..geometry import Geometry
 from .diagnostics import Diagnostics, Metrics, several_speeds
 from .equivalence import Equivalent
-from .fit import FitResult, _predict
+from .fit import BASE, FitResult, _predict
 from .outliers import Outliers
 from .selection import CandidateScore
 
@@ -92,6 +92,11 @@ def _with_conclusion(report: LoopReport) -> LoopReport:
                  f"(beyond {out.threshold:.2g} robust standard deviations of the residual: spikes, a loose "
                  "connector) and left out of the fits; held-out RMSE on the other samples "
                  f"{report.heldout_before.rmse_inliers:.3g} -> {report.heldout_after.rmse_inliers:.3g} N.")
+    edge = [n for n, _, _ in report.baseline.at_bounds(report.geometry) if n in BASE]
+    if edge:
+        text += (f" The baseline's {', '.join(edge)} {'sits' if len(edge) == 1 else 'sit'} on the edge of "
+                 f"{'its' if len(edge) == 1 else 'their'} range even after starts over the whole plausible box: "
+                 "the data ask for values the model does not take (check the geometry and the units of the data).")
     one_speed = not several_speeds(report.train)
     rate = [n for n in names if n in RATE_EFFECTS]
     if rate and one_speed:

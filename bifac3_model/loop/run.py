@@ -12,7 +12,7 @@ from ..errors import InvalidInputError
 from ..geometry import Geometry
 from .diagnostics import metrics, residual_diagnostics, several_speeds
 from .equivalence import equivalent_explanations
-from .fit import _predict, check_lengths, fit, noise_model, prediction_band, with_jackknife_errors
+from .fit import _predict, check_lengths, fit, global_fit, noise_model, prediction_band, with_jackknife_errors
 from .outliers import HUBER_SCALE, Outliers, flag, threshold
 from .report import RATE_EFFECTS, LoopReport, StepRecord, _with_conclusion
 from .selection import DISTINGUISHABLE, CandidateScore, _select_data_driven, cv_rmse, score_candidates
@@ -86,8 +86,8 @@ def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = Non
     candidates = list(candidates or LIBRARY)
 
     noise = train.membrane_noise()
-    tell(0.02, "fitting the baseline")
-    ols = fit(train, geometry, noise=noise)
+    tell(0.02, "fitting the baseline (from the default start and over the plausible box)")
+    ols = global_fit(train, geometry, noise=noise)
     # gross errors: a robust (Huber) fit on residuals standardised by the robust noise model flags them
     weighted = train.with_sigma(noise_model(train, geometry, ols, robust=True))
     robust = fit(weighted, geometry, noise=noise, initial=dict(zip(ols.names, ols.values, strict=True)),

@@ -195,3 +195,26 @@ def test_aliased_gains_are_reported_as_equivalent_explanations_with_the_calibrat
         assert "intermediate chamber's pressure transducer" in q.tell_apart
         assert q.heldout_rmse <= 1.05 * rep.heldout_after.rmse_inliers
     assert "cannot tell" in rep.conclusion and "calibration" in rep.conclusion
+
+
+@pytest.mark.parametrize("scale, k_factor", [(1.0, 1.0), (1.8, 6.0), (0.6, 0.2)])
+def test_the_baseline_is_never_worse_than_a_fit_from_any_corner_of_the_plausible_box(scale, k_factor):
+    """The baseline (global_fit) against 24 independent local fits started from the corners of the box
+    (k = 1, 7800 or 5e5 N/m; c_m = -+L_f/2; c_e, c_c = 0.001 or 1.2 rad), on the prototype and on two
+    actuators far from it (1.8 x its size with 6 x its stiffness; 0.6 x, 0.2 x), whose default start is
+    the prototype's values."""
+    import itertools
+
+    from bifac3_model.loop import fit, global_fit
+
+    G = P.geometry
+    g = bm.Geometry(r_e=G.r_e * scale, r_i=G.r_i * scale, r_c=G.r_c * scale, L_fe=G.L_fe * scale,
+                    L_fc=G.L_fc * scale)
+    truth = bm.IdentifiedParameters(k=P.identified.k * k_factor, c_m=P.identified.c_m * scale, c_e=0.2, c_c=0.3)
+    data, _ = synthetic_campaign(g, truth, seed=71)
+    best = global_fit(data, g)
+    corners = [fit(data, g, initial={"k": k, "c_m": s * g.L_f / 2, "c_e": ce, "c_c": cc}).rmse
+               for k, s, ce, cc in itertools.product((1.0, 7800.0, 5e5), (-1, 1), (1e-3, 1.2), (1e-3, 1.2))]
+    assert best.rmse <= min(corners) * (1 + 1e-6), (best.rmse, min(corners))
+    for name, true in truth.as_dict().items():
+        assert abs(best.value(name) - true) < 4 * best.error(name) + 1e-12, (name, best.value(name), true)
