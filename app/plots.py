@@ -90,20 +90,22 @@ def diagnostics_figure(rep: LoopReport) -> go.Figure:
 
 
 def outliers_figure(rep: LoopReport) -> go.Figure:
-    """Standardised residual of the robust baseline fit against time, the flagged samples marked."""
+    """How far each training sample stands out from its neighbours (the outlier criterion) against
+    time, the flagged samples marked."""
     o = rep.outliers
     fig = go.Figure()
     keep = ~o.flagged
-    fig.add_scatter(x=o.t[keep], y=o.z[keep], mode="markers", name="samples kept",
+    fig.add_scatter(x=o.t[keep], y=o.deviation[keep], mode="markers", name="samples kept",
                     marker={"color": "#1f77b4", "size": 4})
-    fig.add_scatter(x=o.t[o.flagged], y=o.z[o.flagged], mode="markers", name=f"outliers ({int(o.flagged.sum())})",
+    fig.add_scatter(x=o.t[o.flagged], y=o.deviation[o.flagged], mode="markers",
+                    name=f"outliers ({int(o.flagged.sum())})",
                     marker={"color": "#d62728", "symbol": "x", "size": 8})
     for sign in (-1, 1):
         fig.add_hline(y=sign * o.threshold, line_dash="dash", line_color="#d62728")
     fig.update_xaxes(title="time [s]")
-    fig.update_yaxes(title="residual / its standard deviation [-]")
-    return _layout(fig, f"Training samples: outliers beyond {o.threshold:.2g} robust standard deviations (dashed) "
-                        "are left out of the fits")
+    fig.update_yaxes(title="residual minus its neighbours' median / local noise [-]")
+    return _layout(fig, f"Training samples: those standing out from their neighbours by more than {o.threshold:.2g} "
+                        "noise standard deviations (dashed) are outliers, left out of the fits")
 
 
 def loop_figures(rep: LoopReport) -> dict[str, go.Figure]:

@@ -51,6 +51,9 @@ class EffectSpec:
     plausibility: str = ""
     separated_by: str = ""
     """The measurement that tells this effect apart from others that explain the data as well."""
+    extends: str = ""
+    """The effect this one contains as a special case (pressure_friction with beta = 0 is friction):
+    never an other explanation of what that one explains."""
 
 
 _LIBRARY = [
@@ -100,7 +103,7 @@ _LIBRARY = [
                "(a normal force proportional to the pressure): dF = (F_0 + beta p_max) * direction, p_max the "
                "highest chamber pressure (the supply pressure in every mode).",
                "friction opposes the motion and a higher contact pressure cannot lower it (F_0 >= 0, beta >= 0)",
-               separated_by="sweeps at more pressure levels"),
+               separated_by="sweeps at more pressure levels", extends="friction"),
     EffectSpec("viscous_damping", "force", "physical", ("c_v",), ("N s/m",), (1e3,), ((0.0, 1e6),),
                "Rate-dependent (viscous) damping of the rubber and of the air pushed through the fibres: "
                "dF = c_v dL/dt, growing with the sweep speed (friction does not). Needs the velocity (dL_dt, or "

@@ -36,7 +36,8 @@ def alternatives(names, candidates) -> list[tuple[str, ...]]:
     names, candidates = list(names), list(candidates)
     out = []
     for i in range(len(names)):
-        out += [tuple(names[:i] + [c] + names[i + 1:]) for c in candidates if c not in names]
+        out += [tuple(names[:i] + [c] + names[i + 1:]) for c in candidates
+                if c not in names and LIBRARY[c].extends != names[i]]  # a superset explains what it contains
     sensors = [n for n in names if n in PRESSURE_SENSORS]
     other = [n for n in PRESSURE_SENSORS if n not in sensors and n in candidates]
     if sensors and other:

@@ -38,7 +38,7 @@ NEIGHBOURS = 3
 """A sample is compared with the median of itself and this many neighbours either side in its sweep."""
 
 
-SCALE_WINDOW = 31
+SCALE_WINDOW = 61
 """Samples over which the local noise of the residual is estimated."""
 
 MEDIAN_DEVIATION = 0.961
@@ -49,48 +49,56 @@ move, and which follow the noise where it changes along the sweep (steep near L_
 
 
 def flag(z, sweeps) -> np.ndarray:
-    """Outliers among standardised residuals ``z`` of a time series: samples that stand out from
-    their neighbours in the same sweep (a Hampel filter). The deviation from the median of the
-    2 NEIGHBOURS + 1 samples around each one is beyond :func:`threshold` times what noise alone gives. A
+    """Outliers among standardised residuals ``z`` of a time series (see :func:`deviation`)."""
+    d = deviation(z, sweeps)
+    return np.abs(d) > threshold(d.size)
+
+
+def deviation(z, sweeps) -> np.ndarray:
+    """How far each standardised residual ``z`` of a time series stands out from its neighbours in
+    the same sweep (a Hampel filter): its deviation from the median of the 2 NEIGHBOURS + 1 samples
+    around it, in units of what noise alone gives there; an outlier beyond :func:`threshold`. A
     spike of a loose connector is isolated and stands out; a missing effect changes the residual
     smoothly along the sweep and does not - so what the model lacks is never taken for gross errors."""
     z = np.asarray(z, dtype=float)
     sweeps = np.asarray(sweeps)
     n = z.size
     if n < 3:
-        return np.zeros(n, dtype=bool)
+        return np.zeros(n)
     j = np.arange(n)
     new = np.flatnonzero(np.r_[True, sweeps[1:] != sweeps[:-1]])
     start = new[np.searchsorted(new, j, side="right") - 1]
     end = np.r_[new[1:], n][np.searchsorted(new, j, side="right") - 1] - 1
+    # at a sweep's ends the window is clipped to the sweep (repeating its end samples): a window
+    # shifted inside would take the sharp turn-around of a lagging reading for an outlier
     window = np.clip(j[:, None] + np.arange(-NEIGHBOURS, NEIGHBOURS + 1), start[:, None], end[:, None])
     d = z - np.median(z[window], axis=1)
     # the noise around each sample: the median |successive difference| of the residual over the
     # SCALE_WINDOW samples around it (median: a spike moves it by one rank)
     step = np.abs(np.diff(z))
     step = np.r_[step[0], 0.5 * (step[1:] + step[:-1]), step[-1]]
-    local = ndimage.median_filter(step, size=min(SCALE_WINDOW, n), mode="nearest")
+    local = ndimage.median_filter(step, size=min(SCALE_WINDOW, n), mode="mirror")
     scale = MEDIAN_DEVIATION * local / (0.6745 * np.sqrt(2.0))
     floor = 1e-6 * max(float(np.median(local)), 1e-300)
-    return np.abs(d) > threshold(n) * np.maximum(scale, floor)
+    return d / np.maximum(scale, floor)
 
 
 @dataclass(frozen=True)
 class Outliers:
     """What the loop flagged.
 
-    threshold : |z| beyond which a sample is an outlier [robust standard deviations].
+    threshold : |deviation| beyond which a sample is an outlier [local noise standard deviations].
     train, heldout : indices of the flagged samples in the datasets given to the loop (0-based, in
         time order; with no separate held-out dataset both index the one campaign).
-    t, z, flagged : time [s], standardised residual of the robust baseline fit, and the flag, of every
-        training sample (for the plot).
+    t, deviation, flagged : time [s], deviation from the neighbours (:func:`deviation`, of the robust
+        baseline fit's residual), and the flag, of every training sample (for the plot).
     """
 
     threshold: float
     train: np.ndarray
     heldout: np.ndarray
     t: np.ndarray
-    z: np.ndarray
+    deviation: np.ndarray
     flagged: np.ndarray
 
     @property

@@ -80,11 +80,14 @@ def _with_conclusion(report: LoopReport) -> LoopReport:
     else:
         text = f"Added {', '.join(names)}. Held-out RMSE {hb:.3g} -> {ha:.3g} N."
     if report.equivalents:
-        sets = "; ".join(f"{' + '.join(e.name for e in q.effects)} (held-out RMSE {q.heldout_rmse:.3g} N)"
-                         for q in report.equivalents)
+        own = report.heldout_after.rmse_inliers
+        sets = "; ".join(f"{' + '.join(e.name for e in q.effects)} (held-out RMSE {q.heldout_rmse:.3g} N"
+                         f"{', lower' if q.heldout_rmse < 0.95 * own else ''})" for q in report.equivalents)
         how = "; ".join(dict.fromkeys(part for q in report.equivalents for part in q.tell_apart.split("; ") if part))
-        text += (f" These data cannot tell {' + '.join(names)} apart from {sets}: "
-                 f"{'it explains' if len(report.equivalents) == 1 else 'each explains'} them as well. "
+        text += (f" These data cannot tell {' + '.join(names)} (held-out RMSE "
+                 f"{report.heldout_after.rmse_inliers:.3g} N) apart from {sets}: "
+                 f"{'it explains' if len(report.equivalents) == 1 else 'each explains'} them as well"
+                 f"{' (errors without the outliers)' if report.heldout_after.n_outliers else ''}. "
                  f"To tell them apart: {how}.")
     out = report.outliers
     if out is not None and out.count:

@@ -13,7 +13,7 @@ from ..geometry import Geometry
 from .diagnostics import metrics, residual_diagnostics, several_speeds
 from .equivalence import equivalent_explanations
 from .fit import _predict, check_lengths, fit, global_fit, noise_model, prediction_band, with_jackknife_errors
-from .outliers import HUBER_SCALE, Outliers, flag, threshold
+from .outliers import HUBER_SCALE, Outliers, deviation, flag, threshold
 from .report import RATE_EFFECTS, LoopReport, StepRecord, _with_conclusion
 from .selection import DISTINGUISHABLE, CandidateScore, _select_data_driven, cv_rmse, score_candidates
 
@@ -93,8 +93,10 @@ def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = Non
     robust = fit(weighted, geometry, noise=noise, initial=dict(zip(ols.names, ols.values, strict=True)),
                  loss="huber", f_scale=HUBER_SCALE)
     z = robust.residuals / weighted.F_sigma
-    flagged = flag(z, train.sweeps()) if exclude is None else np.isin(train_index, np.asarray(exclude, dtype=int))
-    outliers = Outliers(threshold(z.size), train_index[flagged], np.array([], dtype=int), train.t, z, flagged)
+    dev = deviation(z, train.sweeps())
+    flagged = (np.abs(dev) > threshold(z.size) if exclude is None
+               else np.isin(train_index, np.asarray(exclude, dtype=int)))
+    outliers = Outliers(threshold(z.size), train_index[flagged], np.array([], dtype=int), train.t, dev, flagged)
     train_all = train
     if flagged.any():
         train = train.subset(~flagged)

@@ -608,6 +608,20 @@ function showReport(rep) {
   }
   if (!rep.effects.length) ul.innerHTML = "<li>none</li>";
   box.appendChild(ul);
+  if (rep.equivalent_explanations.length) {
+    const he = document.createElement("h3");
+    he.textContent = "Equivalent explanations (these data cannot tell them apart)";
+    box.appendChild(he);
+    const ule = document.createElement("ul");
+    ule.id = "loop-equivalents";
+    for (const q of rep.equivalent_explanations) {
+      const li = document.createElement("li");
+      li.textContent = q.effects.map((e) => `${e.name} (` + Object.entries(e.params).map(([k, v]) => `${k} = ${fmt(v)}`)
+        .join(", ") + ")").join(" + ") + ` — held-out RMSE ${fmt(q.heldout_rmse, 3)} N. To tell apart: ${q.tell_apart}`;
+      ule.appendChild(li);
+    }
+    box.appendChild(ule);
+  }
   const h2 = document.createElement("h3");
   h2.textContent = "Considered and rejected";
   box.appendChild(h2);
