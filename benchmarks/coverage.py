@@ -6,9 +6,10 @@ For each case the bench injects an effect with known parameters (from its own ph
 has it: the lagging and drifting load cell, extensible fibres, the pressure-dependent friction);
 each seed gives a training and an independent held-out campaign. When the loop names the effect,
 each parameter counts as covered when the truth lies within 1.96 reported standard errors of the
-estimate; k, c_m, c_e, c_c likewise. Prints, per case and parameter, the coverage, the
-root-mean-square of (estimate - truth) / standard error (1 for honest errors), and how often the
-effect was named. Target (issue 10): coverage >= 90 % per effect.
+estimate; k, c_m, c_e, c_c likewise (in the runs that named it). Prints, per case and parameter, the
+coverage, the root-mean-square and the mean of z = (estimate - truth) / standard error (1 and 0 for
+honest errors; a mean away from 0 is a bias), and how often the effect was named. Target (issue 10):
+coverage >= 90 % per effect.
 """
 
 from __future__ import annotations
@@ -51,9 +52,9 @@ def one(args):
     rep = run_loop(train, P.geometry, heldout=held)
     named = any(e.name == name for e in rep.final.effects)
     z = {}
-    for base, true in P.identified.as_dict().items():
-        z[base] = (rep.final.value(base) - true) / rep.final.error(base)
-    if named:
+    if named:  # the base parameters too, when the model is the true one
+        for base, true in P.identified.as_dict().items():
+            z[base] = (rep.final.value(base) - true) / rep.final.error(base)
         from bifac3_model.effects import LIBRARY
 
         for p, true in zip(LIBRARY[name].params, truth, strict=True):
@@ -72,7 +73,7 @@ def main() -> None:
     jobs = [(c, 10 + 7 * s) for c in cases for s in range(args.seeds)]
     with Pool(args.processes) as pool:
         results = pool.map(one, jobs, chunksize=1)
-    print(f"{'case':34s} {'parameter':10s} {'named':>7s} {'coverage':>9s} {'rms z':>7s}")
+    print(f"{'case':34s} {'parameter':10s} {'named':>7s} {'coverage':>9s} {'rms z':>7s} {'mean z':>7s}")
     for case in cases:
         rows = [(named, z) for c, named, z in results if c == case]
         n_named = sum(named for named, _ in rows)
@@ -81,7 +82,8 @@ def main() -> None:
             zs = np.array([z[p] for _, z in rows if p in z])
             cover = float(np.mean(np.abs(zs) <= 1.96)) if zs.size else float("nan")
             rms = float(np.sqrt(np.mean(np.square(zs[np.isfinite(zs)])))) if zs.size else float("nan")
-            print(f"{case:34s} {p:10s} {n_named:4d}/{len(rows):<3d} {100 * cover:8.1f} % {rms:7.2f}")
+            mean = float(np.mean(zs[np.isfinite(zs)])) if zs.size else float("nan")
+            print(f"{case:34s} {p:10s} {n_named:4d}/{len(rows):<3d} {100 * cover:8.1f} % {rms:7.2f} {mean:7.2f}")
 
 
 if __name__ == "__main__":

@@ -195,6 +195,7 @@ def test_aliased_gains_are_reported_as_equivalent_explanations_with_the_calibrat
         assert "intermediate chamber's pressure transducer" in q.tell_apart
         assert q.heldout_rmse <= 1.05 * rep.heldout_after.rmse_inliers
     assert "cannot tell" in rep.conclusion and "calibration" in rep.conclusion
+    assert rep.heldout_after.rmse < 1.3 * _floor(held, effects)
 
 
 @pytest.mark.parametrize("scale, k_factor", [(1.0, 1.0), (1.8, 6.0), (0.6, 0.2)])
