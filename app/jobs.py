@@ -92,7 +92,14 @@ class JobRunner:
             watcher.start()
             try:
                 with budget(b):
-                    result = work(progress)
+                    try:
+                        result = work(progress)
+                    except Exception as exc:
+                        if b.cancel.is_set() and not isinstance(exc, JobCancelled):
+                            # stopped by its budget's cancel flag, whatever the work made of it (a fit that
+                            # takes a solver error for a bad start tries the next, which stops at once too)
+                            raise JobCancelled(b.reason) from exc
+                        raise
             except JobCancelled as exc:
                 self.store.update_job(job_id, status="cancelled", message=str(exc))
             except bm.ComputeBudgetError as exc:
