@@ -23,7 +23,7 @@ if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import bifac3_model as bm  # noqa: E402
 from benchmarks.serverproc import impatient_post, start_app  # noqa: E402
-from tests.api.test_bounded_work import GEOMETRY, _big_csv  # noqa: E402
+from tests.api.test_bounded_work import GEOMETRY, LONG_LOOP, _big_csv  # noqa: E402
 
 
 def main() -> None:
@@ -36,7 +36,7 @@ def main() -> None:
         fit = {"geometry": GEOMETRY, "data": {k: getattr(d, k).tolist() for k in ("t", "L", "p_c", "p_i", "p_e", "F")}}
         gone = []
 
-        loop = {"geometry": GEOMETRY, "dataset_id": ds}
+        loop = LONG_LOOP | {"dataset_id": ds}
         clients = [threading.Thread(target=impatient_post, args=(url + "/api/v1/identified/loop", loop, 3, gone))
                    for _ in range(4)]
         for c in clients:

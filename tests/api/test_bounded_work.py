@@ -18,6 +18,9 @@ from benchmarks.serverproc import free_port, impatient_post, start_app, wait_hea
 from ..helpers import dataset_csv
 
 GEOMETRY = {"r_e": 0.0658, "r_i": 0.0601, "r_c": 0.0501, "L_fe": 0.0856, "L_fc": 0.0856}
+LONG_LOOP = {"geometry": GEOMETRY, "candidates": ["friction"]}
+"""A loop of ~96 000 samples with one candidate: within the request's budget of samples x candidates,
+and tens of seconds long."""
 
 
 def _big_csv(copies: int = 160) -> str:
@@ -59,7 +62,7 @@ def test_a_loop_whose_client_leaves_frees_its_slot_within_a_second(tmp_path, big
         gone = []
 
         client = threading.Thread(target=impatient_post, args=(url + "/api/v1/identified/loop",
-                                                               {"geometry": GEOMETRY, "dataset_id": ds}, 3, gone))
+                                                               LONG_LOOP | {"dataset_id": ds}, 3, gone))
         client.start()
         time.sleep(1.5)
         held = httpx.post(url + "/api/v1/identified/fit", json=fit_body, timeout=60)
@@ -88,7 +91,7 @@ def test_a_computation_past_its_budget_is_stopped_with_a_reason(tmp_path, big_cs
     try:
         ds = _upload(url, big_csv)
         t0 = time.monotonic()
-        r = httpx.post(url + "/api/v1/identified/loop", json={"geometry": GEOMETRY, "dataset_id": ds}, timeout=120)
+        r = httpx.post(url + "/api/v1/identified/loop", json=LONG_LOOP | {"dataset_id": ds}, timeout=120)
         took = time.monotonic() - t0
         assert r.status_code == 422 and "budget of 1 s" in r.json()["detail"][0]["msg"], r.text
         assert took < 30, took
@@ -109,7 +112,7 @@ def test_sigterm_stops_a_server_busy_with_a_long_loop(tmp_path, big_csv):
         wait_healthy(url, proc)
         ds = _upload(url, big_csv)
         client = threading.Thread(target=lambda: httpx.post(url + "/api/v1/identified/loop",
-                                                            json={"geometry": GEOMETRY, "dataset_id": ds},
+                                                            json=LONG_LOOP | {"dataset_id": ds},
                                                             timeout=300), daemon=True)
         client.start()
         time.sleep(2)
