@@ -10,6 +10,7 @@ import numpy as np
 import plotly.io as pio
 
 from bifac3_model.loop import BASE, LoopReport
+from bifac3_model.loop.outliers import criterion
 
 from .plots import loop_figures, supply_loop_figures
 
@@ -150,11 +151,11 @@ def report_html(rep: LoopReport) -> str:
 
 def _outlier_text(o: dict) -> str:
     if not o["count"]:
-        return (f"None: no sample lies beyond {o['threshold']:.2g} robust standard deviations of the residual.")
+        return f"None: no sample is {criterion(o['threshold'])}."
     def listed(ix):
         return ", ".join(map(str, ix[:50])) + (f" and {len(ix) - 50} more" if len(ix) > 50 else "")
-    return html.escape(f"{o['count']} samples lie beyond {o['threshold']:.2g} robust standard deviations of the "
-                       f"residual and were left out of the fits. Training samples (0-based, in time order): "
+    return html.escape(f"{o['count']} samples are {criterion(o['threshold'])}, and were left out of the fits. "
+                       f"Training samples (0-based, in time order): "
                        f"{listed(o['train_indices']) or 'none'}; held-out: {listed(o['heldout_indices']) or 'none'}.")
 
 

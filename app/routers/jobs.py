@@ -12,10 +12,25 @@ from ..schemas import ErrorResponse, JobOut
 router = APIRouter(prefix="/api/v1/jobs", tags=["jobs"], responses={404: {"model": ErrorResponse}})
 
 
+def job_state(row: dict) -> dict:
+    """The fields of :class:`~app.schemas.JobState` from a job's row."""
+    return {"id": row["id"], "status": public_status(row), "progress": row["fraction"], "message": row["message"],
+            "cancel_requested": row["cancel"], "created_at": row["created_at"], "updated_at": row["updated_at"],
+            "error": row.get("error")}
+
+
 def job_out(row: dict) -> JobOut:
-    return JobOut(id=row["id"], kind=row["kind"], status=public_status(row), progress=row["fraction"],
-                  message=row["message"], cancel_requested=row["cancel"], created_at=row["created_at"],
-                  updated_at=row["updated_at"], result=row.get("result"), error=row.get("error"))
+    return JobOut(**job_state(row), kind=row["kind"], result=row.get("result"))
+
+
+def cancel_or_delete(row: dict, request: Request, response: Response, out):
+    """DELETE of a job: an active one is asked to stop (202 with ``out`` of its row), a finished one
+    is deleted (204)."""
+    if row["status"] in ACTIVE and public_status(row) != "interrupted":
+        response.status_code = 202
+        return out(request.app.state.jobs.cancel(row["id"]))
+    store_of(request).delete_job(row["id"])
+    return Response(status_code=204)
 
 
 @router.get("", response_model=list[JobOut], summary="Jobs, newest first (without their results)")
@@ -33,10 +48,4 @@ def get_job(job_id: str, request: Request) -> JobOut:
                responses={202: {"model": JobOut, "description": "Cancelling: it stops at its next progress report"},
                           204: {"description": "Deleted"}})
 def delete_job(job_id: str, request: Request, response: Response):
-    store = store_of(request)
-    row = store.get_job(job_id, with_result=False)
-    if row["status"] in ACTIVE and public_status(row) != "interrupted":
-        response.status_code = 202
-        return job_out(request.app.state.jobs.cancel(job_id))
-    store.delete_job(job_id)
-    return Response(status_code=204)
+    return cancel_or_delete(store_of(request).get_job(job_id, with_result=False), request, response, job_out)

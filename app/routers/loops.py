@@ -10,11 +10,12 @@ from fastapi.responses import JSONResponse
 from bifac3_model.loop import run_loop
 
 from ..auth import principal_of, store_of
-from ..jobs import ACTIVE, Busy, public_status
+from ..jobs import Busy
 from ..report import report_dict
 from ..schemas import ErrorResponse, LoopIn, LoopJobOut
 from ..store import NotFound
 from .data import check_loop_budget, loop_inputs
+from .jobs import cancel_or_delete, job_state
 
 router = APIRouter(prefix="/api/v1/loops", tags=["measured data"],
                    responses={404: {"model": ErrorResponse}, 422: {"model": ErrorResponse}})
@@ -22,9 +23,7 @@ KIND = "loop"
 
 
 def loop_job_out(row: dict) -> LoopJobOut:
-    return LoopJobOut(id=row["id"], status=public_status(row), progress=row["fraction"], message=row["message"],
-                      cancel_requested=row["cancel"], created_at=row["created_at"], updated_at=row["updated_at"],
-                      report=row.get("result"), error=row.get("error"))
+    return LoopJobOut(**job_state(row), report=row.get("result"))
 
 
 def _loop_row(job_id: str, request: Request, with_result: bool = True) -> dict:
@@ -66,9 +65,4 @@ def get_loop(loop_id: str, request: Request) -> LoopJobOut:
                responses={202: {"model": LoopJobOut, "description": "Cancelling: it stops within a second"},
                           204: {"description": "Deleted"}})
 def delete_loop(loop_id: str, request: Request, response: Response):
-    row = _loop_row(loop_id, request, with_result=False)
-    if row["status"] in ACTIVE and public_status(row) != "interrupted":
-        response.status_code = 202
-        return loop_job_out(request.app.state.jobs.cancel(loop_id))
-    store_of(request).delete_job(loop_id)
-    return Response(status_code=204)
+    return cancel_or_delete(_loop_row(loop_id, request, with_result=False), request, response, loop_job_out)

@@ -83,6 +83,11 @@ def deviation(z, sweeps) -> np.ndarray:
     return d / np.maximum(scale, floor)
 
 
+def criterion(threshold_: float) -> str:
+    """The outlier criterion in words, for the reports."""
+    return f"standing out from their neighbours in the sweep by more than {threshold_:.2g} noise standard deviations"
+
+
 @dataclass(frozen=True)
 class Outliers:
     """What the loop flagged.

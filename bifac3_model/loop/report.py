@@ -12,7 +12,7 @@ from ..geometry import Geometry
 from .diagnostics import Diagnostics, Metrics, several_speeds
 from .equivalence import Equivalent
 from .fit import BASE, FitResult, _predict
-from .outliers import Outliers
+from .outliers import Outliers, criterion
 from .selection import CandidateScore
 
 
@@ -92,8 +92,8 @@ def _with_conclusion(report: LoopReport) -> LoopReport:
     out = report.outliers
     if out is not None and out.count:
         text += (f" {out.train.size} training and {out.heldout.size} held-out samples were flagged as outliers "
-                 f"(beyond {out.threshold:.2g} robust standard deviations of the residual: spikes, a loose "
-                 "connector) and left out of the fits; held-out RMSE on the other samples "
+                 f"({criterion(out.threshold)}: spikes, a loose connector) and left out of the fits; held-out "
+                 "RMSE on the other samples "
                  f"{report.heldout_before.rmse_inliers:.3g} -> {report.heldout_after.rmse_inliers:.3g} N.")
     edge = [n for n, _, _ in report.baseline.at_bounds(report.geometry) if n in BASE]
     if edge:

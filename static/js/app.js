@@ -590,8 +590,9 @@ function showReport(rep) {
   const o = document.createElement("p");
   o.id = "loop-outliers";
   o.textContent = rep.outliers.count
-    ? `${rep.outliers.count} samples flagged as outliers (beyond ${fmt(rep.outliers.threshold, 2)} robust standard `
-      + `deviations of the residual) and left out of the fits: ${rep.outliers.train_indices.length} training, `
+    ? `${rep.outliers.count} samples flagged as outliers (standing out from their neighbours in the sweep by more `
+      + `than ${fmt(rep.outliers.threshold, 2)} noise standard deviations) and left out of the fits: `
+      + `${rep.outliers.train_indices.length} training, `
       + `${rep.outliers.heldout_indices.length} held-out (indices in the JSON report; plot below).`
     : "No outliers.";
   box.appendChild(o);
