@@ -146,6 +146,10 @@ class Dataset:
         """Sweep index of each sample (from the whole series, see _sweeps_from_series)."""
         return self.sweep_ids
 
+    def neighbours(self) -> SweepNeighbours:
+        """Each sample's neighbours in its sweep (:class:`SweepNeighbours`)."""
+        return SweepNeighbours.of(self.sweep_ids)
+
     def _direction_from_series(self) -> np.ndarray:
         """Direction of motion in [-1, 1]: :func:`~bifac3_model.effects.direction_from_velocity`
         (the one function of velocity every part of the tool uses) of the smoothed velocity."""
@@ -229,6 +233,82 @@ def pressure_levels(p: np.ndarray) -> np.ndarray:
 
 MOTION_SPAN = 20.0
 """The smoothed velocity's window spans at least this many standard deviations of the noise on L."""
+
+
+def sweep_windows(sweeps, half: int) -> np.ndarray:
+    """Indices of the 2 ``half`` + 1 samples around each sample of a time series, clipped to its sweep
+    (a sweep's end samples repeated): shape (n, 2 half + 1). ``sweeps`` - sweep index of each sample."""
+    sweeps = np.asarray(sweeps)
+    n = sweeps.size
+    j = np.arange(n)
+    new = np.flatnonzero(np.r_[True, sweeps[1:] != sweeps[:-1]]) if n else np.array([], dtype=int)
+    at = np.searchsorted(new, j, side="right") - 1
+    start, end = new[at], np.r_[new[1:], n][at] - 1
+    return np.clip(j[:, None] + np.arange(-half, half + 1), start[:, None], end[:, None])
+
+
+KINK_NEIGHBOURS = 10
+"""Samples of its sweep over which a sample's membrane pressure difference is averaged, itself left
+out, where eq. (9) takes its absolute value in a fit (:class:`SweepNeighbours`)."""
+
+
+@dataclass(frozen=True)
+class SweepNeighbours:
+    """For each sample of a series, up to ``m`` other samples of its sweep: the window of m + 1
+    consecutive samples around it, shifted inside the sweep at its ends, itself left out.
+
+    Where a fit takes |dp| of a membrane (eq. (9)), the noise on a sample's pressures enters both that
+    kink and the sample's pressure-area term; the kink's slope then follows the noise that the area
+    term adds to the residual, and the estimates are biased by an amount proportional to the pressure
+    noise (errors in variables: a p_c transducer offset came out -0.68 sigma_p off, 2.4 standard
+    errors with 150 Pa of noise). Evaluated at the mean of the other samples' dp, the kink no longer
+    shares the sample's noise. The regulated pressures of a static campaign are constant along a
+    sweep (as :meth:`Dataset.pressure_noise` assumes); a pressure varying along the sweep is averaged
+    over m + 1 samples, exactly where it varies linearly except near the sweep's ends.
+    """
+
+    start: np.ndarray
+    stop: np.ndarray
+    index: np.ndarray
+
+    @classmethod
+    def of(cls, sweeps, m: int = KINK_NEIGHBOURS) -> SweepNeighbours:
+        sweeps = np.asarray(sweeps)
+        n = sweeps.size
+        j = np.arange(n)
+        new = np.flatnonzero(np.r_[True, sweeps[1:] != sweeps[:-1]]) if n else np.array([], dtype=int)
+        at = np.searchsorted(new, j, side="right") - 1
+        first, end = new[at], np.r_[new[1:], n][at]
+        start = np.clip(j - (m + 1) // 2, first, np.maximum(end - (m + 1), first))
+        return cls(start, np.minimum(start + m + 1, end), j)
+
+    @property
+    def count(self) -> np.ndarray:
+        """How many other samples each sample's mean is taken over (0 for a sweep of one sample)."""
+        return self.stop - self.start - 1
+
+    def mean_of_others(self, x) -> np.ndarray:
+        """The mean of ``x`` over each sample's neighbours (``x`` itself where it has none)."""
+        x = np.asarray(x, dtype=float)
+        if x.ndim == 0:
+            return x
+        x = np.broadcast_to(x, self.index.shape)
+        c = np.r_[0.0, np.cumsum(x)]
+        count = self.count
+        total = c[self.stop] - c[self.start] - x
+        return np.where(count > 0, total / np.maximum(count, 1), x)
+
+    def noise_of_mean(self, sigma: float) -> np.ndarray:
+        """Standard deviation of that mean for white noise of ``sigma`` on each sample."""
+        return sigma / np.sqrt(np.maximum(self.count, 1))
+
+
+def sweep_median(x, sweeps, half: int) -> np.ndarray:
+    """Median of each sample of ``x`` and its ``half`` neighbours either side in the same sweep."""
+    x = np.asarray(x, dtype=float)
+    if x.size == 0:
+        return x.copy()
+    return np.median(x[sweep_windows(sweeps, half)], axis=1)
 
 
 def series_velocity(t, L) -> np.ndarray:

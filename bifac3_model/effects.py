@@ -24,7 +24,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import InvalidInputError, as_finite_array
-from .forces import IdentifiedParameters, _fibre_angles, identified_force, membrane_axial_force, noise_corrected_abs
+from .forces import (
+    IdentifiedParameters,
+    _fibre_angles,
+    identified_force,
+    membrane_axial_force,
+    membrane_differences,
+    noise_corrected_abs,
+)
 from .geometry import inverse_sinc, membrane_sag
 from .signals import first_order_lag
 
@@ -238,7 +245,7 @@ def needs(effects, *, measured: bool = True) -> dict[str, list[str]]:
 
 def augmented_force(L, p_c, p_i, p_e, geometry, params: IdentifiedParameters, effects=(), *,
                     direction=None, velocity=None, t=None, measured: bool = True,
-                    pressure_noise: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+                    pressure_noise: tuple[float, float] = (0.0, 0.0), neighbours=None) -> np.ndarray:
     """Eq. (21) with ``effects`` [N].
 
     ``measured=True`` gives what the test bench reads (measurement effects included);
@@ -247,7 +254,7 @@ def augmented_force(L, p_c, p_i, p_e, geometry, params: IdentifiedParameters, ef
     rest without a velocity. ``velocity`` - dL/dt [m/s], needed by viscous damping.
     ``t`` - time of each point [s], strictly increasing (a series in order), needed by the time
     effects (load-cell lag and drift) when ``measured``.
-    ``pressure_noise`` - see :func:`bifac3_model.forces.identified_force`.
+    ``pressure_noise``, ``neighbours`` - see :func:`bifac3_model.forces.identified_force`.
     """
     L = as_finite_array("L", L)
     p = [as_finite_array(n, v) for n, v in (("p_c", p_c), ("p_i", p_i), ("p_e", p_e))]
@@ -269,9 +276,11 @@ def augmented_force(L, p_c, p_i, p_e, geometry, params: IdentifiedParameters, ef
             offset, gain = e.values
             p[k] = (p[k] - offset) / (1.0 + gain)
     stretch = next((e.values[0] for e in effects if e.name == "fibre_extensibility"), 0.0)
-    F = identified_force(L, *p, geometry, params, pressure_noise=pressure_noise)
+    F = identified_force(L, *p, geometry, params, pressure_noise=pressure_noise, neighbours=neighbours)
+    hoop = any(e.name == "circumferential_stretch" for e in effects)
+    membranes = membrane_differences(*p, pressure_noise, neighbours) if stretch or hoop else None
     if stretch:
-        F = F + _fibre_stretch_force(L, p, geometry, params, stretch, pressure_noise)
+        F = F + _fibre_stretch_force(L, membranes, geometry, params, stretch)
     dL = L - geometry.L_f + params.c_m
     for e in effects:
         if e.name == DATA_DRIVEN:
@@ -289,7 +298,7 @@ def augmented_force(L, p_c, p_i, p_e, geometry, params: IdentifiedParameters, ef
         elif e.name == "intermediate_axial_stiffness":
             F = F + e.values[0] * np.maximum(p[1] - p[2], 0.0) * dL
         elif e.name == "circumferential_stretch":
-            F = F + _hoop_force(L, p, geometry, params, e.values[0], pressure_noise)
+            F = F + _hoop_force(L, membranes, geometry, params, e.values[0])
     if measured:
         output = {e.name: e.values for e in _stage(effects, "output")}
         if "load_cell_lag" in output:
@@ -303,15 +312,17 @@ def augmented_force(L, p_c, p_i, p_e, geometry, params: IdentifiedParameters, ef
     return F
 
 
-def _fibre_stretch_force(L, p, geometry, params, lam, pressure_noise=(0.0, 0.0)) -> np.ndarray:
+def _fibre_stretch_force(L, membranes, geometry, params, lam) -> np.ndarray:
     """Change of eq. (9)'s membrane pulls when each membrane's fibres are longer by the factor
-    (1 + lam max(dp, 0)) [N] (eq. (7) at the longer fibre; eq. (18) unchanged)."""
+    (1 + lam max(dp, 0)) [N] (eq. (7) at the longer fibre; eq. (18) unchanged). ``membranes`` - the
+    central and external (dp, noise) of :func:`~bifac3_model.forces.membrane_differences`."""
     g = geometry
-    out = np.zeros(np.broadcast(L, *p).shape)
+    (dp_c, sig_c), (dp_e, sig_e) = membranes
+    out = np.zeros(np.broadcast(L, dp_c, dp_e).shape)
     phi_e, phi_c = _fibre_angles(np.broadcast_to(L, out.shape), g)
     for name, r, L_f, c, dp, sigma, phi in (
-            ("external", g.r_e, g.L_fe, params.c_e, p[2], pressure_noise[1], phi_e),
-            ("central", g.r_c, g.L_fc, params.c_c, p[1] - p[0], pressure_noise[0], phi_c)):
+            ("external", g.r_e, g.L_fe, params.c_e, dp_e, sig_e, phi_e),
+            ("central", g.r_c, g.L_fc, params.c_c, dp_c, sig_c, phi_c)):
         longer = L_f * (1.0 + lam * np.maximum(dp, 0.0))
         nominal = membrane_axial_force(r, L_f, phi + c, dp, membrane=name, noise=sigma)
         stretched = membrane_axial_force(r, longer, inverse_sinc(np.asarray(L) / longer) + c, dp, membrane=name,
@@ -320,12 +331,13 @@ def _fibre_stretch_force(L, p, geometry, params, lam, pressure_noise=(0.0, 0.0))
     return out
 
 
-def _hoop_force(L, p, geometry, params, E_h, pressure_noise=(0.0, 0.0)) -> np.ndarray:
+def _hoop_force(L, membranes, geometry, params, E_h) -> np.ndarray:
     g = geometry
-    out = np.zeros(np.broadcast(L, *p).shape)
+    (dp_c, sig_c), (dp_e, sig_e) = membranes
+    out = np.zeros(np.broadcast(L, dp_c, dp_e).shape)
     phi_e, phi_c = _fibre_angles(np.broadcast_to(L, out.shape), g)
-    for r, L_f, c, dp, sigma, phi in ((g.r_e, g.L_fe, params.c_e, p[2], pressure_noise[1], phi_e),
-                                      (g.r_c, g.L_fc, params.c_c, p[1] - p[0], pressure_noise[0], phi_c)):
+    for r, L_f, c, dp, sigma, phi in ((g.r_e, g.L_fe, params.c_e, dp_e, sig_e, phi_e),
+                                      (g.r_c, g.L_fc, params.c_c, dp_c, sig_c, phi_c)):
         angle = phi + c
         p_h = E_h * membrane_sag(phi, L_f) / r
         load = np.maximum(noise_corrected_abs(dp, sigma), 0.0)  # a slack membrane takes no hoop stress

@@ -104,19 +104,22 @@ def plate_pressure_force(p_c, p_i, p_e, geometry: AnyGeometry) -> np.ndarray:
     return np.pi * (g.r_c**2 * p_c + (g.r_i**2 - g.r_c**2) * p_i + (g.r_e**2 - g.r_i**2) * p_e)
 
 
-def noise_corrected_abs(x, sigma: float) -> np.ndarray:
+def noise_corrected_abs(x, sigma) -> np.ndarray:
     """|x| corrected for zero-mean Gaussian noise of standard deviation ``sigma`` on x.
 
     |x| - sqrt(2/pi) sqrt(2) sigma exp(-x^2 / (2 sigma^2)): for x = 0 + noise its mean is 0 (|x| alone
     would average 0.80 sigma), and it equals |x| to 1e-4 sigma beyond 4.3 sigma. Used only when the
     pressures are noisy measurements (fitting), so that a membrane whose true pressure difference is
     zero (an exhausted chamber, two chambers at the same regulated pressure) is not credited with a
-    spurious pull.
+    spurious pull. ``sigma`` may be one per sample.
     """
     x = np.asarray(x, dtype=float)
-    if sigma <= 0:
+    sigma = np.asarray(sigma, dtype=float)
+    if not np.any(sigma > 0):
         return np.abs(x)
-    return np.abs(x) - 2.0 / np.sqrt(np.pi) * sigma * np.exp(-0.5 * (x / sigma) ** 2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        correction = np.where(sigma > 0, 2.0 / np.sqrt(np.pi) * sigma * np.exp(-0.5 * (x / sigma) ** 2), 0.0)
+    return np.abs(x) - correction
 
 
 def membrane_axial_force(r: float, L_f: float, angle, dp, *, membrane: str, noise: float = 0.0) -> np.ndarray:
@@ -191,12 +194,26 @@ def _fibre_angles(L: np.ndarray, geometry: AnyGeometry):
     return phi_e, phi_c
 
 
+def membrane_differences(p_c, p_i, p_e, pressure_noise=(0.0, 0.0), neighbours=None):
+    """The pressure differences across the central and external membranes (p_i - p_c, p_e) [Pa] and their
+    noise, as eq. (9)'s |dp| takes them: measured ones at the mean of each sample's sweep neighbours
+    (``neighbours``: a :class:`~bifac3_model.dataset.SweepNeighbours`, in fits only; see there why), with
+    the noise of that mean."""
+    out = []
+    for dp, sigma in ((np.asarray(p_i) - np.asarray(p_c), pressure_noise[0]), (np.asarray(p_e), pressure_noise[1])):
+        if neighbours is not None and sigma > 0:
+            dp, sigma = neighbours.mean_of_others(dp), neighbours.noise_of_mean(sigma)
+        out.append((dp, sigma))
+    return out
+
+
 def _force(op: OperatingPoints, geometry: AnyGeometry, params: IdentifiedParameters,
-           pressure_noise: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+           pressure_noise: tuple[float, float] = (0.0, 0.0), neighbours=None) -> np.ndarray:
     g = geometry
     _, _, ang_e, ang_c = _membrane_angles(op.L, g, params.c_e, params.c_c)
-    F_mea = membrane_axial_force(g.r_e, g.L_fe, ang_e, op.p_e, membrane="external", noise=pressure_noise[1])
-    F_mca = membrane_axial_force(g.r_c, g.L_fc, ang_c, op.p_i - op.p_c, membrane="central", noise=pressure_noise[0])
+    (dp_c, sig_c), (dp_e, sig_e) = membrane_differences(op.p_c, op.p_i, op.p_e, pressure_noise, neighbours)
+    F_mea = membrane_axial_force(g.r_e, g.L_fe, ang_e, dp_e, membrane="external", noise=sig_e)
+    F_mca = membrane_axial_force(g.r_c, g.L_fc, ang_c, dp_c, membrane="central", noise=sig_c)
     F_p = plate_pressure_force(op.p_c, op.p_i, op.p_e, g)
     F = F_mea + F_mca - F_p
     if params.k:
@@ -224,7 +241,7 @@ def ideal_force(L, p_c, p_i, p_e, geometry: AnyGeometry) -> np.ndarray:
 
 
 def identified_force(L, p_c, p_i, p_e, geometry: AnyGeometry, params: IdentifiedParameters, *,
-                     pressure_noise: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+                     pressure_noise: tuple[float, float] = (0.0, 0.0), neighbours=None) -> np.ndarray:
     """Actuator force of the identified model, eq. (21) [N].
 
     F = F_mea + F_mca - F_p + F_k with the corrected angles phi_ec = phi_e + c_e,
@@ -233,8 +250,10 @@ def identified_force(L, p_c, p_i, p_e, geometry: AnyGeometry, params: Identified
 
     ``pressure_noise`` = (sigma of p_i - p_c, sigma of p_e) [Pa]: for measured, noisy pressures,
     |dp| is replaced by :func:`noise_corrected_abs` (see there); 0 for the exact model.
+    ``neighbours`` - in a fit to a measured series, |dp| at the mean over each sample's sweep
+    neighbours (:func:`membrane_differences`).
     """
-    return _force(operating_points(L, p_c, p_i, p_e, geometry), geometry, params, pressure_noise)
+    return _force(operating_points(L, p_c, p_i, p_e, geometry), geometry, params, pressure_noise, neighbours)
 
 
 def pressure_gradient(L, p_c, p_i, p_e, geometry: AnyGeometry, params: IdentifiedParameters = NO_CORRECTION):

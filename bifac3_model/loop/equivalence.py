@@ -8,8 +8,8 @@ the load cell, and a gain on one transducer is, within the noise, opposite gains
 and a load-cell gain. Recalibrating the instruments the report names would then be the wrong repair.
 
 Alternatives tried (:func:`alternatives`): each named effect replaced by another candidate that was
-significant against the baseline, and the pressure transducers' errors traded for those of the
-other transducers with a load-cell gain. Each is fitted to the training data (to every k-th sample,
+significant against the baseline, and the pressure transducers' errors traded for those of one or
+both other transducers with a load-cell gain. Each is fitted to the training data (to every k-th sample,
 about CV_SAMPLES, of a large campaign); it is equivalent when
 its held-out error is not larger than the loop's by more than two standard errors of the difference
 (the paired squared errors, averaged per sweep, as the sweeps are the independent units) nor by more
@@ -19,6 +19,7 @@ than the 5 % the loop asks of a justified term.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import combinations
 
 import numpy as np
 
@@ -40,10 +41,11 @@ def alternatives(names, candidates) -> list[tuple[str, ...]]:
                 if c not in names and LIBRARY[c].extends != names[i]]  # a superset explains what it contains
     sensors = [n for n in names if n in PRESSURE_SENSORS]
     other = [n for n in PRESSURE_SENSORS if n not in sensors and n in candidates]
-    if sensors and other:
+    if sensors and other:  # the named transducers' errors for those of the others, one or all, with the load cell's
         rest = [n for n in names if n not in PRESSURE_SENSORS]
         gain = [] if "load_cell_gain" in rest else ["load_cell_gain"]
-        out.append(tuple(rest + other + gain))
+        for k in range(1, len(other) + 1):
+            out += [tuple(rest + list(trade) + gain) for trade in combinations(other, k)]
     seen, unique = {frozenset(names)}, []
     for alt in out:
         if frozenset(alt) not in seen:
@@ -82,10 +84,12 @@ def equivalent_explanations(final: FitResult, train: Dataset, heldout: Dataset, 
     """The alternatives to ``final``'s named effects that predict the held-out ``inliers`` as well
     (see the module notes): not worse by more than ``z`` standard errors of the paired difference,
     and within ``tolerance`` of its held-out RMSE (the loop's own margin for a justified term).
-    The fewest effects first, then the best. None when ``final`` has no named effect or a
-    data-driven correction."""
-    names = [e.name for e in final.effects]
-    if not names or DATA_DRIVEN in names:
+    The fewest effects first, then the best. None when ``final`` has no named effect. When it has a
+    data-driven correction, the alternatives are to its named effects and have none: a set of named
+    effects that predicts as well as the loop's named ones with a correction is a physical
+    explanation the greedy search missed."""
+    names = [e.name for e in final.effects if e.name != DATA_DRIVEN]
+    if not names:
         return []
     h = heldout.subset(inliers)
     direction = h.direction()

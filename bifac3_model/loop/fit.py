@@ -10,7 +10,7 @@ from scipy import stats
 from scipy.optimize import least_squares
 
 from ..budget import check as check_budget
-from ..dataset import Dataset, robust_scale
+from ..dataset import Dataset, robust_scale, sweep_median
 from ..effects import DATA_DRIVEN, LIBRARY, Effect, augmented_force
 from ..errors import InvalidInputError, ModelDomainError
 from ..forces import IdentifiedParameters
@@ -76,15 +76,19 @@ class Template:
         return params, tuple(effects)
 
 
-def _predict(template: Template, theta, data: Dataset, geometry: Geometry, direction, noise) -> np.ndarray:
+def _predict(template: Template, theta, data: Dataset, geometry: Geometry, direction, noise,
+             neighbours=None) -> np.ndarray:
     """What the bench reads according to the model, at the measured (noisy) inputs.
 
     ``noise`` - the membranes' pressure-difference noise (Dataset.membrane_noise) [Pa].
+    ``neighbours`` - in a fit, eq. (9)'s |dp| at the mean of each sample's sweep neighbours
+    (:class:`~bifac3_model.dataset.SweepNeighbours`); predictions take each sample's own dp, as
+    ``POST /forces`` does.
     """
     params, effects = template.build(theta)
     return augmented_force(data.L, data.p_c, data.p_i, data.p_e, geometry, params, effects,
                            direction=direction, velocity=data.velocity(), t=data.t, measured=True,
-                           pressure_noise=noise)
+                           pressure_noise=noise, neighbours=neighbours)
 
 
 @dataclass(frozen=True)
@@ -242,6 +246,7 @@ def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, i
     x0 = np.clip(x0, lower + 1e-12 * np.abs(lower), upper)
     direction = data.direction()
     w = 1.0 / data.F_sigma if data.F_sigma is not None else np.ones(data.n)
+    neighbours = data.neighbours() if max(noise) > 0 else None  # errors in variables at the kinks
 
     def full(z):
         x = x0.copy()
@@ -251,7 +256,7 @@ def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, i
     def residuals(z):
         check_budget()
         try:
-            return (_predict(template, full(z), data, geometry, direction, noise) - data.F) * w
+            return (_predict(template, full(z), data, geometry, direction, noise, neighbours) - data.F) * w
         except ModelDomainError:
             return np.full(data.n, 1e9)
 
@@ -345,6 +350,11 @@ def input_variance(data: Dataset, geometry: Geometry, result: FitResult) -> np.n
     return var_in
 
 
+INPUT_NEIGHBOURS = 3
+"""The input noise's variance at a sample is the median over it and this many neighbours either side in its
+sweep (:func:`noise_model`)."""
+
+
 def noise_model(data: Dataset, geometry: Geometry, result: FitResult, *, robust: bool = False,
                 residuals=None) -> np.ndarray:
     """Standard deviation of each force residual [N] from the sensor noise (effective variance).
@@ -358,7 +368,11 @@ def noise_model(data: Dataset, geometry: Geometry, result: FitResult, *, robust:
     honest on such heteroscedastic data. ``residuals`` - of ``result`` on ``data`` when ``data`` is
     not what it was fitted to (held-out data).
     """
-    var_in = input_variance(data, geometry, result)
+    # the slopes at the noisy inputs follow the noise itself where the characteristic is kinked (|dp| of a
+    # membrane whose chambers sit at one pressure): weights that follow the residual's own noise bias the
+    # fit. What is wanted is the variance at the sample's place on the characteristic: the median of the
+    # slopes' variance over the INPUT_NEIGHBOURS samples either side in the sweep.
+    var_in = sweep_median(input_variance(data, geometry, result), data.sweeps(), INPUT_NEIGHBOURS)
     r = result.residuals if residuals is None else np.asarray(residuals, dtype=float)
     if robust:
         var_F = robust_scale(r) ** 2 - float(np.median(var_in))

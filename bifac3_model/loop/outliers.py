@@ -19,6 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage, stats
 
+from ..dataset import sweep_median
+
 HUBER_SCALE = 1.345
 """Huber's constant [standard deviations]: 95 % efficiency under Gaussian noise."""
 
@@ -65,14 +67,9 @@ def deviation(z, sweeps) -> np.ndarray:
     n = z.size
     if n < 3:
         return np.zeros(n)
-    j = np.arange(n)
-    new = np.flatnonzero(np.r_[True, sweeps[1:] != sweeps[:-1]])
-    start = new[np.searchsorted(new, j, side="right") - 1]
-    end = np.r_[new[1:], n][np.searchsorted(new, j, side="right") - 1] - 1
     # at a sweep's ends the window is clipped to the sweep (repeating its end samples): a window
     # shifted inside would take the sharp turn-around of a lagging reading for an outlier
-    window = np.clip(j[:, None] + np.arange(-NEIGHBOURS, NEIGHBOURS + 1), start[:, None], end[:, None])
-    d = z - np.median(z[window], axis=1)
+    d = z - sweep_median(z, sweeps, NEIGHBOURS)
     # the noise around each sample: the median |successive difference| of the residual over the
     # SCALE_WINDOW samples around it (median: a spike moves it by one rank)
     step = np.abs(np.diff(z))

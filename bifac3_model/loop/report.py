@@ -74,9 +74,11 @@ def _with_conclusion(report: LoopReport) -> LoopReport:
                 f"(held-out RMSE {hb:.3g} N).")
     elif not report.physical_explanation:
         phys = [n for n in names if n != DATA_DRIVEN]
+        found = ("adding one effect at a time found no physical explanation for the remaining structure, but "
+                 "a set of named effects explains the data as well (below)" if report.equivalents else
+                 "no physical explanation was found for the remaining structure")
         text = ((f"Added {', '.join(phys)}; then " if phys else "") +
-                f"a data-driven correction: no physical explanation was found for the remaining structure. "
-                f"Held-out RMSE {hb:.3g} -> {ha:.3g} N.")
+                f"a data-driven correction: {found}. Held-out RMSE {hb:.3g} -> {ha:.3g} N.")
     else:
         text = f"Added {', '.join(names)}. Held-out RMSE {hb:.3g} -> {ha:.3g} N."
     if report.equivalents:

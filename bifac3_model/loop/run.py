@@ -213,6 +213,12 @@ def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = Non
     physical = not any(a["name"] == DATA_DRIVEN for a in added)
     tell(0.75, "standard errors (one refit per sweep left out)")
     baseline = with_jackknife_errors(baseline, train, geometry, groups)
+    if added:
+        # the weights were the baseline's noise model, whose residuals hold the misfit the effects explain:
+        # the final model is refitted with its own (the standard errors assume the weights are right)
+        train = train.with_sigma(noise_model(train, geometry, current))
+        current = fit(train, geometry, current.template, initial=dict(zip(current.names, current.values, strict=True)),
+                      noise=noise)
     final = with_jackknife_errors(current, train, geometry, groups) if added else baseline
     dir_h = heldout.direction()
     pred = {w: _predict(f.template, f.values, heldout, geometry, dir_h, f.noise)
