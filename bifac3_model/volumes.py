@@ -175,7 +175,7 @@ def chamber_volumes_and_derivatives(L, geometry: Geometry, dead: DeadVolumes = D
     _check_length_domain(L, geometry.L_f, "L")
     g = geometry
     phi_c = inverse_sinc(L / g.L_fc)
-    phi_e = phi_c if g.L_fe == g.L_fc else inverse_sinc(L / g.L_fe)
+    phi_e = phi_c if np.array_equal(g.L_fe, g.L_fc) else inverse_sinc(L / g.L_fe)
     cylinder, d_cyl = np.pi * g.r_i**2 * L, np.pi * g.r_i**2
     V_c = _volume(L, phi_c, g.r_c, g.L_fc, -1)
     V_e = _volume(L, phi_e, g.r_e, g.L_fe, +1) - cylinder

@@ -1,0 +1,90 @@
+"""The batched isometric step response against the single-design step_response, over random valid
+designs; its errors."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+import bifac3_model as bm
+from bifac3_model.batch_steps import ParameterBatch, isometric_steps
+from bifac3_model.errors import InvalidInputError, ModelDomainError
+from bifac3_model.geometry import GeometryBatch
+
+P = bm.PROTOTYPE
+MODES = ("tension", "compression_a", "compression_b")
+
+
+def random_members(n, seed):
+    """Valid designs around the prototype: radii, fibre lengths, parameters, conductances, the test."""
+    rng = np.random.default_rng(seed)
+    g = P.geometry
+    r_e = g.r_e * rng.uniform(0.7, 1.5, n)
+    r_i = r_e * rng.uniform(0.6, 0.9, n) * (g.r_i / g.r_e) / 0.75
+    r_c = r_i * rng.uniform(0.5, 0.85, n) * (g.r_c / g.r_i) / 0.7
+    r_i, r_c = np.minimum(r_i, 0.97 * r_e), np.minimum(r_c, 0.95 * np.minimum(r_i, 0.97 * r_e))
+    L_fe = g.L_fe * rng.uniform(0.7, 1.4, n)
+    L_fc = L_fe * rng.uniform(0.97, 1.03, n)
+    k = P.identified.k * rng.uniform(0.5, 2.0, n)
+    c_m = P.identified.c_m * rng.uniform(-1.0, 2.0, n)
+    c_e = P.identified.c_e * rng.uniform(0.5, 1.5, n)
+    c_c = P.identified.c_c * rng.uniform(0.5, 1.5, n)
+    C = P.supply.conductances * rng.uniform(0.3, 3.0, (n, 3))
+    mode = rng.choice(MODES, n)
+    p_s = rng.uniform(20e3, 300e3, n)
+    L = np.minimum(L_fe, L_fc) * rng.uniform(0.6, 0.98, n)
+    return GeometryBatch(r_e, r_i, r_c, L_fe, L_fc), ParameterBatch(k, c_m, c_e, c_c), C, mode, p_s, L
+
+
+def test_every_batched_step_is_the_single_step_of_its_design():
+    """20 random valid designs in one call: t99 within 0.1 ms of step_response (which locates it on 3001
+    samples), the forces before the step and at equilibrium to 1e-12 relative."""
+    g, k, C, mode, p_s, L = random_members(20, seed=4)
+    batch = isometric_steps(g, k, P.supply, mode=mode, supply_pressure=p_s, L=L, conductances=C)
+    for i in range(20):
+        geometry = bm.Geometry(g.r_e[i], g.r_i[i], g.r_c[i], g.L_fe[i], g.L_fc[i])
+        params = bm.IdentifiedParameters(k.k[i], k.c_m[i], k.c_e[i], k.c_c[i])
+        supply = replace(P.supply, conductance_c=C[i, 0], conductance_i=C[i, 1], conductance_e=C[i, 2])
+        one = bm.step_response(geometry, params, supply, mode=str(mode[i]), supply_pressure=p_s[i], L=L[i])
+        assert abs(batch.t99[i] - one.t99) < 1e-4, (i, batch.t99[i], one.t99)
+        assert_allclose([batch.F_initial[i], batch.F_final[i]], [one.F_initial, one.F_final], rtol=1e-12, atol=1e-9)
+
+
+def test_a_batch_is_the_same_whatever_its_size_and_order():
+    """Members are independent: a member's result does not depend on the others in its call."""
+    g, k, C, mode, p_s, L = random_members(12, seed=7)
+    whole = isometric_steps(g, k, P.supply, mode=mode, supply_pressure=p_s, L=L, conductances=C)
+    order = np.arange(12)[::-1]
+    rev = isometric_steps(GeometryBatch(g.r_e[order], g.r_i[order], g.r_c[order], g.L_fe[order], g.L_fc[order]),
+                          ParameterBatch(k.k[order], k.c_m[order], k.c_e[order], k.c_c[order]), P.supply,
+                          mode=mode[order], supply_pressure=p_s[order], L=L[order], conductances=C[order])
+    assert_allclose(rev.t99[order], whole.t99, rtol=0, atol=0)
+    three = isometric_steps(P.geometry, P.identified, P.supply, mode=MODES, supply_pressure=75e3,
+                            L=0.88 * P.geometry.L_f)
+    for j, m in enumerate(MODES):
+        alone = isometric_steps(P.geometry, P.identified, P.supply, mode=m, supply_pressure=75e3,
+                                L=0.88 * P.geometry.L_f)
+        assert three.t99[j] == alone.t99[0]
+
+
+def test_no_change_of_force_settles_at_once():
+    """An exhausted mode's supply (0 Pa): nothing moves, t99 = 0 as in step_response."""
+    r = isometric_steps(P.geometry, P.identified, P.supply, mode="tension", supply_pressure=0.0, L=0.08)
+    one = bm.step_response(P.geometry, P.identified, P.supply, mode="tension", supply_pressure=0.0, L=0.08)
+    assert r.t99[0] == one.t99 == 0.0
+
+
+@pytest.mark.parametrize("changes, field", [
+    ({"L": [0.08, 0.2]}, "L"),
+    ({"L": 0.001}, "L"),
+    ({"supply_pressure": -2e5}, "supply_pressure"),  # below vacuum
+    ({"mode": "sideways"}, "mode"),
+    ({"conductances": [[-1e-9, 1e-9, 1e-9]]}, "conductances"),
+    ({"L": [0.08, 0.08, 0.08], "supply_pressure": [1e5, 2e5]}, "batch"),
+])
+def test_bad_members_name_the_field(changes, field):
+    args = {"mode": "tension", "supply_pressure": 75e3, "L": 0.08} | changes
+    with pytest.raises((InvalidInputError, ModelDomainError)) as err:
+        isometric_steps(P.geometry, P.identified, P.supply, **args)
+    assert err.value.argument == field
