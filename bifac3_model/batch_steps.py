@@ -94,8 +94,8 @@ def _rate(P, P_s, V, conductance, gamma, b, m, r_lam, psi_lam) -> float:
 
 @jit
 def _rates(dy, y, P_s, V, C, gamma, b, m, r_lam, psi_lam) -> None:
-    for k in range(3):
-        dy[k] = _rate(y[k], P_s[k], V[k], C[k], gamma, b, m, r_lam, psi_lam)
+    for k in range(3):  # no flow between equal pressures (an exhausted port of a chamber at ambient)
+        dy[k] = 0.0 if y[k] == P_s[k] else _rate(y[k], P_s[k], V[k], C[k], gamma, b, m, r_lam, psi_lam)
 
 
 @jit

@@ -216,7 +216,7 @@ def _force(op: OperatingPoints, geometry: AnyGeometry, params: IdentifiedParamet
     F_mca = membrane_axial_force(g.r_c, g.L_fc, ang_c, dp_c, membrane="central", noise=sig_c)
     F_p = plate_pressure_force(op.p_c, op.p_i, op.p_e, g)
     F = F_mea + F_mca - F_p
-    if params.k:
+    if np.any(params.k):  # a ParameterBatch holds arrays
         F = F + elastic_force(op.L, geometry, params)
     return F
 

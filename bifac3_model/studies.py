@@ -1,0 +1,200 @@
+"""Studies over many designs: the tolerance study (Monte Carlo over manufacturing tolerances and the
+identified parameters' uncertainty).
+
+A tolerance study draws ``samples`` actuators around a nominal design: each of the geometry's radii
+and fibre lengths and of the identified parameters (k, c_m, c_e, c_c) normal about its nominal value
+with the standard deviation given in ``tolerances`` (SI: m, N/m, m, rad; independent), and, when a
+covariance of identified parameters is given (from a fit or a loop report), those parameters drawn
+jointly from it instead. At every working point (mode, plate distance L, supply pressure) it gives
+the distribution of the force at the regulated supply pressure (eq. (21), vectorised over the
+samples) and of the isometric step's t99 (:func:`~bifac3_model.batch_steps.isometric_steps`, the
+whole sample in one compiled call): mean, standard deviation and the 5, 50 and 95 % percentiles, and,
+when the point carries a requirement, the probability that a drawn actuator meets it.
+
+A drawn actuator the model cannot describe (radii out of order, a fibre shorter than the point's L,
+an angle correction beyond +-pi/2, a negative stiffness) is left out of the statistics and counted;
+the result says how many were.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .batch_steps import ParameterBatch, isometric_steps
+from .budget import check as check_budget
+from .dynamics import SHORTEST_REDUCED_LENGTH, SupplyParameters
+from .errors import InvalidInputError, as_finite_array, as_gauge_pressure
+from .forces import IdentifiedParameters, identified_force
+from .geometry import Geometry, GeometryBatch
+from .modes import MODES, mode_pressures
+
+GEOMETRY_TOLERANCES = ("r_e", "r_i", "r_c", "L_fe", "L_fc")
+PARAMETER_TOLERANCES = ("k", "c_m", "c_e", "c_c")
+TOLERANCES = GEOMETRY_TOLERANCES + PARAMETER_TOLERANCES
+UNITS = {"r_e": "m", "r_i": "m", "r_c": "m", "L_fe": "m", "L_fc": "m", "k": "N/m", "c_m": "m", "c_e": "rad",
+         "c_c": "rad"}
+PERCENTILES = (5.0, 50.0, 95.0)
+MAX_SAMPLES = 1_000_000
+CHUNK = 20_000
+"""Samples evaluated at a time (memory and progress)."""
+
+
+@dataclass(frozen=True)
+class WorkingPoint:
+    """A working point of a study: mode, plate distance L [m], gauge supply pressure [Pa]; optional
+    requirements: the force's magnitude at least ``force_at_least`` [N] (pull in tension, push in the
+    compression modes), t99 at most ``t99_at_most`` [s]."""
+
+    mode: str
+    L: float
+    supply_pressure: float
+    force_at_least: float | None = None
+    t99_at_most: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise InvalidInputError("mode", f"must be one of {', '.join(MODES)}; got {self.mode!r}")
+        object.__setattr__(self, "L", float(as_finite_array("L", self.L)))
+        if self.L <= 0:
+            raise InvalidInputError("L", f"must be a positive plate distance; got {self.L!r} m")
+        object.__setattr__(self, "supply_pressure", float(as_gauge_pressure("supply_pressure", self.supply_pressure)))
+        for name in ("force_at_least", "t99_at_most"):
+            value = getattr(self, name)
+            if value is not None:
+                value = float(as_finite_array(name, value))
+                if value < 0:
+                    raise InvalidInputError(name, f"must be >= 0; got {value!r}")
+                object.__setattr__(self, name, value)
+
+
+@dataclass(frozen=True)
+class Distribution:
+    """Statistics of one output over the valid samples."""
+
+    mean: float
+    std: float
+    p05: float
+    p50: float
+    p95: float
+
+    @classmethod
+    def of(cls, x: np.ndarray) -> Distribution:
+        if x.size == 0:
+            return cls(*(float("nan"),) * 5)
+        p = np.percentile(x, PERCENTILES)
+        return cls(float(np.mean(x)), float(np.std(x, ddof=1)) if x.size > 1 else 0.0, *map(float, p))
+
+    def as_dict(self) -> dict[str, float]:
+        return {"mean": self.mean, "std": self.std, "p05": self.p05, "p50": self.p50, "p95": self.p95}
+
+
+@dataclass(frozen=True)
+class PointResult:
+    """A working point's distributions: force [N], t99 [s]; valid samples; probability of meeting the
+    point's requirements (None without any)."""
+
+    point: WorkingPoint
+    force: Distribution
+    t99: Distribution
+    valid: int
+    p_meets: float | None
+
+
+@dataclass(frozen=True)
+class ToleranceResult:
+    """A tolerance study's result: one PointResult per working point, in order; the samples drawn
+    (name -> array, SI) so that any of them can be looked at again; the tolerances applied."""
+
+    points: tuple[PointResult, ...]
+    samples: dict[str, np.ndarray] = field(repr=False)
+    tolerances: dict[str, float]
+    seed: int
+
+
+def check_tolerances(tolerances: dict) -> dict[str, float]:
+    """Standard deviations by name, checked: known names, finite, >= 0."""
+    out = {}
+    for name, value in dict(tolerances or {}).items():
+        if name not in TOLERANCES:
+            raise InvalidInputError("tolerances", f"names {name!r}, which is not one of {', '.join(TOLERANCES)}")
+        value = float(as_finite_array(f"tolerances.{name}", value))
+        if value < 0:
+            raise InvalidInputError(f"tolerances.{name}", f"must be a standard deviation >= 0; got {value!r} "
+                                    f"{UNITS[name]}")
+        out[name] = value
+    return out
+
+
+def draw(geometry: Geometry, params: IdentifiedParameters, tolerances: dict, samples: int, seed: int = 0,
+         covariance=None) -> dict[str, np.ndarray]:
+    """The drawn actuators: name -> (samples,) array (SI). ``covariance`` - (names, matrix) of identified
+    parameters drawn jointly (a fit's), replacing their independent tolerances."""
+    tolerances = check_tolerances(tolerances)
+    rng = np.random.default_rng(seed)
+    nominal = {n: getattr(geometry, n) for n in GEOMETRY_TOLERANCES} | params.as_dict()
+    out = {n: nominal[n] + rng.normal(0.0, tolerances.get(n, 0.0), samples) for n in TOLERANCES}
+    if covariance is not None:
+        names, matrix = covariance
+        names = list(names)
+        bad = [n for n in names if n not in PARAMETER_TOLERANCES]
+        if bad:
+            raise InvalidInputError("covariance", f"names {bad}: only {', '.join(PARAMETER_TOLERANCES)} are drawn "
+                                    "from a covariance")
+        matrix = np.asarray(as_finite_array("covariance", matrix), dtype=float)
+        if matrix.shape != (len(names), len(names)) or not np.allclose(matrix, matrix.T, rtol=1e-9, atol=0):
+            raise InvalidInputError("covariance", f"must be a symmetric {len(names)} x {len(names)} matrix")
+        if np.linalg.eigvalsh(matrix).min() < -1e-12 * max(np.abs(matrix).max(), 1e-300):
+            raise InvalidInputError("covariance", "is not positive semi-definite")
+        joint = rng.multivariate_normal([nominal[n] for n in names], matrix, samples, method="eigh")
+        for j, n in enumerate(names):
+            out[n] = joint[:, j]
+    return out
+
+
+def _valid(s: dict[str, np.ndarray], L: float) -> np.ndarray:
+    L_f = np.minimum(s["L_fe"], s["L_fc"])
+    return ((s["r_c"] > 0) & (s["r_c"] < s["r_i"]) & (s["r_i"] < s["r_e"]) & (s["k"] >= 0)
+            & (np.abs(s["c_e"]) < np.pi / 2) & (np.abs(s["c_c"]) < np.pi / 2)
+            & (L <= L_f) & (L >= SHORTEST_REDUCED_LENGTH * L_f))
+
+
+def tolerance_study(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParameters, *,
+                    samples: int, tolerances: dict, points, seed: int = 0, covariance=None,
+                    progress=None) -> ToleranceResult:
+    """Monte Carlo over the tolerances (module notes). ``points`` - WorkingPoint (or dicts of its fields);
+    ``progress(fraction, message)`` is called as the study goes and may raise to stop it."""
+    if isinstance(samples, bool) or not isinstance(samples, int | np.integer) or not 2 <= samples <= MAX_SAMPLES:
+        raise InvalidInputError("samples", f"must be a whole number from 2 to {MAX_SAMPLES}; got {samples!r}")
+    points = tuple(p if isinstance(p, WorkingPoint) else WorkingPoint(**p) for p in points)
+    if not points:
+        raise InvalidInputError("points", "must hold at least one working point")
+    tell = progress or (lambda fraction, message: None)
+    drawn = draw(geometry, params, tolerances, int(samples), seed, covariance)
+    results = []
+    for j, point in enumerate(points):
+        valid = _valid(drawn, point.L)
+        idx = np.flatnonzero(valid)
+        F, t99 = np.empty(idx.size), np.empty(idx.size)
+        for lo in range(0, idx.size, CHUNK):
+            check_budget()
+            tell((j + lo / max(idx.size, 1)) / len(points), f"point {j + 1} of {len(points)}: samples {lo + 1}-"
+                 f"{min(lo + CHUNK, idx.size)} of {idx.size}")
+            sel = idx[lo:lo + CHUNK]
+            g = GeometryBatch(*(drawn[n][sel] for n in GEOMETRY_TOLERANCES))
+            k = ParameterBatch(*(drawn[n][sel] for n in PARAMETER_TOLERANCES))
+            F[lo:lo + sel.size] = identified_force(point.L, *mode_pressures(point.mode, point.supply_pressure), g, k)
+            t99[lo:lo + sel.size] = isometric_steps(g, k, supply, mode=point.mode,
+                                                    supply_pressure=point.supply_pressure, L=point.L).t99
+        p_meets = None
+        if point.force_at_least is not None or point.t99_at_most is not None:
+            ok = np.ones(idx.size, dtype=bool)
+            if point.force_at_least is not None:
+                ok &= np.abs(F) >= point.force_at_least
+            if point.t99_at_most is not None:
+                ok &= t99 <= point.t99_at_most
+            p_meets = float(ok.mean()) if idx.size else float("nan")
+        results.append(PointResult(point, Distribution.of(F), Distribution.of(t99), int(idx.size), p_meets))
+    tell(1.0, "done")
+    return ToleranceResult(tuple(results), drawn, check_tolerances(tolerances), int(seed))

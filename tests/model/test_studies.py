@@ -1,0 +1,141 @@
+"""The tolerance study against plain Monte Carlo loops over the single-design functions."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+import bifac3_model as bm
+from bifac3_model.errors import InvalidInputError
+from bifac3_model.studies import tolerance_study
+
+P = bm.PROTOTYPE
+DEG = np.pi / 180
+# the issue's study: radii +-0.1 mm, angle corrections +-0.5 deg, k +-5 % (standard deviations)
+TOL = {"r_e": 1e-4, "r_i": 1e-4, "r_c": 1e-4, "c_e": 0.5 * DEG, "c_c": 0.5 * DEG, "k": 0.05 * P.identified.k}
+POINTS = [dict(mode=m, L=0.88 * P.geometry.L_f, supply_pressure=75e3) for m in ("tension", "compression_a",
+                                                                                  "compression_b")]
+
+
+def _one(s, i):
+    g = bm.Geometry(s["r_e"][i], s["r_i"][i], s["r_c"][i], s["L_fe"][i], s["L_fc"][i])
+    return g, bm.IdentifiedParameters(s["k"][i], s["c_m"][i], s["c_e"][i], s["c_c"][i])
+
+
+@pytest.fixture(scope="module")
+def study():
+    return tolerance_study(P.geometry, P.identified, P.supply, samples=10_000, tolerances=TOL, points=POINTS, seed=3)
+
+
+def test_the_force_percentiles_are_those_of_a_plain_loop_over_the_drawn_actuators(study):
+    """10 000 prototypes: the force at each point, computed one actuator at a time by identified_force,
+    gives the study's mean, standard deviation and percentiles."""
+    s = study.samples
+    for point, result in zip(POINTS, study.points, strict=True):
+        p = bm.modes.mode_pressures(point["mode"], point["supply_pressure"])
+        F = np.array([float(bm.identified_force(point["L"], *p, *_one(s, i))) for i in range(10_000)])
+        assert result.valid == 10_000
+        assert_allclose([result.force.mean, result.force.std], [F.mean(), F.std(ddof=1)], rtol=1e-12)
+        assert_allclose([result.force.p05, result.force.p50, result.force.p95], np.percentile(F, [5, 50, 95]),
+                        rtol=1e-12)
+
+
+def test_the_drawn_actuators_follow_the_tolerances(study):
+    s = study.samples
+    for name, sd in TOL.items():
+        nominal = getattr(P.geometry, name, None) if name.startswith("r_") else getattr(P.identified, name)
+        assert abs(s[name].mean() - nominal) < 4 * sd / 100  # 4 standard errors of a mean of 10 000
+        assert abs(s[name].std() / sd - 1) < 0.04  # the standard error of a standard deviation is 0.7 %
+    assert np.all(s["L_fe"] == P.geometry.L_fe) and np.all(s["c_m"] == P.identified.c_m)  # no tolerance: nominal
+
+
+def test_the_t99_percentiles_are_those_of_a_plain_monte_carlo_loop_of_step_responses(study):
+    """An independent plain Monte Carlo loop (its own 400 draws, one step_response each) gives the study's
+    t99 median and 5-95 % spread within its sampling error; and the study's t99 of its first drawn
+    actuators are their step_response's to 0.1 ms."""
+    rng = np.random.default_rng(99)
+    for point, result in zip(POINTS, study.points, strict=True):
+        t99 = []
+        for _ in range(400):
+            g = bm.Geometry(*(getattr(P.geometry, n) + rng.normal(0, TOL.get(n, 0.0))
+                              for n in ("r_e", "r_i", "r_c", "L_fe", "L_fc")))
+            k = bm.IdentifiedParameters(*(getattr(P.identified, n) + rng.normal(0, TOL.get(n, 0.0))
+                                          for n in ("k", "c_m", "c_e", "c_c")))
+            t99.append(bm.step_response(g, k, P.supply, mode=point["mode"], supply_pressure=point["supply_pressure"],
+                                        L=point["L"]).t99)
+        t99 = np.array(t99)
+        sd = t99.std(ddof=1)
+        se_median = 1.2533 * sd / np.sqrt(t99.size)
+        assert abs(result.t99.p50 - np.median(t99)) < 4 * se_median
+        assert abs(result.t99.std / sd - 1) < 4 * 0.036  # standard error of a standard deviation of 400 draws
+        assert abs((result.t99.p95 - result.t99.p05) - np.subtract(*np.percentile(t99, [95, 5]))) < 8 * se_median
+    s = study.samples
+    for i in range(5):
+        one = bm.step_response(*_one(s, i), P.supply, mode="tension", supply_pressure=75e3, L=POINTS[0]["L"])
+        from bifac3_model.batch_steps import isometric_steps
+
+        batch = isometric_steps(*_one(s, i), P.supply, mode="tension", supply_pressure=75e3, L=POINTS[0]["L"])
+        assert abs(batch.t99[0] - one.t99) < 1e-4
+
+
+def test_requirements_give_the_probability_of_meeting_them_and_invalid_actuators_are_counted():
+    """Fibres +-2 mm at a point 1 mm short of the nominal fibre length: the actuators whose fibres came out
+    shorter than L cannot reach it and are left out (counted); the probability of the nominal actuator's
+    pull within 1.01 times its t99 is the fraction of the others that do both, from a plain loop."""
+    L = P.geometry.L_f - 1e-3
+    F_nominal = float(bm.identified_force(L, 0.0, 50e3, 50e3, P.geometry, P.identified))
+    t_nominal = bm.step_response(P.geometry, P.identified, P.supply, mode="tension", supply_pressure=50e3, L=L).t99
+    point = dict(mode="tension", L=L, supply_pressure=50e3, force_at_least=F_nominal, t99_at_most=1.01 * t_nominal)
+    r = tolerance_study(P.geometry, P.identified, P.supply, samples=400, tolerances={"L_fe": 2e-3, "L_fc": 2e-3},
+                        points=[point], seed=5)
+    s = r.samples
+    reach = np.minimum(s["L_fe"], s["L_fc"]) >= L
+    assert r.points[0].valid == int(reach.sum()) < 400
+    ok = []
+    for i in np.flatnonzero(reach):
+        g, k = _one(s, i)
+        F = float(bm.identified_force(L, 0.0, 50e3, 50e3, g, k))
+        t99 = bm.step_response(g, k, P.supply, mode="tension", supply_pressure=50e3, L=L).t99
+        ok.append(abs(F) >= F_nominal and t99 <= 1.01 * t_nominal)
+    assert r.points[0].p_meets == pytest.approx(np.mean(ok), abs=1e-12)
+    assert 0 < r.points[0].p_meets < 1
+
+
+def test_a_covariance_draws_the_identified_parameters_jointly():
+    names = ["k", "c_e"]
+    cov = np.array([[400.0**2, 0.8 * 400.0 * 0.01], [0.8 * 400.0 * 0.01, 0.01**2]])
+    r = tolerance_study(P.geometry, P.identified, P.supply, samples=20_000, tolerances={"r_e": 1e-4},
+                        points=POINTS[:1], covariance=(names, cov), seed=1)
+    drawn = np.column_stack([r.samples[n] for n in names])
+    assert_allclose(np.cov(drawn.T), cov, rtol=0.05)
+    assert_allclose(np.corrcoef(drawn.T)[0, 1], 0.8, atol=0.01)
+
+
+@pytest.mark.parametrize("changes, field", [
+    ({"tolerances": {"r_x": 1e-4}}, "tolerances"),
+    ({"tolerances": {"r_e": -1e-4}}, "tolerances.r_e"),
+    ({"tolerances": {"k": float("nan")}}, "tolerances.k"),
+    ({"samples": 1}, "samples"),
+    ({"samples": 2.5}, "samples"),
+    ({"points": []}, "points"),
+    ({"points": [dict(mode="sideways", L=0.08, supply_pressure=1e5)]}, "mode"),
+    ({"points": [dict(mode="tension", L=-0.08, supply_pressure=1e5)]}, "L"),
+    ({"covariance": (["k", "r_e"], np.eye(2))}, "covariance"),
+    ({"covariance": (["k", "c_e"], np.array([[1.0, 2.0], [2.0, 1.0]]))}, "covariance"),
+])
+def test_bad_studies_name_the_field(changes, field):
+    args = dict(samples=10, tolerances=TOL, points=POINTS[:1]) | changes
+    with pytest.raises(InvalidInputError) as err:
+        tolerance_study(P.geometry, P.identified, P.supply, **args)
+    assert err.value.argument == field
+
+
+def test_the_supply_is_the_studys():
+    """A supply with half the conductances: every t99 twice as long (the port flow is proportional to C)."""
+    half = replace(P.supply, conductance_c=P.supply.conductance_c / 2, conductance_i=P.supply.conductance_i / 2,
+                   conductance_e=P.supply.conductance_e / 2)
+    a = tolerance_study(P.geometry, P.identified, P.supply, samples=50, tolerances={}, points=POINTS[:1])
+    b = tolerance_study(P.geometry, P.identified, half, samples=50, tolerances={}, points=POINTS[:1])
+    assert a.points[0].t99.std == 0.0
+    assert b.points[0].t99.p50 == pytest.approx(2 * a.points[0].t99.p50, rel=1e-6)
