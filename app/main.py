@@ -16,7 +16,7 @@ from .errors import COMMON_RESPONSES, ErrorResponse, install_error_handlers
 from .guards import RequestGuard
 from .jobs import JobRunner
 from .limits import BodyLimit, stop_all
-from .routers import data, designs, detailed, forces, identified, jobs, loops, presets, rapid, supply, users
+from .routers import data, designs, detailed, forces, identified, jobs, loops, presets, rapid, studies, supply, users
 from .settings import Settings, get_settings
 from .store import Store
 
@@ -71,7 +71,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def health() -> dict[str, str]:
         return {"status": "ok"}
 
-    for module in (forces, rapid, detailed, identified, presets, designs, data, loops, supply, jobs, users):
+    for module in (forces, rapid, detailed, identified, presets, designs, data, loops, studies, supply, jobs, users):
         application.include_router(module.router, responses=AUTH_RESPONSES, dependencies=[Depends(authenticate)])
 
     application.include_router(api_docs.router)

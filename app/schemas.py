@@ -1189,6 +1189,86 @@ class LoopJobOut(JobState):
                                                             "/api/v1/identified/loop answers)")
 
 
+# --- studies -----------------------------------------------------------------------------------
+
+
+class StudyPointIn(Strict):
+    mode: Literal["tension", "compression_a", "compression_b"]
+    L: float = Field(ge=1e-6, le=10, description="Plate distance [m]")
+    supply_pressure: float = Field(ge=0, le=1e7, description="Supply pressure [Pa gauge]: the force at it, the "
+                                                              "isometric step to it")
+    force_at_least: float | None = Field(None, ge=0, le=1e8, description="Requirement: |F| at least [N]")
+    t99_at_most: float | None = Field(None, gt=0, le=1e3, description="Requirement: t99 at most [s]")
+
+
+class CovarianceIn(Strict):
+    names: list[Literal["k", "c_m", "c_e", "c_c"]] = Field(min_length=1, max_length=4)
+    matrix: list[list[Annotated[float, Field(ge=-1e12, le=1e12)]]] = Field(
+        description="Covariance of the named identified parameters (SI: N/m, m, rad), e.g. a fit's")
+
+
+class StudyIn(ActuatorIn):
+    """A study of the actuator given by ``preset`` and/or explicit parts (no effects: the batched core
+    has none)."""
+
+    kind: Literal["tolerance"] = Field(description="The study: 'tolerance' (Monte Carlo over tolerances)")
+    samples: int = Field(ge=2, le=1_000_000, description="Actuators drawn")
+    tolerances: dict[str, Annotated[float, Field(ge=0, le=1e6)]] = Field(
+        default_factory=dict, max_length=9,
+        description="Standard deviation of each of r_e, r_i, r_c, L_fe, L_fc [m], k [N/m], c_m [m], c_e, c_c [rad]")
+    points: list[StudyPointIn] = Field(min_length=1, max_length=50, description="Working points")
+    covariance: CovarianceIn | None = Field(None, description="Identified parameters drawn jointly from it "
+                                                              "instead of their own tolerances")
+    seed: int = Field(0, ge=0, le=2**32 - 1)
+
+    @model_validator(mode="after")
+    def _known_tolerances(self):
+        from bifac3_model.studies import TOLERANCES
+
+        unknown = sorted(set(self.tolerances) - set(TOLERANCES))
+        if unknown:
+            raise ValueError(f"`tolerances` names {unknown}; known: {', '.join(TOLERANCES)}")
+        if self.effects:
+            raise ValueError("`effects` are not in the studies' batched model yet: leave them out")
+        return self
+
+
+class DistributionOut(BaseModel):
+    """Statistics over the valid drawn actuators (null when none is)."""
+
+    mean: float | None
+    std: float | None
+    p05: float | None = Field(description="5 % percentile")
+    p50: float | None = Field(description="Median")
+    p95: float | None = Field(description="95 % percentile")
+
+
+class StudyPointOut(BaseModel):
+    mode: str
+    L: float = Field(description="[m]")
+    supply_pressure: float = Field(description="[Pa gauge]")
+    force: DistributionOut = Field(description="Force at the supply pressure [N]")
+    t99: DistributionOut = Field(description="Isometric step's t99 [s]")
+    valid: int = Field(description="Drawn actuators the model describes at this point (the others are left out)")
+    p_meets: float | None = Field(None, description="Fraction of them meeting the point's requirements")
+
+
+class StudyResultOut(BaseModel):
+    kind: str
+    samples: int
+    seed: int
+    tolerances: dict[str, float]
+    points: list[StudyPointOut]
+    engine: str = Field(description="Where it ran: 'local' (in-process threads)")
+    workers: int = Field(description="Workers that ran it")
+
+
+class StudyJobOut(JobState):
+    kind: str
+    engine: str = Field(description="Where it runs: 'local'")
+    result: StudyResultOut | None = Field(None, description="Once done")
+
+
 # --- the design summary and report --------------------------------------------------------
 
 

@@ -25,7 +25,7 @@ import numpy as np
 from .batch_steps import ParameterBatch, isometric_steps
 from .budget import check as check_budget
 from .dynamics import SHORTEST_REDUCED_LENGTH, SupplyParameters
-from .errors import InvalidInputError, as_finite_array, as_gauge_pressure
+from .errors import InvalidInputError, ModelDomainError, as_finite_array, as_gauge_pressure
 from .forces import IdentifiedParameters, identified_force
 from .geometry import Geometry, GeometryBatch
 from .modes import MODES, mode_pressures
@@ -170,6 +170,10 @@ def tolerance_study(geometry: Geometry, params: IdentifiedParameters, supply: Su
     points = tuple(p if isinstance(p, WorkingPoint) else WorkingPoint(**p) for p in points)
     if not points:
         raise InvalidInputError("points", "must hold at least one working point")
+    for point in points:  # the nominal actuator must reach every point
+        if not SHORTEST_REDUCED_LENGTH * geometry.L_f <= point.L <= geometry.L_f:
+            raise ModelDomainError("L", f"of a working point = {point.L!r} m is outside the nominal actuator's range "
+                                   f"{SHORTEST_REDUCED_LENGTH:g} L_f to L_f = {geometry.L_f:.6g} m")
     tell = progress or (lambda fraction, message: None)
     drawn = draw(geometry, params, tolerances, int(samples), seed, covariance)
     results = []

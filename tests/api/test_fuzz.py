@@ -15,7 +15,7 @@ from schemathesis.checks import (
 )
 
 from app.main import create_app
-from app.routers import identified
+from app.routers import identified, studies
 from app.settings import Settings
 
 
@@ -36,5 +36,6 @@ def fuzz_schema(fuzz_app):
 @settings(max_examples=int(os.environ.get("BIFAC3_FUZZ_EXAMPLES", "40")), deadline=None, suppress_health_check=list(HealthCheck))
 def test_api_never_errors_and_keeps_its_schema(case, monkeypatch):
     monkeypatch.setattr(identified, "SIMULATION_BUDGET", 0.5)
+    monkeypatch.setattr(studies, "STUDY_BUDGET", 10_000)  # a study the fuzz starts stays short
     case.call_and_validate(checks=[not_a_server_error, status_code_conformance, content_type_conformance,
                                    response_schema_conformance, unsupported_method, allow_header_conformance])

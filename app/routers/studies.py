@@ -1,0 +1,94 @@
+"""Studies as job resources: POST /api/v1/studies starts one, GET follows it (status, progress, the result
+when done), DELETE cancels it. Kinds: ``tolerance`` (Monte Carlo over manufacturing tolerances and the
+identified parameters' uncertainty, :func:`bifac3_model.studies.tolerance_study`)."""
+
+from __future__ import annotations
+
+import math
+
+from fastapi import APIRouter, Request, Response
+from fastapi.responses import JSONResponse
+
+import bifac3_model as bm
+from bifac3_model.batch_replay import THREADS
+from bifac3_model.studies import tolerance_study
+
+from ..auth import principal_of, store_of
+from ..jobs import Busy
+from ..schemas import ErrorResponse, StudyIn, StudyJobOut
+from ..store import NotFound
+from .jobs import cancel_or_delete, job_state
+
+router = APIRouter(prefix="/api/v1/studies", tags=["studies"],
+                   responses={404: {"model": ErrorResponse}, 422: {"model": ErrorResponse}})
+KIND = "study"
+ENGINE = "local"
+STUDY_BUDGET = 5_000_000
+"""Samples x working points one study may compute (about 5 minutes of this 2-core machine)."""
+
+
+def study_job_out(row: dict) -> StudyJobOut:
+    result = row.get("result")
+    return StudyJobOut(**job_state(row), kind=(result or {}).get("kind", "tolerance"), engine=ENGINE, result=result)
+
+
+def _study_row(study_id: str, request: Request, with_result: bool = True) -> dict:
+    row = store_of(request).get_job(study_id, with_result=with_result)
+    if row["kind"] != KIND:
+        raise NotFound(study_id, "study")
+    return row
+
+
+def _finite(d: dict) -> dict:
+    return {k: (v if v is None or math.isfinite(v) else None) for k, v in d.items()}
+
+
+def _result(body: StudyIn, r) -> dict:
+    return {"kind": body.kind, "samples": body.samples, "seed": r.seed, "tolerances": r.tolerances,
+            "engine": ENGINE, "workers": THREADS,
+            "points": [{"mode": p.point.mode, "L": p.point.L, "supply_pressure": p.point.supply_pressure,
+                        "force": _finite(p.force.as_dict()), "t99": _finite(p.t99.as_dict()), "valid": p.valid,
+                        "p_meets": p.p_meets if p.valid else None}
+                       for p in r.points]}
+
+
+@router.post("", response_model=StudyJobOut, status_code=202, summary="Start a study as a job",
+             responses={503: {"model": ErrorResponse}})
+def start_study(body: StudyIn, request: Request, response: Response):
+    """Checks the input at once (a 422 names the field), then runs the study in the background. Follow it
+    with `GET /api/v1/studies/{id}`: status, progress 0-1, the engine and, once done, the result (per working
+    point the force and t99 distributions: mean, std, p05, p50, p95); stop it with `DELETE`."""
+    geometry, identified, supply = body.parts(need_supply=True)
+    if body.samples * len(body.points) > STUDY_BUDGET:
+        raise bm.InvalidInputError("samples", f"x points = {body.samples} x {len(body.points)} is more than the "
+                                   f"{STUDY_BUDGET} one study may compute: draw fewer samples or study fewer points")
+    covariance = (body.covariance.names, body.covariance.matrix) if body.covariance else None
+    points = [p.model_dump() for p in body.points]
+    # the inputs are checked before the job starts: a study of 2 samples raises what the real one would
+    tolerance_study(geometry, identified, supply, samples=2, tolerances=body.tolerances, points=points,
+                    covariance=covariance, seed=body.seed)
+
+    def work(progress):
+        r = tolerance_study(geometry, identified, supply, samples=body.samples, tolerances=body.tolerances,
+                            points=points, covariance=covariance, seed=body.seed, progress=progress)
+        return _result(body, r)
+
+    try:
+        row = request.app.state.jobs.submit(KIND, work, owner=principal_of(request).name)
+    except Busy as exc:
+        return JSONResponse(status_code=503, headers={"Retry-After": "10"},
+                            content={"detail": [{"loc": [], "msg": f"{exc}; retry later", "type": "busy"}]})
+    response.headers["Location"] = f"{request.scope.get('root_path', '')}/api/v1/studies/{row['id']}"
+    return study_job_out(row)
+
+
+@router.get("/{study_id}", response_model=StudyJobOut, summary="One study: status, progress, the result when done")
+def get_study(study_id: str, request: Request) -> StudyJobOut:
+    return study_job_out(_study_row(study_id, request))
+
+
+@router.delete("/{study_id}", summary="Cancel a queued or running study; delete a finished one",
+               responses={202: {"model": StudyJobOut, "description": "Cancelling: it stops within a second"},
+                          204: {"description": "Deleted"}})
+def delete_study(study_id: str, request: Request, response: Response):
+    return cancel_or_delete(_study_row(study_id, request, with_result=False), request, response, study_job_out)
