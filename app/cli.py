@@ -547,6 +547,68 @@ def _loop(args) -> int:
     return _emit(args, d, "\n".join(lines))
 
 
+TOLERANCE_UNITS = {"r_e": ("mm", MM), "r_i": ("mm", MM), "r_c": ("mm", MM), "L_fe": ("mm", MM), "L_fc": ("mm", MM),
+                   "k": ("N/mm", 1e3), "c_m": ("mm", MM), "c_e": ("deg", math.pi / 180), "c_c": ("deg", math.pi / 180)}
+"""The units the command line takes each tolerance in (standard deviations), and their size in SI."""
+
+
+def _tolerance(text: str) -> tuple[str, float]:
+    name, _, value = text.partition("=")
+    if name not in TOLERANCE_UNITS:
+        raise argparse.ArgumentTypeError(f"{name!r} is not one of {', '.join(TOLERANCE_UNITS)} (NAME=SD)")
+    return name, _number(value) * TOLERANCE_UNITS[name][1]
+
+
+def _working_point(text: str) -> dict:
+    parts = text.split(":")
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(f"{text!r} is not MODE:L_MM:KPA (e.g. tension:75:75)")
+    return {"mode": parts[0], "L": _number(parts[1]) * MM, "supply_pressure": _number(parts[2]) * KPA}
+
+
+def _study(args) -> int:
+    from bifac3_model.studies import tolerance_study
+
+    from .routers.studies import _result
+    from .schemas import StudyIn
+
+    try:
+        body = StudyIn(**_actuator(args), kind=args.kind, samples=args.samples, tolerances=dict(args.tolerance or []),
+                       points=args.point, seed=args.seed)
+    except ValidationError as exc:  # a point's or a tolerance's field is named by the option it came from
+        err, loc = _validation_error(exc), exc.errors(include_url=False)[0]["loc"]
+        option = {"points": "--point", "tolerances": "--tolerance"}.get(str(loc[0]) if loc else "")
+        if option is None:
+            raise err from None
+        raise CliError(option, f"{loc[-1]} {err.reason}") from None
+    geometry, identified, supply = body.parts(need_supply=True)
+    bar = progress_bar(args.progress)
+    try:
+        r = tolerance_study(geometry, identified, supply, samples=body.samples, tolerances=body.tolerances,
+                            points=[p.model_dump() for p in body.points], seed=body.seed, progress=bar)
+    except bm.InvalidInputError as exc:
+        if exc.argument in ("L", "mode", "supply_pressure"):  # a working point's, from --point
+            raise CliError("--point", f"{exc.argument} {exc.reason}") from None
+        raise
+    if args.progress and sys.stderr.isatty():
+        sys.stderr.write("\n")
+    d = _result(body, r)
+    lines = [f"tolerance study: {body.samples} actuators drawn (seed {body.seed}), " + (", ".join(
+        f"{n} +- {v / TOLERANCE_UNITS[n][1]:g} {TOLERANCE_UNITS[n][0]}" for n, v in body.tolerances.items())
+        or "no tolerance"), "",
+        "mode           L [mm]  p [kPa]  valid   force [N]: mean    std    p05    p50    p95   t99 [ms]: p05    p50"
+        "    p95"]
+    def num(v, scale=1.0, w=7):
+        return f"{v * scale:{w}.1f}" if v is not None else f"{'-':>{w}s}"
+
+    for p in d["points"]:
+        f, t = p["force"], p["t99"]
+        lines.append(f"{p['mode']:14s} {p['L'] / MM:6.2f} {p['supply_pressure'] / KPA:8.1f} {p['valid']:6d}    "
+                     + " ".join(num(f[k]) for k in ("mean", "std", "p05", "p50", "p95")) + "        "
+                     + " ".join(num(t[k], 1e3, 6) for k in ("p05", "p50", "p95")))
+    return _emit(args, d, "\n".join(lines))
+
+
 SUPPLY_SHOWN = {"s": ("ms", 1e-3)}
 """Supply-side quantities shown in other units than ENGINEERING's (valve times in ms)."""
 
@@ -1038,6 +1100,20 @@ def build_parser() -> argparse.ArgumentParser:
                                                              "4th pair of sweeps of DATA is held out")
             p.add_argument("--html", help="also write the readable report to this file")
             p.add_argument("--progress", action="store_true", help="a progress bar on standard error")
+
+    p = command("study", _study, "a study of many actuators: 'tolerance' draws them around the design with the "
+                                 "given standard deviations and gives the force and t99 distributions at each "
+                                 "working point")
+    p.add_argument("kind", choices=("tolerance",), help="the study")
+    actuator(p)
+    p.add_argument("--samples", type=_integer(2), default=10_000, help="actuators drawn (default: %(default)s)")
+    p.add_argument("--tolerance", type=_tolerance, action="append", metavar="NAME=SD",
+                   help="standard deviation of a design quantity, repeatable: " + ", ".join(
+                       f"{n} [{u}]" for n, (u, _) in TOLERANCE_UNITS.items()))
+    p.add_argument("--point", type=_working_point, action="append", required=True, metavar="MODE:L_MM:KPA",
+                   help="a working point: mode, plate distance [mm], supply pressure [kPa]; repeatable")
+    p.add_argument("--seed", type=_integer(0), default=0, help="of the random draws (default: %(default)s)")
+    p.add_argument("--progress", action="store_true", help="a progress bar on standard error")
 
     p = command("supply-loop", _supply_loop, "the supply loop on recorded transients: fit the ports, find the "
                                              "supply effects the records show (valves, tubes, leaks...)")

@@ -708,3 +708,42 @@ def test_supply_loop_refuses_what_it_cannot_use(transient_csv, tmp_path, capsys)
     assert main(["supply-loop", str(transient_csv), "--heldout-run", "0", "--heldout-run", "1", "--heldout-run", "2",
                  "--heldout-run", "3"]) == 2
     assert "heldout_runs" in capsys.readouterr().err
+
+
+def test_study_cli_takes_engineering_units_and_gives_the_librarys_distributions(capsys):
+    """Tolerances in mm, N/mm and degrees, points as MODE:L_MM:KPA: the same study as the library's in SI."""
+    from bifac3_model.studies import tolerance_study
+
+    args = ["study", "tolerance", "--samples", "500", "--tolerance", "r_e=0.1", "--tolerance", "c_e=0.5",
+            "--tolerance", "k=0.39", "--point", "tension:75:75", "--point", "compression_b:70:50", "--seed", "3"]
+    out = run_json(capsys, *args)
+    lib = tolerance_study(P.geometry, P.identified, P.supply, samples=500, seed=3,
+                          tolerances={"r_e": 1e-4, "c_e": np.radians(0.5), "k": 390.0},
+                          points=[{"mode": "tension", "L": 0.075, "supply_pressure": 75e3},
+                                  {"mode": "compression_b", "L": 0.070, "supply_pressure": 50e3}])
+    for got, want in zip(out["points"], lib.points, strict=True):
+        assert got["force"] == pytest.approx(want.force.as_dict(), rel=1e-12)
+        assert got["t99"] == pytest.approx(want.t99.as_dict(), rel=1e-12)
+    assert main([*args, "--progress"]) == 0
+    captured = capsys.readouterr()
+    assert "[" + "#" * 20 + "] 100 % done" in captured.err
+    row = next(line for line in captured.out.splitlines() if line.startswith("tension"))
+    assert f"{lib.points[0].force.p50:.1f}" in row and f"{1e3 * lib.points[0].t99.p50:.1f}" in row  # N and ms
+
+
+@pytest.mark.parametrize("extra, option", [
+    (["--point", "tension:200:75"], "--point"),
+    (["--point", "sideways:70:75"], "--point"),
+    (["--point", "tension:70:-500"], "--point"),
+    (["--point", "tension:70"], "--point"),
+    (["--point", "tension:70:75", "--tolerance", "k=-3"], "--tolerance"),
+    (["--point", "tension:70:75", "--tolerance", "r_x=1"], "--tolerance"),
+    (["--point", "tension:70:75", "--samples", "1"], "--samples"),
+])
+def test_study_cli_errors_name_the_option(capsys, extra, option):
+    try:
+        code = main(["study", "tolerance", *extra])
+    except SystemExit as exit_:  # argparse's own checks
+        code = exit_.code
+    assert code == 2
+    assert f"error: {option}:" in capsys.readouterr().err
