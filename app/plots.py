@@ -176,3 +176,30 @@ def supply_run_errors(rep) -> go.Figure:
 
 def supply_loop_figures(rep) -> dict[str, go.Figure]:
     return {"transients": supply_transients(rep), "run_errors": supply_run_errors(rep)}
+
+
+def _point_label(p: dict) -> str:
+    return f"{p['mode'].replace('_', ' ')}<br>L = {p['L'] * 1e3:.4g} mm, {p['supply_pressure'] / 1e3:.4g} kPa"
+
+
+def tolerance_figure(result: dict) -> go.Figure:
+    """A tolerance study at each working point: the force's spread about its median [N] (the forces of
+    the modes differ by far more than their spreads, which one axis of forces would hide) and t99 [ms]:
+    the 5 to 95 % range as bars, the median and the mean (a study result of app.routers.studies)."""
+    fig = make_subplots(rows=1, cols=2, subplot_titles=("Force about its median [N]", "t99 [ms]"),
+                        horizontal_spacing=0.12)
+    points = [p for p in result["points"] if p["valid"]]
+    labels = [_point_label(p) for p in points]
+    for col, (what, scale) in enumerate((("force", 1.0), ("t99", 1e3)), start=1):
+        d = [p[what] for p in points]
+        centre = np.array([x["p50"] * scale for x in d])
+        at = np.zeros(len(d)) if what == "force" else centre
+        fig.add_trace(go.Scatter(
+            x=labels, y=at, mode="markers", name="median, 5-95 %", legendgroup="median", showlegend=col == 1,
+            marker={"color": "#1f77b4", "size": 10},
+            error_y={"type": "data", "symmetric": False, "array": np.array([x["p95"] * scale for x in d]) - centre,
+                     "arrayminus": centre - np.array([x["p05"] * scale for x in d])}), row=1, col=col)
+        fig.add_trace(go.Scatter(x=labels, y=np.array([x["mean"] * scale for x in d]) - (centre - at),
+                                 mode="markers", name="mean", legendgroup="mean", showlegend=col == 1,
+                                 marker={"color": "#d62728", "symbol": "x", "size": 8}), row=1, col=col)
+    return _layout(fig, f"Tolerance study: {result['samples']} actuators drawn")

@@ -1261,6 +1261,7 @@ class StudyResultOut(BaseModel):
     points: list[StudyPointOut]
     engine: str = Field(description="Where it ran: 'local' (in-process threads)")
     workers: int = Field(description="Workers that ran it")
+    figures: dict[str, Any] = Field(default_factory=dict, description="Plotly figures: 'tolerance'")
 
 
 class StudyJobOut(JobState):

@@ -37,8 +37,8 @@ UNITS = {"r_e": "m", "r_i": "m", "r_c": "m", "L_fe": "m", "L_fc": "m", "k": "N/m
          "c_c": "rad"}
 PERCENTILES = (5.0, 50.0, 95.0)
 MAX_SAMPLES = 1_000_000
-CHUNK = 20_000
-"""Samples evaluated at a time (memory and progress)."""
+CHUNK = 5_000
+"""Samples evaluated at a time: the progress, and a cancelled study stops between chunks (about 0.3 s each)."""
 
 
 @dataclass(frozen=True)

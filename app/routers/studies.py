@@ -4,8 +4,10 @@ identified parameters' uncertainty, :func:`bifac3_model.studies.tolerance_study`
 
 from __future__ import annotations
 
+import json
 import math
 
+import plotly.io as pio
 from fastapi import APIRouter, Request, Response
 from fastapi.responses import JSONResponse
 
@@ -15,6 +17,7 @@ from bifac3_model.studies import tolerance_study
 
 from ..auth import principal_of, store_of
 from ..jobs import Busy
+from ..plots import tolerance_figure
 from ..schemas import ErrorResponse, StudyIn, StudyJobOut
 from ..store import NotFound
 from .jobs import cancel_or_delete, job_state
@@ -44,12 +47,14 @@ def _finite(d: dict) -> dict:
 
 
 def _result(body: StudyIn, r) -> dict:
-    return {"kind": body.kind, "samples": body.samples, "seed": r.seed, "tolerances": r.tolerances,
+    out = {"kind": body.kind, "samples": body.samples, "seed": r.seed, "tolerances": r.tolerances,
             "engine": ENGINE, "workers": THREADS,
             "points": [{"mode": p.point.mode, "L": p.point.L, "supply_pressure": p.point.supply_pressure,
                         "force": _finite(p.force.as_dict()), "t99": _finite(p.t99.as_dict()), "valid": p.valid,
                         "p_meets": p.p_meets if p.valid else None}
                        for p in r.points]}
+    out["figures"] = {"tolerance": json.loads(pio.to_json(tolerance_figure(out)))}
+    return out
 
 
 @router.post("", response_model=StudyJobOut, status_code=202, summary="Start a study as a job",

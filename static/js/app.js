@@ -5,7 +5,7 @@ import * as plots from "./plots.js";
 import { fmt, fromSI, getPressureUnit, loadUnits, setPressureUnit, toSI } from "./units.js";
 
 const $ = (id) => document.getElementById(id);
-const TABS = ["rapid", "detailed", "identified", "data", "designs"];
+const TABS = ["rapid", "detailed", "identified", "data", "studies", "designs"];
 const state = {
   tab: "rapid", unit: "kPa", chosen: null, effects: [], supplyModel: null, datasetId: "", overlays: [], compare: [],
   rapid: null, detailed: null, identified: null, load: null,
@@ -558,6 +558,76 @@ async function runLoop() {
   }
 }
 
+/** The tolerance study of the current design (Studies tab): a job followed with its progress bar. */
+function studyBody() {
+  const v = readForm("study-form");
+  const a = actuator();
+  const L = v.x * Math.min(a.geometry.L_fe, a.geometry.L_fc);
+  const tol = { r_e: v.tol_r, r_i: v.tol_r, r_c: v.tol_r, L_fe: v.tol_L, L_fc: v.tol_L, c_e: v.tol_angle,
+                c_c: v.tol_angle, k: (v.tol_k / 100) * a.identified.k };
+  return { kind: "tolerance", preset: a.preset, geometry: a.geometry, identified: a.identified, supply: a.supply,
+           samples: v.samples, tolerances: tol,
+           points: ["tension", "compression_a", "compression_b"].map((mode) => ({ mode, L, supply_pressure: v.pressure })) };
+}
+
+let studyJob = null;
+async function runStudy() {
+  $("study-error").textContent = "";
+  clearErrors("study-form");
+  $("run-study").disabled = true;
+  try {
+    const body = studyBody();
+    window.bifac3.lastStudyBody = body;
+    let job = await api.post("api/v1/studies", body);
+    studyJob = job.id;
+    $("study-job").hidden = false;
+    while (job.status === "queued" || job.status === "running") {
+      $("study-progress").value = job.progress;
+      $("study-message").textContent = `${Math.round(100 * job.progress)} %: ${job.message}`;
+      await new Promise((ok) => setTimeout(ok, 300));
+      job = await api.get(`api/v1/studies/${job.id}`);
+    }
+    $("study-progress").value = job.progress;
+    $("study-message").textContent = job.status === "done" ? "done" : `${job.status}: ${job.message}`;
+    if (job.status === "failed") $("study-error").textContent = job.error ? job.error.msg : job.message;
+    if (job.status === "done") showStudy(job.result);
+  } catch (err) {
+    showErrors("study-form", "study", err, $("study-error"));
+  } finally {
+    studyJob = null;
+    $("run-study").disabled = false;
+  }
+}
+
+async function cancelStudy() {
+  if (!studyJob) return;
+  try { await api.del(`api/v1/studies/${studyJob}`); $("study-message").textContent = "cancelling…"; }
+  catch (err) { $("study-error").textContent = err.message; }
+}
+
+function showStudy(result) {
+  const table = $("study-table");
+  table.innerHTML = "";
+  const head = table.createTHead().insertRow();
+  for (const h of ["Mode", "Valid", "Force p05 [N]", "p50 [N]", "p95 [N]", "mean [N]", "std [N]",
+                   "t99 p05 [ms]", "p50 [ms]", "p95 [ms]"]) {
+    const th = document.createElement("th");
+    th.textContent = h;
+    head.appendChild(th);
+  }
+  const body = table.createTBody();
+  const num = (v, scale, digits) => (v === null || v === undefined ? "–" : (v * scale).toFixed(digits));
+  for (const p of result.points) {
+    const row = body.insertRow();
+    const cells = [plots.modeLabel(p.mode), String(p.valid),
+                   ...["p05", "p50", "p95", "mean", "std"].map((k) => num(p.force[k], 1, 1)),
+                   ...["p05", "p50", "p95"].map((k) => num(p.t99[k], 1e3, 2))];
+    for (const c of cells) row.insertCell().textContent = c;
+  }
+  $("study-plots").hidden = false;
+  plots.showFigure("plot-study", result.figures.tolerance);
+}
+
 let loopJob = null;
 async function cancelLoop() {
   if (!loopJob) return;
@@ -1106,6 +1176,8 @@ async function main() {
   });
   $("supply-cancel").addEventListener("click", cancelSupplyLoop);
   $("loop-cancel").addEventListener("click", cancelLoop);
+  $("run-study").addEventListener("click", runStudy);
+  $("study-cancel").addEventListener("click", cancelStudy);
   $("use-supply").addEventListener("click", () => {
     if (!lastSupplyReport) return;
     state.supplyModel = lastSupplyReport.model;

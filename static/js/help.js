@@ -82,6 +82,20 @@ export const HELP = {
   "csv-file": "A static campaign (t, L, p_c, p_i, p_e, F) for the measured-data loop, or recorded supply transients " +
     "(with run and ps_* columns) for the supply loop. Units by column suffix (_mm, _kPa, _N...).",
   "dataset-select": "A dataset stored earlier; the loop runs on it with the detailed design's geometry.",
+  // studies: Monte Carlo over manufacturing tolerances
+  "study-samples": "Actuators drawn [-]: each is the current design with every toleranced quantity drawn from a " +
+    "normal distribution about its value. 10 000 give the 5 and 95 % percentiles to about 1 % of the spread.",
+  "study-tol_r": "Standard deviation of each radius r_e, r_i, r_c [mm] (independent). A turned or moulded part " +
+    "holds about 0.05-0.2 mm. Drawn radii out of order (r_c < r_i < r_e) are left out and counted.",
+  "study-tol_L": "Standard deviation of each fibre length L_fe, L_fc [mm]. An actuator whose fibres come out shorter " +
+    "than the plate distance studied cannot reach it and is left out (counted).",
+  "study-tol_angle": "Standard deviation of the angle corrections c_e, c_c [deg] of eqs. (19)-(20): the spread of the " +
+    "membranes' connection angles between units (the paper identified 6.5 and 13 deg on its prototype).",
+  "study-tol_k": "Standard deviation of the membranes' axial stiffness k of eq. (18) [% of its value]: the rubber's " +
+    "spread between batches, typically 3-10 %.",
+  "study-x": "The plate distance studied, as L/L_f [-] of the nominal design: the force at the supply pressure and the " +
+    "isometric step (Table 1) are computed there in each of the three modes.",
+  "study-pressure": "Supply pressure [kPa or bar, gauge]: the force is taken at it and the step goes from ambient to it.",
   "design-name": "Name shown in the list of saved designs and on its report (any text; shown as text).",
   "design-import": "A design exported earlier as JSON (Export); it is saved as a new design.",
 };

@@ -2,7 +2,10 @@
 results marked, any screen (360 px, dark theme), a user's text shown as text in every legend."""
 
 import json
+import time
 import urllib.request
+
+import pytest
 
 import bifac3_model as bm
 
@@ -244,3 +247,32 @@ def _api_with(server, path, token):
     req = urllib.request.Request(server + path, headers={"Authorization": f"Bearer {token}"})
     with urllib.request.urlopen(req) as r:
         return json.loads(r.read())
+
+
+def test_a_tolerance_study_runs_with_a_progress_bar_and_plots_its_distributions(page, server):
+    """The Studies tab draws 4000 actuators of the current design (radii 0.1 mm, angles 0.5 deg, k 5 %): a
+    progress bar while it runs; then the table and the plot show the API's percentiles, forces in N and
+    t99 in ms."""
+    page.goto(server + "/")
+    wait_ready(page)
+    page.click("#tab-studies")
+    page.fill("#study-samples", "4000")
+    page.click("#run-study")
+    page.wait_for_selector("#study-job:not([hidden])", timeout=30_000)
+    page.wait_for_function("() => document.querySelectorAll('#study-table tbody tr').length === 3", timeout=120_000)
+    body = page.evaluate("() => window.bifac3.lastStudyBody")
+    result = _api(server, "/api/v1/studies", body)
+    for _ in range(600):
+        result = _api(server, f"/api/v1/studies/{result['id']}")
+        if result["status"] == "done":
+            break
+        time.sleep(0.1)
+    rows = page.eval_on_selector_all("#study-table tbody tr", "rs => rs.map(r => [...r.cells].map(c => c.textContent))")
+    for row, p in zip(rows, result["result"]["points"], strict=True):
+        assert row[1] == "4000"
+        assert row[3] == f"{p['force']['p50']:.1f}" and row[8] == f"{1e3 * p['t99']['p50']:.2f}"
+    median = page.evaluate("() => Array.from(document.getElementById('plot-study')._fullData[2].y)")  # t99 [ms]
+    assert median == pytest.approx([1e3 * p["t99"]["p50"] for p in result["result"]["points"]], rel=1e-9)
+    assert 30 < min(median) and max(median) < 80  # ms on screen (Table 1's prototype: 40-60 ms)
+    screenshot(page, "14-tolerance-study")
+    assert page.console_errors == []
