@@ -101,7 +101,7 @@ class FitResult:
     names, values, stderr : every fitted parameter (SI) and its standard error.
     correlation : parameter correlation matrix (order of ``names``).
     covariance : parameter covariance (order of ``names``).
-    residuals : model - measured [N].  rmse [N].
+    residuals : model - measured [N] (0 on samples a fit's ``use`` left out).  rmse [N], of the samples used.
     warnings : identifiability warnings, in words.
     success, message : from the solver.
     """
@@ -193,7 +193,7 @@ def check_lengths(data: Dataset, geometry: Geometry, name: str = "data") -> None
 
 def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, initial=None,
         fixed: dict[str, float] | None = None, noise: tuple[float, float] | None = None,
-        multistart: bool = False, loss: str = "linear", f_scale: float = 1.0) -> FitResult:
+        multistart: bool = False, loss: str = "linear", f_scale: float = 1.0, use=None) -> FitResult:
     """Fit ``template``'s parameters to ``data`` by bounded nonlinear least squares.
 
     ``initial`` - starting values by name (defaults: the prototype's values, effects at zero);
@@ -204,9 +204,15 @@ def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, i
     where a pressure difference is near zero, with local minima on either side;
     ``loss``, ``f_scale`` - ``least_squares``' robust loss ("huber", "soft_l1") and the residual
     [weighted units] where it starts to down-weight (used to find outliers; the standard errors
-    assume the plain loss).
+    assume the plain loss);
+    ``use`` - the samples whose residuals are fitted (default: all); the others are still predicted
+    along the series, so that a model with memory (a lagging load cell) runs through them, as it
+    does not across the gap a subset leaves (a fast sweep cut out of a lagging series moved tau by
+    10 standard errors). Not with ``multistart``.
     """
     check_lengths(data, geometry)
+    if multistart and use is not None:
+        raise ValueError("fit: a multistart fit takes every sample (use=None)")
     if multistart and data.n > 2 * MULTISTART_SAMPLES:
         # the starts find the basin on every k-th sample; the best is refined on all of them
         sub = data.subset(np.arange(data.n) % (data.n // MULTISTART_SAMPLES) == 0)
@@ -246,6 +252,8 @@ def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, i
     x0 = np.clip(x0, lower + 1e-12 * np.abs(lower), upper)
     direction = data.direction()
     w = 1.0 / data.F_sigma if data.F_sigma is not None else np.ones(data.n)
+    if use is not None:
+        w = w * np.asarray(use, dtype=bool)
     neighbours = data.neighbours() if max(noise) > 0 else None  # errors in variables at the kinks
 
     def full(z):
@@ -264,9 +272,11 @@ def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, i
                         method="trf", xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=500, loss=loss, f_scale=f_scale)
     x = full(sol.x)
     J = sol.jac if sol.jac.ndim == 2 else np.atleast_2d(sol.jac)
-    cov_free, cond = _covariance(J, sol.fun, int(free.sum()))
-    r = sol.fun / w  # back to newtons
-    J = J / w[:, None]
+    used = w > 0
+    cov_free, cond = _covariance(J[used], sol.fun[used], int(free.sum()))
+    r = np.zeros(data.n)
+    r[used] = sol.fun[used] / w[used]  # back to newtons (0 on the samples not used)
+    J = np.where(used[:, None], J / np.where(used, w, 1.0)[:, None], 0.0)
     cov = np.zeros((len(names), len(names)))
     cov[np.ix_(free, free)] = cov_free
     se = np.sqrt(np.clip(np.diag(cov), 0, None))
@@ -279,7 +289,8 @@ def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, i
     full_J = np.zeros((data.n, len(names)))
     full_J[:, free] = J
     return FitResult(template, params, effects, tuple(names), x, se, corr, cov, full_J, r,
-                     float(np.sqrt(np.mean(r**2))), tuple(warnings), bool(sol.success), str(sol.message), noise)
+                     float(np.sqrt(np.mean(r[used] ** 2))), tuple(warnings), bool(sol.success), str(sol.message),
+                     noise)
 
 
 BOX_STARTS = 8
@@ -388,8 +399,9 @@ def with_jackknife_errors(result: FitResult, data: Dataset, geometry: Geometry, 
     The linearised errors assume a smooth least-squares surface; |dp| in eq. (9) makes it kinked
     where a pressure difference is near zero (two chambers at one regulated pressure), and there
     the linearisation is optimistic. The jackknife refits the model with each group of sweeps left
-    out in turn (each sweep, or JACKKNIFE_GROUPS pools of sweeps). The covariance is rescaled to
-    the new errors (correlations kept).
+    out in turn (each sweep, or JACKKNIFE_GROUPS pools of sweeps): out of the fit, not out of the
+    series the model runs along (fit's ``use``). The covariance is rescaled to the new errors
+    (correlations kept).
     """
     from dataclasses import replace
 
@@ -400,8 +412,8 @@ def with_jackknife_errors(result: FitResult, data: Dataset, geometry: Geometry, 
         groups = np.searchsorted(u, groups) % JACKKNIFE_GROUPS
         u = np.unique(groups)
     init = dict(zip(result.names, result.values, strict=True))
-    est = np.array([fit(data.subset(groups != g), geometry, result.template, initial=init,
-                        noise=result.noise).values for g in u])
+    est = np.array([fit(data, geometry, result.template, initial=init, noise=result.noise, use=groups != g).values
+                    for g in u])
     G = u.size
     se_jack = np.sqrt((G - 1) / G * ((est - est.mean(axis=0)) ** 2).sum(axis=0))
     se = np.maximum(result.stderr, se_jack)

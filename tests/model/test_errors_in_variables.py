@@ -99,3 +99,33 @@ def test_a_named_transducer_is_traded_for_one_or_both_others_with_the_load_cell(
     for trade in (["pressure_sensor_i"], ["pressure_sensor_e"], ["pressure_sensor_i", "pressure_sensor_e"]):
         assert frozenset(["friction", "load_cell_gain", *trade]) in sets
     assert frozenset(["pressure_sensor_c", "friction"]) not in sets  # the set itself is not an alternative
+
+
+def test_a_fit_to_some_samples_of_a_series_is_the_fit_to_their_subset_without_memory():
+    """``use`` leaves samples out of the fit but not out of the series: for a model without memory that is
+    the fit to the subset, to the solver's tolerance."""
+    data, _ = synthetic_campaign(P.geometry, P.identified, [Effect("friction", (6.0,))], seed=8)
+    template = loop_fit.Template((("friction", ()),))
+    keep = data.sweeps() != 5
+    noise = data.membrane_noise()
+    masked = loop_fit.fit(data, P.geometry, template, use=keep, noise=noise)
+    subset = loop_fit.fit(data.subset(keep), P.geometry, template, noise=noise)
+    assert_allclose(masked.values, subset.values, rtol=1e-6)
+    assert masked.rmse == pytest.approx(subset.rmse, rel=1e-6)
+    assert np.all(masked.residuals[~keep] == 0.0)
+
+
+def test_a_lagging_reading_fitted_without_a_sweep_still_runs_along_the_whole_series():
+    """A load cell lagging by 0.5 s, sweeps at 1 and 3 mm/s: cutting a fast sweep out of the series leaves a
+    gap the lag runs across wrongly, and moves tau by many standard errors (the jackknife's errors of tau came
+    out 60 times too wide); leaving it out of the fit only moves tau by less than one."""
+    data, _ = synthetic_campaign(P.geometry, P.identified, seed=10, force_lag=0.5, speeds=(1e-3, 3e-3))
+    template = loop_fit.Template((("load_cell_lag", ()),))
+    full = loop_fit.fit(data, P.geometry, template, initial={"load_cell_lag.tau": 0.4})
+    init = dict(zip(full.names, full.values, strict=True))
+    keep = data.sweeps() != 35  # a 3 mm/s sweep
+    masked = loop_fit.fit(data, P.geometry, template, initial=init, noise=full.noise, use=keep)
+    cut = loop_fit.fit(data.subset(keep), P.geometry, template, initial=init, noise=full.noise)
+    se = full.error("load_cell_lag.tau")
+    assert abs(masked.value("load_cell_lag.tau") - full.value("load_cell_lag.tau")) < se
+    assert abs(cut.value("load_cell_lag.tau") - full.value("load_cell_lag.tau")) > 3 * se
