@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 from fastapi import APIRouter, Request, Response
+from fastapi.responses import JSONResponse
 
-from ..auth import store_of
-from ..jobs import ACTIVE, public_status
+from ..auth import principal_of, store_of
+from ..jobs import ACTIVE, Busy, public_status
 from ..pages import PageParams, listed
 from ..schemas import ErrorResponse, JobOut
+from ..store import NotFound
 
 router = APIRouter(prefix="/api/v1/jobs", tags=["jobs"], responses={404: {"model": ErrorResponse}})
 
@@ -21,6 +23,27 @@ def job_state(row: dict) -> dict:
 
 def job_out(row: dict) -> JobOut:
     return JobOut(**job_state(row), kind=row["kind"], result=row.get("result"))
+
+
+def submit_job(request: Request, response: Response, kind: str, work, path: str, out):
+    """Start ``work(progress)`` as a job of ``kind`` for the caller: ``out`` of its row, with its ``Location``
+    (``path``/{id}); a 503 with ``Retry-After`` when the worker's queue is full."""
+    try:
+        row = request.app.state.jobs.submit(kind, work, owner=principal_of(request).name)
+    except Busy as exc:
+        return JSONResponse(status_code=503, headers={"Retry-After": "10"},
+                            content={"detail": [{"loc": [], "msg": f"{exc}; retry later", "type": "busy"}]})
+    response.headers["Location"] = f"{request.scope.get('root_path', '')}{path}/{row['id']}"
+    return out(row)
+
+
+def job_row(request: Request, job_id: str, kind: str, what: str, with_result: bool = True) -> dict:
+    """The row of job ``job_id`` if it is of ``kind`` (a loop, a study: their own resources); else 404
+    naming ``what``."""
+    row = store_of(request).get_job(job_id, with_result=with_result)
+    if row["kind"] != kind:
+        raise NotFound(job_id, what)
+    return row
 
 
 def cancel_or_delete(row: dict, request: Request, response: Response, out):

@@ -5,17 +5,13 @@ progress, the report when done), DELETE cancels it. For large campaigns; POST
 from __future__ import annotations
 
 from fastapi import APIRouter, Request, Response
-from fastapi.responses import JSONResponse
 
 from bifac3_model.loop import run_loop
 
-from ..auth import principal_of, store_of
-from ..jobs import Busy
 from ..report import report_dict
 from ..schemas import ErrorResponse, LoopIn, LoopJobOut
-from ..store import NotFound
 from .data import check_loop_budget, loop_inputs
-from .jobs import cancel_or_delete, job_state
+from .jobs import cancel_or_delete, job_row, job_state, submit_job
 
 router = APIRouter(prefix="/api/v1/loops", tags=["measured data"],
                    responses={404: {"model": ErrorResponse}, 422: {"model": ErrorResponse}})
@@ -24,13 +20,6 @@ KIND = "loop"
 
 def loop_job_out(row: dict) -> LoopJobOut:
     return LoopJobOut(**job_state(row), report=row.get("result"))
-
-
-def _loop_row(job_id: str, request: Request, with_result: bool = True) -> dict:
-    row = store_of(request).get_job(job_id, with_result=with_result)
-    if row["kind"] != KIND:
-        raise NotFound(job_id, "loop")
-    return row
 
 
 @router.post("", response_model=LoopJobOut, status_code=202, summary="Start the measured-data loop as a job",
@@ -47,22 +36,16 @@ def start_loop(body: LoopIn, request: Request, response: Response):
                        progress=progress)
         return report_dict(rep)
 
-    try:
-        row = request.app.state.jobs.submit(KIND, work, owner=principal_of(request).name)
-    except Busy as exc:
-        return JSONResponse(status_code=503, headers={"Retry-After": "10"},
-                            content={"detail": [{"loc": [], "msg": f"{exc}; retry later", "type": "busy"}]})
-    response.headers["Location"] = f"{request.scope.get('root_path', '')}/api/v1/loops/{row['id']}"
-    return loop_job_out(row)
+    return submit_job(request, response, KIND, work, "/api/v1/loops", loop_job_out)
 
 
 @router.get("/{loop_id}", response_model=LoopJobOut, summary="One loop: status, progress, the report when done")
 def get_loop(loop_id: str, request: Request) -> LoopJobOut:
-    return loop_job_out(_loop_row(loop_id, request))
+    return loop_job_out(job_row(request, loop_id, KIND, "loop"))
 
 
 @router.delete("/{loop_id}", summary="Cancel a queued or running loop; delete a finished one",
                responses={202: {"model": LoopJobOut, "description": "Cancelling: it stops within a second"},
                           204: {"description": "Deleted"}})
 def delete_loop(loop_id: str, request: Request, response: Response):
-    return cancel_or_delete(_loop_row(loop_id, request, with_result=False), request, response, loop_job_out)
+    return cancel_or_delete(job_row(request, loop_id, KIND, "loop", with_result=False), request, response, loop_job_out)

@@ -9,18 +9,14 @@ import math
 
 import plotly.io as pio
 from fastapi import APIRouter, Request, Response
-from fastapi.responses import JSONResponse
 
 import bifac3_model as bm
 from bifac3_model.batch_replay import THREADS
 from bifac3_model.studies import tolerance_study
 
-from ..auth import principal_of, store_of
-from ..jobs import Busy
 from ..plots import tolerance_figure
 from ..schemas import ErrorResponse, StudyIn, StudyJobOut
-from ..store import NotFound
-from .jobs import cancel_or_delete, job_state
+from .jobs import cancel_or_delete, job_row, job_state, submit_job
 
 router = APIRouter(prefix="/api/v1/studies", tags=["studies"],
                    responses={404: {"model": ErrorResponse}, 422: {"model": ErrorResponse}})
@@ -33,13 +29,6 @@ STUDY_BUDGET = 5_000_000
 def study_job_out(row: dict) -> StudyJobOut:
     result = row.get("result")
     return StudyJobOut(**job_state(row), kind=(result or {}).get("kind", "tolerance"), engine=ENGINE, result=result)
-
-
-def _study_row(study_id: str, request: Request, with_result: bool = True) -> dict:
-    row = store_of(request).get_job(study_id, with_result=with_result)
-    if row["kind"] != KIND:
-        raise NotFound(study_id, "study")
-    return row
 
 
 def _finite(d: dict) -> dict:
@@ -78,22 +67,17 @@ def start_study(body: StudyIn, request: Request, response: Response):
                             points=points, covariance=covariance, seed=body.seed, progress=progress)
         return _result(body, r)
 
-    try:
-        row = request.app.state.jobs.submit(KIND, work, owner=principal_of(request).name)
-    except Busy as exc:
-        return JSONResponse(status_code=503, headers={"Retry-After": "10"},
-                            content={"detail": [{"loc": [], "msg": f"{exc}; retry later", "type": "busy"}]})
-    response.headers["Location"] = f"{request.scope.get('root_path', '')}/api/v1/studies/{row['id']}"
-    return study_job_out(row)
+    return submit_job(request, response, KIND, work, "/api/v1/studies", study_job_out)
 
 
 @router.get("/{study_id}", response_model=StudyJobOut, summary="One study: status, progress, the result when done")
 def get_study(study_id: str, request: Request) -> StudyJobOut:
-    return study_job_out(_study_row(study_id, request))
+    return study_job_out(job_row(request, study_id, KIND, "study"))
 
 
 @router.delete("/{study_id}", summary="Cancel a queued or running study; delete a finished one",
                responses={202: {"model": StudyJobOut, "description": "Cancelling: it stops within a second"},
                           204: {"description": "Deleted"}})
 def delete_study(study_id: str, request: Request, response: Response):
-    return cancel_or_delete(_study_row(study_id, request, with_result=False), request, response, study_job_out)
+    row = job_row(request, study_id, KIND, "study", with_result=False)
+    return cancel_or_delete(row, request, response, study_job_out)

@@ -3,19 +3,17 @@
 from __future__ import annotations
 
 from fastapi import APIRouter, Depends, Request, Response
-from fastapi.responses import JSONResponse
 
 import bifac3_model as bm
 from bifac3_model.presets import PROTOTYPE
 from bifac3_model.supply_effects import SUPPLY_LIBRARY
 from bifac3_model.supply_loop import run_supply_loop, split_runs
 
-from ..auth import principal_of, store_of
-from ..jobs import Busy
+from ..auth import store_of
 from ..limits import heavy_work
 from ..report import supply_report_dict
 from ..schemas import ErrorResponse, JobOut, SupplyLoopIn, SupplyLoopOut
-from .jobs import job_out
+from .jobs import job_out, submit_job
 
 router = APIRouter(prefix="/api/v1", tags=["measured data"], responses={422: {"model": ErrorResponse}})
 
@@ -70,11 +68,4 @@ def supply_loop_job(body: SupplyLoopIn, request: Request, response: Response):
     """Checks the input at once (422 as `POST /api/v1/supply/loop`), then runs the loop in the
     background; follow it with `GET /api/v1/jobs/{id}` (its `result` is the loop's report), stop it
     with `DELETE /api/v1/jobs/{id}`."""
-    work = _prepared(body, request)
-    try:
-        row = request.app.state.jobs.submit("supply_loop", work, owner=principal_of(request).name)
-    except Busy as exc:
-        return JSONResponse(status_code=503, headers={"Retry-After": "10"},
-                            content={"detail": [{"loc": [], "msg": f"{exc}; retry later", "type": "busy"}]})
-    response.headers["Location"] = f"{request.scope.get('root_path', '')}/api/v1/jobs/{row['id']}"
-    return job_out(row)
+    return submit_job(request, response, "supply_loop", _prepared(body, request), "/api/v1/jobs", job_out)
