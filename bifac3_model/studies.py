@@ -127,26 +127,36 @@ def check_tolerances(tolerances: dict) -> dict[str, float]:
     return out
 
 
+def check_covariance(covariance) -> tuple[list[str], np.ndarray] | None:
+    """(names, matrix) of identified parameters to draw jointly, checked: known names, a symmetric
+    positive semi-definite matrix of their size."""
+    if covariance is None:
+        return None
+    names, matrix = covariance
+    names = list(names)
+    bad = [n for n in names if n not in PARAMETER_TOLERANCES]
+    if bad:
+        raise InvalidInputError("covariance", f"names {bad}: only {', '.join(PARAMETER_TOLERANCES)} are drawn "
+                                "from a covariance")
+    matrix = np.asarray(as_finite_array("covariance", matrix), dtype=float)
+    if matrix.shape != (len(names), len(names)) or not np.allclose(matrix, matrix.T, rtol=1e-9, atol=0):
+        raise InvalidInputError("covariance", f"must be a symmetric {len(names)} x {len(names)} matrix")
+    if np.linalg.eigvalsh(matrix).min() < -1e-12 * max(np.abs(matrix).max(), 1e-300):
+        raise InvalidInputError("covariance", "is not positive semi-definite")
+    return names, matrix
+
+
 def draw(geometry: Geometry, params: IdentifiedParameters, tolerances: dict, samples: int, seed: int = 0,
          covariance=None) -> dict[str, np.ndarray]:
     """The drawn actuators: name -> (samples,) array (SI). ``covariance`` - (names, matrix) of identified
     parameters drawn jointly (a fit's), replacing their independent tolerances."""
     tolerances = check_tolerances(tolerances)
+    covariance = check_covariance(covariance)
     rng = np.random.default_rng(seed)
     nominal = {n: getattr(geometry, n) for n in GEOMETRY_TOLERANCES} | params.as_dict()
     out = {n: nominal[n] + rng.normal(0.0, tolerances.get(n, 0.0), samples) for n in TOLERANCES}
     if covariance is not None:
         names, matrix = covariance
-        names = list(names)
-        bad = [n for n in names if n not in PARAMETER_TOLERANCES]
-        if bad:
-            raise InvalidInputError("covariance", f"names {bad}: only {', '.join(PARAMETER_TOLERANCES)} are drawn "
-                                    "from a covariance")
-        matrix = np.asarray(as_finite_array("covariance", matrix), dtype=float)
-        if matrix.shape != (len(names), len(names)) or not np.allclose(matrix, matrix.T, rtol=1e-9, atol=0):
-            raise InvalidInputError("covariance", f"must be a symmetric {len(names)} x {len(names)} matrix")
-        if np.linalg.eigvalsh(matrix).min() < -1e-12 * max(np.abs(matrix).max(), 1e-300):
-            raise InvalidInputError("covariance", "is not positive semi-definite")
         joint = rng.multivariate_normal([nominal[n] for n in names], matrix, samples, method="eigh")
         for j, n in enumerate(names):
             out[n] = joint[:, j]
@@ -160,11 +170,10 @@ def _valid(s: dict[str, np.ndarray], L: float) -> np.ndarray:
             & (L <= L_f) & (L >= SHORTEST_REDUCED_LENGTH * L_f))
 
 
-def tolerance_study(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParameters, *,
-                    samples: int, tolerances: dict, points, seed: int = 0, covariance=None,
-                    progress=None) -> ToleranceResult:
-    """Monte Carlo over the tolerances (module notes). ``points`` - WorkingPoint (or dicts of its fields);
-    ``progress(fraction, message)`` is called as the study goes and may raise to stop it."""
+def check_study(geometry: Geometry, *, samples: int, tolerances: dict, points,
+                covariance=None) -> tuple[WorkingPoint, ...]:
+    """What :func:`tolerance_study` refuses, found without computing anything (the API checks a study
+    before it starts the job); the working points."""
     if isinstance(samples, bool) or not isinstance(samples, int | np.integer) or not 2 <= samples <= MAX_SAMPLES:
         raise InvalidInputError("samples", f"must be a whole number from 2 to {MAX_SAMPLES}; got {samples!r}")
     points = tuple(p if isinstance(p, WorkingPoint) else WorkingPoint(**p) for p in points)
@@ -174,6 +183,17 @@ def tolerance_study(geometry: Geometry, params: IdentifiedParameters, supply: Su
         if not SHORTEST_REDUCED_LENGTH * geometry.L_f <= point.L <= geometry.L_f:
             raise ModelDomainError("L", f"of a working point = {point.L!r} m is outside the nominal actuator's range "
                                    f"{SHORTEST_REDUCED_LENGTH:g} L_f to L_f = {geometry.L_f:.6g} m")
+    check_tolerances(tolerances)
+    check_covariance(covariance)
+    return points
+
+
+def tolerance_study(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParameters, *,
+                    samples: int, tolerances: dict, points, seed: int = 0, covariance=None,
+                    progress=None) -> ToleranceResult:
+    """Monte Carlo over the tolerances (module notes). ``points`` - WorkingPoint (or dicts of its fields);
+    ``progress(fraction, message)`` is called as the study goes and may raise to stop it."""
+    points = check_study(geometry, samples=samples, tolerances=tolerances, points=points, covariance=covariance)
     tell = progress or (lambda fraction, message: None)
     drawn = draw(geometry, params, tolerances, int(samples), seed, covariance)
     results = []

@@ -12,7 +12,7 @@ from fastapi import APIRouter, Request, Response
 
 import bifac3_model as bm
 from bifac3_model.batch_replay import THREADS
-from bifac3_model.studies import tolerance_study
+from bifac3_model.studies import check_study, tolerance_study
 
 from ..plots import tolerance_figure
 from ..schemas import ErrorResponse, StudyIn, StudyJobOut
@@ -58,9 +58,7 @@ def start_study(body: StudyIn, request: Request, response: Response):
                                    f"{STUDY_BUDGET} one study may compute: draw fewer samples or study fewer points")
     covariance = (body.covariance.names, body.covariance.matrix) if body.covariance else None
     points = [p.model_dump() for p in body.points]
-    # the inputs are checked before the job starts: a study of 2 samples raises what the real one would
-    tolerance_study(geometry, identified, supply, samples=2, tolerances=body.tolerances, points=points,
-                    covariance=covariance, seed=body.seed)
+    check_study(geometry, samples=body.samples, tolerances=body.tolerances, points=points, covariance=covariance)
 
     def work(progress):
         r = tolerance_study(geometry, identified, supply, samples=body.samples, tolerances=body.tolerances,
