@@ -235,16 +235,22 @@ MOTION_SPAN = 20.0
 """The smoothed velocity's window spans at least this many standard deviations of the noise on L."""
 
 
+def sweep_bounds(sweeps) -> tuple[np.ndarray, np.ndarray]:
+    """The first sample and one past the last of each sample's sweep (a sweep: consecutive samples
+    with one sweep index)."""
+    sweeps = np.asarray(sweeps)
+    n = sweeps.size
+    new = np.flatnonzero(np.r_[True, sweeps[1:] != sweeps[:-1]]) if n else np.array([], dtype=int)
+    at = np.searchsorted(new, np.arange(n), side="right") - 1
+    return new[at], np.r_[new[1:], n][at]
+
+
 def sweep_windows(sweeps, half: int) -> np.ndarray:
     """Indices of the 2 ``half`` + 1 samples around each sample of a time series, clipped to its sweep
     (a sweep's end samples repeated): shape (n, 2 half + 1). ``sweeps`` - sweep index of each sample."""
-    sweeps = np.asarray(sweeps)
-    n = sweeps.size
-    j = np.arange(n)
-    new = np.flatnonzero(np.r_[True, sweeps[1:] != sweeps[:-1]]) if n else np.array([], dtype=int)
-    at = np.searchsorted(new, j, side="right") - 1
-    start, end = new[at], np.r_[new[1:], n][at] - 1
-    return np.clip(j[:, None] + np.arange(-half, half + 1), start[:, None], end[:, None])
+    first, stop = sweep_bounds(sweeps)
+    j = np.arange(first.size)
+    return np.clip(j[:, None] + np.arange(-half, half + 1), first[:, None], stop[:, None] - 1)
 
 
 KINK_NEIGHBOURS = 10
@@ -269,18 +275,12 @@ class SweepNeighbours:
 
     start: np.ndarray
     stop: np.ndarray
-    index: np.ndarray
 
     @classmethod
     def of(cls, sweeps, m: int = KINK_NEIGHBOURS) -> SweepNeighbours:
-        sweeps = np.asarray(sweeps)
-        n = sweeps.size
-        j = np.arange(n)
-        new = np.flatnonzero(np.r_[True, sweeps[1:] != sweeps[:-1]]) if n else np.array([], dtype=int)
-        at = np.searchsorted(new, j, side="right") - 1
-        first, end = new[at], np.r_[new[1:], n][at]
-        start = np.clip(j - (m + 1) // 2, first, np.maximum(end - (m + 1), first))
-        return cls(start, np.minimum(start + m + 1, end), j)
+        first, end = sweep_bounds(sweeps)
+        start = np.clip(np.arange(first.size) - (m + 1) // 2, first, np.maximum(end - (m + 1), first))
+        return cls(start, np.minimum(start + m + 1, end))
 
     @property
     def count(self) -> np.ndarray:
@@ -292,7 +292,7 @@ class SweepNeighbours:
         x = np.asarray(x, dtype=float)
         if x.ndim == 0:
             return x
-        x = np.broadcast_to(x, self.index.shape)
+        x = np.broadcast_to(x, self.start.shape)
         c = np.r_[0.0, np.cumsum(x)]
         count = self.count
         total = c[self.stop] - c[self.start] - x
