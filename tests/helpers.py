@@ -26,3 +26,19 @@ def unsettled_step_in(monkeypatch, failing: str) -> None:
         return real(*args, mode=mode, **kwargs)
 
     monkeypatch.setattr(summary_module, "step_response", step)
+
+
+def wait_job(client, url: str, timeout: float = 120.0, seen: list | None = None, poll: float = 0.05) -> dict:
+    """GET ``url`` (a job, loop or study) until it is neither queued nor running; its last state. ``seen``
+    collects the progress of every poll."""
+    import time
+
+    give_up = time.monotonic() + timeout
+    while time.monotonic() < give_up:
+        job = client.get(url).json()
+        if seen is not None:
+            seen.append(job["progress"])
+        if job["status"] not in ("queued", "running"):
+            return job
+        time.sleep(poll)
+    raise AssertionError(f"{url} still {job['status']} after {timeout} s")

@@ -10,6 +10,7 @@ import bifac3_model as bm
 from app.csv_import import dataset_csv
 from bifac3_model.effects import Effect
 
+from ..helpers import wait_job
 from .conftest import assert_error_names
 
 P = bm.PROTOTYPE
@@ -21,16 +22,8 @@ def _upload(client, data, name):
     return r.json()["id"]
 
 
-def _wait(client, loop_id, timeout=120.0, seen=None):
-    give_up = time.monotonic() + timeout
-    while time.monotonic() < give_up:
-        job = client.get(f"/api/v1/loops/{loop_id}").json()
-        if seen is not None:
-            seen.append(job["progress"])
-        if job["status"] not in ("queued", "running"):
-            return job
-        time.sleep(0.1)
-    raise AssertionError(f"loop {loop_id} still running after {timeout} s")
+def _wait(client, job_id, timeout=120.0, seen=None):
+    return wait_job(client, f"/api/v1/loops/{job_id}", timeout, seen)
 
 
 def test_a_loop_job_reports_progress_and_gives_the_report_the_request_gives(client, geometry):

@@ -9,6 +9,7 @@ import pytest
 import bifac3_model as bm
 from bifac3_model.studies import tolerance_study
 
+from ..helpers import wait_job
 from .conftest import assert_error_names
 
 P = bm.PROTOTYPE
@@ -18,16 +19,8 @@ POINTS = [{"mode": "tension", "L": 0.075, "supply_pressure": 75e3, "force_at_lea
           {"mode": "compression_a", "L": 0.075, "supply_pressure": 75e3}]
 
 
-def _wait(client, study_id, timeout=120.0, seen=None):
-    give_up = time.monotonic() + timeout
-    while time.monotonic() < give_up:
-        job = client.get(f"/api/v1/studies/{study_id}").json()
-        if seen is not None:
-            seen.append(job["progress"])
-        if job["status"] not in ("queued", "running"):
-            return job
-        time.sleep(0.05)
-    raise AssertionError(f"study {study_id} still running after {timeout} s")
+def _wait(client, job_id, timeout=120.0, seen=None):
+    return wait_job(client, f"/api/v1/studies/{job_id}", timeout, seen)
 
 
 def test_a_tolerance_study_runs_as_a_job_and_gives_the_librarys_result(client):

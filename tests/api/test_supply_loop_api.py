@@ -11,6 +11,7 @@ from app.main import create_app
 from app.settings import Settings
 from bifac3_model.supply_effects import SupplyEffect
 
+from ..helpers import wait_job
 from .conftest import assert_error_names
 
 P = bm.PROTOTYPE
@@ -40,14 +41,8 @@ def _body(geometry, data, **extra):
     return {"geometry": geometry, "data": _inline(data), "candidates": ["leak_c", "valve_c"]} | extra
 
 
-def _wait(client, job_id, timeout=300):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        job = client.get(f"/api/v1/jobs/{job_id}").json()
-        if job["status"] not in ("queued", "running"):
-            return job
-        time.sleep(0.5)
-    raise AssertionError(f"job {job_id} still {job['status']} after {timeout} s")
+def _wait(client, job_id, timeout=300, seen=None):
+    return wait_job(client, f"/api/v1/jobs/{job_id}", timeout, seen, poll=0.5)
 
 
 def test_the_loop_names_the_leak_and_its_model_drives_the_step_response(client, geometry, leaky):
