@@ -527,6 +527,29 @@ async function uploadFile(file) {
 }
 
 let lastReport = null;
+/** Follow a job (a loop, a supply loop, a study) until it ends: its progress bar `${prefix}-progress` and
+ * message `${prefix}-message` every `interval` ms; a failure's reason into `errorBox`. The ended job. */
+async function followJob(job, path, prefix, errorBox, interval, percent = true) {
+  $(`${prefix}-job`).hidden = false;
+  while (job.status === "queued" || job.status === "running") {
+    $(`${prefix}-progress`).value = job.progress;
+    $(`${prefix}-message`).textContent = percent ? `${Math.round(100 * job.progress)} %: ${job.message}` : job.message;
+    await new Promise((ok) => setTimeout(ok, interval));
+    job = await api.get(`${path}/${job.id}`);
+  }
+  $(`${prefix}-progress`).value = job.progress;
+  $(`${prefix}-message`).textContent = job.status === "done" ? "done" : `${job.status}: ${job.message}`;
+  if (job.status === "failed") errorBox.textContent = job.error ? job.error.msg : job.message;
+  return job;
+}
+
+/** Ask a running job to stop; its message says so. */
+async function cancelJob(path, id, prefix, errorBox) {
+  if (!id) return;
+  try { await api.del(`${path}/${id}`); $(`${prefix}-message`).textContent = "cancelling…"; }
+  catch (err) { errorBox.textContent = err.message; }
+}
+
 async function runLoop() {
   $("data-error").textContent = "";
   state.datasetId = $("dataset-select").value;
@@ -539,16 +562,7 @@ async function runLoop() {
     // a job: followed every half second with its progress bar, cancellable
     let job = await api.post("api/v1/loops", { geometry: detailedBody().geometry, dataset_id: state.datasetId });
     loopJob = job.id;
-    $("loop-job").hidden = false;
-    while (job.status === "queued" || job.status === "running") {
-      $("loop-progress").value = job.progress;
-      $("loop-message").textContent = `${Math.round(100 * job.progress)} %: ${job.message}`;
-      await new Promise((ok) => setTimeout(ok, 500));
-      job = await api.get(`api/v1/loops/${job.id}`);
-    }
-    $("loop-progress").value = job.progress;
-    $("loop-message").textContent = job.status === "done" ? "done" : `${job.status}: ${job.message}`;
-    if (job.status === "failed") $("data-error").textContent = job.error ? job.error.msg : job.message;
+    job = await followJob(job, "api/v1/loops", "loop", $("data-error"), 500);
     if (job.status === "done") { lastReport = job.report; showReport(lastReport); }
   } catch (err) {
     $("data-error").textContent = err.message;
@@ -580,16 +594,7 @@ async function runStudy() {
     window.bifac3.lastStudyBody = body;
     let job = await api.post("api/v1/studies", body);
     studyJob = job.id;
-    $("study-job").hidden = false;
-    while (job.status === "queued" || job.status === "running") {
-      $("study-progress").value = job.progress;
-      $("study-message").textContent = `${Math.round(100 * job.progress)} %: ${job.message}`;
-      await new Promise((ok) => setTimeout(ok, 300));
-      job = await api.get(`api/v1/studies/${job.id}`);
-    }
-    $("study-progress").value = job.progress;
-    $("study-message").textContent = job.status === "done" ? "done" : `${job.status}: ${job.message}`;
-    if (job.status === "failed") $("study-error").textContent = job.error ? job.error.msg : job.message;
+    job = await followJob(job, "api/v1/studies", "study", $("study-error"), 300);
     if (job.status === "done") showStudy(job.result);
   } catch (err) {
     showErrors("study-form", "study", err, $("study-error"));
@@ -599,11 +604,7 @@ async function runStudy() {
   }
 }
 
-async function cancelStudy() {
-  if (!studyJob) return;
-  try { await api.del(`api/v1/studies/${studyJob}`); $("study-message").textContent = "cancelling…"; }
-  catch (err) { $("study-error").textContent = err.message; }
-}
+async function cancelStudy() { await cancelJob("api/v1/studies", studyJob, "study", $("study-error")); }
 
 function showStudy(result) {
   const table = $("study-table");
@@ -629,11 +630,7 @@ function showStudy(result) {
 }
 
 let loopJob = null;
-async function cancelLoop() {
-  if (!loopJob) return;
-  try { await api.del(`api/v1/loops/${loopJob}`); $("loop-message").textContent = "cancelling…"; }
-  catch (err) { $("data-error").textContent = err.message; }
-}
+async function cancelLoop() { await cancelJob("api/v1/loops", loopJob, "loop", $("data-error")); }
 
 function showReport(rep) {
   const box = $("loop-report");
@@ -754,16 +751,7 @@ async function runSupplyLoop() {
     let job = await api.post("api/v1/jobs/supply-loop", { geometry: detailedBody().geometry, dataset_id: state.datasetId,
                                                           identified: { k: v.k, c_m: v.c_m, c_e: v.c_e, c_c: v.c_c } });
     supplyJob = job.id;
-    $("supply-job").hidden = false;
-    while (job.status === "queued" || job.status === "running") {
-      $("supply-progress").value = job.progress;
-      $("supply-message").textContent = job.message;
-      await new Promise((ok) => setTimeout(ok, 1000));
-      job = await api.get(`api/v1/jobs/${job.id}`);
-    }
-    $("supply-progress").value = job.progress;
-    $("supply-message").textContent = job.status === "done" ? "done" : `${job.status}: ${job.message}`;
-    if (job.status === "failed") $("data-error").textContent = job.error ? job.error.msg : job.message;
+    job = await followJob(job, "api/v1/jobs", "supply", $("data-error"), 1000, false);
     if (job.status === "done") { lastSupplyReport = job.result; showSupplyReport(job.result); }
   } catch (err) {
     $("data-error").textContent = err.message;
@@ -773,11 +761,7 @@ async function runSupplyLoop() {
   }
 }
 
-async function cancelSupplyLoop() {
-  if (!supplyJob) return;
-  try { await api.del(`api/v1/jobs/${supplyJob}`); $("supply-message").textContent = "cancelling…"; }
-  catch (err) { $("data-error").textContent = err.message; }
-}
+async function cancelSupplyLoop() { await cancelJob("api/v1/jobs", supplyJob, "supply", $("data-error")); }
 
 // supply-loop parameters on screen: conductances in dm^3/(s bar), volumes in cm^3, times in ms
 const SUPPLY_UNITS = { "m^3/(s Pa)": ["dm³/(s bar)", 1e-8], "m^3": ["cm³", 1e-6], s: ["ms", 1e-3],
