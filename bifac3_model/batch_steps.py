@@ -247,12 +247,8 @@ def isometric_steps(geometry: Geometry | GeometryBatch, params: IdentifiedParame
     p_s = np.broadcast_to(np.asarray(as_gauge_pressure("supply_pressure", supply_pressure), dtype=float), (n,))
     modes = np.broadcast_to(modes, (n,))
     L = _members(n, "L", L)
-    if isinstance(geometry, Geometry):
-        g = GeometryBatch(*(np.full(n, getattr(geometry, f)) for f in ("r_e", "r_i", "r_c", "L_fe", "L_fc")))
-    else:
-        g = GeometryBatch(*(np.broadcast_to(getattr(geometry, f), (n,)) for f in ("r_e", "r_i", "r_c", "L_fe", "L_fc")))
-    if isinstance(params, IdentifiedParameters):
-        params = ParameterBatch(*(np.full(n, getattr(params, f)) for f in ("k", "c_m", "c_e", "c_c")))
+    # one design, or one per member, as arrays of the batch's length
+    g = GeometryBatch(*(np.broadcast_to(getattr(geometry, f), (n,)) for f in ("r_e", "r_i", "r_c", "L_fe", "L_fc")))
     k, c_m, c_e, c_c = (np.broadcast_to(getattr(params, f), (n,)) for f in ("k", "c_m", "c_e", "c_c"))
     short = L < SHORTEST_REDUCED_LENGTH * g.L_f
     if short.any():
