@@ -18,18 +18,41 @@ difference, :func:`~bifac3_model.forces.plate_pressure_force` at unit pressures,
 formula stays in one place. Physical force effects and supply effects are not in the batch (use
 :func:`~bifac3_model.dynamics.step_response`).
 
-Integration: Dormand-Prince 5(4) with error control per step (relative ``rtol`` of the pressure, an
-absolute 1e-3 Pa, as the single step's LSODA). The chambers approach their supply pressure
-monotonically, so once sum_k |dF/dp_k| |P_k - P_sk| is below 1 % of the 1 % band the force cannot
-leave the band again: the integration stops there, with no duration to guess (or once every chamber
-is within 10 tolerances of its supply pressure, where a force change too small to resolve better
-than the integrator's tolerance settles, as it does in the single step). t99 is the last time
-the force enters the band, located on the cubic Hermite interpolant of each step (pressures and
-their rates at both ends) by bisection.
+Integration. The chambers are independent scalar ODEs; each advances by Dormand-Prince 5(4) steps with
+error control (relative ``rtol`` of the pressure, an absolute 1e-3 Pa, as the single step's LSODA), the
+three sharing the step size, until its port enters the laminar segment of psi (pressure ratio above
+r_lam, :mod:`bifac3_model.flow`). There the flow is linear in the pressure difference,
+G = g (P_s - P) with g = :func:`~bifac3_model.flow.laminar_gain`, so with u = P_s - P::
+
+    du/dt = -a (P / P_0)^beta u,   a = gamma R T_0 g / V,   beta = (gamma - 1) / gamma.
+
+|u| < (1 - r_lam) P_s there, and (P / P_0)^beta = (P_s / P_0)^beta (1 - beta u / P_s + O((u / P_s)^2)),
+so to first order du/dt = -lambda u (1 - beta u / P_s) with lambda = a (P_s / P_0)^beta, a Bernoulli
+equation with the closed form::
+
+    u(t) = u_0 e^(-lambda t) / (1 + (beta u_0 / P_s) (e^(-lambda t) - 1)).
+
+The neglected term changes the rate by at most beta (1 - beta) / 2 (1 - r_lam)^2 of itself (1e-7 for
+r_lam = 0.999), so the closed form's pressure is within about 1e-7 (1 - r_lam) P_s of the exact one
+(5e-5 Pa at 500 kPa), far inside the step tolerance; for gamma = 1 it is exact. Laminar chambers move
+by their closed form and take no part in the error control, so a small chamber that reaches its supply
+pressure early no longer holds the step size of the others at the explicit method's stability limit
+(the laminar segment's slope, 1 / (1 - r_lam) times the sonic one, makes it stiff). While a laminar
+chamber's share of the force still counts, a step spans at most one of its time constants 1 / lambda,
+so that the force's entry into its band is not stepped over.
+
+The chambers approach their supply pressure monotonically, so once sum_k |dF/dp_k| |P_k - P_sk| is
+below 1 % of the 1 % band the force cannot leave the band again: the integration stops there, with no
+duration to guess (or once every chamber is within 10 tolerances of its supply pressure, where a force
+change too small to resolve better than the integrator's tolerance settles, as it does in the single
+step). t99 is the last time the force enters the band, located by bisection on each step's
+interpolant: the closed form of a laminar chamber, the cubic Hermite interpolant (pressures and their
+rates at both ends) of the others.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,7 +62,7 @@ from .batch_replay import _in_threads
 from .constants import P_ATM, R_AIR, T_AMBIENT
 from .dynamics import SHORTEST_REDUCED_LENGTH, SupplyParameters, mode_supply_pressures
 from .errors import InvalidInputError, ModelDomainError, SolverError, as_finite_array, as_gauge_pressure
-from .flow import laminar_psi, mass_flow
+from .flow import laminar_gain, laminar_psi, mass_flow
 from .forces import IdentifiedParameters, _fibre_angles, membrane_axial_force, plate_pressure_force
 from .geometry import Geometry, GeometryBatch
 from .volumes import chamber_volumes
@@ -88,14 +111,37 @@ class StepBatch:
 
 @jit
 def _rate(P, P_s, V, conductance, gamma, b, m, r_lam, psi_lam) -> float:
+    """dP/dt of one chamber, eq. (5) at constant volume with the port flow of :func:`mass_flow` [Pa/s]; no
+    flow between equal pressures (an exhausted port of a chamber at ambient)."""
+    if P == P_s:
+        return 0.0
     factor = 1.0 if gamma == 1.0 else (P / P_ATM) ** ((gamma - 1.0) / gamma)
     return gamma * R_AIR * T_AMBIENT / V * factor * mass_flow(P_s, P, conductance, b, m, r_lam, psi_lam)
 
 
 @jit
-def _rates(dy, y, P_s, V, C, gamma, b, m, r_lam, psi_lam) -> None:
-    for k in range(3):  # no flow between equal pressures (an exhausted port of a chamber at ambient)
-        dy[k] = 0.0 if y[k] == P_s[k] else _rate(y[k], P_s[k], V[k], C[k], gamma, b, m, r_lam, psi_lam)
+def _laminar_rates(P_s, V, C, gamma, r_lam, psi_lam, lam) -> None:
+    """lam[k] = lambda_k [1/s] of chamber k's closed form in the laminar segment (module notes)."""
+    for k in range(3):
+        factor = 1.0 if gamma == 1.0 else (P_s[k] / P_ATM) ** ((gamma - 1.0) / gamma)
+        lam[k] = gamma * R_AIR * T_AMBIENT / V[k] * factor * laminar_gain(C[k], r_lam, psi_lam)
+
+
+@jit(inline=True)
+def _is_laminar(P, P_s, r_lam) -> bool:
+    """The port works in the laminar segment of psi: the pressure ratio of :func:`mass_flow` above r_lam
+    (a chamber at its supply pressure included). The chamber approaches P_s monotonically, so it stays
+    there."""
+    return (P / P_s if P_s >= P else P_s / P) > r_lam
+
+
+@jit(inline=True)
+def _laminar_pressure(P_0, P_s, lam, beta, t) -> float:
+    """The chamber pressure a time t after P_0, both in the laminar segment: the closed form of
+    du/dt = -lambda u (1 - beta u / P_s), u = P_s - P (module notes)."""
+    u_0 = P_s - P_0
+    e1 = math.expm1(-lam * t)
+    return P_s - u_0 * (1.0 + e1) / (1.0 + beta * u_0 / P_s * e1)
 
 
 @jit
@@ -105,12 +151,18 @@ def _force(y, coef) -> float:
     return coef[0] + coef[1] * abs(p_e) + coef[2] * abs(p_i - p_c) - (coef[3] * p_c + coef[4] * p_i + coef[5] * p_e)
 
 
-@jit
-def _hermite(y0, y1, f0, f1, h, s, out) -> None:
-    s2, s3 = s * s, s * s * s
+@jit(inline=True)
+def _interpolate(y, y_new, dy, dy_new, h, s, P_s, lam, laminar, beta, out) -> None:
+    """The pressures a fraction s of the step h from y to y_new: a laminar chamber's closed form, the others'
+    cubic Hermite interpolant (written in increments, so that a chamber at rest stays exactly at its
+    pressure)."""
     for k in range(3):
-        out[k] = ((2 * s3 - 3 * s2 + 1) * y0[k] + (s3 - 2 * s2 + s) * h * f0[k] + (3 * s2 - 2 * s3) * y1[k]
-                  + (s3 - s2) * h * f1[k])
+        if laminar[k]:
+            out[k] = _laminar_pressure(y[k], P_s[k], lam[k], beta, s * h)
+        else:
+            dp = y_new[k] - y[k]
+            out[k] = y[k] + s * (h * dy[k] + s * ((3.0 * dp - h * (2.0 * dy[k] + dy_new[k]))
+                                                  + s * (h * (dy[k] + dy_new[k]) - 2.0 * dp)))
 
 
 # Dormand-Prince 5(4) tableau
@@ -126,21 +178,34 @@ _B = np.array([35 / 384, 0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84])
 _E = np.array([71 / 57600, 0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40])
 
 
-@jit
-def _step_member(P_s, V, C, gamma, b, m, r_lam, psi_lam, coef, slopes, rtol, A, B, E, out, work, K) -> None:
-    """One member: out = (t99, steps, status, F_initial, F_final); status 0 settled, 1 too many steps, 2 not
-    finite."""
-    y, y_new, dy, dy_new, stage = work[0], work[1], work[2], work[3], work[4]
+@jit(inline=True)
+def _start(P_s, V, C, gamma, r_lam, psi_lam, b, m, y, dy, lam, laminar) -> float:
+    """Every chamber at ambient pressure, its rate, lambda and laminar flag; returns the first step [s]: a
+    thousandth of the fastest integrated chamber's time scale."""
+    _laminar_rates(P_s, V, C, gamma, r_lam, psi_lam, lam)
+    h = 1e-3
     for k in range(3):
         y[k] = P_ATM
+        dy[k] = _rate(P_ATM, P_s[k], V[k], C[k], gamma, b, m, r_lam, psi_lam)
+        laminar[k] = _is_laminar(P_ATM, P_s[k], r_lam)
+        if dy[k] != 0.0 and not laminar[k]:
+            h = min(h, 1e-3 * abs(P_s[k] - y[k]) / abs(dy[k]))
+    return h
+
+
+@jit
+def _step_member(P_s, V, C, gamma, b, m, r_lam, psi_lam, coef, slopes, rtol, A, B, E, out, work, laminar, K) -> None:
+    """One member: out = (t99, steps, status, F_initial, F_final); status 0 settled, 1 too many steps, 2 not
+    finite."""
+    y, y_new, dy, dy_new, stage, lam = work[0], work[1], work[2], work[3], work[4], work[5]
+    beta = (gamma - 1.0) / gamma
+    h = _start(P_s, V, C, gamma, r_lam, psi_lam, b, m, y, dy, lam, laminar)
     F_initial, F_final = _force(y, coef), _force(P_s, coef)
     tol = BAND * abs(F_final - F_initial)
     out[0], out[1], out[2], out[3], out[4] = 0.0, 0.0, 0.0, F_initial, F_final
     if tol == 0.0:
         return
-    _rates(dy, y, P_s, V, C, gamma, b, m, r_lam, psi_lam)
     t, t99, steps = 0.0, 0.0, 0
-    h = _first_step(y, dy, P_s)
     outside = abs(F_initial - F_final) > tol
     while True:
         remaining, resolved = 0.0, True
@@ -152,7 +217,11 @@ def _step_member(P_s, V, C, gamma, b, m, r_lam, psi_lam, coef, slopes, rtol, A, 
         if steps >= MAX_STEPS:
             out[0], out[1], out[2] = t, steps, 1.0
             return
-        err = _dopri_attempt(y, dy, h, P_s, V, C, gamma, b, m, r_lam, psi_lam, rtol, A, B, E, y_new, dy_new, stage, K)
+        for k in range(3):  # a laminar chamber whose force still counts: at most one time constant a step
+            if laminar[k] and slopes[k] * abs(y[k] - P_s[k]) >= 0.01 * tol:
+                h = min(h, 1.0 / lam[k])
+        err = _dopri_attempt(y, dy, h, P_s, V, C, gamma, b, m, r_lam, psi_lam, lam, laminar, rtol, A, B, E, y_new,
+                             dy_new, K)
         if not np.isfinite(err):
             out[0], out[1], out[2] = t, steps, 2.0
             return
@@ -163,7 +232,7 @@ def _step_member(P_s, V, C, gamma, b, m, r_lam, psi_lam, coef, slopes, rtol, A, 
                 lo, hi = 0.0, 1.0
                 for _ in range(60):
                     mid = 0.5 * (lo + hi)
-                    _hermite(y, y_new, dy, dy_new, h, mid, stage)
+                    _interpolate(y, y_new, dy, dy_new, h, mid, P_s, lam, laminar, beta, stage)
                     if abs(_force(stage, coef) - F_final) > tol:
                         lo = mid
                     else:
@@ -174,40 +243,40 @@ def _step_member(P_s, V, C, gamma, b, m, r_lam, psi_lam, coef, slopes, rtol, A, 
             steps += 1
             for k in range(3):
                 y[k], dy[k] = y_new[k], dy_new[k]
+                laminar[k] = laminar[k] or _is_laminar(y[k], P_s[k], r_lam)
         h *= _step_factor(err)
     out[0], out[1] = t99, steps
 
 
 @jit(inline=True)
-def _dopri_attempt(y, dy, h, P_s, V, C, gamma, b, m, r_lam, psi_lam, rtol, A, B, E, y_new, dy_new, stage, K) -> float:
-    """One Dormand-Prince 5(4) step of h from (y, dy = rates at y): y_new and its rates dy_new; returns the
-    error estimate in units of the tolerance (<= 1: accept)."""
-    for k in range(3):
-        K[0, k] = dy[k]
-    for s in range(1, 6):
-        for k in range(3):
-            acc = y[k]
-            for j in range(s):
-                acc += h * A[s, j] * K[j, k]
-            stage[k] = acc
-        _rates(dy_new, stage, P_s, V, C, gamma, b, m, r_lam, psi_lam)
-        for k in range(3):
-            K[s, k] = dy_new[k]
-    for k in range(3):
-        acc = y[k]
-        for j in range(6):
-            acc += h * B[j] * K[j, k]
-        y_new[k] = acc
-    _rates(dy_new, y_new, P_s, V, C, gamma, b, m, r_lam, psi_lam)
-    for k in range(3):
-        K[6, k] = dy_new[k]
+def _dopri_attempt(y, dy, h, P_s, V, C, gamma, b, m, r_lam, psi_lam, lam, laminar, rtol, A, B, E, y_new, dy_new,
+                   K) -> float:
+    """One step of h from (y, dy = rates at y): y_new and its rates dy_new. A laminar chamber moves by its
+    closed form; the others by a Dormand-Prince 5(4) step each (the chambers are independent). Returns the
+    largest error estimate of the integrated chambers in units of the tolerance (<= 1: accept; 0 when
+    every chamber is laminar)."""
+    beta = (gamma - 1.0) / gamma
     err = 0.0
     for k in range(3):
+        if laminar[k]:
+            y_new[k] = _laminar_pressure(y[k], P_s[k], lam[k], beta, h)
+            dy_new[k] = _rate(y_new[k], P_s[k], V[k], C[k], gamma, b, m, r_lam, psi_lam)
+            continue
+        K[0] = dy[k]
+        for s in range(1, 6):
+            acc = y[k]
+            for j in range(s):
+                acc += h * A[s, j] * K[j]
+            K[s] = _rate(acc, P_s[k], V[k], C[k], gamma, b, m, r_lam, psi_lam)
+        acc = y[k]
+        for j in range(6):
+            acc += h * B[j] * K[j]
+        y_new[k] = acc
+        dy_new[k] = K[6] = _rate(acc, P_s[k], V[k], C[k], gamma, b, m, r_lam, psi_lam)
         e = 0.0
         for j in range(7):
-            e += h * E[j] * K[j, k]
-        scale = ATOL + rtol * max(abs(y[k]), abs(y_new[k]))
-        err = max(err, abs(e) / scale)
+            e += h * E[j] * K[j]
+        err = max(err, abs(e) / (ATOL + rtol * max(abs(y[k]), abs(acc))))
     return err
 
 
@@ -217,51 +286,39 @@ def _step_factor(err: float) -> float:
     return min(5.0, max(0.2, factor))
 
 
-@jit(inline=True)
-def _first_step(y, dy, P_s) -> float:
-    """A thousandth of the fastest chamber's time scale [s]."""
-    h = 1e-3
-    for k in range(3):
-        if dy[k] != 0.0:
-            h = min(h, 1e-3 * abs(P_s[k] - y[k]) / abs(dy[k]))
-    return h
-
-
 @jit
-def _step_samples(P_s, V, C, gamma, b, m, r_lam, psi_lam, rtol, A, B, E, t_eval, P_out, work, K) -> int:
+def _step_samples(P_s, V, C, gamma, b, m, r_lam, psi_lam, rtol, A, B, E, t_eval, P_out, work, laminar, K) -> int:
     """The chamber pressures of one isometric step at the times ``t_eval`` (increasing, from 0) into
     ``P_out`` (3, len(t_eval)): the integration of :func:`_step_member` carried to the last time, each
-    sample on the cubic Hermite interpolant of its step. Returns the accepted steps, -1 past MAX_STEPS,
-    -2 for a state that is not finite."""
-    y, y_new, dy, dy_new, stage = work[0], work[1], work[2], work[3], work[4]
-    for k in range(3):
-        y[k] = P_ATM
-    _rates(dy, y, P_s, V, C, gamma, b, m, r_lam, psi_lam)
+    sample on its step's :func:`_interpolate`. Returns the accepted steps, -1 past MAX_STEPS, -2 for a
+    state that is not finite."""
+    y, y_new, dy, dy_new, stage, lam = work[0], work[1], work[2], work[3], work[4], work[5]
+    beta = (gamma - 1.0) / gamma
+    h = _start(P_s, V, C, gamma, r_lam, psi_lam, b, m, y, dy, lam, laminar)
     n = t_eval.shape[0]
     t, steps, i = 0.0, 0, 0
     while i < n and t_eval[i] <= 0.0:
         for k in range(3):
             P_out[k, i] = y[k]
         i += 1
-    h = _first_step(y, dy, P_s)
     while i < n:
         if steps >= MAX_STEPS:
             return -1
-        err = _dopri_attempt(y, dy, h, P_s, V, C, gamma, b, m, r_lam, psi_lam, rtol, A, B, E, y_new, dy_new, stage, K)
+        err = _dopri_attempt(y, dy, h, P_s, V, C, gamma, b, m, r_lam, psi_lam, lam, laminar, rtol, A, B, E, y_new,
+                             dy_new, K)
         if not np.isfinite(err):
             return -2
         if err <= 1.0:
             while i < n and t_eval[i] <= t + h:
-                s = (t_eval[i] - t) / h
-                for k in range(3):  # Hermite in increments: a chamber at rest stays exactly at its pressure
-                    dp = y_new[k] - y[k]
-                    P_out[k, i] = y[k] + s * (h * dy[k] + s * ((3.0 * dp - h * (2.0 * dy[k] + dy_new[k]))
-                                                             + s * (h * (dy[k] + dy_new[k]) - 2.0 * dp)))
+                _interpolate(y, y_new, dy, dy_new, h, (t_eval[i] - t) / h, P_s, lam, laminar, beta, stage)
+                for k in range(3):
+                    P_out[k, i] = stage[k]
                 i += 1
             t += h
             steps += 1
             for k in range(3):
                 y[k], dy[k] = y_new[k], dy_new[k]
+                laminar[k] = laminar[k] or _is_laminar(y[k], P_s[k], r_lam)
         h *= _step_factor(err)
     return steps
 
@@ -277,7 +334,8 @@ def isometric_samples(supply: SupplyParameters, P_supply, V, t_eval, rtol: float
     gamma = supply.polytropic_index
     status = _step_samples(np.asarray(P_supply, dtype=float), np.asarray(V, dtype=float), supply.conductances,
                            gamma, supply.critical_pressure_ratio, supply.subsonic_index, supply.laminar_ratio,
-                           psi_lam, float(rtol), _A, _B, _E, t_eval, P, np.empty((5, 3)), np.empty((7, 3)))
+                           psi_lam, float(rtol), _A, _B, _E, t_eval, P, np.empty((6, 3)), np.empty(3, dtype=np.bool_),
+                           np.empty(7))
     if status < 0:
         why = f"took more than {MAX_STEPS} steps" if status == -1 else "left the finite numbers"
         raise SolverError(f"the isometric step {why} (Dormand-Prince integration to t = {t_eval[-1]:.6g} s)")
@@ -286,10 +344,10 @@ def isometric_samples(supply: SupplyParameters, P_supply, V, t_eval, rtol: float
 
 @jit(allocates=True)
 def _step_members(P_s, V, C, gamma, b, m, r_lam, psi_lam, coef, slopes, rtol, A, B, E, out) -> None:
-    work, K = np.empty((5, 3)), np.empty((7, 3))
+    work, laminar, K = np.empty((6, 3)), np.empty(3, dtype=np.bool_), np.empty(7)
     for i in range(P_s.shape[0]):
         _step_member(P_s[i], V[i], C[i], gamma[i], b, m, r_lam, psi_lam, coef[i], slopes[i], rtol, A, B, E, out[i],
-                     work, K)
+                     work, laminar, K)
 
 
 def _members(n: int, name: str, value) -> np.ndarray:

@@ -90,6 +90,13 @@ def mass_flow(P_supply: float, P_chamber: float, conductance: float, critical_pr
     return -(RHO_N * conductance * P_chamber * psi(P_supply / P_chamber, b, m, r_lam, psi_lam))
 
 
+@jit
+def laminar_gain(conductance: float, laminar_ratio: float, psi_lam: float) -> float:
+    """G / (P_supply - P_chamber) in the laminar segment of psi (r > r_lam), in either direction
+    [kg/(s Pa)]: rho_N C psi(r_lam) / (1 - r_lam). There the flow is linear in the pressure difference:
+    filling, rho_N C P_s psi_lam (1 - P/P_s) / (1 - r_lam); venting, the same with the roles swapped."""
+    return RHO_N * conductance * psi_lam / (1.0 - laminar_ratio)
+
 
 @jit
 def mass_flow_slope(P_supply: float, P_chamber: float, conductance: float, critical_pressure_ratio: float,

@@ -86,3 +86,18 @@ def test_mass_flow_slope_is_the_derivative_of_the_flow(m):
         assert mass_flow_slope(P_up, P_node, C, B, m, r_lam, psi_lam) == pytest.approx(numeric, rel=1e-5), P_up
     # sonic (r <= b): G = rho_N C P_up, a slope of rho_N C exactly
     assert mass_flow_slope(P_node / 0.2, P_node, C, B, m, r_lam, psi_lam) == pytest.approx(RHO_N * C, rel=1e-12)
+
+
+@pytest.mark.parametrize("b, m, r_lam", [(0.5, 0.5, 0.999), (0.3, 0.7, 0.99), (0.0, 0.5, 0.9999)])
+def test_laminar_gain_is_the_flow_per_pressure_difference_in_the_laminar_segment(b, m, r_lam):
+    """In the laminar segment psi(r) = psi(r_lam) (1 - r) / (1 - r_lam), so G = rho_N C P_up psi(r) =
+    rho_N C psi(r_lam) (P_s - P) / (1 - r_lam) whichever way the air flows (psi(r_lam) from eq. (3))."""
+    from bifac3_model.flow import laminar_gain
+
+    C, P_s = 2.4e-9, 3.0e5
+    psi_lam = math.sqrt(1 - ((r_lam - b) / (1 - b)) ** 2) ** (2 * m)
+    gain = laminar_gain(C, r_lam, psi_lam)
+    assert_allclose(gain, RHO_N * C * psi_lam / (1 - r_lam), rtol=1e-15)
+    for P in (P_s * (1 - 0.5 * (1 - r_lam)), P_s * (1 - 1e-6), P_s / (1 - 0.3 * (1 - r_lam))):
+        G = bm.port_mass_flow(P_s, P, C, b, m, r_lam)
+        assert_allclose(G, gain * (P_s - P), rtol=1e-9)

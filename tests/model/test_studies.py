@@ -137,7 +137,8 @@ def test_the_supply_is_the_studys():
                    conductance_e=P.supply.conductance_e / 2)
     a = tolerance_study(P.geometry, P.identified, P.supply, samples=50, tolerances={}, points=POINTS[:1])
     b = tolerance_study(P.geometry, P.identified, half, samples=50, tolerances={}, points=POINTS[:1])
-    assert a.points[0].t99.std == 0.0
+    t99 = a.points[0].t99  # no tolerances: 50 copies of the nominal actuator (the std of equal values is 0 up to
+    assert t99.p05 == t99.p95 and t99.std <= 1e-15 * t99.mean  # the rounding of their mean)
     assert b.points[0].t99.p50 == pytest.approx(2 * a.points[0].t99.p50, rel=1e-6)
 
 
