@@ -25,6 +25,19 @@ HTTP_METHODS = {"GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS", "TRA
 OWN_TYPES = ("application/json", "text/csv")
 """Body types a state-changing request may carry: neither can be sent across origins without the
 browser's preflight (which the server does not grant to other origins)."""
+CSP = ("default-src 'self'; img-src 'self' data: blob:; style-src 'self' 'unsafe-inline'; "
+       "worker-src 'self' blob:; frame-ancestors 'none'; base-uri 'self'; form-action 'self'")
+"""Content-Security-Policy of every answer (dashboard, /docs, /redoc, API, errors): nothing but this
+origin; no inline script. Plotly sets element styles and exports images through data:/blob: URLs,
+hence style-src 'unsafe-inline' and img-src data: blob:; Swagger UI and ReDoc set styles too (ReDoc
+injects <style> elements) and draw icons from data: SVGs, which the same two directives cover.
+ReDoc's search runs in a web worker whose code is in ReDoc's own bundle and which it starts from a
+blob: URL, hence worker-src blob: (only a script already running on the page can make such a URL;
+'self' keeps what default-src allowed)."""
+SECURITY_HEADERS = {"Content-Security-Policy": CSP, "X-Content-Type-Options": "nosniff",
+                    "Referrer-Policy": "no-referrer"}
+"""Headers set on every answer (app.main.SecurityHeaders), including the 500 of an unhandled exception and
+the protocol's own refusals (app.http_protocol)."""
 
 
 def host_name(value: str) -> str:

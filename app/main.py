@@ -13,29 +13,15 @@ from . import api_docs
 from .assets import PLOTLY_JS, STATIC_DIR
 from .auth import authenticate
 from .errors import COMMON_RESPONSES, ErrorResponse, install_error_handlers
-from .guards import RequestGuard
+from .guards import SECURITY_HEADERS, RequestGuard
 from .jobs import JobRunner
 from .limits import BodyLimit, stop_all
 from .routers import data, designs, detailed, forces, identified, jobs, loops, presets, rapid, studies, supply, users
 from .settings import Settings, get_settings
 from .store import Store
 
-CSP = ("default-src 'self'; img-src 'self' data: blob:; style-src 'self' 'unsafe-inline'; "
-       "worker-src 'self' blob:; frame-ancestors 'none'; base-uri 'self'; form-action 'self'")
-"""Content-Security-Policy of every answer (dashboard, /docs, /redoc, API, errors): nothing but this
-origin; no inline script. Plotly sets element styles and exports images through data:/blob: URLs,
-hence style-src 'unsafe-inline' and img-src data: blob:; Swagger UI and ReDoc set styles too (ReDoc
-injects <style> elements) and draw icons from data: SVGs, which the same two directives cover.
-ReDoc's search runs in a web worker whose code is in ReDoc's own bundle and which it starts from a
-blob: URL, hence worker-src blob: (only a script already running on the page can make such a URL;
-'self' keeps what default-src allowed)."""
 AUTH_RESPONSES = {**COMMON_RESPONSES, 401: {"model": ErrorResponse, "description": "BIFAC3_AUTH needs a user: no, "
                                             "an unknown or a revoked token (or not through the proxy)"}}
-SECURITY_HEADERS = {"Content-Security-Policy": CSP, "X-Content-Type-Options": "nosniff",
-                    "Referrer-Policy": "no-referrer"}
-"""Headers set on every answer, including the 500 of an unhandled exception."""
-
-
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or get_settings()
 

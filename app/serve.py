@@ -19,12 +19,18 @@ import uvicorn
 
 APP = "app.main:app"
 MAX_PORT = 65535
-LIMITS = {"limit_concurrency": 200, "backlog": 512, "timeout_keep_alive": 5, "timeout_graceful_shutdown": 10,
-          "h11_max_incomplete_event_size": 64 * 1024}
+LIMITS = {"limit_concurrency": 200, "backlog": 512, "timeout_keep_alive": 5, "timeout_graceful_shutdown": 10}
 """uvicorn's own limits: connections served at once per worker (more get 503), the listen queue,
-idle keep-alive [s], how long a SIGTERM waits for requests in flight before cancelling them [s]
-(the expensive ones are stopped at their next check, app.limits.stop_all), and the largest
-request head [bytes]."""
+idle keep-alive [s], and how long a SIGTERM waits for requests in flight before cancelling them [s]
+(the expensive ones are stopped at their next check, app.limits.stop_all). The request head is
+bounded by the protocol (app.http_protocol.MAX_HEAD_BYTES)."""
+
+
+def _config() -> dict:
+    """uvicorn's options for every server: LIMITS, proxy headers, and the bounded httptools protocol."""
+    from .http_protocol import BoundedHttpToolsProtocol
+
+    return {**LIMITS, "proxy_headers": True, "http": BoundedHttpToolsProtocol}
 
 
 def _bind(host: str, port: int) -> socket.socket:
@@ -80,7 +86,7 @@ def preload() -> None:
 
 
 def _worker(host: str, port: int, options: dict) -> None:
-    config = uvicorn.Config(APP, host=host, port=port, proxy_headers=True, **{**LIMITS, **options})
+    config = uvicorn.Config(APP, host=host, port=port, **{**_config(), **options})
     uvicorn.Server(config).run(sockets=[_bind(host, port)])
 
 
@@ -92,7 +98,7 @@ def serve(host: str = "127.0.0.1", port: int = 8000, workers: int = 1, **options
         raise ValueError(f"`workers` must be >= 1; got {workers}")
     check_address(host, port)
     if workers <= 1 or not hasattr(socket, "SO_REUSEPORT"):
-        uvicorn.run(APP, host=host, port=port, workers=workers, proxy_headers=True, **{**LIMITS, **options})
+        uvicorn.run(APP, host=host, port=port, workers=workers, **{**_config(), **options})
         return 0
     preload()
     # fork: the workers start with the preloaded modules (the parent holds no connection and no thread)

@@ -8,7 +8,8 @@ from html.parser import HTMLParser
 import pytest
 
 from app import api_docs
-from app.main import CSP, STATIC_DIR, create_app
+from app.guards import CSP
+from app.main import STATIC_DIR, create_app
 from app.settings import Settings
 
 with warnings.catch_warnings():

@@ -7,7 +7,8 @@ from hypothesis import strategies as st
 
 from app import limits
 from app.csv_import import CsvError, parse_csv
-from app.main import CSP, create_app
+from app.guards import CSP
+from app.main import create_app
 from app.settings import Settings
 from bifac3_model import TransientDataset
 
