@@ -65,7 +65,7 @@ from .errors import InvalidInputError, ModelDomainError, SolverError, as_finite_
 from .flow import laminar_gain, laminar_psi, mass_flow
 from .forces import IdentifiedParameters, _fibre_angles, membrane_axial_force, plate_pressure_force
 from .geometry import Geometry, GeometryBatch
-from .volumes import chamber_volumes
+from .volumes import chamber_volumes, empty_chamber_error
 
 BAND = 0.01
 """t99: the force stays within this fraction of its change."""
@@ -397,8 +397,7 @@ def isometric_steps(geometry: Geometry | GeometryBatch, params: IdentifiedParame
     empty = (V <= 0).any(axis=1)
     if empty.any() and failed == "raise":
         i = int(np.flatnonzero(empty)[0])
-        raise ModelDomainError("geometry", f"of member {i} has a chamber of no volume at L = {L[i]:.6g} m "
-                               f"(volumes {V[i].tolist()} m^3): the central membrane's bulge reaches the axis")
+        raise empty_chamber_error(L[i], V[i], member=i)
     P_supply = np.array([mode_supply_pressures(md, ps) for md, ps in zip(modes, p_s, strict=True)]) + P_ATM
     C = (np.broadcast_to(supply.conductances, (n, 3)) if conductances is None
          else _members(n, "conductances", np.atleast_2d(conductances)))

@@ -38,7 +38,13 @@ from .histories import Constant, History
 from .modes import mode_pressures
 from .supply_effects import SupplySystem
 from .validity import ValidityWarning, _warning, check_validity, on_samples
-from .volumes import DeadVolumes, chamber_volumes, chamber_volumes_and_derivatives, volumes_between_samples
+from .volumes import (
+    DeadVolumes,
+    chamber_volumes,
+    chamber_volumes_and_derivatives,
+    empty_chamber_error,
+    volumes_between_samples,
+)
 
 solve_ivp = lazy_function("scipy.integrate", "solve_ivp")
 
@@ -119,7 +125,8 @@ def mode_supply_pressures(mode: str, supply_pressure: float) -> np.ndarray:
 
 
 def _solve(rhs, t_span, y0, t_eval, breakpoints=(), events=None, method="Radau", **options):
-    """solve_ivp over the segments between breakpoints; raise SolverError on failure."""
+    """solve_ivp over the segments between breakpoints -> (t, y, (time, index) of the terminal event that
+    stopped it, or None); raise SolverError on failure."""
     t0, t1 = t_span
     cuts = sorted({t0, t1, *[b for b in breakpoints if t0 < b < t1]})
     ts, ys, term = [], [], None
@@ -139,7 +146,7 @@ def _solve(rhs, t_span, y0, t_eval, breakpoints=(), events=None, method="Radau",
         ts.append(sol.t)
         ys.append(sol.y)
         if sol.status == 1:  # a terminal event
-            term = next(e for e in sol.t_events if e.size)[0]
+            term = next((float(e[0]), k) for k, e in enumerate(sol.t_events) if e.size)
             break
         # the next segment starts from the state at b: a sample there, else the solver's own dense
         # output (the first version integrated the whole segment again from its last sample's
@@ -269,6 +276,8 @@ def step_response(geometry: Geometry, params: IdentifiedParameters, supply: Supp
         raise ModelDomainError("L", f"= {float(L)!r} m is shorter than the shortest modelled length "
                                f"{SHORTEST_REDUCED_LENGTH:g} L_f = {SHORTEST_REDUCED_LENGTH * geometry.L_f:.4g} m")
     V = chamber_volumes(L, geometry, supply.dead_volumes)  # validates L
+    if (V <= 0).any():
+        raise empty_chamber_error(L, V)
     L = float(L)
     P_supply = p_supply + P_ATM
     P_0 = np.full(3, P_ATM)
@@ -453,7 +462,8 @@ def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyPar
 
     States (P_c, P_i, P_e, the supply effects' states, L, v) are integrated with an implicit
     method. The run stops early, with a ``left_domain`` warning, if L reaches L_f (fibres
-    straight) or SHORTEST_REDUCED_LENGTH * L_f.
+    straight), SHORTEST_REDUCED_LENGTH * L_f, or a length where a chamber has no volume left (the
+    central membrane's bulge reaches the axis; at L0 already: ModelDomainError).
     """
     unknown = set(supply_pressures) - set(CHAMBERS)
     if unknown:
@@ -474,6 +484,9 @@ def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyPar
         raise InvalidInputError("n_samples", f"must lie in [10, 200001]; got {n_samples!r}")
     P_0 = p0 + P_ATM
     dead = supply.dead_volumes
+    V0 = chamber_volumes(L0, geometry, dead)
+    if (V0 <= 0).any():
+        raise empty_chamber_error(L0, V0)
     one = np.ones(1)
     system = SupplySystem(supply, supply_effects)
     n = system.n_states  # index of L in the state vector; v follows
@@ -503,7 +516,10 @@ def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyPar
     def reached_shortest(_t, y):
         return y[n] - L_min
 
-    reached_full_length.terminal = reached_shortest.terminal = True
+    def emptied_a_chamber(_t, y):  # the central membrane's bulge reaches the axis (empty_chamber_error)
+        return float(chamber_volumes(min(y[n], L_f), geometry, dead).min())
+
+    reached_full_length.terminal = reached_shortest.terminal = emptied_a_chamber.terminal = True
 
     breaks = {b for h in (*histories, load.external_force) for b in h.breakpoints}
     breaks |= {b + d for h, d in zip(histories, system.dead_times, strict=True) if d > 0 for b in h.breakpoints}
@@ -513,7 +529,8 @@ def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyPar
     y0 = np.concatenate([system.initial_state(P_0, supply_at(0.0)), [L0, v0]])
     atol = np.concatenate([np.full(3, 1.0), np.full(n - 3, 1.0), [1e-9, 1e-7]])  # Pa, K or Pa, m, m/s
     t, y, stop = _solve(rhs, (0.0, duration), y0, t_eval, breakpoints=sorted(breaks),
-                        events=[reached_full_length, reached_shortest], method=method, rtol=1e-6, atol=atol)
+                        events=[reached_full_length, reached_shortest, emptied_a_chamber], method=method, rtol=1e-6,
+                        atol=atol)
     p = y[:3] - P_ATM
     L = np.minimum(y[n], L_f)
     supplies = np.array([h(t) for h in histories], dtype=float).reshape(3, -1)
@@ -524,7 +541,9 @@ def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyPar
     warnings = [on_samples(w, t) for w in warnings]
     F = _actuator_force(L, p[0], p[1], p[2], geometry, params, effects, y[n + 1])
     if stop is not None:
-        end = "its fibre length L_f (fibres straight)" if y[n, -1] >= L_min * 1.5 else "the shortest modelled length"
+        stop, event = stop
+        end = ("its fibre length L_f (fibres straight)", "the shortest modelled length",
+               "a length where a chamber has no volume left (the central membrane's bulge reaches the axis)")[event]
         warnings.append(_warning("left_domain", f"the motion reached {end} at t = {stop:.4g} s; the simulation "
                                  "stops there", np.ones(1, dtype=bool), [stop], "t"))
     return Simulation(t, L, y[n + 1], F, p[0], p[1], p[2], supplies[0], supplies[1], supplies[2], tuple(warnings))

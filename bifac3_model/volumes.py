@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InvalidInputError, as_finite_array
+from .errors import InvalidInputError, ModelDomainError, as_finite_array
 from .geometry import Geometry, _check_length_domain, inverse_sinc, sinc_derivative
 
 _SERIES = 0.35
@@ -160,6 +160,18 @@ def chamber_volumes(L, geometry: Geometry, dead: DeadVolumes = DeadVolumes()) ->
     membrane shapes assumed.
     """
     return chamber_volumes_and_derivatives(L, geometry, dead)[0]
+
+
+def empty_chamber_error(L: float, V, member: int | None = None) -> ModelDomainError:
+    """The error for a chamber of no volume (V the three volumes at the plate distance L): the central
+    membrane's inward bulge, a circular arc of its own fibre length, reaches the axis, where the
+    model's revolved arc no longer encloses the central chamber (the internal chamber's volume then
+    comes out negative)."""
+    who = "" if member is None else f"of member {member} "
+    volumes = ", ".join(f"{v:.3g}" for v in np.asarray(V, dtype=float))
+    return ModelDomainError("geometry", f"{who}has a chamber of no volume at L = {float(L):.6g} m (V_c, V_i, V_e = "
+                            f"{volumes} m^3): the central membrane's bulge reaches the axis at this L (a larger "
+                            f"r_c, or a plate distance nearer L_fc, keeps it clear)")
 
 
 def chamber_volume_derivatives(L, geometry: Geometry) -> np.ndarray:

@@ -329,3 +329,37 @@ def test_a_leaking_chamber_settles_below_its_supply_and_the_step_settles_there(p
     expected = bm.identified_force(L, P - P_ATM, 75e3, 0.0, g, k)
     assert r.F_final == pytest.approx(float(expected), abs=1e-6)
     assert abs(r.F[-1] - r.F_final) < 0.01 * abs(r.F_final - r.F_initial) and 0 < r.t99 < 1.0
+
+
+# r_c = 4.2 mm with L_f = 123.5 mm: the central membrane's inward bulge crosses the axis near L = 0.84 L_f
+THIN_CORE = bm.Geometry(0.0329, 0.0180, 0.0042, 0.1235, 0.1235)
+
+
+def test_a_step_where_a_chamber_has_no_volume_names_the_geometry(prototype):
+    """At L = 0.83 L_f the volumes give V_i < 0 (pi r_i^2 L - V_c, the central arc crossing the axis):
+    the step names the geometry and why, instead of integrating a negative volume into NaN pressures."""
+    L = 0.83 * THIN_CORE.L_f
+    assert bm.chamber_volumes(L, THIN_CORE, prototype.supply.dead_volumes)[1] < 0
+    with pytest.raises(bm.ModelDomainError, match="bulge reaches the axis") as err:
+        bm.step_response(THIN_CORE, prototype.identified, prototype.supply, mode="tension", supply_pressure=3e5, L=L)
+    assert err.value.argument == "geometry"
+
+
+def test_a_motion_into_an_empty_chamber_stops_there_with_a_warning(prototype):
+    from scipy.optimize import brentq
+
+    from bifac3_model.histories import Constant
+
+    s, k = prototype.supply, prototype.identified
+    with pytest.raises(bm.ModelDomainError, match="bulge reaches the axis"):
+        bm.simulate(THIN_CORE, k, s, bm.Load(mass=1.0), supply_pressures={"e": Constant(3e5)}, duration=0.3,
+                    L0=0.83 * THIN_CORE.L_f)
+    run = bm.simulate(THIN_CORE, k, s, bm.Load(mass=1.0), supply_pressures={"e": Constant(3e5)}, duration=0.3,
+                      L0=0.95 * THIN_CORE.L_f)  # tension contracts it towards the empty region
+    [stop] = [w for w in run.warnings if w.code == "left_domain"]
+    assert "no volume left" in stop.message
+    # where V_i reaches zero, found independently of the run
+    L_empty = brentq(lambda x: bm.chamber_volumes(x, THIN_CORE, s.dead_volumes)[1], 0.8 * THIN_CORE.L_f,
+                     0.9 * THIN_CORE.L_f)
+    assert run.t[-1] < 0.3 and L_empty < run.L[-1] < L_empty + 0.5e-3
+    assert (bm.chamber_volumes(run.L, THIN_CORE, s.dead_volumes) > 0).all()
