@@ -86,6 +86,13 @@ def install_error_handlers(app: FastAPI, security_headers: Mapping[str, str]) ->
 
     @app.exception_handler(RequestValidationError)
     async def _validation(_request: Request, exc: RequestValidationError):
+        broken = next((e for e in exc.errors() if e.get("type") == "json_invalid"), None)
+        if broken is not None:  # a syntax error, not a field's: 400, with the parser's where and why
+            why = (broken.get("ctx") or {}).get("error") or "JSON decode error"
+            at = [x for x in broken.get("loc", ()) if isinstance(x, int)]
+            where = f" at character {at[0]}" if at else ""  # counted from 0
+            return JSONResponse(status_code=400, content=_detail(
+                ["body"], f"the body is not valid JSON: {why}{where}", "json_invalid"))
         # Only where and why: echoing the input back could hold NaN (not JSON) or 100 000 numbers.
         detail = [{"loc": _untagged(e.get("loc", ())), "msg": _message(e), "type": e.get("type", "value_error")}
                   for e in exc.errors()]

@@ -79,9 +79,15 @@ def test_non_finite_numbers_rejected(client, geometry, literal):
     assert_error_names(r, "p_i")
 
 
-def test_malformed_json(client):
+def test_malformed_json_is_a_400_that_says_where(client):
+    """A syntax error is no field's: 400, as the OpenAPI documents, with the parser's position."""
     r = client.post("/api/v1/forces", content="{not json", headers={"content-type": "application/json"})
-    assert r.status_code == 422
+    assert r.status_code == 400
+    [detail] = r.json()["detail"]
+    assert detail["loc"] == ["body"] and detail["type"] == "json_invalid"
+    assert "not valid JSON" in detail["msg"] and detail["msg"].endswith("at character 1"), detail
+    r = client.post("/api/v1/designs", content='{"name": "a",}', headers={"content-type": "application/json"})
+    assert r.status_code == 400 and r.json()["detail"][0]["msg"].endswith("at character 13")  # the }
 
 
 def test_singular_point_is_a_clear_422(client, geometry):
