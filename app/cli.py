@@ -30,7 +30,7 @@ from bifac3_model.effects import LIBRARY
 from bifac3_model.modes import MODES
 
 from .schemas import GeometryIn, IdentifiedIn
-from .units import ENGINEERING, UNITS, engineering, split_unit
+from .units import ENGINEERING, UNITS, engineering, engineering_text, split_unit
 
 MM, KPA = UNITS["length"]["mm"], UNITS["pressure"]["kPa"]
 DEFAULT_PRESET = "prototype"
@@ -51,13 +51,15 @@ class CliError(Exception):
     """A bad input: printed as one line ``error: OPTION: reason``, exit code 2."""
 
     def __init__(self, option: str | None, reason: str):
-        self.option, self.reason = option, reason
-        super().__init__(f"{option}: {reason}" if option else reason)
+        # a library reason "= 0.2 m exceeds ..." (its message without the name): "--length: 0.2 m exceeds ..."
+        self.option, self.reason = option, reason.removeprefix("= ") if option else reason
+        super().__init__(f"{option}: {self.reason}" if option else reason)
 
 
 # Where a schema field or a library argument came from: (option, SI unit of its value or None).
 _OPTIONS: dict[str, tuple[str, str | None]] = {
     "preset": ("--preset", None),
+    "geometry": ("--geometry", None),
     "tensile_force": ("--tensile-force", "N"),
     "compressive_force": ("--compressive-force", "N"),
     "stroke": ("--stroke", "m"),
@@ -1365,11 +1367,11 @@ def main(argv: list[str] | None = None) -> int:
     except bm.InvalidInputError as exc:
         message = str(_library_error(exc))
     except bm.SolverError as exc:
-        print(f"error: the computation failed: {_one_line(exc)}", file=sys.stderr)
+        print(f"error: the computation failed: {engineering_text(_one_line(exc))}", file=sys.stderr)
         return 1
     except ValueError as exc:  # any other input the library refused
         message = str(exc)
-    print(f"error: {_one_line(message)}", file=sys.stderr)
+    print(f"error: {engineering_text(_one_line(message))}", file=sys.stderr)  # the library speaks SI
     return 2
 
 

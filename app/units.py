@@ -6,6 +6,7 @@ Used by the CSV importer and the command line, and served to the dashboard
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterable
 
 from bifac3_model.constants import P_ATM
@@ -84,3 +85,22 @@ def split_unit(name: str, names: Iterable[str]) -> tuple[str, str | None] | None
             return base, name[len(base) + 1:]
     return None
 
+
+
+_NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+_SI_IN_TEXT = re.compile(
+    rf"(?<![\w.])({_NUMBER}(?:(?:, | and | to ){_NUMBER})*) "
+    rf"({'|'.join(re.escape(u) for u in sorted(ENGINEERING, key=len, reverse=True) if u not in ('-', 's', 'N'))})"
+    r"(?![\w^/(])")
+
+
+def engineering_text(text: str) -> str:
+    """``text`` (a library message, SI throughout) with each quantity written as a number, or a list of
+    numbers joined by ", ", " and " or " to ", followed by an SI unit of ENGINEERING, in the engineering
+    unit instead: "L = 0.2 m exceeds L_f = 0.0856 m" -> "L = 200 mm exceeds L_f = 85.6 mm"."""
+    def convert(match: re.Match) -> str:
+        numbers, si_unit = match.group(1), match.group(2)
+        unit, factor = engineering(si_unit)
+        return re.sub(_NUMBER, lambda m: f"{float(m.group(0)) / factor:.4g}", numbers) + " " + unit
+
+    return _SI_IN_TEXT.sub(convert, text)

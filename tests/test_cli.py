@@ -749,3 +749,29 @@ def test_study_cli_errors_name_the_option(capsys, extra, option):
         code = exit_.code
     assert code == 2
     assert f"error: {option}:" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, expected", [
+    # L_f of the prototype = 85.6 mm: the library's "L = 0.2 m exceeds ... L_f = 0.0856 m", in the typed units
+    (["step", "--mode", "tension", "--pressure", "300", "--length", "200"],
+     "error: --length: 200 mm exceeds the fibre length L_f = 85.6 mm"),
+    # r_c = 4.2 mm, L_f = 123.5 mm: V_i < 0 at 102.5 mm (the central bulge crosses the axis)
+    (["step", "--geometry", '{"r_e": 32.9, "r_i": 18.0, "r_c": 4.2, "L_fe": 123.5, "L_fc": 123.5}', "--mode",
+      "tension", "--pressure", "300", "--length", "102.5"], "error: --geometry: has a chamber of no volume at L = 102.5 mm"),
+])
+def test_library_errors_speak_the_units_the_user_typed(capsys, argv, expected):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(expected), err
+    assert not re.search(r"\d m\b|\d Pa\b|\d m\^3\b", err), err  # no SI value left
+
+
+def test_engineering_text_converts_every_si_quantity_and_nothing_else():
+    from app.units import engineering_text
+
+    assert engineering_text("L = 0.2 m exceeds L_f = 0.0856 m; v = 2 m/s, 5 modes, 3 mm") == \
+        "L = 200 mm exceeds L_f = 85.6 mm; v = 2 m/s, 5 modes, 3 mm"
+    assert engineering_text("V = -2.78e-05, 0.000266, 0.000483 m^3 between 0.02 and 0.0856 m") == \
+        "V = -27.8, 266, 483 cm^3 between 20 and 85.6 mm"
+    assert engineering_text("p = 75000 Pa, got -200 kPa; C = 2.4e-09 m^3/(s Pa); k = 7800 N/m") == \
+        "p = 75 kPa, got -200 kPa; C = 0.24 dm^3/(s bar); k = 7.8 N/mm"
