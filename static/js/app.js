@@ -563,7 +563,11 @@ async function runLoop() {
     let job = await api.post("api/v1/loops", { geometry: detailedBody().geometry, dataset_id: state.datasetId });
     loopJob = job.id;
     job = await followJob(job, "api/v1/loops", "loop", $("data-error"), 500);
-    if (job.status === "done") { lastReport = job.report; showReport(lastReport); }
+    if (job.status === "done") {
+      lastReport = window.bifac3.lastLoopReport = job.report;
+      showReport(lastReport);
+      offerLoopToStudies(lastReport);
+    }
   } catch (err) {
     $("data-error").textContent = err.message;
   } finally {
@@ -589,11 +593,33 @@ function showStudyKind() {
   }
 }
 
+/** The tolerance study may draw the identified parameters from the last loop's fit: offer it, with the
+ * fitted k and its standard error. */
+function offerLoopToStudies(report) {
+  $("study-use_loop").disabled = !report;
+  const f = report && report.final;
+  $("study-loop-name").textContent = f ? `(k = ${fmt(f.params.k / 1e3, 4)} ± ${fmt(f.stderr.k / 1e3, 2)} N/mm)`
+    : "(run the loop in Measured data first)";
+}
+
 function setOpenedDesign(d) {
   openedDesign = d ? { id: d.id, name: d.name } : null;
   $("study-store").disabled = !openedDesign;
   if (!openedDesign) $("study-store").checked = false;
   $("study-store-name").textContent = openedDesign ? `“${openedDesign.name}”` : "(open or save a design first)";
+}
+
+/** The identified parameters of a loop report's final fit and their covariance, for the tolerance
+ * study: cov_ij = rho_ij se_i se_j from its correlation matrix and standard errors (SI). */
+function loopCovariance(report) {
+  if (!report) return null;
+  const fit = report.final, names = ["k", "c_m", "c_e", "c_c"].filter((n) => n in fit.stderr);
+  const at = names.map((n) => fit.correlation.names.indexOf(n));
+  const matrix = names.map((a, i) => names.map((b, j) => {
+    const rho = i === j ? 1 : fit.correlation.matrix[at[i]][at[j]];
+    return rho * fit.stderr[a] * fit.stderr[b];
+  }));
+  return { identified: Object.fromEntries(names.map((n) => [n, fit.params[n]])), covariance: { names, matrix } };
 }
 
 /** The body of the study chosen in the Studies tab, from its form and the current design. */
@@ -616,6 +642,12 @@ function studyBody() {
       if (req.response_time && mode in need) p.t99_at_most = req.response_time;
       return p;
     });
+    const fit = $("study-use_loop").checked ? loopCovariance(lastReport) : null;
+    if (fit) {
+      for (const n of fit.covariance.names) delete tol[n];
+      return { ...base, identified: { ...a.identified, ...fit.identified }, samples: v.samples, tolerances: tol,
+               points, covariance: fit.covariance };
+    }
     return { ...base, samples: v.samples, tolerances: tol, points };
   }
   if (v.kind === "sensitivity") {
@@ -1322,6 +1354,7 @@ async function main() {
   $("loop-cancel").addEventListener("click", cancelLoop);
   $("run-study").addEventListener("click", runStudy);
   $("study-kind").addEventListener("change", showStudyKind);
+  $("study-use_loop").addEventListener("change", (e) => { $("study-tol_k").disabled = e.target.checked; });
   for (const id of ["study-obj_x", "study-obj_y"]) {
     for (const [value, label] of Object.entries(OBJECTIVES)) $(id).add(new Option(label, value));
   }

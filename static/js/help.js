@@ -121,6 +121,10 @@ export const HELP = {
     "together.",
   "study-target_compression_a": "The t99 compression A must reach [ms]; blank: not sized. Ports c and i.",
   "study-target_compression_b": "The t99 compression B must reach [ms]; blank: not sized. All three ports.",
+  "study-use_loop": "Instead of the k tolerance above: k, c_m, c_e and c_c drawn jointly from a normal distribution " +
+    "with the mean and covariance of the last loop's final fit (its standard errors and correlation, Measured data " +
+    "tab), centred on its fitted values rather than on stage 3's. The fit's effects (friction and the like) are not " +
+    "in the studies' model and are left out.",
   "study-store": "Also keep the result with the opened design (its content.results.studies, the newest 20), so it " +
     "travels with the design's export.",
   "design-name": "Name shown in the list of saved designs and on its report (any text; shown as text).",

@@ -395,3 +395,56 @@ def test_a_study_error_is_shown_next_to_its_field(page, server):
     assert "pi/2" in page.text_content("#err-study-sens_angle")
     # the browser logs the two refused requests, and nothing else
     assert all("status of 422" in e for e in page.console_errors) and len(page.console_errors) == 2
+
+
+def test_a_tolerance_study_draws_the_identified_parameters_from_the_last_loop(page, server, tmp_path):
+    """After the loop, the tolerance study can take the identified parameters from its final fit: centred on
+    the fitted values, drawn jointly with cov_ij = rho_ij se_i se_j (recomputed here from the report the API
+    gives for the same CSV); the drawn k's spread is the fit's standard error (Monte Carlo, 4000 draws), seen
+    through the spread of the tension force k (L - L_f + c_m) it moves."""
+    from .test_dashboard import campaign_csv
+
+    page.goto(server + "/")
+    wait_ready(page)
+    assert page.is_disabled("#study-use_loop")
+    bench = tmp_path / "bench.csv"
+    bench.write_text(campaign_csv())
+    page.click("#tab-data")
+    page.set_input_files("#csv-file", str(bench))
+    page.wait_for_function("() => window.bifac3.lastLoopReport", timeout=120_000)
+    report = page.evaluate("() => window.bifac3.lastLoopReport")
+    page.click("#tab-studies")
+    assert not page.is_disabled("#study-use_loop")
+    assert "N/mm" in page.inner_text("#study-loop-name")
+    page.check("#study-use_loop")
+    assert page.is_disabled("#study-tol_k")  # replaced by the fit's covariance
+    page.fill("#study-samples", "4000")
+    page.click("#run-study")
+    page.wait_for_function("() => document.querySelectorAll('#study-table tbody tr').length === 3", timeout=120_000)
+    body = page.evaluate("() => window.bifac3.lastStudyBody")
+    fit = report["final"]
+    names = body["covariance"]["names"]
+    assert names == [n for n in ("k", "c_m", "c_e", "c_c") if n in fit["stderr"]] and "k" in names
+    at = [fit["correlation"]["names"].index(n) for n in names]
+    for i, a in enumerate(names):
+        assert body["identified"][a] == pytest.approx(fit["params"][a], rel=1e-12)
+        assert "k" not in body["tolerances"]
+        for j, b in enumerate(names):
+            rho = 1.0 if i == j else fit["correlation"]["matrix"][at[i]][at[j]]
+            assert body["covariance"]["matrix"][i][j] == pytest.approx(rho * fit["stderr"][a] * fit["stderr"][b],
+                                                                       rel=1e-9)
+    # the same study with only k drawn (no geometry tolerances): the force spread is that of k
+    only_k = {**body, "tolerances": {}, "covariance": {"names": ["k"], "matrix": [[fit["stderr"]["k"] ** 2]]},
+              "points": body["points"][:1]}
+    job = _api(server, "/api/v1/studies", only_k)
+    for _ in range(600):
+        job = _api(server, f"/api/v1/studies/{job['id']}")
+        if job["status"] == "done":
+            break
+        time.sleep(0.1)
+    force = job["result"]["points"][0]["force"]
+    g = body["geometry"]
+    lever = abs(body["points"][0]["L"] - min(g["L_fe"], g["L_fc"]) + body["identified"]["c_m"])
+    assert force["std"] == pytest.approx(fit["stderr"]["k"] * lever, rel=0.1)
+    screenshot(page, "15-tolerance-from-loop")
+    assert page.console_errors == []
