@@ -746,12 +746,11 @@ def tensile_strokes(geometry: GeometryBatch, pressure: float, params) -> np.ndar
     columns = {f: np.broadcast_to(getattr(params, f), (n,)) for f in k_names}
     defined = np.flatnonzero((columns["c_e"] > 0) & (columns["c_c"] > 0))
 
-    def force(L, rows):
-        m = L.shape[1]
+    def force(L, rows):  # each actuator a row, broadcast along its plate distances
         at = defined[rows]
-        g = GeometryBatch(*(np.repeat(getattr(geometry, f)[at], m) for f in names))
-        k = ParameterBatch(*(np.repeat(columns[f][at], m) for f in k_names))
-        return identified_force(L.ravel(), *p, g, k).reshape(L.shape)
+        g = GeometryBatch(*(getattr(geometry, f)[at, None] for f in names))
+        k = ParameterBatch(*(columns[f][at, None] for f in k_names))
+        return identified_force(L, *p, g, k)
 
     out = np.full(n, np.nan)
     if defined.size:

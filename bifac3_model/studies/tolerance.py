@@ -252,26 +252,26 @@ def check_study(geometry: Geometry, *, samples: int, tolerances: dict, points,
 
 
 def evaluate(task) -> tuple[np.ndarray, ...]:
-    """One chunk of a study: ``task`` = (drawn, point, supply, with_stroke), ``drawn`` name -> (n,)
-    arrays of the nine quantities (:data:`TOLERANCES`) and optionally ``conductances`` (n, 3); the force
-    at the point's supply pressure [N] and the isometric step's t99 [s] of every member, and with
-    ``with_stroke`` the tensile stroke at that pressure [m]. A module-level function of plain data, so
-    that an engine can run it anywhere."""
-    drawn, point, supply, with_stroke = task
+    """One chunk of a study: ``task`` = (drawn, point, supply, what), ``drawn`` name -> (n,) arrays of
+    the nine quantities (:data:`TOLERANCES`) and optionally ``conductances`` (n, 3). ``what`` "force":
+    the force at the point's supply pressure [N] and the isometric step's t99 [s] of every member;
+    "stroke": (the tensile stroke at that pressure [m],), which depends on the pressure only. A
+    module-level function of plain data, so that an engine can run it anywhere."""
+    drawn, point, supply, what = task
     g = GeometryBatch(*(drawn[n] for n in GEOMETRY_TOLERANCES))
     k = ParameterBatch(*(drawn[n] for n in PARAMETER_TOLERANCES))
+    if what == "stroke":
+        return (tensile_strokes(g, point.supply_pressure, k),)
     F = identified_force(point.L, *mode_pressures(point.mode, point.supply_pressure), g, k)
     t99 = isometric_steps(g, k, supply, mode=point.mode, supply_pressure=point.supply_pressure, L=point.L,
                           conductances=drawn.get("conductances")).t99
-    if not with_stroke:
-        return np.asarray(F, dtype=float), t99
-    return np.asarray(F, dtype=float), t99, tensile_strokes(g, point.supply_pressure, k)
+    return np.asarray(F, dtype=float), t99
 
 
 def chunked(drawn: dict[str, np.ndarray], idx: np.ndarray, point: WorkingPoint, supply: SupplyParameters,
-            chunk: int = CHUNK, with_stroke: bool = False) -> list:
+            chunk: int = CHUNK, what: str = "force") -> list:
     """The tasks of :func:`evaluate` for the members ``idx`` of ``drawn`` at ``point``, ``chunk`` at a time."""
-    return [({n: v[idx[lo:lo + chunk]] for n, v in drawn.items()}, point, supply, with_stroke)
+    return [({n: v[idx[lo:lo + chunk]] for n, v in drawn.items()}, point, supply, what)
             for lo in range(0, idx.size, chunk)]
 
 
@@ -287,10 +287,23 @@ def tolerance_study(geometry: Geometry, params: IdentifiedParameters, supply: Su
     engine = engine or LocalEngine()
     drawn = draw(geometry, params, tolerances, int(samples), seed, covariance)
     valid = [np.flatnonzero(describable(drawn, point)) for point in points]
-    tasks = [t for point, idx in zip(points, valid, strict=True)
-             for t in chunked(drawn, idx, point, supply, with_stroke=True)]
+    # the stroke depends on the pressure only: once per pressure, for the members valid at any of its points
+    pressures = {}
+    for point, idx in zip(points, valid, strict=True):
+        first, members = pressures.get(point.supply_pressure, (point, np.empty(0, dtype=int)))
+        pressures[point.supply_pressure] = (first, np.union1d(members, idx))
+    tasks = [t for point, idx in zip(points, valid, strict=True) for t in chunked(drawn, idx, point, supply)]
+    tasks += [t for first, members in pressures.values() for t in chunked(drawn, members, first, supply,
+                                                                           what="stroke")]
     done = engine.map(evaluate, tasks, lambda j, n: tell(j / max(n, 1), f"chunk {j + 1} of {n} "
                                                          f"({len(points)} working points x {samples} samples)"))
+    at = sum(-(-idx.size // CHUNK) for idx in valid)
+    strokes = {}
+    for p, (_, members) in pressures.items():
+        n_chunks = -(-members.size // CHUNK)
+        strokes[p] = np.full(int(samples), np.nan)
+        strokes[p][members] = np.concatenate([c[0] for c in done[at:at + n_chunks]]) if n_chunks else []
+        at += n_chunks
     results, at = [], 0
     for point, idx in zip(points, valid, strict=True):
         n_chunks = -(-idx.size // CHUNK)
@@ -298,7 +311,7 @@ def tolerance_study(geometry: Geometry, params: IdentifiedParameters, supply: Su
         at += n_chunks
         F = np.concatenate([p[0] for p in parts]) if parts else np.empty(0)
         t99 = np.concatenate([p[1] for p in parts]) if parts else np.empty(0)
-        stroke = np.concatenate([p[2] for p in parts]) if parts else np.empty(0)
+        stroke = strokes[point.supply_pressure][idx]
         p_meets = None
         if point.force_at_least is not None or point.t99_at_most is not None:
             p_meets = float(meets(F, t99, point).mean()) if idx.size else float("nan")
