@@ -1,93 +1,97 @@
-"""The HTTP/1.1 protocol the server speaks: uvicorn's httptools (llhttp) parser, with a bound on the
-request head.
+"""The HTTP/1.1 protocol the server speaks: uvicorn's h11 protocol with deadlines on the client.
 
-uvicorn parses requests with h11 (pure Python) unless httptools is installed. h11 took about a sixth
-of the server's time per `/forces` answer; with httptools two workers answer 1544-1651 requests/s
-instead of 1251-1464 (docs/production.md). But uvicorn applies its bound on the request head
-(``h11_max_incomplete_event_size``) to h11 only: with httptools a client could send one endless
-header and the parser would buffer it all. :class:`BoundedHttpToolsProtocol` puts the bound back,
-in two ways:
+uvicorn closes a connection that sits idle after an answer (``timeout_keep_alive``), but nothing
+else: a connection that never sends its request head, or stops in the middle of a head or a body,
+holds one of a worker's ``limit_concurrency`` slots for ever (an independent test held 450 such
+connections on two workers, and every other request got 503, indefinitely). Here:
 
-* a head that is complete: its request target and header lines add up to more than MAX_HEAD_BYTES;
-* a head that is not complete yet: the reads made while it is being read add up to more than
-  MAX_HEAD_BYTES (the parser buffers a header until its end, so it cannot be measured there). Bytes
-  that follow a complete request in the same read are not counted, so such a head can take at most
-  one read (asyncio reads up to 256 KiB) more than the bound: memory stays bounded all the same.
+* a request head must be complete ``BIFAC3_HEAD_TIMEOUT`` seconds (10) after the connection opened
+  or after the head's first byte; else 408 (if part of a head came) and the connection closes;
+* a request body may not pause for more than ``BIFAC3_BODY_TIMEOUT`` seconds (30) while the server
+  is reading it; else the connection closes (the application sees the client gone).
 
-Either way the answer is 431 with the API's error shape and the security headers, the connection
-closes, and nothing of that request reaches the application.
+A flood of new connections from many clients still needs a reverse proxy in front
+(docs/production.md); these deadlines bound how long one stalled client holds a slot.
+
+h11 is kept as the parser: with uvicorn's httptools protocol two workers answered /forces 8-10 %
+faster, but an independent test found six behaviours worse than h11's (a chunked body's trailer
+unbounded in size and merged into the request headers, Upgrade requests whose body is parsed as a
+new request, a duplicate Host accepted; docs/production.md).
 """
 
 from __future__ import annotations
 
+import asyncio
 import json
 
-from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
+import h11
+from uvicorn.protocols.http.h11_impl import H11Protocol
 
 from .guards import SECURITY_HEADERS
-
-MAX_HEAD_BYTES = 64 * 1024
-"""The largest request head, request line and headers [bytes] (uvicorn's default for h11)."""
-
-_REFUSAL = json.dumps({"detail": [{
-    "loc": ["header"], "type": "too_large",
-    "msg": f"the request head (request line and headers) is larger than {MAX_HEAD_BYTES} bytes"}]}).encode()
+from .settings import get_settings
 
 
-class BoundedHttpToolsProtocol(HttpToolsProtocol):
-    """uvicorn's httptools protocol with the request head bounded (module notes); for uvicorn.Config's
+class DeadlineH11Protocol(H11Protocol):
+    """uvicorn's h11 protocol with the head and body deadlines of the module notes; for uvicorn.Config's
     ``http``."""
 
-    def __init__(self, *args, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
-        self._in_head = True  # a request's head is being read (not its body)
-        self._received = 0  # bytes of the reads made while it is
-        self._head_size = 0  # of its parsed request target and header lines
-        self._refused = False
+    _timer: asyncio.TimerHandle | None = None
+    _owed: str | None = None  # "head" or "body": what the armed timer waits for
+
+    def connection_made(self, transport) -> None:  # type: ignore[override]
+        super().connection_made(transport)
+        settings = get_settings()
+        self._timeouts = {"head": settings.head_timeout, "body": settings.body_timeout}
+        self._watch()
 
     def data_received(self, data: bytes) -> None:
-        if self._in_head:
-            self._received += len(data)
-        super().data_received(data)  # may end the head, and further requests
-        if (self._refused or self._in_head and self._received > MAX_HEAD_BYTES) and not self.transport.is_closing():
-            self._refuse_head()
+        super().data_received(data)
+        self._watch(progress=True)
 
-    def on_message_begin(self) -> None:
-        self._head_size = 0
-        super().on_message_begin()
+    def on_response_complete(self) -> None:
+        super().on_response_complete()
+        self._watch()
 
-    def on_url(self, url: bytes) -> None:
-        self._head_size += len(url)
-        super().on_url(url)
+    def connection_lost(self, exc: Exception | None) -> None:
+        self._arm(None)
+        super().connection_lost(exc)
 
-    def on_header(self, name: bytes, value: bytes) -> None:
-        self._head_size += len(name) + len(value) + 4  # name: value CRLF
-        super().on_header(name, value)
+    def _watch(self, progress: bool = False) -> None:
+        """Arm the timer for what the client owes now: a head (unless the connection is idle after an
+        answer, which uvicorn's keep-alive timeout covers), or, with ``progress``, the next bytes of a
+        body; nothing while the server owes the answer."""
+        if self.transport.is_closing():
+            return self._arm(None)
+        state = self.conn.their_state
+        if state is h11.IDLE and self.timeout_keep_alive_task is None:
+            if self._owed != "head":
+                self._arm("head")
+        elif state is h11.SEND_BODY:
+            if progress or self._owed != "body":
+                self._arm("body")
+        else:
+            self._arm(None)
 
-    def on_headers_complete(self) -> None:
-        self._in_head = False
-        if self._refused or self._head_size > MAX_HEAD_BYTES:
-            self._refused = True  # the application never sees it; data_received answers
+    def _arm(self, owed: str | None) -> None:
+        if self._timer is not None:
+            self._timer.cancel()
+        self._owed = owed
+        self._timer = None if owed is None else self.loop.call_later(self._timeouts[owed], self._expired)
+
+    def _expired(self) -> None:
+        self._timer = None
+        if self.transport.is_closing():
             return
-        super().on_headers_complete()
-
-    def on_body(self, body: bytes) -> None:
-        if not self._refused:
-            super().on_body(body)
-
-    def on_message_complete(self) -> None:
-        self._in_head, self._received = True, 0
-        if not self._refused:
-            super().on_message_complete()
-
-    def _refuse_head(self) -> None:
-        self._refused = True
-        self.logger.warning("Request head larger than %d bytes refused.", MAX_HEAD_BYTES)
-        headers = [(b"content-type", b"application/json"), (b"content-length", str(len(_REFUSAL)).encode()),
-                   (b"connection", b"close")]
-        headers += [(k.lower().encode(), v.encode()) for k, v in SECURITY_HEADERS.items()]
-        headers += list(self.server_state.default_headers)
-        head = b"HTTP/1.1 431 Request Header Fields Too Large\r\n"
-        head += b"".join(name + b": " + value + b"\r\n" for name, value in headers)
-        self.transport.write(head + b"\r\n" + _REFUSAL)
+        if self._owed == "body" and self.flow.read_paused:  # the application is behind, not the client
+            return self._arm("body")
+        if self._owed == "head" and self.conn.trailing_data[0]:  # part of a head came: say why
+            body = json.dumps({"detail": [{"loc": ["header"], "type": "timeout", "msg": (
+                f"the request head did not arrive within {self._timeouts['head']:g} s (BIFAC3_HEAD_TIMEOUT)")}]})
+            headers = [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode()),
+                       (b"connection", b"close")]
+            headers += [(k.lower().encode(), v.encode()) for k, v in SECURITY_HEADERS.items()]
+            head = b"HTTP/1.1 408 Request Timeout\r\n" + b"".join(n + b": " + v + b"\r\n" for n, v in headers)
+            self.transport.write(head + b"\r\n" + body.encode())
+        self.logger.info("Closed a connection whose client did not send its request %s in time.", self._owed)
+        self._owed = None
         self.transport.close()

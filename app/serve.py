@@ -19,18 +19,19 @@ import uvicorn
 
 APP = "app.main:app"
 MAX_PORT = 65535
-LIMITS = {"limit_concurrency": 200, "backlog": 512, "timeout_keep_alive": 5, "timeout_graceful_shutdown": 10}
+LIMITS = {"limit_concurrency": 200, "backlog": 512, "timeout_keep_alive": 5, "timeout_graceful_shutdown": 10,
+          "h11_max_incomplete_event_size": 64 * 1024}
 """uvicorn's own limits: connections served at once per worker (more get 503), the listen queue,
-idle keep-alive [s], and how long a SIGTERM waits for requests in flight before cancelling them [s]
-(the expensive ones are stopped at their next check, app.limits.stop_all). The request head is
-bounded by the protocol (app.http_protocol.MAX_HEAD_BYTES)."""
+idle keep-alive [s], how long a SIGTERM waits for requests in flight before cancelling them [s]
+(the expensive ones are stopped at their next check, app.limits.stop_all), and the largest
+request head [bytes]. The deadlines on a client's head and body: app.http_protocol."""
 
 
 def _config() -> dict:
-    """uvicorn's options for every server: LIMITS, proxy headers, and the bounded httptools protocol."""
-    from .http_protocol import BoundedHttpToolsProtocol
+    """uvicorn's options for every server: LIMITS, proxy headers, and the h11 protocol with deadlines."""
+    from .http_protocol import DeadlineH11Protocol
 
-    return {**LIMITS, "proxy_headers": True, "http": BoundedHttpToolsProtocol}
+    return {**LIMITS, "proxy_headers": True, "http": DeadlineH11Protocol}
 
 
 def _bind(host: str, port: int) -> socket.socket:

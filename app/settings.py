@@ -6,6 +6,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Literal
 
+from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -50,6 +51,12 @@ class Settings(BaseSettings):
     """Datasets one user may keep; more get 507."""
     max_bytes_per_user: int = 500_000_000
     """Bytes of designs and datasets one user may keep; more get 507."""
+    head_timeout: float = Field(10.0, gt=0, le=3600)
+    """Seconds a client has to send a request head, from the connection's opening or the head's
+    first byte; past it 408 and the connection closes (app/http_protocol.py)."""
+    body_timeout: float = Field(30.0, gt=0, le=3600)
+    """Seconds a request body may go without a byte while the server reads it; past it the
+    connection closes."""
     allowed_hosts: list[str] | None = None
     """Host names the server answers to (others get 400: DNS rebinding); "*" for any. Unset: the
     loopback names when bound to a loopback address, any name otherwise (app/guards.py)."""

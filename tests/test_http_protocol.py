@@ -1,31 +1,38 @@
-"""The served HTTP protocol (app/http_protocol.py) on a real server over raw sockets: the request head
-is bounded as h11's was (64 KiB), a head that goes past it gets 431 and the connection closes (also
-when it is dribbled in without end), and bodies, keep-alive and pipelined requests are not affected."""
+"""The served HTTP protocol (app/http_protocol.py, app/serve.py) on a real server over raw sockets: the
+request head is bounded (64 KiB), a client that does not finish its head or pauses its body is cut off
+after its deadline (here 1 s and 1.5 s), so that stalled connections do not hold the worker's slots, and
+bodies, keep-alive, slow but steady bodies and pipelined requests are not affected."""
 
 import json
+import os
 import socket
 import time
 
 import pytest
 
-from app.http_protocol import MAX_HEAD_BYTES
+from app.serve import LIMITS
 from benchmarks.serverproc import start_app
+
+HEAD, BODY = 1.0, 1.5  # the deadlines of the server under test [s]
+MAX_HEAD = LIMITS["h11_max_incomplete_event_size"]
 
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
-    proc, url = start_app(["app.cli", "serve", "--workers", "1"], str(tmp_path_factory.mktemp("db") / "s.sqlite3"))
+    env = dict(os.environ, BIFAC3_HEAD_TIMEOUT=str(HEAD), BIFAC3_BODY_TIMEOUT=str(BODY))
+    proc, url = start_app(["app.cli", "serve", "--workers", "1"], str(tmp_path_factory.mktemp("db") / "s.sqlite3"),
+                          env=env)
     yield int(url.rsplit(":", 1)[1])
     proc.terminate()
     proc.wait(20)
 
 
-def _connect(port):
-    return socket.create_connection(("127.0.0.1", port), timeout=10)
+def _connect(port, timeout=10):
+    return socket.create_connection(("127.0.0.1", port), timeout=timeout)
 
 
 def _answers(sock, n=1):
-    """Read n answers (head and body by content-length) -> [(status, headers, body)]."""
+    """Read n answers (head and body by content-length) -> [(status, headers, body)]; fewer if it closes."""
     data, out = b"", []
     while len(out) < n:
         while b"\r\n\r\n" not in data:
@@ -35,8 +42,7 @@ def _answers(sock, n=1):
             data += chunk
         head, data = data.split(b"\r\n\r\n", 1)
         lines = head.decode("latin-1").split("\r\n")
-        headers = dict(line.split(": ", 1) for line in lines[1:])
-        headers = {k.lower(): v for k, v in headers.items()}
+        headers = {k.lower(): v for k, v in (line.split(": ", 1) for line in lines[1:])}
         size = int(headers.get("content-length", 0))
         while len(data) < size:
             data += sock.recv(65536)
@@ -45,31 +51,42 @@ def _answers(sock, n=1):
     return out
 
 
+def _closed_after(sock) -> float:
+    """Seconds until the server closes ``sock`` (reading and dropping what it sends)."""
+    t0 = time.monotonic()
+    try:
+        while sock.recv(65536):
+            pass
+    except ConnectionResetError:
+        pass
+    return time.monotonic() - t0
+
+
 def _get(path="/api/v1/health", extra=b""):
     return b"GET " + path.encode() + b" HTTP/1.1\r\nHost: 127.0.0.1\r\n" + extra + b"\r\n"
 
 
 def test_a_head_just_under_the_bound_is_answered(server):
     with _connect(server) as s:
-        s.sendall(_get(extra=b"X-Note: " + b"a" * (MAX_HEAD_BYTES - 200) + b"\r\n"))
+        s.sendall(_get(extra=b"X-Note: " + b"a" * (MAX_HEAD - 200) + b"\r\n"))
         [(status, _, _)] = _answers(s)
     assert status == 200
 
 
-def test_a_head_over_the_bound_gets_431_naming_it_and_the_connection_closes(server):
+def test_a_head_over_the_bound_is_refused_at_once_and_the_connection_closes(server):
+    """h11 bounds the head it holds unfinished: past the bound, 400 at once (not after the deadline). A
+    head that arrives whole in one read is parsed whatever its size: memory stays bounded by the read."""
     with _connect(server) as s:
-        s.sendall(_get(extra=b"X-Note: " + b"a" * (MAX_HEAD_BYTES + 10) + b"\r\n"))
-        [(status, headers, body)] = _answers(s)
+        t0 = time.monotonic()
+        s.sendall(b"GET /api/v1/health HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Note: " + b"a" * (MAX_HEAD + 10))
+        [(status, _, _)] = _answers(s)
+        assert time.monotonic() - t0 < HEAD / 2
         assert s.recv(1) == b""  # closed by the server
-    assert status == 431 and headers["connection"] == "close"
-    assert headers["x-content-type-options"] == "nosniff" and "content-security-policy" in headers
-    detail = json.loads(body)["detail"][0]
-    assert detail["loc"] == ["header"] and str(MAX_HEAD_BYTES) in detail["msg"]
+    assert status == 400
 
 
 def test_an_endless_header_is_cut_off(server):
-    """A client that never ends its header: the server refuses it long before 4 MiB have been sent
-    (an unbounded parser would buffer all of it and keep waiting)."""
+    """A client that never ends its header: the server refuses it long before 4 MiB have been sent."""
     sent = 0
     with _connect(server) as s:
         s.sendall(b"GET /api/v1/health HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Note: ")
@@ -80,24 +97,16 @@ def test_an_endless_header_is_cut_off(server):
                 time.sleep(0.0005)
         except (BrokenPipeError, ConnectionResetError):
             pass
-        s.settimeout(10)
-        try:
-            answers = _answers(s)
-        except ConnectionResetError:  # the refusal may be lost when the server closes with unread data
-            answers = []
     assert sent < 4 * 2**20, "the server kept reading an endless header"
-    assert not answers or answers[0][0] == 431
-    print(f"endless header: the connection closed after {sent / 1024:.0f} KiB sent")
 
 
-def test_a_large_body_keep_alive_and_pipelined_requests_are_not_heads(server):
-    """A 300 KiB JSON body in one write (more than the head's bound, after a small head), then a
-    second request on the same connection, then two pipelined requests in one write: all answered."""
+def test_a_large_body_keep_alive_and_pipelined_requests_are_answered(server):
+    """A 300 KiB JSON body in one write, then a second request on the same connection, then two
+    pipelined requests in one write: all answered, in order."""
     n = 6000
     body = json.dumps({"model": "simplified", "geometry": {"r_e": 0.0329, "r_i": 0.0301, "r_c": 0.0251,
                                                              "L_fe": 0.0856, "L_fc": 0.0856},
                        "points": {"L": [0.07] * n, "p_c": [1e5] * n, "p_i": [1e5] * n, "p_e": [1e5] * n}}).encode()
-    assert len(body) > 2 * MAX_HEAD_BYTES
     post = (b"POST /api/v1/forces HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
             b"Content-Length: " + str(len(body)).encode() + b"\r\n\r\n" + body)
     with _connect(server) as s:
@@ -108,3 +117,59 @@ def test_a_large_body_keep_alive_and_pipelined_requests_are_not_heads(server):
         assert _answers(s)[0][0] == 200
         s.sendall(_get() + _get("/api/v1/presets"))
         assert [a[0] for a in _answers(s, 2)] == [200, 200]
+
+
+def test_a_connection_that_sends_nothing_is_closed_silently_after_the_head_deadline(server):
+    with _connect(server) as s:
+        waited = _closed_after(s)
+    assert HEAD - 0.2 < waited < HEAD + 2.0, waited
+
+
+def test_an_unfinished_head_gets_408_saying_why_after_its_deadline(server):
+    with _connect(server) as s:
+        t0 = time.monotonic()
+        s.sendall(b"GET /api/v1/health HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Note: a")
+        [(status, headers, body)] = _answers(s)
+        waited = time.monotonic() - t0
+        assert _closed_after(s) < 1.0
+    assert status == 408 and headers["connection"] == "close" and headers["x-content-type-options"] == "nosniff"
+    assert "did not arrive within 1 s" in json.loads(body)["detail"][0]["msg"]
+    assert HEAD - 0.2 < waited < HEAD + 2.0, waited
+
+
+def test_a_stalled_body_is_cut_off_but_a_slow_steady_one_is_answered(server):
+    body = json.dumps({"name": "slow"}).encode()
+    head = (b"POST /api/v1/designs HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
+            b"Content-Length: " + str(len(body)).encode() + b"\r\n\r\n")
+    with _connect(server) as s:  # half the body, then nothing
+        s.sendall(head + body[:5])
+        waited = _closed_after(s)
+    assert BODY - 0.2 < waited < BODY + 2.0, waited
+    with _connect(server) as s:  # a byte every 0.5 s: 2.5 s in all, longer than either deadline
+        s.sendall(head)
+        for k in range(len(body)):
+            s.sendall(body[k:k + 1])
+            time.sleep(2.5 / len(body))
+        [(status, _, answer)] = _answers(s)
+    assert status == 201, answer
+
+
+def test_stalled_connections_stop_holding_the_workers_slots(server):
+    """More unfinished heads than the worker's connection slots (limit_concurrency): fresh requests get
+    503 while they are held, and 200 again once their deadline has closed them."""
+    held = []
+    try:
+        for _ in range(LIMITS["limit_concurrency"] + 20):
+            s = _connect(server)
+            s.sendall(b"GET /api/v1/health HTTP/1.1\r\nHost: 127.0.0.1\r\nX-a: ")
+            held.append(s)
+        with _connect(server) as s:
+            s.sendall(_get())
+            assert _answers(s)[0][0] == 503
+        time.sleep(HEAD + 1.0)
+        with _connect(server) as s:
+            s.sendall(_get())
+            assert _answers(s)[0][0] == 200
+    finally:
+        for s in held:
+            s.close()
