@@ -90,7 +90,7 @@ def install_error_handlers(app: FastAPI, security_headers: Mapping[str, str]) ->
         if broken is not None:  # a syntax error, not a field's: 400, with the parser's where and why
             why = (broken.get("ctx") or {}).get("error") or "JSON decode error"
             at = [x for x in broken.get("loc", ()) if isinstance(x, int)]
-            where = f" at character {at[0]}" if at else ""  # counted from 0
+            where = f" at character {at[0]}" if at and "line" not in why else ""  # counted from 0
             return JSONResponse(status_code=400, content=_detail(
                 ["body"], f"the body is not valid JSON: {why}{where}", "json_invalid"))
         # Only where and why: echoing the input back could hold NaN (not JSON) or 100 000 numbers.

@@ -55,6 +55,18 @@ def _rss_kb(pids) -> int:
     return total
 
 
+def _cpu_seconds(pids) -> float:
+    """User + system CPU time of the processes so far [s] (from /proc/PID/stat)."""
+    total = 0
+    for pid in pids:
+        try:
+            fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+            total += int(fields[11]) + int(fields[12])  # utime, stime
+        except (FileNotFoundError, IndexError):
+            pass
+    return total / os.sysconf("SC_CLK_TCK")
+
+
 def _tree(pid: int) -> list[int]:
     out = [pid]
     for p in Path("/proc").iterdir():
@@ -178,7 +190,9 @@ def main() -> None:
 
         th = threading.Thread(target=sample)
         th.start()
+        cpu0 = _cpu_seconds(pids)
         f = run_wrk(url, "/api/v1/forces", forces_body(), args.duration, args.connections)
+        cpu_per_answer = (_cpu_seconds(pids) - cpu0) / max(f["requests"], 1)
         s = run_wrk(url, "/api/v1/identified/step", STEP_BODY, min(args.duration, 20), 8)
         stop.set()
         th.join()
@@ -190,7 +204,8 @@ def main() -> None:
     print(f"POST /api/v1/forces (200 points), {args.workers} workers, {args.connections} connections, "
           f"{args.duration:g} s: {f['requests_per_s']:.0f} req/s, p50 {f['p50_ms']:.1f} ms, p90 {f['p90_ms']:.1f} ms, "
           f"p99 {f['p99_ms']:.1f} ms, {f['requests']} requests, errors: {f['non_2xx']} non-2xx, "
-          f"{f['socket_errors']} socket")
+          f"{f['socket_errors']} socket; server CPU {1e3 * cpu_per_answer:.3f} ms per answer (the machine's "
+          f"{os.cpu_count()} CPUs would serve {os.cpu_count() / cpu_per_answer:.0f} req/s at that cost)")
     print(f"POST /api/v1/identified/step (0.3 s isometric response): {s['requests_per_s']:.0f} req/s, "
           f"p50 {s['p50_ms']:.1f} ms, p99 {s['p99_ms']:.1f} ms, errors: {s['non_2xx']} non-2xx, "
           f"{s['socket_errors']} socket")

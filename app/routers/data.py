@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from fastapi import APIRouter, Depends, Query, Request, Response
+from fastapi import Depends, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import HTMLResponse, JSONResponse
 
@@ -21,6 +21,7 @@ from ..csv_import import CANONICAL_HEADER, MAX_BYTES, CsvError, parse_csv
 from ..limits import heavy_work, read_bounded
 from ..pages import PageParams, listed
 from ..report import fit_dict, report_dict, report_html
+from ..routing import APIRouter
 from ..schemas import (
     DatasetKind,
     DatasetOut,

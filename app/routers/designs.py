@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from datetime import UTC, datetime
 
-from fastapi import APIRouter, Depends, HTTPException, Request, Response
+from fastapi import Depends, HTTPException, Request, Response
 from fastapi.responses import HTMLResponse
 
 from ..auth import check_quota, store_of
@@ -13,6 +13,7 @@ from ..design_report import DesignInputError, content_disposition, report_html, 
 from ..errors import COMMON_RESPONSES
 from ..limits import quick_work
 from ..pages import PageParams, listed
+from ..routing import APIRouter
 from ..schemas import DesignExport, DesignIn, DesignOut, DesignSummary, DesignSummaryOut, DesignUpdate, ErrorResponse
 from ..settings import get_settings
 

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
-from fastapi import APIRouter, Depends
+from fastapi import Depends
 
 import bifac3_model as bm
 from bifac3_model.design import characteristic, check_design, detailed_design, force_range
 from bifac3_model.modes import MODES
 
 from ..limits import quick_work
+from ..routing import APIRouter
 from ..schemas import (
     CurveOut,
     DetailedCheckIn,

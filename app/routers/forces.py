@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
-from fastapi import APIRouter, Response
+from fastapi import Response
 from starlette.concurrency import run_in_threadpool
 
 import bifac3_model as bm
 from bifac3_model.dataset import series_velocity
 from bifac3_model.design import model_force
 
+from ..routing import APIRouter
 from ..schemas import ErrorResponse, ForcesIn, ForcesOut, build_effects, warnings_out
 
 router = APIRouter(prefix="/api/v1", tags=["forces"], responses={422: {"model": ErrorResponse}})

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
-from fastapi import APIRouter, Depends
+from fastapi import Depends
 
 import bifac3_model as bm
 from bifac3_model.design import characteristic, force_range, tensile_stroke
 from bifac3_model.modes import MODES
 
 from ..limits import heavy_work, quick_work
+from ..routing import APIRouter
 from ..schemas import (
     ErrorResponse,
     IdentifiedCharacteristicsIn,

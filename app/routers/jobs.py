@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Request, Response
+from fastapi import Request, Response
 from fastapi.responses import JSONResponse
 
 from ..auth import principal_of, store_of
 from ..jobs import ACTIVE, Busy, public_status
 from ..pages import PageParams, listed
+from ..routing import APIRouter
 from ..schemas import ErrorResponse, JobOut
 from ..store import NotFound
 

@@ -4,11 +4,12 @@ progress, the report when done), DELETE cancels it. For large campaigns; POST
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Request, Response
+from fastapi import Request, Response
 
 from bifac3_model.loop import run_loop
 
 from ..report import report_dict
+from ..routing import APIRouter
 from ..schemas import ErrorResponse, LoopIn, LoopJobOut
 from .data import check_loop_budget, loop_inputs
 from .jobs import cancel_or_delete, job_row, job_state, submit_job

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, HTTPException
+from fastapi import HTTPException
 
 import bifac3_model as bm
 
+from ..routing import APIRouter
 from ..schemas import PresetOut
 
 router = APIRouter(prefix="/api/v1/presets", tags=["presets"])

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter
-
 from bifac3_model.design import explain, figure_10_curves, rapid_design, rapid_point
 
+from ..routing import APIRouter
 from ..schemas import (
     CurvesOut,
     ErrorResponse,

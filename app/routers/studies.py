@@ -14,7 +14,7 @@ from collections.abc import Callable
 
 import numpy as np
 import plotly.io as pio
-from fastapi import APIRouter, HTTPException, Request, Response
+from fastapi import HTTPException, Request, Response
 
 import bifac3_model as bm
 from bifac3_model.studies import check_study, engine_from_env, tolerance_study
@@ -22,6 +22,7 @@ from bifac3_model.studies.engine import scheduler_address
 
 from ..auth import principal_of, store_of
 from ..plots import pareto_figure, sensitivity_figure, tolerance_figure, valve_figure
+from ..routing import APIRouter
 from ..schemas import STUDIES_KEPT, ErrorResponse, StudyIn, StudyJobOut
 from ..settings import get_settings
 from ..store import NotFound, VersionConflict

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Depends, Request, Response
+from fastapi import Depends, Request, Response
 
 import bifac3_model as bm
 from bifac3_model.presets import PROTOTYPE
@@ -12,6 +12,7 @@ from bifac3_model.supply_loop import run_supply_loop, split_runs
 from ..auth import store_of
 from ..limits import heavy_work
 from ..report import supply_report_dict
+from ..routing import APIRouter
 from ..schemas import ErrorResponse, JobOut, SupplyLoopIn, SupplyLoopOut
 from .jobs import job_out, submit_job
 

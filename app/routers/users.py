@@ -3,9 +3,10 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Depends, Request
+from fastapi import Depends, Request
 
 from ..auth import require_admin
+from ..routing import APIRouter
 from ..schemas import ErrorResponse, UserOut
 
 router = APIRouter(prefix="/api/v1/users", tags=["users"], responses={403: {"model": ErrorResponse}})

@@ -1,4 +1,7 @@
+import asyncio
 import json
+import math
+import random
 
 import numpy as np
 import pytest
@@ -85,10 +88,36 @@ def test_malformed_json_is_a_400_that_says_where(client):
     assert r.status_code == 400
     [detail] = r.json()["detail"]
     assert detail["loc"] == ["body"] and detail["type"] == "json_invalid"
-    assert "not valid JSON" in detail["msg"] and detail["msg"].endswith("at character 1"), detail
+    assert "not valid JSON" in detail["msg"] and detail["msg"].endswith("at line 1 column 2"), detail
     r = client.post("/api/v1/designs", content='{"name": "a",}', headers={"content-type": "application/json"})
-    assert r.status_code == 400 and r.json()["detail"][0]["msg"].endswith("at character 13")  # the }
+    assert r.status_code == 400 and r.json()["detail"][0]["msg"] == ("the body is not valid JSON: trailing comma at "
+                                                                     "line 1 column 14")
 
 
 def test_singular_point_is_a_clear_422(client, geometry):
     assert_error_names(client.post("/api/v1/forces", json=_body(geometry, L=[0.0856])), "L")
+
+
+def test_bodies_parse_to_the_same_values_as_the_standard_library(client, geometry):
+    """The routes parse JSON with pydantic-core (app/routing.py): floats from 1e-300 to 1e300 and the
+    extremes, -0.0, big integers and duplicate keys read as json.loads reads them, to the last bit; NaN
+    is read (and refused by name, as before); a lone surrogate escape is invalid JSON."""
+    from app.routing import JSONRequest
+
+    rng = random.Random(3)
+    values = [rng.uniform(-1, 1) * 10 ** rng.randint(-300, 300) for _ in range(20000)]
+    values += [5e-324, 1.7976931348623157e308, 2.2250738585072014e-308, 0.1, -0.0]
+    text = json.dumps({"v": values, "n": 123456789012345678901234567890})[:-1] + ', "n": 7}'  # a duplicate key
+
+    async def receive():
+        return {"type": "http.request", "body": text.encode(), "more_body": False}
+
+    parsed = asyncio.run(JSONRequest({"type": "http", "method": "POST", "headers": []}, receive).json())
+    expected = json.loads(text)
+    assert parsed == expected and parsed["n"] == 7
+    assert [math.copysign(1, x) for x in parsed["v"]] == [math.copysign(1, x) for x in expected["v"]]
+    r = client.post("/api/v1/forces", content=json.dumps(_body(geometry)).replace(str(geometry["r_e"]), "NaN", 1),
+                    headers={"content-type": "application/json"})
+    assert_error_names(r, "r_e")
+    r = client.post("/api/v1/designs", content='{"name": "\\ud800"}', headers={"content-type": "application/json"})
+    assert r.status_code == 400 and r.json()["detail"][0]["type"] == "json_invalid"
