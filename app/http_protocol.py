@@ -6,7 +6,9 @@ holds one of a worker's ``limit_concurrency`` slots for ever (an independent tes
 connections on two workers, and every other request got 503, indefinitely). Here:
 
 * a request head must be complete ``BIFAC3_HEAD_TIMEOUT`` seconds (10) after the connection opened
-  or after the head's first byte; else 408 (if part of a head came) and the connection closes;
+  or after the head's first byte (for a pipelined head sent early: after the answer before it);
+  else 408 (if part of a head came) and the connection closes; a connection idle after an answer
+  keeps uvicorn's keep-alive timeout;
 * a request body may not pause for more than ``BIFAC3_BODY_TIMEOUT`` seconds (30) while the server
   is reading it; else the connection closes (the application sees the client gone).
 
@@ -37,6 +39,7 @@ class DeadlineH11Protocol(H11Protocol):
 
     _timer: asyncio.TimerHandle | None = None
     _owed: str | None = None  # "head" or "body": what the armed timer waits for
+    _answered = False  # an answer was sent on this connection
 
     def connection_made(self, transport) -> None:  # type: ignore[override]
         super().connection_made(transport)
@@ -49,6 +52,7 @@ class DeadlineH11Protocol(H11Protocol):
         self._watch(progress=True)
 
     def on_response_complete(self) -> None:
+        self._answered = True
         super().on_response_complete()
         self._watch()
 
@@ -57,15 +61,19 @@ class DeadlineH11Protocol(H11Protocol):
         super().connection_lost(exc)
 
     def _watch(self, progress: bool = False) -> None:
-        """Arm the timer for what the client owes now: a head (unless the connection is idle after an
-        answer, which uvicorn's keep-alive timeout covers), or, with ``progress``, the next bytes of a
-        body; nothing while the server owes the answer."""
+        """Arm the timer for what the client owes now: a head whose first bytes are here; any head, on a
+        new connection or one idle after an answer (unless uvicorn's keep-alive timer runs); with
+        ``progress``, the next bytes of a body; nothing while the server owes the answer."""
         if self.transport.is_closing():
             return self._arm(None)
         state = self.conn.their_state
-        if state is h11.IDLE and self.timeout_keep_alive_task is None:
+        if state is h11.IDLE and self.conn.trailing_data[0]:  # part of a head is here (pipelined, or early)
+            self._unset_keepalive_if_required()  # not idle: the head deadline, and its 408, apply
             if self._owed != "head":
                 self._arm("head")
+        elif state is h11.IDLE and self.timeout_keep_alive_task is None:
+            if self._owed != "idle":
+                self._arm("idle")
         elif state is h11.SEND_BODY:
             if progress or self._owed != "body":
                 self._arm("body")
@@ -73,10 +81,16 @@ class DeadlineH11Protocol(H11Protocol):
             self._arm(None)
 
     def _arm(self, owed: str | None) -> None:
+        """owed: "idle" (nothing sent yet: the head deadline, or after an answer the keep-alive timeout),
+        "head", "body", or None."""
         if self._timer is not None:
             self._timer.cancel()
         self._owed = owed
-        self._timer = None if owed is None else self.loop.call_later(self._timeouts[owed], self._expired)
+        if owed == "idle":
+            wait = self.timeout_keep_alive if self._answered else self._timeouts["head"]
+        else:
+            wait = None if owed is None else self._timeouts[owed]
+        self._timer = None if owed is None else self.loop.call_later(wait, self._expired)
 
     def _expired(self) -> None:
         self._timer = None
@@ -90,8 +104,10 @@ class DeadlineH11Protocol(H11Protocol):
             headers = [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode()),
                        (b"connection", b"close")]
             headers += [(k.lower().encode(), v.encode()) for k, v in SECURITY_HEADERS.items()]
+            headers += list(self.server_state.default_headers)  # date, server
             head = b"HTTP/1.1 408 Request Timeout\r\n" + b"".join(n + b": " + v + b"\r\n" for n, v in headers)
             self.transport.write(head + b"\r\n" + body.encode())
-        self.logger.info("Closed a connection whose client did not send its request %s in time.", self._owed)
+        self.logger.info("Closed a connection whose client did not send its request %s in time.",
+                         "body" if self._owed == "body" else "head")
         self._owed = None
         self.transport.close()

@@ -133,6 +133,7 @@ def test_an_unfinished_head_gets_408_saying_why_after_its_deadline(server):
         waited = time.monotonic() - t0
         assert _closed_after(s) < 1.0
     assert status == 408 and headers["connection"] == "close" and headers["x-content-type-options"] == "nosniff"
+    assert "date" in headers  # RFC 9110 on a 4xx
     assert "did not arrive within 1 s" in json.loads(body)["detail"][0]["msg"]
     assert HEAD - 0.2 < waited < HEAD + 2.0, waited
 
@@ -173,3 +174,15 @@ def test_stalled_connections_stop_holding_the_workers_slots(server):
     finally:
         for s in held:
             s.close()
+
+
+def test_a_partial_head_behind_an_answered_request_gets_the_head_deadline(server):
+    """A request and the start of the next head in one write: the first is answered, then the unfinished
+    head gets its 408 after the head deadline (not a silent close at the 5 s keep-alive timeout)."""
+    with _connect(server) as s:
+        t0 = time.monotonic()
+        s.sendall(_get() + b"GET /api/v1/health HTTP/1.1\r\nHost: 127.0.0.1\r\nX-a: ")
+        first, second = _answers(s, 2)
+        waited = time.monotonic() - t0
+    assert first[0] == 200 and second[0] == 408
+    assert HEAD - 0.2 < waited < LIMITS["timeout_keep_alive"] - 1.0, waited
