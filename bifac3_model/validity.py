@@ -40,16 +40,17 @@ class ValidityWarning:
 
 def _warning(code: str, message: str, mask: np.ndarray, along=None, axis: str = "index") -> ValidityWarning | None:
     mask = np.asarray(mask, dtype=bool).reshape(-1)
-    if not mask.any():
-        return None
     idx = np.flatnonzero(mask)
-    breaks = np.flatnonzero(np.diff(idx) > 1)  # stretches of consecutive flagged points
-    starts = idx[np.concatenate(([0], breaks + 1))]
-    ends = idx[np.concatenate((breaks, [idx.size - 1]))]
+    if not idx.size:
+        return None
+    gap = np.diff(idx) > 1  # stretches of consecutive flagged points
+    starts = idx[np.concatenate(([True], gap))]
+    ends = idx[np.concatenate((gap, [True]))]
     if along is None:  # the points' order
         first, last = starts.astype(float), ends.astype(float)
     else:
-        x = np.broadcast_to(np.asarray(along, float).reshape(-1), mask.shape)
+        x = np.asarray(along, float).reshape(-1)
+        x = np.full(mask.size, x[0]) if x.size == 1 else x
         first, last = x[starts], x[ends]
     ranges = tuple(zip(first.tolist(), last.tolist(), strict=True))  # whole arrays to Python floats at once
     return ValidityWarning(code, message, int(idx.size), tuple(idx[:20].tolist()), ranges,
