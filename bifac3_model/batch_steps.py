@@ -241,9 +241,7 @@ def _step_member(P_s, V, C, gamma, b, m, r_lam, psi_lam, coef, slopes, rtol, A, 
             outside = out_new
             t += h
             steps += 1
-            for k in range(3):
-                y[k], dy[k] = y_new[k], dy_new[k]
-                laminar[k] = laminar[k] or _is_laminar(y[k], P_s[k], r_lam)
+            _accept(y, dy, y_new, dy_new, laminar, P_s, r_lam)
         h *= _step_factor(err)
     out[0], out[1] = t99, steps
 
@@ -278,6 +276,15 @@ def _dopri_attempt(y, dy, h, P_s, V, C, gamma, b, m, r_lam, psi_lam, lam, lamina
             e += h * E[j] * K[j]
         err = max(err, abs(e) / (ATOL + rtol * max(abs(y[k]), abs(acc))))
     return err
+
+
+@jit(inline=True)
+def _accept(y, dy, y_new, dy_new, laminar, P_s, r_lam) -> None:
+    """The step is taken: its end becomes the state, and a chamber that entered the laminar segment stays
+    there (it approaches P_s monotonically)."""
+    for k in range(3):
+        y[k], dy[k] = y_new[k], dy_new[k]
+        laminar[k] = laminar[k] or _is_laminar(y[k], P_s[k], r_lam)
 
 
 @jit(inline=True)
@@ -316,9 +323,7 @@ def _step_samples(P_s, V, C, gamma, b, m, r_lam, psi_lam, rtol, A, B, E, t_eval,
                 i += 1
             t += h
             steps += 1
-            for k in range(3):
-                y[k], dy[k] = y_new[k], dy_new[k]
-                laminar[k] = laminar[k] or _is_laminar(y[k], P_s[k], r_lam)
+            _accept(y, dy, y_new, dy_new, laminar, P_s, r_lam)
         h *= _step_factor(err)
     return steps
 
