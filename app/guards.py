@@ -38,6 +38,8 @@ SECURITY_HEADERS = {"Content-Security-Policy": CSP, "X-Content-Type-Options": "n
                     "Referrer-Policy": "no-referrer"}
 """Headers set on every answer (app.main.SecurityHeaders), including the 500 of an unhandled exception and
 the protocol's own refusals (app.http_protocol)."""
+SECURITY_HEADER_PAIRS = tuple((name.lower().encode(), value.encode()) for name, value in SECURITY_HEADERS.items())
+"""SECURITY_HEADERS as the (lower-case name, value) bytes of an ASGI or raw HTTP answer, encoded once."""
 
 
 def host_name(value: str) -> str:

@@ -29,7 +29,7 @@ import json
 import h11
 from uvicorn.protocols.http.h11_impl import H11Protocol
 
-from .guards import SECURITY_HEADERS
+from .guards import SECURITY_HEADER_PAIRS
 from .settings import get_settings
 
 
@@ -103,7 +103,7 @@ class DeadlineH11Protocol(H11Protocol):
                 f"the request head did not arrive within {self._timeouts['head']:g} s (BIFAC3_HEAD_TIMEOUT)")}]})
             headers = [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode()),
                        (b"connection", b"close")]
-            headers += [(k.lower().encode(), v.encode()) for k, v in SECURITY_HEADERS.items()]
+            headers += SECURITY_HEADER_PAIRS
             headers += list(self.server_state.default_headers)  # date, server
             head = b"HTTP/1.1 408 Request Timeout\r\n" + b"".join(n + b": " + v + b"\r\n" for n, v in headers)
             self.transport.write(head + b"\r\n" + body.encode())

@@ -13,7 +13,7 @@ from . import api_docs
 from .assets import PLOTLY_JS, STATIC_DIR
 from .auth import authenticate
 from .errors import COMMON_RESPONSES, ErrorResponse, install_error_handlers
-from .guards import SECURITY_HEADERS, RequestGuard
+from .guards import SECURITY_HEADER_PAIRS, SECURITY_HEADERS, RequestGuard
 from .jobs import JobRunner
 from .limits import BodyLimit, stop_all
 from .routers import data, designs, detailed, forces, identified, jobs, loops, presets, rapid, studies, supply, users
@@ -93,8 +93,7 @@ class SecurityHeaders:
         async def with_headers(message):
             if message["type"] == "http.response.start":
                 have = {k.lower() for k, _ in message.get("headers", [])}
-                extra = [(k.lower().encode(), v.encode()) for k, v in SECURITY_HEADERS.items()
-                         if k.lower().encode() not in have]
+                extra = [(k, v) for k, v in SECURITY_HEADER_PAIRS if k not in have]
                 message = {**message, "headers": [*message.get("headers", []), *extra]}
             await send(message)
 
