@@ -81,7 +81,7 @@ def test_a_head_over_the_bound_is_refused_at_once_and_the_connection_closes(serv
         s.sendall(b"GET /api/v1/health HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Note: " + b"a" * (MAX_HEAD + 10))
         [(status, _, _)] = _answers(s)
         assert time.monotonic() - t0 < HEAD / 2
-        assert s.recv(1) == b""  # closed by the server
+        assert _closed_after(s) < HEAD / 2  # closed by the server (after the rest of its plain-text answer)
     assert status == 400
 
 

@@ -169,15 +169,18 @@ FAULT = st.one_of(st.none(), st.tuples(st.integers(0, 30), st.integers(0, 9), st
 @given(rows=st.lists(ROW, min_size=0, max_size=25), fault=FAULT)
 def test_transient_upload_fuzz_imports_all_or_nothing(rows, fault, tmp_path_factory):
     db = str(tmp_path_factory.mktemp("tz") / "t.sqlite3")
+    text = _transient_file(rows, fault)
+    # the file's runs: blocks of equal run id (a drawn change of -1 at run 0 keeps id 0, and a fault may
+    # rewrite an id)
+    ids = [line.split(",", 1)[0] for line in text.splitlines()[1:]]
     with TestClient(create_app(Settings(database=db))) as c:
-        r = c.post("/api/v1/datasets", content=_transient_file(rows, fault).encode(),
-                   headers={"content-type": "text/csv"})
+        r = c.post("/api/v1/datasets", content=text.encode(), headers={"content-type": "text/csv"})
         stored = c.get("/api/v1/datasets").json()
         assert r.status_code in (201, 422), r.text
         if r.status_code == 201:
             assert len(stored) == 1 and stored[0]["kind"] == "transient"
             assert stored[0]["n_samples"] == len(rows) == sum(x["n_samples"] for x in stored[0]["runs"])
-            assert stored[0]["n_runs"] == 1 + sum(1 for change, *_ in rows[1:] if change)
+            assert stored[0]["n_runs"] == 1 + sum(a != b for a, b in zip(ids, ids[1:], strict=False))
             TransientDataset.from_dict(c.get(f"/api/v1/datasets/{stored[0]['id']}").json()["data"])
         else:
             assert stored == [] and r.json()["detail"][0]["msg"]
