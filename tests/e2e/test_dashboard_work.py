@@ -243,6 +243,17 @@ def test_the_dashboard_asks_for_the_token_once_and_keeps_it(browser, tmp_path):
         proc.wait(10)
 
 
+def _study(server, body, seconds=60):
+    """POST the study ``body`` to the API and poll it every 0.1 s, for at most ``seconds``: its last state."""
+    job = _api(server, "/api/v1/studies", body)
+    for _ in range(int(seconds * 10)):
+        job = _api(server, f"/api/v1/studies/{job['id']}")
+        if job["status"] == "done":
+            break
+        time.sleep(0.1)
+    return job
+
+
 def _api_with(server, path, token):
     req = urllib.request.Request(server + path, headers={"Authorization": f"Bearer {token}"})
     with urllib.request.urlopen(req) as r:
@@ -261,12 +272,7 @@ def test_a_tolerance_study_runs_with_a_progress_bar_and_plots_its_distributions(
     page.wait_for_selector("#study-job:not([hidden])", timeout=30_000)
     page.wait_for_function("() => document.querySelectorAll('#study-table tbody tr').length === 3", timeout=120_000)
     body = page.evaluate("() => window.bifac3.lastStudyBody")
-    result = _api(server, "/api/v1/studies", body)
-    for _ in range(600):
-        result = _api(server, f"/api/v1/studies/{result['id']}")
-        if result["status"] == "done":
-            break
-        time.sleep(0.1)
+    result = _study(server, body)
     rows = page.eval_on_selector_all("#study-table tbody tr", "rs => rs.map(r => [...r.cells].map(c => c.textContent))")
     for row, p in zip(rows, result["result"]["points"], strict=True):
         assert row[1] == "4000"
@@ -301,13 +307,7 @@ def _run_study_in_page(page, server, kind, fields, rows):
     page.wait_for_function(f"() => document.querySelectorAll('#study-table tbody tr').length === {rows}",
                            timeout=120_000)
     shown = page.evaluate("() => window.bifac3.lastStudy")
-    job = _api(server, "/api/v1/studies", page.evaluate("() => window.bifac3.lastStudyBody"))
-    for _ in range(1200):
-        job = _api(server, f"/api/v1/studies/{job['id']}")
-        if job["status"] == "done":
-            break
-        time.sleep(0.1)
-    return shown, job["result"]
+    return shown, _study(server, page.evaluate("() => window.bifac3.lastStudyBody"), seconds=120)["result"]
 
 
 def test_a_sensitivity_study_shows_a_tornado_chart_of_its_indices(page, server):
@@ -436,12 +436,7 @@ def test_a_tolerance_study_draws_the_identified_parameters_from_the_last_loop(pa
     # the same study with only k drawn (no geometry tolerances): the force spread is that of k
     only_k = {**body, "tolerances": {}, "covariance": {"names": ["k"], "matrix": [[fit["stderr"]["k"] ** 2]]},
               "points": body["points"][:1]}
-    job = _api(server, "/api/v1/studies", only_k)
-    for _ in range(600):
-        job = _api(server, f"/api/v1/studies/{job['id']}")
-        if job["status"] == "done":
-            break
-        time.sleep(0.1)
+    job = _study(server, only_k)
     force = job["result"]["points"][0]["force"]
     g = body["geometry"]
     lever = abs(body["points"][0]["L"] - min(g["L_fe"], g["L_fc"]) + body["identified"]["c_m"])
