@@ -36,7 +36,8 @@ import numba
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 COMPILED_SOURCES = ("_jit.py", "constants.py", "geometry.py", "forces.py", "flow.py", "signals.py",
-                    "supply_effects.py", "volumes.py", "batch_replay.py", "batch_steps.py")
+                    "supply_effects.py", "volumes.py", "batch_replay.py", "batch_steps.py",
+                    "validity.py")
 """The package's modules whose code or constants end up in compiled functions (a test checks that
 every module defining a compiled function is listed)."""
 COMPILE_OPTIONS = {"error_model": "numpy", "nogil": True}

@@ -475,14 +475,25 @@ def _check_length_domain(L: np.ndarray, L_f: float, argument: str) -> None:
         )
 
 
+@jit(inline=True)
+def arc_sag(phi: float, L_f: float) -> float:
+    """:func:`membrane_sag` of one angle, compiled."""
+    if phi < 1e-4:
+        return L_f * phi / 4.0
+    return L_f * (1.0 - math.cos(phi)) / (2.0 * phi)
+
+
+@jit
+def _arc_sag_into(phi, L_f, out) -> None:
+    for j in range(out.shape[0]):
+        out[j] = arc_sag(phi[j], L_f[j])
+
+
 def membrane_sag(phi, L_f: float) -> np.ndarray:
     """Radial bulge (sagitta) of the circular-arc membrane, R (1 - cos phi) [m].
 
-    With R = L_f / (2 phi), eq. (6); 0 at phi = 0. Past phi = pi/2 the arc overhangs and its
-    largest radial excursion is R (1 - cos phi) still, measured from the chord.
+    With R = L_f / (2 phi), eq. (6); 0 at phi = 0 (L_f phi / 4 below phi = 1e-4, where the direct
+    form loses its digits). Past phi = pi/2 the arc overhangs and its largest radial excursion is
+    R (1 - cos phi) still, measured from the chord. Compiled (:func:`arc_sag`).
     """
-    phi = np.asarray(phi, dtype=float)
-    small = phi < 1e-4
-    with np.errstate(invalid="ignore", divide="ignore"):
-        direct = L_f * (1.0 - np.cos(phi)) / (2.0 * phi)
-    return np.where(small, L_f * phi / 4.0, direct)
+    return elementwise(_arc_sag_into, phi, L_f)

@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from ._jit import jit
+from .constants import P_ATM
+from .errors import InvalidInputError, as_float_array
+from .geometry import Geometry, SimplifiedGeometry, arc_sag, contiguous_column, phi_sin_cos, require_phi_table
 
 PRESSURE_TOLERANCE_FRACTION = 0.01
 PRESSURE_TOLERANCE_FLOOR = 200.0
@@ -38,23 +44,128 @@ class ValidityWarning:
     axis: str = "index"
 
 
+MAX_INDICES = 20
+"""A warning lists the flat indices of its first this many points."""
+
+
+@jit
+def _stretches(flags, x, counts, first, lo, hi, n_stretches) -> None:
+    """For each bit k of ``flags`` (one byte per point): how many points have it (counts[k]), the first
+    of them (first[k]), and the stretches of consecutive points that have it, as the values of ``x`` at
+    their first and last points (lo[k, :n_stretches[k]], hi[k, :n_stretches[k]]); ``x`` holds one value
+    per point, one for all, or none (the points' indices)."""
+    n = flags.shape[0]
+    for k in range(counts.shape[0]):
+        count = 0
+        m = 0
+        inside = False
+        for j in range(n + 1):
+            on = j < n and (flags[j] >> k) & 1 == 1
+            if on:
+                if count < first.shape[1]:
+                    first[k, count] = j
+                count += 1
+            if on != inside:  # a stretch starts at j, or ended at j - 1
+                i = j if on else j - 1
+                value = float(i) if x.shape[0] == 0 else x[i if x.shape[0] > 1 else 0]
+                if on:
+                    lo[k, m] = value
+                else:
+                    hi[k, m] = value
+                    m += 1
+                inside = on
+        counts[k] = count
+        n_stretches[k] = m
+
+
+def _warnings_of(flags: np.ndarray, kinds, along, axis: str) -> list[ValidityWarning]:
+    """The warnings of the points whose byte in ``flags`` has bit k set, for the k-th (code, message)
+    of ``kinds``; their ranges in the values ``along`` the points (None: the points' order)."""
+    flags = np.ascontiguousarray(flags, dtype=np.uint8).reshape(-1)
+    n_kinds, n = len(kinds), flags.size
+    x = _NO_VALUES if along is None else np.asarray(along, dtype=float).reshape(-1)
+    if not (x.flags.c_contiguous and x.flags.writeable):  # compiled for writable contiguous arrays
+        x = x.copy()
+    if x.size not in (0, 1, n):
+        raise InvalidInputError("along", f"has {x.size} values for {n} points")
+    counts, n_stretches = np.empty(n_kinds, dtype=np.int64), np.empty(n_kinds, dtype=np.int64)
+    first = np.empty((n_kinds, MAX_INDICES), dtype=np.int64)
+    lo, hi = np.empty((n_kinds, n)), np.empty((n_kinds, n))
+    _stretches(flags, x, counts, first, lo, hi, n_stretches)
+    found = []
+    for k, (code, message) in enumerate(kinds):
+        count, m = int(counts[k]), int(n_stretches[k])
+        if count:
+            ranges = tuple(zip(lo[k, :m].tolist(), hi[k, :m].tolist(), strict=True))
+            found.append(ValidityWarning(code, message, count, tuple(first[k, :min(count, MAX_INDICES)].tolist()),
+                                         ranges, axis if along is not None else "index"))
+    return found
+
+
+_NO_VALUES = np.empty(0)
+
+
 def _warning(code: str, message: str, mask: np.ndarray, along=None, axis: str = "index") -> ValidityWarning | None:
-    mask = np.asarray(mask, dtype=bool).reshape(-1)
-    idx = np.flatnonzero(mask)
-    if not idx.size:
-        return None
-    gap = np.diff(idx) > 1  # stretches of consecutive flagged points
-    starts = idx[np.concatenate(([True], gap))]
-    ends = idx[np.concatenate((gap, [True]))]
-    if along is None:  # the points' order
-        first, last = starts.astype(float), ends.astype(float)
-    else:
-        x = np.asarray(along, float).reshape(-1)
-        x = np.full(mask.size, x[0]) if x.size == 1 else x
-        first, last = x[starts], x[ends]
-    ranges = tuple(zip(first.tolist(), last.tolist(), strict=True))  # whole arrays to Python floats at once
-    return ValidityWarning(code, message, int(idx.size), tuple(idx[:20].tolist()), ranges,
-                           axis if along is not None else "index")
+    """The warning ``code`` of the points where ``mask`` is true (None where it is nowhere true)."""
+    found = _warnings_of(np.asarray(mask, dtype=bool), ((code, message),), along, axis)
+    return found[0] if found else None
+
+
+KINDS = (
+    ("phi_past_half_circle",
+     "the membrane angle exceeds pi/2 (L/L_f below 2/pi for the ideal model): the arc is more "
+     "than a half circle and the membrane pushes the plates apart; the model's shape "
+     "hypothesis is stretched beyond what the paper validated"),
+    ("intermediate_collapse",
+     "p_e > p_i: the intermediate membrane collapses (hypothesis 3 fails); the forces and "
+     "volumes computed here do not describe the actuator"),
+    ("pressure_reversal",
+     "a membrane pressure difference is reversed (p_c > p_i, or p_e below ambient): the "
+     "membrane bulges the other way; its fibres still pull (|dp| is used) but the chamber "
+     "volumes keep the design shape"),
+    ("membranes_touching",
+     "a membrane's bulge reaches the axis or a neighbouring membrane: the geometry of the "
+     "model is impossible at these points"),
+)
+"""The (code, message) of the warnings of :func:`check_validity`, in the order of their bits."""
+
+
+@jit
+def _flag_points(L, p_c, p_i, p_e, design, pressure_scale, flags) -> int:
+    """The byte of each point of :func:`check_validity`: bit k set when KINDS[k] applies. ``design``
+    holds r_c, r_i, r_e, L_fe, L_fc, c_e, c_c in its rows, one column or one per point. Returns 1 if a
+    point is outside what :func:`~bifac3_model.forces.operating_points` accepts (its flags are then
+    meaningless), else 0. ``require_phi_table()`` first."""
+    scale = abs(pressure_scale)
+    for j in range(flags.shape[0]):
+        scale = max(scale, abs(p_c[j]), abs(p_i[j]), abs(p_e[j]))
+    tol = max(PRESSURE_TOLERANCE_FLOOR, PRESSURE_TOLERANCE_FRACTION * scale)
+    half_pi = math.pi / 2
+    invalid = 0
+    for j in range(flags.shape[0]):
+        d = j if design.shape[1] > 1 else 0
+        r_c, r_i, r_e, L_fe, L_fc, c_e, c_c = (design[0, d], design[1, d], design[2, d], design[3, d],
+                                               design[4, d], design[5, d], design[6, d])
+        pe, dp_c = p_e[j], p_i[j] - p_c[j]
+        if not (0.0 < L[j] <= min(L_fe, L_fc) and -P_ATM < p_c[j] < math.inf and -P_ATM < p_i[j] < math.inf
+                and -P_ATM < pe < math.inf):
+            invalid = 1
+        phi_e = phi_sin_cos(L[j] / L_fe)[0]
+        phi_c = phi_e if L_fc == L_fe else phi_sin_cos(L[j] / L_fc)[0]
+        bits = 0
+        if (phi_e + c_e > half_pi and abs(pe) > tol) or (phi_c + c_c > half_pi and abs(dp_c) > tol):
+            bits |= 1
+        if pe > p_i[j] + tol:
+            bits |= 2
+        if dp_c < -tol or pe < -tol:
+            bits |= 4
+        sag_c = arc_sag(phi_c, L_fc)
+        if ((dp_c > tol and sag_c >= r_c)  # inward bulge of the central membrane reaches the axis
+                or (dp_c < -tol and sag_c >= r_i - r_c)  # outward bulge reaches the intermediate membrane
+                or (pe < -tol and arc_sag(phi_e, L_fe) >= r_e - r_i)):  # inward external bulge reaches it
+            bits |= 8
+        flags[j] = bits
+    return invalid
 
 
 def check_validity(L, p_c, p_i, p_e, geometry, params=None, *, along=None, axis: str = "L",
@@ -85,59 +196,28 @@ def check_validity(L, p_c, p_i, p_e, geometry, params=None, *, along=None, axis:
     * ``membranes_touching`` - the geometry is impossible: the central membrane's inward bulge
       reaches the axis, or a reversed bulge reaches the neighbouring membrane.
     """
-    from .forces import _fibre_angles, operating_points
-    from .geometry import membrane_sag
+    from .forces import operating_points
 
-    op = operating_points(L, p_c, p_i, p_e, geometry)
-    g = geometry
+    points = [as_float_array(n, v) for n, v in (("L", L), ("p_c", p_c), ("p_i", p_i), ("p_e", p_e))]
+    if not all(a.shape == points[0].shape and a.flags.c_contiguous and a.flags.writeable for a in points):
+        op = operating_points(L, p_c, p_i, p_e, geometry)  # checked and broadcast here
+        points = [op.L, op.p_c, op.p_i, op.p_e]
     if along is None:
-        along = op.L
-    scale = max([float(np.max(np.abs(x))) for x in (op.p_c, op.p_i, op.p_e) if np.size(x)]
-                + [abs(float(pressure_scale or 0.0))])
-    tol = max(PRESSURE_TOLERANCE_FLOOR, PRESSURE_TOLERANCE_FRACTION * scale)
-    c_e = params.c_e if params is not None else 0.0
-    c_c = params.c_c if params is not None else 0.0
-    phi_e, phi_c = _fibre_angles(op.L, g)  # phi once when the fibres are equal
-    dp_c = op.p_i - op.p_c
-    loaded_e, loaded_c = np.abs(op.p_e) > tol, np.abs(dp_c) > tol
-    found = [
-        _warning(
-            "phi_past_half_circle",
-            "the membrane angle exceeds pi/2 (L/L_f below 2/pi for the ideal model): the arc is more "
-            "than a half circle and the membrane pushes the plates apart; the model's shape "
-            "hypothesis is stretched beyond what the paper validated",
-            ((phi_e + c_e > np.pi / 2) & loaded_e) | ((phi_c + c_c > np.pi / 2) & loaded_c), along, axis,
-        ),
-        _warning(
-            "intermediate_collapse",
-            "p_e > p_i: the intermediate membrane collapses (hypothesis 3 fails); the forces and "
-            "volumes computed here do not describe the actuator",
-            op.p_e > op.p_i + tol, along, axis,
-        ),
-        _warning(
-            "pressure_reversal",
-            "a membrane pressure difference is reversed (p_c > p_i, or p_e below ambient): the "
-            "membrane bulges the other way; its fibres still pull (|dp| is used) but the chamber "
-            "volumes keep the design shape",
-            (dp_c < -tol) | (op.p_e < -tol), along, axis,
-        ),
-    ]
-    sag_c = membrane_sag(phi_c, g.L_fc)
-    sag_e = sag_c if phi_e is phi_c and np.array_equal(g.L_fe, g.L_fc) else membrane_sag(phi_e, g.L_fe)
-    touching = (
-        ((dp_c > tol) & (sag_c >= g.r_c))  # inward bulge of the central membrane reaches the axis
-        | ((dp_c < -tol) & (sag_c >= g.r_i - g.r_c))  # outward bulge reaches the intermediate membrane
-        | ((op.p_e < -tol) & (sag_e >= g.r_e - g.r_i))  # inward external bulge reaches it
-    )
-    found.append(
-        _warning(
-            "membranes_touching",
-            "a membrane's bulge reaches the axis or a neighbouring membrane: the geometry of the "
-            "model is impossible at these points",
-            touching, along, axis,
-        )
-    )
-    return [w for w in found if w is not None]
+        along = points[0]
+    c_e, c_c = (params.c_e, params.c_c) if params is not None else (0.0, 0.0)
+    values = (geometry.r_c, geometry.r_i, geometry.r_e, geometry.L_fe, geometry.L_fc, c_e, c_c)
+    if type(geometry) in (Geometry, SimplifiedGeometry):  # one design: one column
+        shape, design = points[0].shape, np.array(values, dtype=float).reshape(7, 1)
+    else:
+        design = [np.asarray(v, dtype=float) for v in values]
+        shape = np.broadcast_shapes(points[0].shape, *(a.shape for a in design))
+        design = np.stack([contiguous_column(a, shape) for a in design])
+    flags = np.empty(shape, dtype=np.uint8)
+    require_phi_table()
+    if _flag_points(*(contiguous_column(a, shape) for a in points), design, float(pressure_scale or 0.0),
+                    flags.reshape(-1)):
+        operating_points(L, p_c, p_i, p_e, geometry)  # raises the error that names the argument
+    return _warnings_of(flags, KINDS, along, axis)
 
 
 def on_samples(warning: ValidityWarning, x) -> ValidityWarning:
