@@ -16,6 +16,7 @@
 
 from __future__ import annotations
 
+import functools
 import ipaddress
 import json
 
@@ -50,6 +51,7 @@ def host_name(value: str) -> str:
     return value.rsplit(":", 1)[0] if value.count(":") == 1 else value
 
 
+@functools.lru_cache(maxsize=1024)
 def is_loopback(host: str) -> bool:
     if host in ("localhost",):
         return True
@@ -84,6 +86,7 @@ class RequestGuard:
         self.application = application
         self.cors = cors  # CORS configured: its preflight OPTIONS goes on to the CORS middleware
         self._paths = None
+        self._literal = {}  # the methods of each path without parameters (built with _paths)
 
     def _routes(self):
         """(pattern, methods) of every API path, from the application's OpenAPI document (the one
@@ -100,6 +103,7 @@ class RequestGuard:
             for template, methods in found.items():
                 pattern = "^" + re.sub(r"\\\{[^/]+?\\\}", "[^/]+", re.escape(template)) + "$"
                 paths.append((re.compile(pattern), methods, template.count("{")))
+            self._literal = {t: frozenset(ms) for t, ms in found.items() if "{" not in t}
             self._paths = paths
         return self._paths or []
 
@@ -110,7 +114,10 @@ class RequestGuard:
         path, root = scope["path"], scope.get("root_path", "")
         if root and path.startswith(root):
             path = path[len(root):]
-        matching = [(params, ms) for pattern, ms, params in self._routes() if pattern.match(path)]
+        routes = self._routes()
+        if scope["method"] in self._literal.get(path, ()) or preflight and path in self._literal:
+            return None  # a method of a path without parameters: what the scan below would find first
+        matching = [(params, ms) for pattern, ms, params in routes if pattern.match(path)]
         if any(scope["method"] in ms or preflight for _, ms in matching):
             return None
         # the path's own methods: those of its most literal template (/designs/import, not /designs/{id})

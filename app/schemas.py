@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal
+import enum
+import types
+import typing
+from collections import abc
+from typing import Annotated, Any, ClassVar, Literal
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
 
@@ -59,18 +63,48 @@ def plain_json(value, name: str):
     return value
 
 
+def _may_hold_text(annotation) -> bool:
+    """Whether a field of this type accepts a free string, or a list of them (what :func:`_has_nul`
+    looks into): a number, a bool, a literal, an enum, a dict or a nested model does not (a string
+    there fails the field's own validation, and a nested model checks its own fields). Unknown
+    types count as text."""
+    if annotation in (str, Any, object):
+        return True
+    origin = typing.get_origin(annotation)
+    if origin is Literal:
+        return False
+    if origin is Annotated:
+        return _may_hold_text(typing.get_args(annotation)[0])
+    if origin in (typing.Union, types.UnionType, list, tuple, set, frozenset, abc.Sequence):
+        return any(_may_hold_text(a) for a in typing.get_args(annotation) if a is not Ellipsis)
+    if origin is dict or annotation is type(None):
+        return False
+    if isinstance(annotation, type) and issubclass(annotation, (bool, int, float, enum.Enum, BaseModel, dict)):
+        return False
+    return True
+
+
 class Strict(BaseModel):
     """Base: unknown fields rejected, NaN and infinity rejected (JSON has neither), and no NUL
     character in any string (PostgreSQL cannot store one: a name with it answered 500)."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
+    _text_fields: ClassVar[frozenset[str]] = frozenset()
+
+    @classmethod
+    def __pydantic_init_subclass__(cls, **kwargs):
+        super().__pydantic_init_subclass__(**kwargs)
+        # the fields a NUL could reach the store through; the 200-point arrays of /forces are not
+        # looked at (a tenth of its validation time)
+        cls._text_fields = frozenset(name for name, field in cls.model_fields.items()
+                                     if _may_hold_text(field.annotation))
 
     @model_validator(mode="before")
     @classmethod
     def _no_nul(cls, data):
         if isinstance(data, dict):
             for key, value in data.items():
-                if _has_nul(value):
+                if key in cls._text_fields and _has_nul(value):
                     raise ValueError(f"`{key}` contains a NUL character (\\0), which no field accepts")
         return data
 
@@ -284,6 +318,13 @@ class WarningOut(BaseModel):
 def warnings_out(warnings) -> list[WarningOut]:
     return [WarningOut(code=w.code, message=w.message, count=w.count, indices=list(w.indices), axis=w.axis,
                        ranges=[tuple(r) for r in w.ranges]) for w in warnings]
+
+
+def warning_objects(warnings) -> list[dict]:
+    """The warnings as the JSON objects of WarningOut (its fields, in its order), without building the models:
+    for an answer serialised directly (/forces)."""
+    return [{"code": w.code, "message": w.message, "count": w.count, "indices": w.indices, "axis": w.axis,
+             "ranges": w.ranges} for w in warnings]
 
 
 # --- forces -------------------------------------------------------------------------------

@@ -6,6 +6,8 @@ the argument (in backticks) and the physical reason, following SciPy's style.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .constants import P_ATM
@@ -59,8 +61,17 @@ def as_finite_array(name: str, value) -> np.ndarray:
     return arr
 
 
+def as_finite_float(name: str, value) -> float:
+    """A finite scalar as a Python float (an array of one element too, as ``float()`` takes it)."""
+    if type(value) in (float, int) and -math.inf < value < math.inf:  # the common case, without an array
+        return float(value)
+    return float(as_finite_array(name, value))
+
+
 def as_positive(name: str, value) -> float:
     """A finite, strictly positive scalar."""
+    if type(value) in (float, int) and 0 < value < math.inf:  # the common case, without an array
+        return float(value)
     arr = as_finite_array(name, value)
     if arr.ndim != 0:
         raise InvalidInputError(name, "must be a scalar")

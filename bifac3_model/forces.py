@@ -27,7 +27,14 @@ import numpy as np
 
 from ._jit import jit
 from .constants import P_ATM
-from .errors import InvalidInputError, ModelDomainError, as_finite_array, as_gauge_pressure, first_index
+from .errors import (
+    InvalidInputError,
+    ModelDomainError,
+    as_finite_array,
+    as_finite_float,
+    as_gauge_pressure,
+    first_index,
+)
 from .geometry import (
     Geometry,
     SimplifiedGeometry,
@@ -66,7 +73,7 @@ class IdentifiedParameters:
 
     def __post_init__(self) -> None:
         for name in ("k", "c_m", "c_e", "c_c"):
-            object.__setattr__(self, name, float(as_finite_array(name, getattr(self, name))))
+            object.__setattr__(self, name, as_finite_float(name, getattr(self, name)))
         if self.k < 0:
             raise InvalidInputError("k", f"must be >= 0 (a membrane stiffness); got {self.k!r} N/m")
         for name in ("c_e", "c_c"):

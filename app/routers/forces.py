@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import orjson
 from fastapi import Response
 from starlette.concurrency import run_in_threadpool
 
@@ -11,7 +12,7 @@ from bifac3_model.dataset import series_velocity
 from bifac3_model.design import model_force
 
 from ..routing import APIRouter
-from ..schemas import ErrorResponse, ForcesIn, ForcesOut, build_effects, warnings_out
+from ..schemas import ErrorResponse, ForcesIn, ForcesOut, build_effects, warning_objects
 
 router = APIRouter(prefix="/api/v1", tags=["forces"], responses={422: {"model": ErrorResponse}})
 
@@ -48,10 +49,11 @@ def _forces(body: ForcesIn) -> Response:
     else:
         F = model_force(body.model, L, p_c, p_i, p_e, geometry, params)
     warnings = bm.check_validity(L, p_c, p_i, p_e, geometry, params if body.model == "identified" else None)
-    # the answer serialised here: returned as a model, FastAPI validated it again, in a round trip through
-    # the thread pool (measured: a seventh of a 200-point answer)
-    return Response(ForcesOut(F=F.tolist(), warnings=warnings_out(warnings)).model_dump_json(),
-                    media_type="application/json")
+    # the answer serialised here, as ForcesOut's JSON: returned as a model, FastAPI validated it again, in a
+    # round trip through the thread pool; built as models, then serialised by pydantic, it took a seventh of
+    # a 200-point answer (orjson writes the force array and the warnings' objects in a quarter of that time)
+    return Response(orjson.dumps({"F": np.ascontiguousarray(F, dtype=float), "warnings": warning_objects(warnings)},
+                                 option=orjson.OPT_SERIALIZE_NUMPY), media_type="application/json")
 
 
 def _velocity(pts, t, L):

@@ -121,3 +121,24 @@ def test_bodies_parse_to_the_same_values_as_the_standard_library(client, geometr
     assert_error_names(r, "r_e")
     r = client.post("/api/v1/designs", content='{"name": "\\ud800"}', headers={"content-type": "application/json"})
     assert r.status_code == 400 and r.json()["detail"][0]["type"] == "json_invalid"
+
+
+def test_the_answer_is_the_json_of_its_documented_schema(client, geometry, rng):
+    """/forces writes its answer directly (orjson): the same values, fields and order as the
+    documented ForcesOut built from the library's results and serialised by pydantic."""
+    from app.schemas import ForcesOut, WarningOut, warnings_out
+
+    pts = _points(rng)
+    pts["L"][5:40] = sorted(pts["L"][5:40])  # runs of flagged points: stretches longer than one
+    body = {"model": "identified", "geometry": geometry, "identified": IDENT, "points": pts}
+    r = client.post("/api/v1/forces", json=body)
+    assert r.status_code == 200 and r.headers["content-type"] == "application/json"
+    g, params = bm.Geometry(**geometry), bm.IdentifiedParameters(**IDENT)
+    args = [np.array(pts[k]) for k in ("L", "p_c", "p_i", "p_e")]
+    warnings = bm.check_validity(*args, g, params)
+    documented = ForcesOut(F=bm.identified_force(*args, g, params).tolist(), warnings=warnings_out(warnings))
+    got, expected = json.loads(r.content), json.loads(documented.model_dump_json())
+    assert got == expected and len(got["warnings"]) == 4
+    assert all(list(w) == list(WarningOut.model_fields) for w in got["warnings"])  # the schema's order
+    assert any(len(w["ranges"]) > 1 and w["ranges"][0][0] != w["ranges"][0][1] for w in got["warnings"])
+

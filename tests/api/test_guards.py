@@ -131,3 +131,32 @@ def test_the_guard_knows_the_paths_of_the_openapi_document(client):
     document = {path: set(ops) for path, ops in application.openapi()["paths"].items()}
     assert documented_paths(application) == document
     assert "/api/v1/forces" in document
+
+
+def test_every_field_that_takes_a_string_is_looked_at_for_nul():
+    """The NUL check looks only at the fields that may hold text (the big numeric arrays are skipped):
+    every field of every request schema that pydantic itself lets a NUL string (or a list of them)
+    through is one of them, so none reaches the store."""
+    import inspect
+
+    from pydantic import TypeAdapter, ValidationError
+
+    from app import schemas
+
+    models = [c for c in vars(schemas).values()
+              if inspect.isclass(c) and issubclass(c, schemas.Strict) and c is not schemas.Strict]
+    checked = skipped = 0
+    for model in models:
+        for name, field in model.model_fields.items():
+            takes = False
+            for value in ("a\x00b", ["a\x00b"]):
+                try:
+                    TypeAdapter(field.annotation).validate_python(value, strict=True)
+                    takes = True
+                except ValidationError:
+                    pass
+            assert not takes or name in model._text_fields, (model.__name__, name)
+            checked += takes
+            skipped += name not in model._text_fields
+    assert checked >= 10 and skipped >= 100, (checked, skipped)
+    assert {"name", "notes"} <= schemas.DesignIn._text_fields | schemas.DesignContent._text_fields
