@@ -44,7 +44,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         "(Ferraresi, Franco, Quaglia 2014): rapid design (simplified model), detailed design (ideal model), "
         "identified evaluation (identified model, supply dynamics). SI units throughout: m, Pa gauge, N, s, rad.",
         lifespan=lifespan,
-        telemetry={"tracing": False, "metrics": False, "logs": False, "operation_spans": False},
+        telemetry=None if settings.telemetry else {"tracing": False, "metrics": False, "logs": False,
+                                                   "operation_spans": False},
     )
     application.state.store = store
     application.state.jobs = runner

@@ -57,6 +57,10 @@ class Settings(BaseSettings):
     body_timeout: float = Field(30.0, gt=0, le=3600)
     """Seconds a request body may go without a byte while the server reads it; past it the
     connection closes."""
+    telemetry: bool = False
+    """FastAPI's own OpenTelemetry instrumentation (spans, metrics and logs to the providers configured
+    in the process). Off: with no provider configured it still cost every request a check
+    (measured: about 15 us of a /forces answer)."""
     allowed_hosts: list[str] | None = None
     """Host names the server answers to (others get 400: DNS rebinding); "*" for any. Unset: the
     loopback names when bound to a loopback address, any name otherwise (app/guards.py)."""

@@ -160,3 +160,14 @@ def test_every_field_that_takes_a_string_is_looked_at_for_nul():
             skipped += name not in model._text_fields
     assert checked >= 10 and skipped >= 100, (checked, skipped)
     assert {"name", "notes"} <= schemas.DesignIn._text_fields | schemas.DesignContent._text_fields
+
+
+def test_fastapi_telemetry_is_off_unless_asked_for(tmp_path):
+    """BIFAC3_TELEMETRY turns FastAPI's own OpenTelemetry instrumentation on; it is off by default."""
+    from app.main import create_app
+    from app.settings import Settings
+
+    db = str(tmp_path / "t.sqlite3")
+    off, on = create_app(Settings(database=db)), create_app(Settings(database=db, telemetry=True))
+    assert not any(off._telemetry[k] for k in ("tracing", "metrics", "logs", "operation_spans"))
+    assert all(on._telemetry[k] for k in ("tracing", "metrics", "logs", "operation_spans"))
