@@ -290,8 +290,9 @@ def _evaluate(points, geometry, params, differences=None) -> tuple[np.ndarray, i
     require_phi_table()
     design, design_shape = _design_columns(geometry, params)
     extra = _NO_DIFFERENCES if differences is None else tuple(np.asarray(v, dtype=float) for v in differences)
-    shapes = [a.shape for a in (*points, *extra)] + [design_shape or ()]
-    shape = shapes[0] if shapes.count(shapes[0]) == len(shapes) else np.broadcast_shapes(*shapes)
+    shapes = {a.shape for a in (*points, *extra)} | {design_shape or ()}
+    shapes.discard(())  # one-value inputs broadcast to any shape
+    shape = (shapes.pop() if shapes else ()) if len(shapes) <= 1 else np.broadcast_shapes(*shapes)
     columns, full = _columns((*points, *extra), shape)
     if design_shape is not None:
         design, wide = _columns(design, shape)
