@@ -144,11 +144,11 @@ class GeometryIn(Strict):
 
     @model_validator(mode="after")
     def _physical(self):
-        bm.Geometry(**self.model_dump())  # raises GeometryError naming the field
+        self.build()  # raises GeometryError naming the field
         return self
 
     def build(self) -> bm.Geometry:
-        return bm.Geometry(**self.model_dump())
+        return bm.Geometry(r_e=self.r_e, r_i=self.r_i, r_c=self.r_c, L_fe=self.L_fe, L_fc=self.L_fc)
 
 
 class GeometryOut(BaseModel):
@@ -166,7 +166,7 @@ class IdentifiedIn(Strict):
     c_c: float = Field(gt=-1.5707, lt=1.5707, description="Angle correction of the central membrane, eq. (19) [rad]")
 
     def build(self) -> bm.IdentifiedParameters:
-        return bm.IdentifiedParameters(**self.model_dump())
+        return bm.IdentifiedParameters(k=self.k, c_m=self.c_m, c_e=self.c_e, c_c=self.c_c)
 
 
 class SupplyIn(Strict):
@@ -391,6 +391,8 @@ class ForcesIn(Strict):
             raise ValueError("`identified` parameters are required when `model` is 'identified'")
         if self.effects and self.model != "identified":
             raise ValueError("`effects` extend the identified model: use `model` 'identified'")
+        if not self.effects and not self.measured:  # nothing needs the time or the velocity
+            return self
         from bifac3_model.effects import needs
 
         need = needs([e.build() for e in self.effects], measured=self.measured)
