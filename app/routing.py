@@ -13,12 +13,18 @@ as before. A syntax error is raised as ``json.JSONDecodeError``, so FastAPI repo
 
 from __future__ import annotations
 
+import inspect
 import json
 
 import fastapi
 import pydantic_core
 from fastapi import Request, Response
+from fastapi.dependencies.utils import request_body_to_args
+from fastapi.exceptions import RequestValidationError
 from fastapi.routing import APIRoute
+from fastapi.telemetry import get_telemetry_data
+from pydantic_core import PydanticUndefined as Undefined
+from starlette.exceptions import HTTPException
 
 
 class JSONRequest(Request):
@@ -53,3 +59,79 @@ class APIRouter(fastapi.APIRouter):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(route_class=JSONRoute, **kwargs)
+
+
+class DirectJSONRoute(JSONRoute):
+    """A JSONRoute for a hot endpoint whose whole input is one JSON body model and whose answer is a
+    ``Response`` it writes itself (``/forces``): the request is handled by the same steps as FastAPI's
+    handler (the route's dependencies, the body read and parsed as JSON only for a JSON media type,
+    FastAPI's own ``request_body_to_args`` for the validation and its errors) without the generic
+    machinery around them (a dependency cache key, query, header and cookie parameters, the
+    content type parsed by ``email.message``, response models), which cost a 200-point ``/forces``
+    answer about a quarter of its time in the application (765 -> 581 us measured in-process).
+
+    The route must qualify, or building the app fails: an ``async`` endpoint with one body
+    parameter and no other, whose dependencies are ``async`` functions of the request alone. With
+    dependency overrides (tests) or FastAPI's telemetry active, FastAPI's own handler runs. A test
+    sends both handlers the same requests, good and bad, and compares the answers."""
+
+    def get_route_handler(self):
+        standard = super().get_route_handler()
+        dependant, body_field = self.dependant, self.body_field
+        plain = [d for d in dependant.dependencies if d.call is not None and _request_only(d)]
+        own = (dependant.path_params, dependant.query_params, dependant.header_params, dependant.cookie_params)
+        if (not inspect.iscoroutinefunction(dependant.call) or body_field is None or len(dependant.body_params) != 1
+                or any(own) or len(plain) != len(dependant.dependencies) or dependant.request_param_name
+                or dependant.response_param_name or dependant.background_tasks_param_name):
+            raise TypeError(f"{self.path}: DirectJSONRoute needs an async endpoint with one body parameter and no "
+                            "other, and dependencies that are async functions of the request alone")
+        calls = [(d.call, d.request_param_name) for d in plain]
+        endpoint, name = dependant.call, body_field.name
+
+        async def route(request: Request) -> Response:
+            if request.app.dependency_overrides or get_telemetry_data() is not None:
+                return await standard(request)
+            request = JSONRequest(request.scope, request.receive)
+            for call, parameter in calls:
+                await call(**{parameter: request})
+            body = await _json_body(request)
+            values, errors = await request_body_to_args([body_field], body, embed_body_fields=False)
+            if errors:
+                raise RequestValidationError(errors, body=body)
+            return await endpoint(**{name: values[name]})
+
+        return route
+
+
+def _request_only(dependant) -> bool:
+    """A dependency that is an async function of the request alone (no parameters of its own)."""
+    return (inspect.iscoroutinefunction(dependant.call) and dependant.request_param_name is not None
+            and not (dependant.path_params or dependant.query_params or dependant.header_params
+                     or dependant.cookie_params or dependant.body_params or dependant.dependencies)
+            and not (dependant.response_param_name or dependant.background_tasks_param_name
+                     or dependant.security_scopes_param_name or dependant.websocket_param_name
+                     or dependant.http_connection_param_name))
+
+
+async def _json_body(request: JSONRequest):
+    """The body as FastAPI's handler reads it for a body model: nothing (Undefined) when empty, the
+    parsed JSON for an application/json or +json media type, else the bytes (which the model then
+    refuses); a syntax error is the RequestValidationError FastAPI raises for it."""
+    try:
+        body_bytes = await request.body()
+        if not body_bytes:
+            return Undefined
+        media = request.headers.get("content-type")
+        if media:  # email.message's reading of it: the part before ";", lower case, one "/" (else text/plain)
+            media = media.partition(";")[0].strip().lower()
+            main, _, sub = media.partition("/") if media.count("/") == 1 else ("text", "", "plain")
+            if main == "application" and (sub == "json" or sub.endswith("+json")):
+                return await request.json()
+        return body_bytes
+    except json.JSONDecodeError as e:
+        raise RequestValidationError([{"type": "json_invalid", "loc": ("body", e.pos), "msg": "JSON decode error",
+                                       "input": {}, "ctx": {"error": e.msg}}], body=e.doc) from e
+    except HTTPException:
+        raise
+    except Exception as e:  # as FastAPI: a body that cannot be read is a 400
+        raise HTTPException(status_code=400, detail="There was an error parsing the body") from e

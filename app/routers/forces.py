@@ -11,7 +11,7 @@ import bifac3_model as bm
 from bifac3_model.dataset import series_velocity
 from bifac3_model.design import model_force
 
-from ..routing import APIRouter
+from ..routing import APIRouter, DirectJSONRoute
 from ..schemas import ErrorResponse, ForcesIn, ForcesOut, build_effects, warning_objects
 
 router = APIRouter(prefix="/api/v1", tags=["forces"], responses={422: {"model": ErrorResponse}})
@@ -23,13 +23,17 @@ than parsing the request's JSON, which the loop does anyway); more go to the thr
 trip through the pool cost a 200-point answer about a sixth of its CPU time (measured under wrk)."""
 
 
-@router.post("/forces", response_model=ForcesOut, summary="Actuator force at operating points")
 async def forces(body: ForcesIn) -> Response:
     """Force of the simplified (eq. 12), ideal (eq. 16) or identified (eq. 21) model at each point,
     with the validity warnings of those points. Points: at most 100 000 per request."""
     if len(body.points.L) <= INLINE_POINTS:
         return _forces(body)
     return await run_in_threadpool(_forces, body)
+
+
+# the hot path of the API: its route reads, checks and answers without FastAPI's generic handler (DirectJSONRoute)
+router.add_api_route("/forces", forces, methods=["POST"], response_model=ForcesOut,
+                     summary="Actuator force at operating points", route_class_override=DirectJSONRoute)
 
 
 def _forces(body: ForcesIn) -> Response:

@@ -142,3 +142,77 @@ def test_the_answer_is_the_json_of_its_documented_schema(client, geometry, rng):
     assert all(list(w) == list(WarningOut.model_fields) for w in got["warnings"])  # the schema's order
     assert any(len(w["ranges"]) > 1 and w["ranges"][0][0] != w["ranges"][0][1] for w in got["warnings"])
 
+
+
+def _unused_dependency():  # overriding it switches /forces to FastAPI's own handler, nothing else
+    return None
+
+
+def test_the_direct_route_answers_as_fastapis_handler(client, geometry, monkeypatch):
+    """/forces is served by DirectJSONRoute; FastAPI's own handler (which runs while any dependency
+    override is set) is the oracle: the same status, body and content type for good and bad requests."""
+    import app.routing as routing
+
+    direct = []
+    real = routing._json_body
+
+    async def counted(request):
+        direct.append(1)
+        return await real(request)
+
+    monkeypatch.setattr(routing, "_json_body", counted)
+    good = {"model": "ideal", "geometry": geometry,
+            "points": {"L": [0.07, 0.05], "p_c": [0.0, 9e4], "p_i": [75e3, 1e4], "p_e": [75e3, 3e4]}}
+    deep = cur = {}
+    for _ in range(300):
+        cur["a"] = {}
+        cur = cur["a"]
+    cases = [  # (body bytes or an object to send as JSON, content type)
+        (good, "application/json"), (good, "application/json; charset=utf-8"), (good, "APPLICATION/JSON"),
+        (good, "application/vnd.bifac3+json"), (good, "text/csv"), (good, "application/json/x"),
+        (b'{"model": "ideal",}', "application/json"), (b"", "application/json"), (b"null", "application/json"),
+        (b"[1, 2]", "application/json"), (b'{"model": NaN}', "application/json"), (b"\xff\xfe{", "application/json"),
+        (b'{"model": "\\ud800"}', "application/json"), (deep, "application/json"),
+        (good | {"extra": 1}, "application/json"), (good | {"model": "ideal\u0000"}, "application/json"),
+        (good | {"geometry": geometry | {"r_c": 0.07}}, "application/json"),
+        (good | {"points": good["points"] | {"L": ["0.07", 0.05]}}, "application/json"),
+        (good | {"points": good["points"] | {"L": [0.09, 0.05]}}, "application/json"),
+        (good | {"model": "identified"}, "application/json"), (good, "text/plain"),
+    ]
+    answers = []
+    for overridden in (False, True):
+        if overridden:
+            client.app.dependency_overrides[_unused_dependency] = _unused_dependency
+        got = []
+        for body, media in cases:
+            content = body if isinstance(body, bytes) else json.dumps(body).encode()
+            r = client.post("/api/v1/forces", content=content, headers={"content-type": media})
+            got.append((r.status_code, r.headers.get("content-type"), r.content))
+        answers.append(got)
+        if not overridden:
+            assert len(direct) == 19, len(direct)  # every case but the two the guard refused reached the direct route
+    client.app.dependency_overrides.clear()
+    assert len(direct) == 19  # FastAPI's handler does not come through it
+    for case, a, b in zip(cases, *answers, strict=True):
+        assert a == b, (case[1], case[0] if isinstance(case[0], bytes) else "...", a, b)
+    statuses = {a[0] for a in answers[0]}
+    assert {200, 400, 415, 422} <= statuses, statuses
+
+
+def test_a_route_that_does_not_qualify_for_the_direct_handler_is_refused_at_startup():
+    from fastapi import FastAPI, Query
+
+    from app.routing import APIRouter, DirectJSONRoute
+    from app.schemas import GeometryIn
+
+    async def with_query(body: GeometryIn, n: int = Query(1)) -> dict:
+        return {}
+
+    def not_async(body: GeometryIn) -> dict:
+        return {}
+
+    for endpoint in (with_query, not_async):
+        router = APIRouter()
+        with pytest.raises(TypeError, match="DirectJSONRoute needs"):
+            router.add_api_route("/x", endpoint, methods=["POST"], route_class_override=DirectJSONRoute)
+            FastAPI().include_router(router)
