@@ -21,7 +21,7 @@ import pydantic_core
 from fastapi import Request, Response
 from fastapi.dependencies.utils import request_body_to_args
 from fastapi.exceptions import RequestValidationError
-from fastapi.routing import APIRoute
+from fastapi.routing import APIRoute, _effective_route_context_var
 from fastapi.telemetry import get_telemetry_data
 from pydantic_core import PydanticUndefined as Undefined
 from starlette.exceptions import HTTPException
@@ -73,11 +73,17 @@ class DirectJSONRoute(JSONRoute):
     The route must qualify, or building the app fails: an ``async`` endpoint with one body
     parameter and no other, whose dependencies are ``async`` functions of the request alone. With
     dependency overrides (tests) or FastAPI's telemetry active, FastAPI's own handler runs. A test
-    sends both handlers the same requests, good and bad, and compares the answers."""
+    sends both handlers the same requests, good and bad, and compares the answers; tests/api/test_auth
+    checks that every route, this one included, refuses a request without a user."""
 
     def get_route_handler(self):
         standard = super().get_route_handler()
-        dependant, body_field = self.dependant, self.body_field
+        # FastAPI builds the handler again for each inclusion of the route, with the including routers'
+        # dependencies merged into an "effective" route (authenticate: app.main); APIRoute reads it so
+        route = _effective_route_context_var.get()
+        if route is None or route.original_route is not self:
+            route = self
+        dependant, body_field = route.dependant, route.body_field
         plain = [d for d in dependant.dependencies if d.call is not None and _request_only(d)]
         own = (dependant.path_params, dependant.query_params, dependant.header_params, dependant.cookie_params)
         if (not inspect.iscoroutinefunction(dependant.call) or body_field is None or len(dependant.body_params) != 1
