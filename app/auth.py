@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from fastapi import HTTPException, Request
 from starlette.concurrency import run_in_threadpool
 
-from .settings import get_settings
+from .settings import app_settings
 
 
 @dataclass(frozen=True)
@@ -69,7 +69,7 @@ async def authenticate(request: Request) -> Principal:
     ``async``: in the open and proxy modes it only reads the request, and a plain ``def`` cost every
     request a round trip through the thread pool (measured: a seventh of a /forces answer); the
     token's database lookup goes to the thread pool."""
-    settings = get_settings()
+    settings = app_settings(request.app)
     if settings.auth == "open":
         principal = OPEN
     elif settings.auth == "token":
@@ -135,7 +135,7 @@ def check_quota(request: Request, *, designs: int = 0, datasets: int = 0, new_by
     """507 when storing ``designs`` more designs, ``datasets`` more datasets and ``new_bytes`` more
     bytes would take the request's user past their quota (BIFAC3_MAX_*_PER_USER); a message says
     which and what to delete."""
-    s = get_settings()
+    s = app_settings(request.app)
     who = principal_of(request).name
     used = request.app.state.store.usage(who)
     for what, now, more, limit in (("designs", used["designs"], designs, s.max_designs_per_user),

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import contextlib
-import threading
 
 from fastapi import HTTPException, Request
 
-from .settings import get_settings
+from .settings import app_settings
 
 
 class BodyLimit:
@@ -52,8 +51,6 @@ class BodyLimit:
         await send({"type": "http.response.body", "body": body})
 
 
-_heavy = threading.BoundedSemaphore(get_settings().max_heavy_requests)
-_quick = threading.BoundedSemaphore(get_settings().max_quick_requests)
 QUICK_WAIT = 10.0
 """How long a quick computation (a step response, a check, a summary) waits for a slot [s] before 503."""
 _running: set = set()
@@ -63,9 +60,10 @@ _running: set = set()
 async def heavy_work(request: Request):
     """FastAPI dependency of every expensive computation (fit, loop, supply fit, simulation,
     replay): one of the few slots (503 at once when none is free) and a budget (:func:`_budgeted`)."""
-    if not _heavy.acquire(blocking=False):
+    slots = request.app.state.heavy_slots  # BIFAC3_MAX_HEAVY_REQUESTS of the app's settings (app.main)
+    if not slots.acquire(blocking=False):
         raise _busy("fits or simulations")
-    async with _budgeted(request, _heavy) as b:
+    async with _budgeted(request, slots) as b:
         yield b
 
 
@@ -78,12 +76,13 @@ async def quick_work(request: Request):
     import asyncio
     import time
 
+    slots = request.app.state.quick_slots
     give_up = time.monotonic() + QUICK_WAIT
-    while not _quick.acquire(blocking=False):
+    while not slots.acquire(blocking=False):
         if time.monotonic() > give_up:
             raise _busy("step responses")
         await asyncio.sleep(0.005)
-    async with _budgeted(request, _quick) as b:
+    async with _budgeted(request, slots) as b:
         yield b
 
 
@@ -103,7 +102,7 @@ async def _budgeted(request: Request, slot):
 
     from bifac3_model.budget import Budget, _current
 
-    b = Budget(get_settings().max_compute_seconds)
+    b = Budget(app_settings(request.app).max_compute_seconds)
     _running.add(b)
 
     async def watch():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from contextlib import asynccontextmanager
 
 from fastapi import Depends, FastAPI
@@ -47,8 +48,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         telemetry=None if settings.telemetry else {"tracing": False, "metrics": False, "logs": False,
                                                    "operation_spans": False},
     )
+    application.state.settings = settings  # what auth, quotas, limits and budgets read (settings.app_settings)
     application.state.store = store
     application.state.jobs = runner
+    application.state.heavy_slots = threading.BoundedSemaphore(settings.max_heavy_requests)
+    application.state.quick_slots = threading.BoundedSemaphore(settings.max_quick_requests)
     install_error_handlers(application, SECURITY_HEADERS)
     application.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
     if settings.cors_origins:

@@ -98,9 +98,9 @@ class DirectJSONRoute(JSONRoute):
             if request.app.dependency_overrides or get_telemetry_data() is not None:
                 return await standard(request)
             request = JSONRequest(request.scope, request.receive)
+            body = await _json_body(request)  # before the dependencies, as FastAPI: bad JSON is a 400 even then
             for call, parameter in calls:
                 await call(**{parameter: request})
-            body = await _json_body(request)
             values, errors = await request_body_to_args([body_field], body, embed_body_fields=False)
             if errors:
                 raise RequestValidationError(errors, body=body)

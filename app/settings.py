@@ -68,4 +68,10 @@ class Settings(BaseSettings):
 
 @lru_cache
 def get_settings() -> Settings:
+    """The settings of the environment (BIFAC3_*), read once per process."""
     return Settings()
+
+
+def app_settings(app) -> Settings:
+    """The settings ``app`` was created with (app.main.create_app), else the environment's."""
+    return getattr(app.state, "settings", None) or get_settings()

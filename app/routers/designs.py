@@ -15,7 +15,7 @@ from ..limits import quick_work
 from ..pages import PageParams, listed
 from ..routing import APIRouter
 from ..schemas import DesignExport, DesignIn, DesignOut, DesignSummary, DesignSummaryOut, DesignUpdate, ErrorResponse
-from ..settings import get_settings
+from ..settings import app_settings
 
 router = APIRouter(prefix="/api/v1/designs", tags=["designs"],
                    responses={404: {"model": ErrorResponse}, 422: {"model": ErrorResponse}})
@@ -32,7 +32,7 @@ def _content(body, request: Request, new: bool) -> dict:
 
     content = body.content.model_dump(mode="json")
     size = len(json.dumps(content))
-    limit = get_settings().max_design_bytes
+    limit = app_settings(request.app).max_design_bytes
     if size > limit:
         raise HTTPException(413, detail=[{"loc": ["body", "content"], "type": "too_large",
                                           "msg": f"the design has {size} bytes; the limit is {limit}"}])

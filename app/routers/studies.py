@@ -24,7 +24,7 @@ from ..auth import principal_of, store_of
 from ..plots import pareto_figure, sensitivity_figure, tolerance_figure, valve_figure
 from ..routing import APIRouter
 from ..schemas import STUDIES_KEPT, ErrorResponse, StudyIn, StudyJobOut
-from ..settings import get_settings
+from ..settings import app_settings
 from ..store import NotFound, VersionConflict
 from .jobs import cancel_or_delete, job_row, job_state, submit_job
 
@@ -157,7 +157,7 @@ def store_with_design(app, principal, design_id: str, study_id: str, result: dic
     ``content.results.studies``, newest first, the newest STUDIES_KEPT kept; what happened, as text."""
     store = app.state.store
     entry = {"id": study_id, "kind": result["kind"], "result": {k: v for k, v in result.items() if k != "figures"}}
-    limit = get_settings().max_design_bytes
+    limit = app_settings(app).max_design_bytes
     for _ in range(5):  # another writer may change the design meanwhile: read it again and retry
         try:
             d = store.get_design(design_id, owner=principal.scope)

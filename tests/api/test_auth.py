@@ -204,3 +204,36 @@ def test_jobs_belong_to_their_creator_too(token_server):
         assert httpx.request(method, url + f"/api/v1/jobs/{job}", headers=bob).status_code == 404, method
     assert httpx.get(url + f"/api/v1/jobs/{job}", headers=root).status_code == 200
     assert httpx.delete(url + f"/api/v1/jobs/{job}", headers=alice).status_code in (200, 202, 204)
+
+
+def test_an_app_built_with_settings_uses_them(tmp_path):
+    """create_app(Settings(...)) applies the settings it is given, not the environment's: the token mode
+    (every API route but /health asks for a user; /forces, served by DirectJSONRoute, as FastAPI's own
+    handler: invalid JSON is a 400 before the user is asked for), and the design size limit."""
+    from fastapi.testclient import TestClient
+
+    from app.main import create_app
+    from app.settings import Settings
+
+    db = str(tmp_path / "s.sqlite3")
+    forces = {"model": "ideal", "geometry": {"r_e": 0.0658, "r_i": 0.0601, "r_c": 0.0501, "L_fe": 0.0856,
+                                             "L_fc": 0.0856},
+              "points": {"L": [0.07], "p_c": [0.0], "p_i": [7e4], "p_e": [7e4]}}
+    with TestClient(create_app(Settings(database=db, auth="token"))) as c:
+        assert c.get("/api/v1/health").status_code == 200
+        assert c.get("/api/v1/users").status_code == 401
+        assert c.post("/api/v1/designs", json=DESIGN).status_code == 401
+        answers = []
+        for overridden in (False, True):  # DirectJSONRoute, then FastAPI's handler
+            if overridden:
+                c.app.dependency_overrides[len] = len
+            answers.append([(r.status_code, r.content) for r in (
+                c.post("/api/v1/forces", json=forces),
+                c.post("/api/v1/forces", content=b'{"model": ,}', headers={"content-type": "application/json"}),
+                c.post("/api/v1/forces", json={"model": "nope"}),
+                c.post("/api/v1/forces", json=forces, headers={"authorization": "Bearer nobody"}))])
+        assert answers[0] == answers[1]
+        assert [a[0] for a in answers[0]] == [401, 400, 401, 401]
+    with TestClient(create_app(Settings(database=db, max_design_bytes=100))) as c:
+        r = c.post("/api/v1/designs", json={"name": "big", "content": {"notes": "x" * 200}})
+        assert r.status_code == 413 and "limit is 100" in r.json()["detail"][0]["msg"]

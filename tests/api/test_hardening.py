@@ -5,7 +5,6 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from app import limits
 from app.csv_import import CsvError, parse_csv
 from app.guards import CSP
 from app.main import create_app
@@ -78,12 +77,12 @@ def test_request_body_limit_413(tmp_path):
 
 
 def test_expensive_endpoints_answer_503_when_saturated(client, monkeypatch):
-    monkeypatch.setattr(limits, "_heavy", threading.BoundedSemaphore(1))
-    limits._heavy.acquire()  # another request holds the only slot
+    monkeypatch.setattr(client.app.state, "heavy_slots", threading.BoundedSemaphore(1))
+    client.app.state.heavy_slots.acquire()  # another request holds the only slot
     body = {"preset": "prototype", "load": {"mass": 1.0}, "supply_pressures": {}, "duration": 0.05, "L0": 0.075}
     r = client.post("/api/v1/identified/simulate", json=body)
     assert r.status_code == 503 and r.headers["retry-after"] == "2" and "busy" in r.json()["detail"][0]["msg"]
-    limits._heavy.release()
+    client.app.state.heavy_slots.release()
     assert client.post("/api/v1/identified/simulate", json=body).status_code == 200
 
 
