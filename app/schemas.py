@@ -84,6 +84,17 @@ def _may_hold_text(annotation) -> bool:
     return True
 
 
+def no_nul_text(value: str) -> str:
+    """A query parameter's text without a NUL character (the store cannot keep one)."""
+    if "\x00" in value:
+        raise ValueError("contains a NUL character (\\0), which no field accepts")
+    return value
+
+
+Text = Annotated[str, AfterValidator(no_nul_text)]
+"""Free text outside a body model (a query parameter), refused with a NUL as the models' strings are."""
+
+
 class Strict(BaseModel):
     """Base: unknown fields rejected, NaN and infinity rejected (JSON has neither), and no NUL
     character in any string (PostgreSQL cannot store one: a name with it answered 500)."""

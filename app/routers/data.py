@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import numpy as np
 from fastapi import Depends, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
@@ -34,6 +36,7 @@ from ..schemas import (
     MeasuredIn,
     SupplyFitIn,
     SupplyFitOut,
+    Text,
 )
 from ..store import NotFound
 from ..units import UNITS
@@ -84,7 +87,8 @@ def _store_upload(store, name: str, body: bytes):
 @router.post("/datasets", response_model=DatasetOut, status_code=201, summary="Upload a CSV campaign",
              responses={413: {"model": ErrorResponse}, 507: {"model": ErrorResponse}},
              openapi_extra={"requestBody": {"required": True, "content": {"text/csv": {"schema": {"type": "string"}}}}})
-async def upload(request: Request, name: str = Query("dataset", min_length=1, max_length=200)) -> DatasetOut:
+async def upload(request: Request,
+                 name: Annotated[Text, Query(min_length=1, max_length=200)] = "dataset") -> DatasetOut:
     """The body is the CSV file: a static campaign (header `t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N`), or
     recorded supply transients (header `run,t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N,ps_c_kPa,ps_i_kPa,ps_e_kPa`:
     `run` the integer id of each sample's run, time restarting in each run, `ps_*` the supply pressure

@@ -171,3 +171,15 @@ def test_fastapi_telemetry_is_off_unless_asked_for(tmp_path):
     off, on = create_app(Settings(database=db)), create_app(Settings(database=db, telemetry=True))
     assert not any(off._telemetry[k] for k in ("tracing", "metrics", "logs", "operation_spans"))
     assert all(on._telemetry[k] for k in ("tracing", "metrics", "logs", "operation_spans"))
+
+
+def test_a_nul_in_a_dataset_name_is_422_and_nothing_is_stored(client):
+    """The upload's name is a query parameter, outside every body model: it is refused with a NUL too."""
+    csv = "t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N\n" + "".join(f"{i * 0.1:.1f},{70 + i * 0.1:.1f},0,50,50,{100 + i}\n"
+                                                             for i in range(12))
+    before = client.get("/api/v1/datasets").json()
+    r = client.post("/api/v1/datasets?name=a%00b", content=csv, headers={"content-type": "text/csv"})
+    assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["query", "name"]
+    assert "NUL" in r.json()["detail"][0]["msg"]
+    assert client.get("/api/v1/datasets").json() == before
+    assert client.post("/api/v1/datasets?name=ok", content=csv, headers={"content-type": "text/csv"}).status_code == 201
