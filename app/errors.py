@@ -55,6 +55,11 @@ COMMON_RESPONSES = {
 """Error answers every endpoint can give, documented once."""
 
 
+MAX_ERRORS = 50
+"""Validation errors listed in one answer; more are counted (a 1.6 MB body of NaN gave 400 000 of them, a
+48 MB answer that took a worker 10 s and 760 MB to write)."""
+
+
 def install_error_handlers(app: FastAPI, security_headers: Mapping[str, str]) -> None:
     """Register the handlers; ``security_headers`` go on the 500 answer, which Starlette sends from
     outside every middleware (so the one that sets them on other answers never sees it)."""
@@ -94,8 +99,13 @@ def install_error_handlers(app: FastAPI, security_headers: Mapping[str, str]) ->
             return JSONResponse(status_code=400, content=_detail(
                 ["body"], f"the body is not valid JSON: {why}{where}", "json_invalid"))
         # Only where and why: echoing the input back could hold NaN (not JSON) or 100 000 numbers.
+        errors = exc.errors()
         detail = [{"loc": _untagged(e.get("loc", ())), "msg": _message(e), "type": e.get("type", "value_error")}
-                  for e in exc.errors()]
+                  for e in errors[:MAX_ERRORS]]
+        if len(errors) > MAX_ERRORS:
+            detail.append({"loc": ["body"], "type": "too_many_errors", "msg": (
+                f"and {len(errors) - MAX_ERRORS} more errors, not listed ({len(errors)} in all): fix the ones above "
+                "and send the request again")})
         return JSONResponse(status_code=422, content={"detail": detail})
 
     @app.exception_handler(bm.ComputeBudgetError)

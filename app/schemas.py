@@ -339,11 +339,14 @@ def warning_objects(warnings) -> list[dict]:
 
 
 # --- forces -------------------------------------------------------------------------------
+#
+# The big arrays stop at their first bad element (fail_fast): 400 000 NaN gave as many errors, which took
+# pydantic and FastAPI seconds and most of a gigabyte to list.
 
-FloatArray = Annotated[list[float], Field(min_length=1, max_length=MAX_POINTS)]
+FloatArray = Annotated[list[float], Field(min_length=1, max_length=MAX_POINTS, fail_fast=True)]
 LengthArray = Annotated[list[Annotated[float, Field(ge=MIN_LENGTH, le=MAX_LENGTH)]],
-                        Field(min_length=1, max_length=MAX_POINTS)]
-PressureArray = Annotated[list[Pressure], Field(min_length=1, max_length=MAX_POINTS)]
+                        Field(min_length=1, max_length=MAX_POINTS, fail_fast=True)]
+PressureArray = Annotated[list[Pressure], Field(min_length=1, max_length=MAX_POINTS, fail_fast=True)]
 
 
 class PointsIn(Strict):
@@ -353,17 +356,20 @@ class PointsIn(Strict):
     p_e: PressureArray = Field(description="Gauge pressure of the external chamber [Pa]")
 
     dL_dt: list[Annotated[float, Field(ge=-100, le=100)]] | None = Field(
-        None, max_length=MAX_POINTS, description="Plate velocity for rate-dependent effects (friction, viscous "
-                                                 "damping) [m/s]; the direction of motion is tanh(dL_dt / 0.1 mm/s)")
+        None, max_length=MAX_POINTS, fail_fast=True,
+        description="Plate velocity for rate-dependent effects (friction, viscous "
+                    "damping) [m/s]; the direction of motion is tanh(dL_dt / 0.1 mm/s)")
     direction: list[Annotated[float, Field(ge=-1, le=1)]] | None = Field(
-        None, max_length=MAX_POINTS, description="Direction of motion given explicitly (-1 shortening, 0 at rest, "
-                                                 "+1 extending) instead of `dL_dt`")
+        None, max_length=MAX_POINTS, fail_fast=True,
+        description="Direction of motion given explicitly (-1 shortening, 0 at rest, "
+                    "+1 extending) instead of `dL_dt`")
     t: list[Annotated[float, Field(ge=-1e9, le=1e9)]] | None = Field(
-        None, max_length=MAX_POINTS, description="Time of each point [s], strictly increasing: the points are a "
-                                                 "recorded time series, whose smoothed velocity gives the velocity "
-                                                 "and direction of motion when neither `dL_dt` nor `direction` is "
-                                                 "given (as the measured-data loop does); needed by the time "
-                                                 "effects (load_cell_lag, load_cell_drift)")
+        None, max_length=MAX_POINTS, fail_fast=True,
+        description="Time of each point [s], strictly increasing: the points are a "
+                    "recorded time series, whose smoothed velocity gives the velocity "
+                    "and direction of motion when neither `dL_dt` nor `direction` is "
+                    "given (as the measured-data loop does); needed by the time "
+                    "effects (load_cell_lag, load_cell_drift)")
 
     @model_validator(mode="after")
     def _same_length(self):
@@ -773,10 +779,10 @@ class SimulateOut(BaseModel):
 
 
 SampleArray = Annotated[list[Annotated[float, Field(ge=-MAX_RECORDED_TIME, le=MAX_RECORDED_TIME)]],
-                        Field(min_length=2, max_length=MAX_SAMPLES)]
-RecordedPressures = Annotated[list[Pressure], Field(min_length=2, max_length=MAX_SAMPLES)]
+                        Field(min_length=2, max_length=MAX_SAMPLES, fail_fast=True)]
+RecordedPressures = Annotated[list[Pressure], Field(min_length=2, max_length=MAX_SAMPLES, fail_fast=True)]
 RecordedLengths = Annotated[list[Annotated[float, Field(ge=MIN_LENGTH, le=MAX_LENGTH)]],
-                            Field(min_length=2, max_length=MAX_SAMPLES)]
+                            Field(min_length=2, max_length=MAX_SAMPLES, fail_fast=True)]
 
 
 class ReplayIn(ActuatorIn):
@@ -1117,7 +1123,7 @@ MAX_TRANSIENT_SAMPLES = 200_000
 
 
 def _transient(item):
-    return Annotated[list[item], Field(min_length=2, max_length=MAX_TRANSIENT_SAMPLES)]
+    return Annotated[list[item], Field(min_length=2, max_length=MAX_TRANSIENT_SAMPLES, fail_fast=True)]
 
 
 _Time = Annotated[float, Field(ge=-MAX_RECORDED_TIME, le=MAX_RECORDED_TIME)]
@@ -1130,6 +1136,7 @@ class TransientDataIn(Strict):
     """Recorded transients inline, SI: the arrays of a transient dataset (GET /api/v1/datasets/{id})."""
 
     run: list[Annotated[int, Field(ge=0, le=1_000_000)]] = Field(min_length=2, max_length=MAX_TRANSIENT_SAMPLES,
+                                                                 fail_fast=True,
                                                                  description="Run id of each sample")
     t: TimeSeries = Field(description="Time, restarting in each run [s]")
     L: LengthSeries = Field(description="Plate distance [m]")

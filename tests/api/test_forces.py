@@ -216,3 +216,22 @@ def test_a_route_that_does_not_qualify_for_the_direct_handler_is_refused_at_star
         with pytest.raises(TypeError, match="DirectJSONRoute needs"):
             router.add_api_route("/x", endpoint, methods=["POST"], route_class_override=DirectJSONRoute)
             FastAPI().include_router(router)
+
+
+def test_bad_arrays_give_a_short_answer_naming_the_first_bad_element(client, geometry):
+    """400 000 NaN gave as many errors (a 48 MB answer, seconds of a worker and most of a gigabyte): each array
+    now stops at its first bad element, and no answer lists more than MAX_ERRORS errors."""
+    from app.errors import MAX_ERRORS
+
+    n = 100_000
+    nan = "[" + ",".join(["NaN"] * n) + "]"
+    body = (f'{{"model": "ideal", "geometry": {json.dumps(geometry)}, "points": {{"L": {nan}, "p_c": {nan}, '
+            f'"p_i": [0.0, 1.0, NaN], "p_e": {nan}}}}}')
+    r = client.post("/api/v1/forces", content=body, headers={"content-type": "application/json"})
+    assert r.status_code == 422 and len(r.content) < 2000
+    assert [d["loc"] for d in r.json()["detail"]] == [["body", "points", x, i] for x, i in
+                                                      (("L", 0), ("p_c", 0), ("p_i", 2), ("p_e", 0))]
+    junk = _body(geometry) | {f"unknown_{i}": i for i in range(3 * MAX_ERRORS)}
+    detail = client.post("/api/v1/forces", json=junk).json()["detail"]
+    assert len(detail) == MAX_ERRORS + 1 and all(d["loc"][1].startswith("unknown_") for d in detail[:-1])
+    assert detail[-1]["type"] == "too_many_errors" and f"{2 * MAX_ERRORS} more errors" in detail[-1]["msg"]
