@@ -391,7 +391,8 @@ class PointsIn(Strict):
 
 class ForcesIn(Strict):
     model: Literal["simplified", "ideal", "identified"] = Field(description="Force model: eq. (12), (16) or (21)")
-    geometry: GeometryIn = Field(description="For 'simplified': r = r_e and L_f = L_fc are used")
+    geometry: GeometryIn = Field(description="For 'simplified': r = r_e and L_f = L_fc are used by the force; the "
+                                             "warnings are always those of this geometry")
     identified: IdentifiedIn | None = Field(None, description="Required for the identified model")
     effects: Effects = Field(description="Effects added to the identified model")
     measured: bool = Field(False, description="Include measurement effects (sensor and load-cell errors) to "

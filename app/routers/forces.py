@@ -41,6 +41,7 @@ def _forces(body: ForcesIn) -> Response:
     params = body.identified.build() if body.identified else None
     pts = body.points
     L, p_c, p_i, p_e = (np.asarray(v, dtype=float) for v in (pts.L, pts.p_c, pts.p_i, pts.p_e))
+    actuator = geometry  # the warnings are the actuator's: its own radii and fibres, whatever the force model
     if body.model == "simplified":
         geometry = bm.SimplifiedGeometry(r=geometry.r_e, L_f=geometry.L_fc)
     noise = tuple(body.pressure_noise)
@@ -52,7 +53,7 @@ def _forces(body: ForcesIn) -> Response:
                                velocity=velocity, t=t, measured=body.measured, pressure_noise=noise)
     else:
         F = model_force(body.model, L, p_c, p_i, p_e, geometry, params)
-    warnings = bm.check_validity(L, p_c, p_i, p_e, geometry, params if body.model == "identified" else None)
+    warnings = bm.check_validity(L, p_c, p_i, p_e, actuator, params if body.model == "identified" else None)
     # the answer serialised here, as ForcesOut's JSON: returned as a model, FastAPI validated it again, in a
     # round trip through the thread pool; built as models, then serialised by pydantic, it took a seventh of
     # a 200-point answer (orjson writes the force array and the warnings' objects in a quarter of that time)

@@ -38,8 +38,9 @@ def test_forces_agree_with_the_library(client, geometry, rng, model):
         expected = bm.identified_force(*args, g, bm.IdentifiedParameters(**IDENT))
     assert_allclose(r.json()["F"], expected, rtol=1e-9)
     codes = {w["code"] for w in r.json()["warnings"]}
-    assert codes == {w.code for w in bm.check_validity(*args, g if model != "simplified" else
-                     bm.SimplifiedGeometry(r=g.r_e, L_f=g.L_fc), bm.IdentifiedParameters(**IDENT) if model == "identified" else None)}
+    # the warnings of the actuator's own geometry, whatever the force model
+    assert codes == {w.code for w in bm.check_validity(*args, g, bm.IdentifiedParameters(**IDENT)
+                                                       if model == "identified" else None)}
 
 
 def test_forces_report_warnings_per_point(client, geometry):
@@ -235,3 +236,13 @@ def test_bad_arrays_give_a_short_answer_naming_the_first_bad_element(client, geo
     detail = client.post("/api/v1/forces", json=junk).json()["detail"]
     assert len(detail) == MAX_ERRORS + 1 and all(d["loc"][1].startswith("unknown_") for d in detail[:-1])
     assert detail[-1]["type"] == "too_many_errors" and f"{2 * MAX_ERRORS} more errors" in detail[-1]["msg"]
+
+
+def test_simplified_forces_warn_about_the_actuators_own_geometry(client, geometry):
+    """The simplified force puts every membrane at r_e, where a reversed central membrane would touch
+    its neighbour at once; the warnings are those of the real geometry (found by an independent tester:
+    a point the ideal model and the rules call valid was flagged membranes_touching)."""
+    body = {"geometry": geometry, "points": {"L": [0.084], "p_c": [1e5], "p_i": [0.0], "p_e": [0.0]}}
+    warned = {m: {w["code"] for w in client.post("/api/v1/forces", json=body | {"model": m}).json()["warnings"]}
+              for m in ("simplified", "ideal")}
+    assert warned["simplified"] == warned["ideal"] == {"pressure_reversal"}
