@@ -267,20 +267,21 @@ def _design_columns(geometry, params) -> tuple[tuple, tuple[int, ...] | None]:
 def _columns(arrays, shape) -> tuple[list, int]:
     """Each array as a 1-D column of the fused kernel (one value, or one per point of ``shape``), and the
     bit mask of the columns with one value per point."""
-    n = math.prod(shape)
+    one = math.prod(shape) == 1
     out, full = [], 0
     for i, a in enumerate(arrays):
         if a.size == 1:
             column = a.reshape(1)
             out.append(column if column.flags.writeable else column.copy())
-            full |= (n == 1) << i
+            if one:
+                full |= 1 << i
         else:
             out.append(contiguous_column(a, shape))
             full |= 1 << i
     return out, full
 
 
-_NO_DIFFERENCES = (np.zeros(()),) * 4
+_NO_DIFFERENCE_COLUMNS = [np.zeros(1) for _ in range(4)]
 THREADED_POINTS = 1 << 16
 """From this many points on, the fused kernel shares them among the batch replay's threads."""
 
@@ -289,11 +290,14 @@ def _evaluate(points, geometry, params, differences=None) -> tuple[np.ndarray, i
     """Eq. (21) at the four point arrays (L, p_c, p_i, p_e) by the fused kernel: (F, status bits)."""
     require_phi_table()
     design, design_shape = _design_columns(geometry, params)
-    extra = _NO_DIFFERENCES if differences is None else tuple(np.asarray(v, dtype=float) for v in differences)
+    extra = () if differences is None else tuple(np.asarray(v, dtype=float) for v in differences)
     shapes = {a.shape for a in (*points, *extra)} | {design_shape or ()}
     shapes.discard(())  # one-value inputs broadcast to any shape
     shape = (shapes.pop() if shapes else ()) if len(shapes) <= 1 else np.broadcast_shapes(*shapes)
     columns, full = _columns((*points, *extra), shape)
+    if differences is None:  # the kernel's unused difference columns: one zero each, made once
+        columns += _NO_DIFFERENCE_COLUMNS
+        full |= (15 << 4) if math.prod(shape) == 1 else 0
     if design_shape is not None:
         design, wide = _columns(design, shape)
         full |= wide << len(columns)
@@ -491,7 +495,8 @@ def _points_force(L, p_c, p_i, p_e, geometry: AnyGeometry, params, pressure_nois
     if neighbours is not None or any(pressure_noise):  # fits: the differences and their noise first
         return _force(operating_points(L, p_c, p_i, p_e, geometry), geometry, params, pressure_noise, neighbours)
     try:
-        points = tuple(np.asarray(v, dtype=float) for v in (L, p_c, p_i, p_e))
+        points = (np.asarray(L, dtype=float), np.asarray(p_c, dtype=float), np.asarray(p_i, dtype=float),
+                  np.asarray(p_e, dtype=float))
         F, status = _evaluate(points, geometry, params)
     except (TypeError, ValueError):  # not numbers, or shapes that do not broadcast: the checks say which
         operating_points(L, p_c, p_i, p_e, geometry)
