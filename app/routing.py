@@ -64,11 +64,11 @@ class APIRouter(fastapi.APIRouter):
 class DirectJSONRoute(JSONRoute):
     """A JSONRoute for a hot endpoint whose whole input is one JSON body model and whose answer is a
     ``Response`` it writes itself (``/forces``): the request is handled by the same steps as FastAPI's
-    handler (the route's dependencies, the body read and parsed as JSON only for a JSON media type,
-    FastAPI's own ``request_body_to_args`` for the validation and its errors) without the generic
-    machinery around them (a dependency cache key, query, header and cookie parameters, the
+    handler, in its order (the body read and parsed as JSON only for a JSON media type, the route's
+    dependencies, FastAPI's own ``request_body_to_args`` for the validation and its errors) without the
+    generic machinery around them (a dependency cache key, query, header and cookie parameters, the
     content type parsed by ``email.message``, response models), which cost a 200-point ``/forces``
-    answer about a quarter of its time in the application (765 -> 581 us measured in-process).
+    answer a sixth of its time in the application (765 -> 637 us measured in-process).
 
     The route must qualify, or building the app fails: an ``async`` endpoint with one body
     parameter and no other, whose dependencies are ``async`` functions of the request alone. With
@@ -88,13 +88,14 @@ class DirectJSONRoute(JSONRoute):
         own = (dependant.path_params, dependant.query_params, dependant.header_params, dependant.cookie_params)
         if (not inspect.iscoroutinefunction(dependant.call) or body_field is None or len(dependant.body_params) != 1
                 or any(own) or len(plain) != len(dependant.dependencies) or dependant.request_param_name
-                or dependant.response_param_name or dependant.background_tasks_param_name):
+                or dependant.response_param_name or dependant.background_tasks_param_name
+                or getattr(route, "_embed_body_fields", False)):
             raise TypeError(f"{self.path}: DirectJSONRoute needs an async endpoint with one body parameter and no "
                             "other, and dependencies that are async functions of the request alone")
         calls = [(d.call, d.request_param_name) for d in plain]
         endpoint, name = dependant.call, body_field.name
 
-        async def route(request: Request) -> Response:
+        async def handle(request: Request) -> Response:
             if request.app.dependency_overrides or get_telemetry_data() is not None:
                 return await standard(request)
             request = JSONRequest(request.scope, request.receive)
@@ -106,7 +107,7 @@ class DirectJSONRoute(JSONRoute):
                 raise RequestValidationError(errors, body=body)
             return await endpoint(**{name: values[name]})
 
-        return route
+        return handle
 
 
 def _request_only(dependant) -> bool:
