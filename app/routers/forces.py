@@ -37,6 +37,19 @@ router.add_api_route("/forces", forces, methods=["POST"], response_model=ForcesO
 
 
 def _forces(body: ForcesIn) -> Response:
+    try:
+        return _answer(body)
+    except bm.InvalidInputError as exc:  # the library names its argument L; the request's field is points.L
+        if exc.argument in POINT_ARRAYS:
+            raise type(exc)(f"points.{exc.argument}", exc.reason) from None
+        raise
+
+
+POINT_ARRAYS = ("L", "p_c", "p_i", "p_e", "t", "dL_dt", "direction")
+"""The library's arguments that are the request's ``points`` arrays."""
+
+
+def _answer(body: ForcesIn) -> Response:
     geometry = body.geometry.build()
     params = body.identified.build() if body.identified else None
     pts = body.points

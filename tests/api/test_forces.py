@@ -246,3 +246,14 @@ def test_simplified_forces_warn_about_the_actuators_own_geometry(client, geometr
     warned = {m: {w["code"] for w in client.post("/api/v1/forces", json=body | {"model": m}).json()["warnings"]}
               for m in ("simplified", "ideal")}
     assert warned["simplified"] == warned["ideal"] == {"pressure_reversal"}
+
+
+@pytest.mark.parametrize("points, name", [({"L": [0.07, 0.0856], "p_c": [0.0, 0.0], "p_i": [7e4, 7e4]}, "L"),
+                                          ({"L": [0.07, 0.09]}, "L")])
+def test_a_point_outside_the_model_is_named_by_its_field(client, geometry, points, name):
+    """The library's errors about the operating points name the request's field (points.L), with the index."""
+    base = {"L": [0.07, 0.07], "p_c": [0.0, 0.0], "p_i": [7e4, 7e4], "p_e": [7e4, 7e4]}
+    r = client.post("/api/v1/forces", json={"model": "ideal", "geometry": geometry, "points": base | points})
+    detail = r.json()["detail"][0]
+    assert r.status_code == 422 and detail["loc"] == ["body", "points", name], r.text
+    assert detail["msg"].startswith(f"`points.{name}`") and "at index 1" in detail["msg"]
