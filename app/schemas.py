@@ -230,16 +230,36 @@ class EffectIn(Strict):
         from bifac3_model.effects import DATA_DRIVEN, LIBRARY
 
         if self.name == DATA_DRIVEN:
+            if not self.terms:
+                raise ValueError("`terms` of data_driven must name at least one term (without, it adds nothing)")
+            twice = sorted({t for t in self.terms if self.terms.count(t) > 1})
+            if twice:
+                raise ValueError(f"`terms` lists {twice} more than once (each term's coefficient would be added twice)")
             missing = [t for t in self.terms if t not in self.params]
             if missing:
                 raise ValueError(f"`params` lacks a coefficient for the terms {missing}")
+            unused = sorted(set(self.params) - set(self.terms))
+            if unused:
+                raise ValueError(f"`params` has coefficients {unused} that `terms` does not list (they would be "
+                                 "ignored): list them in `terms` or leave them out")
             return bm.Effect(self.name, tuple(self.params[t] for t in self.terms), tuple(self.terms))
         if self.name not in LIBRARY:
             raise ValueError(f"`name` {self.name!r} is not a known effect; known: {', '.join(LIBRARY)}, {DATA_DRIVEN}")
+        if self.terms:
+            raise ValueError(f"`terms` are the data_driven correction's; {self.name} takes only `params`")
         return bm.Effect(self.name, _exact_params(self.name, self.params, LIBRARY[self.name].params))
 
 
-Effects = Annotated[list[EffectIn], Field(default_factory=list, max_length=20)]
+def _unique_effects(items: list[EffectIn]) -> list[EffectIn]:
+    names = [e.name for e in items]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise ValueError(f"names {twice} more than once (an effect listed twice would be added twice): give each "
+                         "effect once, with its parameters")
+    return items
+
+
+Effects = Annotated[list[EffectIn], Field(default_factory=list, max_length=20), AfterValidator(_unique_effects)]
 
 
 class SupplyEffectIn(Strict):
@@ -326,16 +346,17 @@ class WarningOut(BaseModel):
         "a time response's are found on the solver's own fine grid, so they do not depend on the samples asked for")
 
 
-def warnings_out(warnings) -> list[WarningOut]:
-    return [WarningOut(code=w.code, message=w.message, count=w.count, indices=list(w.indices), axis=w.axis,
-                       ranges=[tuple(r) for r in w.ranges]) for w in warnings]
+_WARNING_FIELDS = tuple(WarningOut.model_fields)
 
 
 def warning_objects(warnings) -> list[dict]:
-    """The warnings as the JSON objects of WarningOut (its fields, in its order), without building the models:
-    for an answer serialised directly (/forces)."""
-    return [{"code": w.code, "message": w.message, "count": w.count, "indices": w.indices, "axis": w.axis,
-             "ranges": w.ranges} for w in warnings]
+    """The warnings (bifac3_model.ValidityWarning) as the JSON objects of WarningOut, its fields in its order,
+    without building the models: for an answer serialised directly (/forces)."""
+    return [{f: getattr(w, f) for f in _WARNING_FIELDS} for w in warnings]
+
+
+def warnings_out(warnings) -> list[WarningOut]:
+    return [WarningOut(**o) for o in warning_objects(warnings)]
 
 
 # --- forces -------------------------------------------------------------------------------
@@ -349,13 +370,18 @@ LengthArray = Annotated[list[Annotated[float, Field(ge=MIN_LENGTH, le=MAX_LENGTH
 PressureArray = Annotated[list[Pressure], Field(min_length=1, max_length=MAX_POINTS, fail_fast=True)]
 
 
+MAX_PLATE_VELOCITY = 100.0
+"""The largest plate velocity a request may give or imply [m/s] (a pneumatic actuator moves at well under
+10 m/s)."""
+
+
 class PointsIn(Strict):
     L: LengthArray = Field(description="Plate distance [m]")
     p_c: PressureArray = Field(description="Gauge pressure of the central chamber [Pa]")
     p_i: PressureArray = Field(description="Gauge pressure of the intermediate chamber [Pa]")
     p_e: PressureArray = Field(description="Gauge pressure of the external chamber [Pa]")
 
-    dL_dt: list[Annotated[float, Field(ge=-100, le=100)]] | None = Field(
+    dL_dt: list[Annotated[float, Field(ge=-MAX_PLATE_VELOCITY, le=MAX_PLATE_VELOCITY)]] | None = Field(
         None, max_length=MAX_POINTS, fail_fast=True,
         description="Plate velocity for rate-dependent effects (friction, viscous "
                     "damping) [m/s]; the direction of motion is tanh(dL_dt / 0.1 mm/s)")
@@ -409,6 +435,12 @@ class ForcesIn(Strict):
             raise ValueError("`identified` parameters are required when `model` is 'identified'")
         if self.effects and self.model != "identified":
             raise ValueError("`effects` extend the identified model: use `model` 'identified'")
+        if self.identified is not None and self.model != "identified":  # else silently not used
+            raise ValueError(f"`identified` parameters belong to the identified model; the {self.model} model does not "
+                             "use them: leave them out, or use `model` 'identified'")
+        if any(self.pressure_noise) and self.model != "identified":  # else silently the exact force
+            raise ValueError("`pressure_noise` averages the identified model's |dp| over the noise: use `model` "
+                             "'identified', or [0, 0]")
         if not self.effects and not self.measured:  # nothing needs the time or the velocity
             return self
         from bifac3_model.effects import needs

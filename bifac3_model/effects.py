@@ -143,6 +143,8 @@ TIME_EFFECTS = frozenset({"load_cell_lag", "load_cell_drift"})
 """Effects that act along the time series: they need each point's time t."""
 VELOCITY_EFFECTS = frozenset({"viscous_damping"})
 """Effects that need the plate velocity (dL_dt, or the times t of the series)."""
+DIRECTION_EFFECTS = frozenset({"friction", "pressure_friction"})
+"""Effects that act with the direction of motion (given, or from the plate velocity)."""
 LIBRARY: dict[str, EffectSpec] = {e.name: e for e in _LIBRARY}
 """The named candidate effects, by name."""
 
@@ -241,6 +243,13 @@ def needs(effects, *, measured: bool = True) -> dict[str, list[str]]:
     names = [e.name for e in effects]
     return {"t": [n for n in names if n in TIME_EFFECTS and measured],
             "velocity": [n for n in names if n in VELOCITY_EFFECTS]}
+
+
+def moving(effects) -> list[str]:
+    """The names of the ``effects`` that act with the plate's motion (its velocity or direction): without
+    the motion given, they add nothing."""
+    return [e.name for e in effects
+            if e.name in VELOCITY_EFFECTS or e.name in DIRECTION_EFFECTS or "direction" in e.terms]
 
 
 def augmented_force(L, p_c, p_i, p_e, geometry, params: IdentifiedParameters, effects=(), *,

@@ -6,7 +6,7 @@ the argument (in backticks) and the physical reason, following SciPy's style.
 
 from __future__ import annotations
 
-import math
+import sys
 
 import numpy as np
 
@@ -42,10 +42,16 @@ class ComputeBudgetError(SolverError):
     """A computation exceeded the wall-clock budget its caller set."""
 
 
+_FLOAT_MAX = sys.float_info.max
+
+
 def as_float_array(name: str, value) -> np.ndarray:
     """Return ``value`` as a float array (not checked further), raising if it is not numbers."""
     try:
         return np.asarray(value, dtype=float)
+    except OverflowError:  # a Python int beyond the float range
+        raise InvalidInputError(name, f"must be finite; found an integer beyond the float range (|x| > "
+                                      f"{sys.float_info.max:.4g})") from None
     except (TypeError, ValueError) as exc:
         raise InvalidInputError(name, f"must be a number or an array of numbers ({exc})") from None
 
@@ -63,14 +69,14 @@ def as_finite_array(name: str, value) -> np.ndarray:
 
 def as_finite_float(name: str, value) -> float:
     """A finite scalar as a Python float (an array of one element too, as ``float()`` takes it)."""
-    if type(value) in (float, int) and -math.inf < value < math.inf:  # the common case, without an array
+    if type(value) in (float, int) and -_FLOAT_MAX <= value <= _FLOAT_MAX:  # the common case, without an array
         return float(value)
     return float(as_finite_array(name, value))
 
 
 def as_positive(name: str, value) -> float:
     """A finite, strictly positive scalar."""
-    if type(value) in (float, int) and 0 < value < math.inf:  # the common case, without an array
+    if type(value) in (float, int) and 0 < value <= _FLOAT_MAX:  # the common case, without an array
         return float(value)
     arr = as_finite_array(name, value)
     if arr.ndim != 0:

@@ -158,6 +158,13 @@ def elastic(L: float, L_f: float, k: float, c_m: float) -> float:
     return k * (L - L_f + c_m)
 
 
+@jit(inline=True)
+def point_in_domain(L: float, L_f: float, p_c: float, p_i: float, p_e: float) -> bool:
+    """What :func:`operating_points` accepts, at one point, compiled: 0 < L <= L_f and each pressure finite
+    and above -1 atm (a NaN fails every comparison)."""
+    return (0.0 < L <= L_f and -P_ATM < p_c < math.inf and -P_ATM < p_i < math.inf and -P_ATM < p_e < math.inf)
+
+
 INVALID_POINT, STRAIGHT_EXTERNAL, STRAIGHT_CENTRAL = 1, 2, 4
 """Status bits of the fused kernel: an input outside what :func:`operating_points` accepts (not finite,
 p <= -1 atm, L outside (0, L_f]); a loaded membrane at phi + c <= 0 (the straight-fibre singularity)."""
@@ -180,8 +187,7 @@ def _identified_point(L, p_c, p_i, p_e, dp_c, sig_c, dp_e, sig_e, r_e, r_i, r_c,
     L_f = min(L_fe, L_fc)
     if k != 0.0:
         F += elastic(L, L_f, k, c_m)
-    valid = ((L > 0.0) & (L <= L_f) & (p_c > -P_ATM) & (p_c < math.inf) & (p_i > -P_ATM) & (p_i < math.inf)
-             & (p_e > -P_ATM) & (p_e < math.inf))
+    valid = point_in_domain(L, L_f, p_c, p_i, p_e)
     straight_e = ((dp_e != 0.0) | (sig_e > 0.0)) & (angle_e <= 0.0)
     straight_c = ((dp_c != 0.0) | (sig_c > 0.0)) & (angle_c <= 0.0)
     return F, (INVALID_POINT if not valid else 0) | (STRAIGHT_EXTERNAL if straight_e else 0) | (
@@ -245,13 +251,34 @@ def _identified_map(L, p_c, p_i, p_e, dp_c, sig_c, dp_e, sig_e, r_e, r_i, r_c, L
     return status
 
 
+@jit
+def _identified_scalar(L, p_c, p_i, p_e, design) -> tuple[float, int]:
+    """Eq. (21) at one operating point of one design (its nine inputs in the order of _DESIGN_FIELDS):
+    (F [N], status bits), as :func:`_identified_map` computes it for that point."""
+    r_e, r_i, r_c, L_fe, L_fc, k, c_m, c_e, c_c = (design[0], design[1], design[2], design[3], design[4],
+                                                   design[5], design[6], design[7], design[8])
+    sin_ce, cos_ce = sin_cos(c_e)
+    sin_cc, cos_cc = sin_cos(c_c)
+    return _identified_point(L, p_c, p_i, p_e, p_i - p_c, 0.0, p_e, 0.0, r_e, r_i, r_c, L_fe, L_fc, k, c_m,
+                             c_e, cos_ce, sin_ce, c_c, cos_cc, sin_cc, False)
+
+
 _DESIGN_FIELDS = ("r_e", "r_i", "r_c", "L_fe", "L_fc", "k", "c_m", "c_e", "c_c")
+_SCALAR_TYPES = frozenset((float, int, np.float64))
+"""Inputs of the one-point path of :func:`_points_force` (bool, a subclass of int, is not among them)."""
 
 
 @lru_cache(maxsize=64)
 def _one_design_columns(geometry: Geometry | SimplifiedGeometry, params: IdentifiedParameters) -> tuple:
     return tuple(np.array([float(getattr(geometry if f in _DESIGN_FIELDS[:5] else params, f))])
                  for f in _DESIGN_FIELDS)
+
+
+@lru_cache(maxsize=64)
+def _one_design_vector(geometry: Geometry | SimplifiedGeometry, params: IdentifiedParameters) -> np.ndarray:
+    vector = np.array([float(getattr(geometry if f in _DESIGN_FIELDS[:5] else params, f)) for f in _DESIGN_FIELDS])
+    vector.flags.writeable = False
+    return vector
 
 
 def _design_columns(geometry, params) -> tuple[tuple, tuple[int, ...] | None]:
@@ -322,7 +349,14 @@ def _evaluate(points, geometry, params, differences=None) -> tuple[np.ndarray, i
     return out, int(np.bitwise_or.reduce(statuses))
 
 
-def _raise_if_straight(straight: np.ndarray, membrane: str) -> None:
+def _raise_if_straight(straight: np.ndarray, membrane: str, correction: float = 0.0) -> None:
+    if straight.any() and correction < 0:  # the identified model, whose negative correction straightens the fibres
+        raise ModelDomainError(
+            "L",
+            f"makes phi + c <= 0 for the {membrane} membrane{first_index(straight)}: its connection-angle correction "
+            f"c = {correction:.4g} rad (< 0) straightens the fibres before L = L_f, and eq. (21) gives an unbounded "
+            "force there; use a shorter L (the force grows without bound as phi + c -> 0) or a correction >= 0",
+        )
     if straight.any():
         raise ModelDomainError(
             "L",
@@ -337,10 +371,12 @@ def _raise_for_status(status: int, op: OperatingPoints, geometry, params, differ
     membrane's singularity before the central one's), from the status bits of the fused kernel."""
     _, _, ang_e, ang_c = _membrane_angles(op.L, geometry, params.c_e, params.c_c)
     (dp_c, sig_c), (dp_e, sig_e) = differences
-    for bit, angle, dp, noise, name in ((STRAIGHT_EXTERNAL, ang_e, dp_e, sig_e, "external"),
-                                        (STRAIGHT_CENTRAL, ang_c, dp_c, sig_c, "central")):
+    for bit, angle, dp, noise, name, c in ((STRAIGHT_EXTERNAL, ang_e, dp_e, sig_e, "external", params.c_e),
+                                           (STRAIGHT_CENTRAL, ang_c, dp_c, sig_c, "central", params.c_c)):
         if status & bit:
-            _raise_if_straight(((np.asarray(dp) != 0) | (np.asarray(noise) > 0)) & (angle <= 0), name)
+            straight = ((np.asarray(dp) != 0) | (np.asarray(noise) > 0)) & (angle <= 0)
+            c_there = np.broadcast_to(np.asarray(c, dtype=float), straight.shape)[straight]  # at the straight points
+            _raise_if_straight(straight, name, float(c_there[0]) if c_there.size else 0.0)
     raise RuntimeError(f"the fused force kernel reported status {status} that the checks do not find")
 
 
@@ -488,17 +524,49 @@ def elastic_force(L, geometry: AnyGeometry, params: IdentifiedParameters) -> np.
     return elementwise(_elastic_into, L, geometry.L_f, params.k, params.c_m)
 
 
+_NO_NOISE = (0.0, 0.0)
+
+
+def _checked_noise(pressure_noise) -> tuple[float, float]:
+    """``pressure_noise`` as two finite standard deviations >= 0 [Pa], or an error naming it."""
+    try:
+        values = tuple(pressure_noise)
+    except TypeError:
+        values = ()
+    if len(values) != 2:
+        raise InvalidInputError("pressure_noise", f"must be two standard deviations [Pa], of p_i - p_c and of p_e; "
+                                                  f"got {pressure_noise!r}")
+    sigmas = tuple(as_finite_float("pressure_noise", v) for v in values)
+    if min(sigmas) < 0:
+        raise InvalidInputError("pressure_noise", f"must be >= 0 (standard deviations); got {sigmas}")
+    return sigmas
+
+
 def _points_force(L, p_c, p_i, p_e, geometry: AnyGeometry, params, pressure_noise=(0.0, 0.0),
                   neighbours=None) -> np.ndarray:
     """Eq. (21) at unchecked inputs: the fused kernel checks them as it goes; a failed check is reported
     by the checks of :func:`operating_points` (same errors, same order)."""
+    if not (type(pressure_noise) is tuple and pressure_noise == _NO_NOISE):
+        pressure_noise = _checked_noise(pressure_noise)
     if neighbours is not None or any(pressure_noise):  # fits: the differences and their noise first
         return _force(operating_points(L, p_c, p_i, p_e, geometry), geometry, params, pressure_noise, neighbours)
+    if (type(L) in _SCALAR_TYPES and type(p_c) in _SCALAR_TYPES and type(p_i) in _SCALAR_TYPES
+            and type(p_e) in _SCALAR_TYPES and type(geometry) in (Geometry, SimplifiedGeometry)
+            and type(params) is IdentifiedParameters):  # one point of one design: no arrays to make
+        require_phi_table()
+        try:
+            F, status = _identified_scalar(float(L), float(p_c), float(p_i), float(p_e),
+                                           _one_design_vector(geometry, params))
+        except OverflowError:  # an int beyond float: the checks below say so
+            status = INVALID_POINT
+        if not status:
+            return np.array(F)
     try:
         points = (np.asarray(L, dtype=float), np.asarray(p_c, dtype=float), np.asarray(p_i, dtype=float),
                   np.asarray(p_e, dtype=float))
         F, status = _evaluate(points, geometry, params)
-    except (TypeError, ValueError):  # not numbers, or shapes that do not broadcast: the checks say which
+    except (TypeError, ValueError, OverflowError):  # not numbers (or an int beyond float), shapes that do not
+        # broadcast: the checks say which
         operating_points(L, p_c, p_i, p_e, geometry)
         raise
     if status & INVALID_POINT:

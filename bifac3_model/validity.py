@@ -8,8 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._jit import jit
-from .constants import P_ATM
 from .errors import InvalidInputError, as_float_array
+from .forces import operating_points, point_in_domain
 from .geometry import Geometry, SimplifiedGeometry, arc_sag, contiguous_column, phi_sin_cos, require_phi_table
 
 PRESSURE_TOLERANCE_FRACTION = 0.01
@@ -147,8 +147,7 @@ def _flag_points(L, p_c, p_i, p_e, design, pressure_scale, flags) -> int:
         r_c, r_i, r_e, L_fe, L_fc, c_e, c_c = (design[0, d], design[1, d], design[2, d], design[3, d],
                                                design[4, d], design[5, d], design[6, d])
         pe, dp_c = p_e[j], p_i[j] - p_c[j]
-        if not (0.0 < L[j] <= min(L_fe, L_fc) and -P_ATM < p_c[j] < math.inf and -P_ATM < p_i[j] < math.inf
-                and -P_ATM < pe < math.inf):
+        if not point_in_domain(L[j], min(L_fe, L_fc), p_c[j], p_i[j], pe):
             invalid = 1
         phi_e = phi_sin_cos(L[j] / L_fe)[0]
         phi_c = phi_e if L_fc == L_fe else phi_sin_cos(L[j] / L_fc)[0]
@@ -196,7 +195,6 @@ def check_validity(L, p_c, p_i, p_e, geometry, params=None, *, along=None, axis:
     * ``membranes_touching`` - the geometry is impossible: the central membrane's inward bulge
       reaches the axis, or a reversed bulge reaches the neighbouring membrane.
     """
-    from .forces import operating_points
 
     points = [as_float_array(n, v) for n, v in (("L", L), ("p_c", p_c), ("p_i", p_i), ("p_e", p_e))]
     if not all(a.shape == points[0].shape and a.flags.c_contiguous and a.flags.writeable for a in points):

@@ -23,6 +23,7 @@ def warm() -> float:
     g, k, s = PROTOTYPE.geometry, PROTOTYPE.identified, PROTOTYPE.supply
     L = [0.07, 0.08]
     identified_force(L, [0.0, 1e3], 7e4, 7e4, g, k)
+    identified_force(0.08, 0.0, 7e4, 7e4, g, k)  # one point: its own kernel
     ideal_force(L, [0.0, 1e3], 7e4, 7e4, g)
     check_validity(L, [0.0, 1e3], 7e4, 7e4, g, k)
     step_response(g, k, s, mode="tension", supply_pressure=7.5e4, L=0.075, n_samples=10)

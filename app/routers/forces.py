@@ -10,9 +10,10 @@ from starlette.concurrency import run_in_threadpool
 import bifac3_model as bm
 from bifac3_model.dataset import series_velocity
 from bifac3_model.design import model_force
+from bifac3_model.effects import moving
 
 from ..routing import APIRouter, DirectJSONRoute
-from ..schemas import ErrorResponse, ForcesIn, ForcesOut, build_effects, warning_objects
+from ..schemas import MAX_PLATE_VELOCITY, ErrorResponse, ForcesIn, ForcesOut, build_effects, warning_objects
 
 router = APIRouter(prefix="/api/v1", tags=["forces"], responses={422: {"model": ErrorResponse}})
 
@@ -60,10 +61,15 @@ def _answer(body: ForcesIn) -> Response:
     noise = tuple(body.pressure_noise)
     if body.effects or (body.model == "identified" and any(noise)):
         t = None if pts.t is None else np.asarray(pts.t, dtype=float)
-        velocity = _velocity(pts, t, L)
+        effects = build_effects(body.effects)
+        velocity = _velocity(pts, t, L, moving(effects))
         direction = np.asarray(pts.direction, dtype=float) if pts.direction is not None else None
-        F = bm.augmented_force(L, p_c, p_i, p_e, geometry, params, build_effects(body.effects), direction=direction,
+        F = bm.augmented_force(L, p_c, p_i, p_e, geometry, params, effects, direction=direction,
                                velocity=velocity, t=t, measured=body.measured, pressure_noise=noise)
+        infinite = ~np.isfinite(F)
+        if infinite.any():  # an effect's coefficient times an input beyond what a float holds
+            raise bm.InvalidInputError("effects", f"make the force overflow at point {int(np.argmax(infinite))}: "
+                                                  "their parameters and the points give more than a float holds")
     else:
         F = model_force(body.model, L, p_c, p_i, p_e, geometry, params)
     warnings = bm.check_validity(L, p_c, p_i, p_e, actuator, params if body.model == "identified" else None)
@@ -74,12 +80,25 @@ def _answer(body: ForcesIn) -> Response:
                                  option=orjson.OPT_SERIALIZE_NUMPY), media_type="application/json")
 
 
-def _velocity(pts, t, L):
+def _velocity(pts, t, L, movers: list[str]):
     """The plate velocity of the points [m/s]: given (dL_dt), or the smoothed slope of their time
     series (the loop's rule); None without either. The direction of motion follows from it by the one
-    rule of the tool (effects.direction_from_velocity) unless it is given explicitly."""
+    rule of the tool (effects.direction_from_velocity) unless it is given explicitly. ``movers``: the
+    effects that act with the motion; a series too short or too fast for them is refused."""
     if pts.dL_dt is not None:
         return np.asarray(pts.dL_dt, dtype=float)
-    if t is not None:
-        return series_velocity(t, L)
-    return None
+    if t is None:
+        return None
+    if movers and pts.direction is None and t.size < 3:
+        raise bm.InvalidInputError("points.t", f"has {t.size} time(s): the plate velocity that {', '.join(movers)} "
+                                               "act with is the slope of a series of 3 points or more; for fewer, "
+                                               "send `points.dL_dt` (or `points.direction`)")
+    velocity = series_velocity(t, L)
+    if movers:
+        fast = ~(np.abs(velocity) <= MAX_PLATE_VELOCITY)
+        if fast.any():
+            j = int(np.argmax(fast))
+            raise bm.InvalidInputError(
+                "points.t", f"gives the plate a velocity of {velocity[j]:.3g} m/s at point {j}, beyond the "
+                            f"+-{MAX_PLATE_VELOCITY:g} m/s of `points.dL_dt`: are the times in s and the lengths in m?")
+    return velocity

@@ -67,6 +67,7 @@ def _body(geometry, **points):
     (lambda b: b["points"].update(L=[0.07] * 100_001, p_c=[0.0] * 100_001, p_i=[1.0] * 100_001,
                                   p_e=[1.0] * 100_001), "L"),
     (lambda b: b.update(model="identified"), "identified"),
+    (lambda b: b.update(pressure_noise=[100.0, 0.0]), "pressure_noise"),  # the ideal model has no noise average
     (lambda b: b.update(extra=1), "extra"),
     (lambda b: b["points"].update(L=[]), "L"),
 ])
@@ -257,3 +258,51 @@ def test_a_point_outside_the_model_is_named_by_its_field(client, geometry, point
     detail = r.json()["detail"][0]
     assert r.status_code == 422 and detail["loc"] == ["body", "points", name], r.text
     assert detail["msg"].startswith(f"`points.{name}`") and "at index 1" in detail["msg"]
+
+
+def _effects_body(geometry, effects, n=3, **points):
+    L = np.linspace(0.07, 0.08, n).tolist()
+    pts = {"L": L, "p_c": [0.0] * n, "p_i": [75e3] * n, "p_e": [75e3] * n} | points
+    return {"model": "identified", "geometry": geometry, "identified": IDENT, "effects": effects, "points": pts}
+
+
+VISCOUS = {"name": "viscous_damping", "params": {"c_v": 100.0}}
+FRICTION = {"name": "friction", "params": {"F_fr": 10.0}}
+
+
+@pytest.mark.parametrize("effects, points, field", [
+    ([VISCOUS], {"t": [0.0, 1e-300, 2e-300]}, "points.t"),  # a velocity of ~1e298 m/s, from the times
+    ([FRICTION], {"t": [0.0, 1e-310, 2e-310]}, "points.t"),
+    ([VISCOUS], {"L": [0.07, 0.08], "p_c": [0.0, 0.0], "p_i": [75e3] * 2, "p_e": [75e3] * 2, "t": [0.0, 1.0]},
+     "points.t"),  # two points have no slope
+    ([FRICTION], {"L": [0.07], "p_c": [0.0], "p_i": [75e3], "p_e": [75e3], "t": [0.0]}, "points.t"),
+])
+def test_a_velocity_the_times_cannot_give_is_refused(client, geometry, effects, points, field):
+    assert_error_names(client.post("/api/v1/forces", json=_effects_body(geometry, effects, **points)), field)
+
+
+def test_a_short_series_with_its_direction_given_is_answered(client, geometry):
+    """Friction with the direction given needs no slope of the times: two points are enough."""
+    two = {"L": [0.07, 0.08], "p_c": [0.0, 0.0], "p_i": [75e3] * 2, "p_e": [75e3] * 2}
+    body = _effects_body(geometry, [FRICTION], **two, t=[0.0, 1.0], direction=[1.0, -1.0])
+    r = client.post("/api/v1/forces", json=body)
+    assert r.status_code == 200, r.text
+    base = client.post("/api/v1/forces", json=_effects_body(geometry, [], **two)).json()["F"]
+    assert_allclose(np.subtract(r.json()["F"], base), [10.0, -10.0], rtol=1e-12)
+
+
+@pytest.mark.parametrize("change, field", [
+    (lambda b: b.update(model="ideal", effects=[]), "identified"),  # parameters the ideal model would not use
+    (lambda b: b.update(model="simplified", effects=[]), "identified"),
+    (lambda b: b.update(effects=[{"name": "data_driven", "params": {"q_c": 10.0}}]), "terms"),
+    (lambda b: b.update(effects=[{"name": "data_driven", "params": {"q_i": 10.0, "q_c": 5.0}, "terms": ["q_i"]}]),
+     "params"),
+    (lambda b: b.update(effects=[{"name": "data_driven", "params": {"q_i": 10.0}, "terms": ["q_i", "q_i"]}]),
+     "terms"),
+    (lambda b: b.update(effects=[FRICTION | {"terms": ["q_i"]}]), "terms"),
+    (lambda b: b.update(effects=[FRICTION, FRICTION], points=b["points"] | {"dL_dt": [0.1] * 3}), "friction"),
+])
+def test_inputs_that_would_be_ignored_or_counted_twice_are_refused(client, geometry, change, field):
+    body = _effects_body(geometry, [])
+    change(body)
+    assert_error_names(client.post("/api/v1/forces", json=body), field)

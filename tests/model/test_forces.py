@@ -201,3 +201,58 @@ def test_design_batches_give_the_forces_of_their_designs(prototype, rng, shape):
     assert_allclose(bm.identified_force(L, *p, batch, params), expected, rtol=1e-13, atol=1e-9)
     assert_allclose(bm.identified_force(L[0], *p[:, 0], batch, params), np.broadcast_to(expected[0], shape),
                     rtol=1e-13)
+
+
+def test_one_point_of_one_design_equals_the_array_path_and_the_numpy_formulation(rng):
+    """Four numbers and one design take the one-point path; it gives the force of the fused kernel's
+    array path and of the numpy formulation (forces._force) over random designs, models and points."""
+    from bifac3_model.forces import NO_CORRECTION, _force, operating_points
+
+    for _ in range(200):
+        r_c = rng.uniform(0.01, 0.05)
+        r_i, r_e = r_c + rng.uniform(0.002, 0.02), r_c + rng.uniform(0.022, 0.04)
+        L_fe = rng.uniform(0.03, 0.3)
+        L_fc = L_fe if rng.random() < 0.5 else L_fe * rng.uniform(0.95, 1.05)
+        g = bm.Geometry(r_e, r_i, r_c, L_fe, L_fc)
+        k = bm.IdentifiedParameters(rng.uniform(0, 1e4), rng.uniform(-0.01, 0.01), rng.uniform(0, 0.3),
+                                    rng.uniform(0, 0.3))
+        L = float(rng.uniform(0.3, 0.99) * g.L_f)
+        p_c, p_i, p_e = (float(v) for v in rng.uniform(-5e4, 3e5, 3))
+        for point in ((L, p_c, p_i, p_e), (np.float64(L), int(p_c), p_i, int(p_e))):
+            one = bm.identified_force(*point, g, k)
+            assert type(one) is np.ndarray and one.shape == () and one.dtype == np.float64
+            assert_allclose(one, bm.identified_force(*([v] for v in point), g, k)[0], rtol=1e-14, atol=1e-12)
+            expected = _force(operating_points(*point, g), g, k)
+            assert_allclose(one, expected, rtol=1e-12, atol=1e-9)
+            assert_allclose(bm.ideal_force(*point, g), _force(operating_points(*point, g), g, NO_CORRECTION),
+                            rtol=1e-12, atol=1e-9)
+
+
+@pytest.mark.parametrize("point, field", [((10**400, 0, P, P), "L"), ((0.07, 0, -(10**400), P), "p_i"),
+                                          ((0.07, True, P, P), None)])
+def test_one_point_path_refuses_what_the_array_path_refuses(prototype, point, field):
+    g, k = prototype.geometry, prototype.identified
+    if field is None:  # a bool is taken as the number it is, on the array path
+        assert_allclose(bm.identified_force(*point, g, k), bm.identified_force(0.07, 1.0, P, P, g, k), rtol=1e-15)
+        return
+    with pytest.raises(ValueError, match=f"`{field}`"):
+        bm.identified_force(*point, g, k)
+
+
+@pytest.mark.parametrize("noise", [(-500.0, 0.0), (float("nan"), 0.0), (float("inf"), 0.0), (10**400, 0.0), 1.0, None,
+                                   (5.0, 5.0, 9.0)])
+def test_pressure_noise_is_checked(prototype, noise):
+    with pytest.raises(ValueError, match="`pressure_noise`"):
+        bm.identified_force(0.08, 0.0, 7e4, 7e4, prototype.geometry, prototype.identified, pressure_noise=noise)
+
+
+def test_a_negative_angle_correction_names_its_own_singularity(prototype):
+    """phi_e + c_e = 0 before L = L_f when c_e < 0: eq. (7) gives phi_e = 0.3 rad at L/L_fe = sin(0.3)/0.3."""
+    import dataclasses
+
+    g = prototype.geometry
+    k = dataclasses.replace(prototype.identified, c_e=-0.3)
+    L_straight = math.sin(0.3) / 0.3 * g.L_fe
+    assert np.isfinite(bm.identified_force(L_straight * 0.999, 0.0, P, P, g, k))
+    with pytest.raises(bm.ModelDomainError, match=r"phi \+ c <= 0 for the external membrane.*c = -0.3 rad"):
+        bm.identified_force(L_straight * 1.001, 0.0, P, P, g, k)
