@@ -32,7 +32,7 @@ def _untagged(loc) -> list:
 
 
 def _message(error: dict) -> str:
-    msg = str(error.get("msg", "invalid value"))
+    msg = str(error.get("msg", "invalid value")).removeprefix("Value error, ")  # pydantic's, before our sentences
     loc = [str(x) for x in _untagged(error.get("loc", ())) if x != "body"]
     field = ".".join(loc)
     return f"`{field}`: {msg}" if field and f"`{loc[-1]}`" not in msg else msg

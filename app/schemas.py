@@ -443,15 +443,20 @@ class ForcesIn(Strict):
                              "'identified', or [0, 0]")
         if not self.effects and not self.measured:  # nothing needs the time or the velocity
             return self
-        from bifac3_model.effects import needs
+        from bifac3_model.effects import moving, needs
 
-        need = needs([e.build() for e in self.effects], measured=self.measured)
+        effects = [e.build() for e in self.effects]
+        need = needs(effects, measured=self.measured)
         if need["t"] and self.points.t is None:
             raise ValueError(f"`points.t` is needed by {', '.join(need['t'])} with `measured` true: these effects act "
                              "along the time series, so every point needs its time t [s], strictly increasing")
         if need["velocity"] and self.points.dL_dt is None and self.points.t is None:
             raise ValueError(f"`points.dL_dt` (or `points.t`) is needed by {', '.join(need['velocity'])}: it acts "
                              "with the plate velocity, which an explicit `direction` does not give")
+        movers = moving(effects)
+        if movers and self.points.dL_dt is None and self.points.direction is None and self.points.t is None:
+            raise ValueError(f"`points.direction` (or `points.dL_dt`, or `points.t`) is needed by {', '.join(movers)}: "
+                             "they act with the motion of the plate; send direction 0 for points at rest")
         n = len(self.points.L) * (1 + len(self.effects))
         if n > MAX_POINT_EFFECTS:
             raise ValueError(f"`points` x (1 + effects) = {len(self.points.L)} x {1 + len(self.effects)} = {n} is more "

@@ -285,7 +285,15 @@ def augmented_force(L, p_c, p_i, p_e, geometry, params: IdentifiedParameters, ef
             offset, gain = e.values
             p[k] = (p[k] - offset) / (1.0 + gain)
     stretch = next((e.values[0] for e in effects if e.name == "fibre_extensibility"), 0.0)
-    F = identified_force(L, *p, geometry, params, pressure_noise=pressure_noise, neighbours=neighbours)
+    try:
+        F = identified_force(L, *p, geometry, params, pressure_noise=pressure_noise, neighbours=neighbours)
+    except InvalidInputError as exc:  # a corrected pressure: say so, the user sent the reading
+        sensor = next((e.name for e in _stage(effects, "input") if measured and exc.argument == f"p_{e.name[-1]}"),
+                      None)
+        if sensor is None:
+            raise
+        raise type(exc)(exc.argument, f"{exc.reason}, after {sensor}'s correction of the reading "
+                                      "(p = (p_read - offset) / (1 + gain))") from None
     hoop = any(e.name == "circumferential_stretch" for e in effects)
     membranes = membrane_differences(*p, pressure_noise, neighbours) if stretch or hoop else None
     if stretch:

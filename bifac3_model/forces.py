@@ -286,6 +286,11 @@ def _design_columns(geometry, params) -> tuple[tuple, tuple[int, ...] | None]:
     cached one-value columns)."""
     if type(geometry) in (Geometry, SimplifiedGeometry) and type(params) is IdentifiedParameters:
         return _one_design_columns(geometry, params), None
+    for name, value, fields, kinds in (("geometry", geometry, _DESIGN_FIELDS[:5], "a Geometry, SimplifiedGeometry or "
+                                        "GeometryBatch"), ("params", params, _DESIGN_FIELDS[5:],
+                                                           "IdentifiedParameters or a ParameterBatch")):
+        if not all(hasattr(value, f) for f in fields):
+            raise InvalidInputError(name, f"must be {kinds}; got {type(value).__name__}")
     arrays = tuple(np.asarray(getattr(geometry if f in _DESIGN_FIELDS[:5] else params, f), dtype=float)
                    for f in _DESIGN_FIELDS)
     return arrays, np.broadcast_shapes(*(a.shape for a in arrays))
@@ -565,6 +570,8 @@ def _points_force(L, p_c, p_i, p_e, geometry: AnyGeometry, params, pressure_nois
         points = (np.asarray(L, dtype=float), np.asarray(p_c, dtype=float), np.asarray(p_i, dtype=float),
                   np.asarray(p_e, dtype=float))
         F, status = _evaluate(points, geometry, params)
+    except InvalidInputError:  # a design that is not one
+        raise
     except (TypeError, ValueError, OverflowError):  # not numbers (or an int beyond float), shapes that do not
         # broadcast: the checks say which
         operating_points(L, p_c, p_i, p_e, geometry)

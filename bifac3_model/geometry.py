@@ -430,8 +430,9 @@ def inverse_sinc(x) -> np.ndarray:
     A cubic Hermite table in s = sqrt(1 - x) gives the start, one Newton step on
     r(phi) = x - sin(phi)/phi finishes it. For phi < 1/2 the residual is evaluated as
     (1 - sinc(phi)) - (1 - x), with 1 - x exact and 1 - sinc summed as a series, so that
-    phi keeps full relative precision as L -> L_f. Accuracy: |sin(phi)/phi - x| <= 1e-14 x
-    for x >= 0.02, and within 2.3e-16 absolute for every x (below x = 0.02 the spacing of
+    phi keeps full relative precision as x -> 1 (relative to x as given: the rounding of a ratio
+    x = L/L_f within a few ulps of 1 moves phi by up to ~20 %, see docs/model.md). Accuracy:
+    |sin(phi)/phi - x| <= 1e-14 x for x >= 0.02, and within 2.3e-16 absolute for every x (below x = 0.02 the spacing of
     doubles near pi is the limit). ``x = 1`` gives exactly 0. Compiled (:func:`phi_sin_cos`).
     """
     require_phi_table()

@@ -306,3 +306,21 @@ def test_inputs_that_would_be_ignored_or_counted_twice_are_refused(client, geome
     body = _effects_body(geometry, [])
     change(body)
     assert_error_names(client.post("/api/v1/forces", json=body), field)
+
+
+def test_a_corrected_pressure_out_of_range_says_it_is_the_corrected_one(client, geometry):
+    """The sensor effect maps the reading -100 kPa to (-100 kPa - 20 kPa) / 1.1 = -109.09 kPa, below -1 atm."""
+    body = _effects_body(geometry, [{"name": "pressure_sensor_c", "params": {"offset": 2e4, "gain": 0.1}}], n=1,
+                         p_c=[-1e5]) | {"measured": True}
+    r = client.post("/api/v1/forces", json=body)
+    assert_error_names(r, "points.p_c")
+    assert "pressure_sensor_c's correction" in r.text and "-109090.9" in r.text
+
+
+def test_an_effect_of_the_motion_without_the_motion_is_refused_and_at_rest_is_answered(client, geometry):
+    r = client.post("/api/v1/forces", json=_effects_body(geometry, [FRICTION]))
+    assert_error_names(r, "points.direction")
+    assert not r.json()["detail"][0]["msg"].startswith("Value error")  # pydantic's prefix is not the user's news
+    at_rest = client.post("/api/v1/forces", json=_effects_body(geometry, [FRICTION], direction=[0.0] * 3))
+    assert at_rest.status_code == 200, at_rest.text
+    assert at_rest.json()["F"] == client.post("/api/v1/forces", json=_effects_body(geometry, [])).json()["F"]

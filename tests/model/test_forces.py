@@ -256,3 +256,12 @@ def test_a_negative_angle_correction_names_its_own_singularity(prototype):
     assert np.isfinite(bm.identified_force(L_straight * 0.999, 0.0, P, P, g, k))
     with pytest.raises(bm.ModelDomainError, match=r"phi \+ c <= 0 for the external membrane.*c = -0.3 rad"):
         bm.identified_force(L_straight * 1.001, 0.0, P, P, g, k)
+
+
+@pytest.mark.parametrize("geometry, params, field", [(None, "k", "geometry"), ({"r_e": 0.06}, "k", "geometry"),
+                                                     ("g", None, "params"), ("g", "g", "params")])
+def test_a_wrong_design_object_is_named(prototype, geometry, params, field):
+    g, k = prototype.geometry, prototype.identified
+    geometry, params = ({"g": g, "k": k}.get(v, v) if isinstance(v, str) else v for v in (geometry, params))
+    with pytest.raises(ValueError, match=f"`{field}` must be"):
+        bm.identified_force(0.08, 0.0, P, P, geometry, params)
