@@ -15,9 +15,15 @@ def db_path(tmp_path):
     return str(tmp_path / "designs.sqlite3")
 
 
+FUNCTIONAL_BUDGET = 900.0
+"""The compute budget of the tests of what the API answers [s]: a loop that takes 80 s on a slow machine
+took more than the production default of 120 s there under load, and its test then failed on the
+machine's speed, not on the answer. The budget itself is tested with small budgets (test_bounded_work)."""
+
+
 @pytest.fixture
 def client(db_path):
-    with TestClient(create_app(Settings(database=db_path))) as c:
+    with TestClient(create_app(Settings(database=db_path, max_compute_seconds=FUNCTIONAL_BUDGET))) as c:
         yield c
 
 

@@ -71,19 +71,28 @@ def test_a_design_too_large_is_413_and_a_full_quota_507(database, monkeypatch):
 
 
 def test_forces_memory_is_bounded_by_points_times_effects(tmp_path, monkeypatch):
-    """100 000 points with 20 effects (1 GB in a worker) is refused naming `points`; so are 25 000 with
-    20 (525 000 > 500 000); 100 000 points alone and 20 000 with 20 effects (420 000) are computed."""
+    """100 000 points with 10 effects (each effect listed once) is refused naming `points`; so are 46 000
+    with 10 (506 000 > 500 000); 100 000 points alone and 45 000 with 10 effects (495 000) are computed."""
     c = _client(str(tmp_path / "f.sqlite3"), monkeypatch)
     g = {"r_e": 0.0658, "r_i": 0.0601, "r_c": 0.0501, "L_fe": 0.0856, "L_fc": 0.0856}
     ident = {"k": 7800, "c_m": 0.005, "c_e": 0.1134, "c_c": 0.2269}
-    effects = [{"name": "friction", "params": {"F_fr": 1.0}}] * 20
+    effects = [{"name": "nonlinear_stiffness", "params": {"k3": 1.0}},
+               {"name": "intermediate_axial_stiffness", "params": {"k_ip": 1.0}},
+               {"name": "circumferential_stretch", "params": {"E_h": 1.0}},
+               {"name": "fibre_extensibility", "params": {"lambda": 1e-9}},
+               *({"name": f"pressure_sensor_{c}", "params": {"offset": 1.0, "gain": 0.0}} for c in "cie"),
+               {"name": "load_cell_gain", "params": {"gain": 0.01}},
+               {"name": "load_cell_offset", "params": {"offset": 1.0}},
+               {"name": "data_driven", "params": {"P1(u)": 1.0}, "terms": ["P1(u)"]}]
+    assert len(effects) == 10
 
     def body(n, fx):
         return {"model": "identified", "geometry": g, "identified": ident, "effects": fx,
                 "points": {"L": [0.07] * n, "p_c": [0.0] * n, "p_i": [5e4] * n, "p_e": [5e4] * n}}
 
     r = c.post("/api/v1/forces", json=body(100_000, effects))
-    assert r.status_code == 422 and "`points` x (1 + effects)" in r.json()["detail"][0]["msg"]
+    assert r.status_code == 422 and "`points` x (1 + effects)" in r.json()["detail"][0]["msg"], r.text
     assert c.post("/api/v1/forces", json=body(100_000, [])).status_code == 200
-    assert c.post("/api/v1/forces", json=body(25_000, effects)).status_code == 422
-    assert c.post("/api/v1/forces", json=body(20_000, effects)).status_code == 200
+    assert c.post("/api/v1/forces", json=body(46_000, effects)).status_code == 422
+    r = c.post("/api/v1/forces", json=body(45_000, effects))
+    assert r.status_code == 200, r.text
