@@ -45,14 +45,41 @@ class ComputeBudgetError(SolverError):
 _FLOAT_MAX = sys.float_info.max
 
 
+_NOT_NUMBERS = {"b": "booleans (True/False)", "U": "text", "S": "text", "M": "dates", "m": "time differences",
+                "c": "complex numbers", "V": "structured records"}
+"""Array kinds that numpy would turn into floats (or refuse with its own words), named for the message."""
+
+
+def _objects_as_float(name: str, arr: np.ndarray) -> np.ndarray:
+    """An object array (mixed Python values, Decimals, huge ints...) as floats, refusing text, booleans
+    and None, which numpy would turn into numbers or NaN without a word."""
+    for i, x in enumerate(arr.flat):
+        if x is None or isinstance(x, (str, bytes, bool, np.bool_)):
+            where = f" at index {i}" if arr.ndim else ""
+            raise InvalidInputError(name, f"must be a number or an array of numbers; found {x!r}{where}")
+    return np.asarray(arr, dtype=float)
+
+
 def as_float_array(name: str, value) -> np.ndarray:
-    """Return ``value`` as a float array (not checked further), raising if it is not numbers."""
+    """Return ``value`` as a float array (not checked further), raising if it is not numbers: text,
+    booleans, dates, complex numbers and masked values are refused, not converted."""
     try:
-        return np.asarray(value, dtype=float)
+        if isinstance(value, np.ma.MaskedArray) and np.ma.getmask(value).any():
+            raise InvalidInputError(name, f"has {int(np.ma.count_masked(value))} masked values: fill them "
+                                          "(numpy.ma.filled) or leave those points out")
+        arr = np.asarray(value)
+        if arr.dtype == np.float64:
+            return arr
+        kind = arr.dtype.kind
+        if kind in _NOT_NUMBERS:
+            raise InvalidInputError(name, f"must be a number or an array of numbers; got {_NOT_NUMBERS[kind]}")
+        return _objects_as_float(name, arr) if kind == "O" else arr.astype(float)
     except OverflowError:  # a Python int beyond the float range
         raise InvalidInputError(name, f"must be finite; found an integer beyond the float range (|x| > "
                                       f"{sys.float_info.max:.4g})") from None
     except (TypeError, ValueError) as exc:
+        if isinstance(exc, InvalidInputError):
+            raise
         raise InvalidInputError(name, f"must be a number or an array of numbers ({exc})") from None
 
 

@@ -32,6 +32,7 @@ from .errors import (
     ModelDomainError,
     as_finite_array,
     as_finite_float,
+    as_float_array,
     as_gauge_pressure,
     first_index,
 )
@@ -567,8 +568,8 @@ def _points_force(L, p_c, p_i, p_e, geometry: AnyGeometry, params, pressure_nois
         if not status:
             return np.array(F)
     try:
-        points = (np.asarray(L, dtype=float), np.asarray(p_c, dtype=float), np.asarray(p_i, dtype=float),
-                  np.asarray(p_e, dtype=float))
+        points = (as_float_array("L", L), as_float_array("p_c", p_c), as_float_array("p_i", p_i),
+                  as_float_array("p_e", p_e))
         F, status = _evaluate(points, geometry, params)
     except InvalidInputError:  # a design that is not one
         raise

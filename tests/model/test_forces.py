@@ -1,4 +1,5 @@
 import math
+from decimal import Decimal
 
 import numpy as np
 import pytest
@@ -229,14 +230,40 @@ def test_one_point_of_one_design_equals_the_array_path_and_the_numpy_formulation
 
 
 @pytest.mark.parametrize("point, field", [((10**400, 0, P, P), "L"), ((0.07, 0, -(10**400), P), "p_i"),
-                                          ((0.07, True, P, P), None)])
+                                          ((0.07, True, P, P), "p_c")])
 def test_one_point_path_refuses_what_the_array_path_refuses(prototype, point, field):
     g, k = prototype.geometry, prototype.identified
-    if field is None:  # a bool is taken as the number it is, on the array path
-        assert_allclose(bm.identified_force(*point, g, k), bm.identified_force(0.07, 1.0, P, P, g, k), rtol=1e-15)
-        return
     with pytest.raises(ValueError, match=f"`{field}`"):
         bm.identified_force(*point, g, k)
+
+
+NOT_NUMBERS = [(True, "booleans"), ([True, False], "booleans"), ("0.07", "text"), (["0.07", "0.08"], "text"),
+               ([0.07, "0.08"], "text"), (np.datetime64("2026-12-17"), "dates"), (0.07 + 0j, "complex"),
+               ([0.07, None], "None at index 1"), (np.array([0.07, Decimal("0.08"), "x"], dtype=object), "'x' at index 2"),
+               (np.ma.masked_array([0.07, 0.08], mask=[False, True]), "1 masked values")]
+
+
+@pytest.mark.parametrize("value, reason", NOT_NUMBERS)
+def test_what_is_not_numbers_is_refused_not_converted(prototype, value, reason):
+    """numpy would take True as 1, "0.07" as 0.07, a date as its day count, a complex number as its real part,
+    None as NaN and a masked array as its hidden values: every entry point refuses them, naming the argument."""
+    g, k = prototype.geometry, prototype.identified
+    calls = {"L": lambda v: bm.identified_force(v, 0.0, 1e4, 1e4, g, k),
+             "p_i": lambda v: bm.ideal_force(0.07, 0.0, v, 0.0, g),
+             "p_e": lambda v: bm.check_validity(0.07, 0.0, 1e4, v, g, k)}
+    for field, call in calls.items():
+        with pytest.raises(bm.InvalidInputError, match=f"`{field}`.*{reason}"):
+            call(value)
+
+
+def test_numbers_of_every_numeric_kind_are_taken():
+    """float32, Decimals in an object array, numpy ints and an unmasked masked array are numbers, as before
+    (values exact in binary, so that float32 changes nothing)."""
+    g, k = bm.PROTOTYPE.geometry, bm.PROTOTYPE.identified
+    want = bm.identified_force(np.array([0.0625, 0.078125]), 0.0, 1e4, 1e4, g, k)
+    for L in (np.array([0.0625, 0.078125], dtype=np.float32), np.array([Decimal("0.0625"), Decimal("0.078125")]),
+              np.ma.masked_array([0.0625, 0.078125])):
+        assert_allclose(bm.identified_force(L, 0, 10_000, np.int64(10_000), g, k), want, rtol=1e-15)
 
 
 @pytest.mark.parametrize("noise", [(-500.0, 0.0), (float("nan"), 0.0), (float("inf"), 0.0), (10**400, 0.0), 1.0, None,
