@@ -7,8 +7,11 @@ the progress (at most every PROGRESS_INTERVAL) and raises :class:`JobCancelled` 
 cancel flag is set (``DELETE /api/v1/jobs/{id}``) or the worker is shutting down, so a cancelled
 job stops at its next progress report instead of running on after its client left.
 
-States: queued -> running -> done | failed | cancelled; a running job whose worker stopped
-answering for STALE_AFTER seconds is reported ``interrupted``.
+States: queued -> running -> done | failed | cancelled | interrupted. A worker keeps a heartbeat on
+each of its jobs, queued or running, every HEARTBEAT_INTERVAL (a long step of the work may report no
+progress for minutes); one whose heartbeat is older than STALE_AFTER has lost its worker (killed)
+and is reported ``interrupted``. A worker that stops (SIGTERM) marks its jobs ``interrupted`` itself:
+nobody cancelled them, they are to be run again.
 """
 
 from __future__ import annotations
@@ -31,8 +34,10 @@ CANCEL_POLL = 0.2
 """Seconds between two reads of a running job's cancel flag by its watcher."""
 JOB_SECONDS = 3600.0
 """Computing budget of one job [s]."""
+HEARTBEAT_INTERVAL = 15.0
+"""Seconds between two heartbeats of a worker's queued and running jobs."""
 STALE_AFTER = 120.0
-"""A running job not heard of for this long [s] has lost its worker."""
+"""A queued or running job whose heartbeat is this old [s] has lost its worker."""
 ACTIVE = ("queued", "running")
 
 
@@ -52,6 +57,7 @@ class JobRunner:
         self._stopping = threading.Event()
         self._lock = threading.Lock()
         self._pending: set[str] = set()
+        self._beating: threading.Thread | None = None
 
     def submit(self, kind: str, work, owner: str | None = None) -> dict:
         """Start ``work(progress) -> result dict`` as a job of ``kind`` for ``owner`` (a user's name,
@@ -61,8 +67,21 @@ class JobRunner:
                 raise Busy(f"{len(self._pending)} jobs are already queued or running in this worker")
             row = self.store.create_job(kind, owner=owner)
             self._pending.add(row["id"])
+            if self._beating is None:  # started with the first job: a worker that runs none has no thread
+                self._beating = threading.Thread(target=self._beat, daemon=True, name="bifac3-job-heartbeat")
+                self._beating.start()
         self._pool.submit(self._run, row["id"], work)
         return row
+
+    def _beat(self) -> None:
+        """The heartbeat of this worker's jobs, queued or running, until it stops."""
+        while not self._stopping.wait(HEARTBEAT_INTERVAL):
+            with self._lock:
+                pending = list(self._pending)
+            try:
+                self.store.touch_jobs(pending)
+            except Exception:  # noqa: BLE001 - a store hiccup: the next beat tries again, well within STALE_AFTER
+                continue
 
     def _run(self, job_id: str, work) -> None:
         try:
@@ -103,9 +122,15 @@ class JobRunner:
                             raise JobCancelled(b.reason) from exc
                         raise
             except JobCancelled as exc:
-                self.store.update_job(job_id, status="cancelled", message=str(exc))
+                if self._stopping.is_set():
+                    self.store.update_job(job_id, status="interrupted", message=STOPPED_WHILE_RUNNING)
+                else:
+                    self.store.update_job(job_id, status="cancelled", message=str(exc))
             except bm.ComputeBudgetError as exc:
                 cancelled = b.cancel.is_set()
+                if cancelled and self._stopping.is_set():
+                    self.store.update_job(job_id, status="interrupted", message=STOPPED_WHILE_RUNNING)
+                    return
                 self.store.update_job(job_id, status="cancelled" if cancelled else "failed",
                                       message=b.reason if cancelled else "over its budget",
                                       error=None if cancelled else {"loc": [], "msg": str(exc), "type": "budget"})
@@ -151,16 +176,25 @@ class JobRunner:
         return self.store.get_job(job_id, with_result=False)
 
     def shutdown(self) -> None:
-        """Stop: running jobs end at their next progress report, queued ones never start."""
+        """Stop: running jobs end at their next progress report (or within CANCEL_POLL inside a
+        computation), queued ones never start; both are marked ``interrupted`` (the process may end
+        before a running job's thread records it)."""
         self._stopping.set()
         with self._lock:
             pending = list(self._pending)
-        for job_id in pending:
-            self.store.update_job(job_id, only_if_active=True, cancel=1, message="the server is shutting down")
         self._pool.shutdown(wait=False, cancel_futures=True)
-        for job_id in pending:  # those cancelled before they ran
-            self.store.update_job(job_id, only_if_active=True, status="cancelled",
-                                  message="the server stopped before it ran")
+        for job_id in pending:
+            try:
+                running = self.store.get_job(job_id, with_result=False)["status"] == "running"
+            except Exception:  # noqa: BLE001 - deleted meanwhile
+                continue
+            self.store.update_job(job_id, only_if_active=True, status="interrupted",
+                                  message=STOPPED_WHILE_RUNNING if running else STOPPED_BEFORE_RUNNING)
+
+
+STOPPED_WHILE_RUNNING = "interrupted: the server stopped while it ran; run it again"
+STOPPED_BEFORE_RUNNING = "interrupted: the server stopped before it ran; run it again"
+LOST = "interrupted: its server stopped answering (killed?) while it ran; run it again"
 
 
 def public_status(row: dict) -> str:

@@ -437,6 +437,15 @@ class Store:
         with self.engine.begin() as conn:
             return conn.execute(stmt.values(**values)).rowcount == 1
 
+    def touch_jobs(self, job_ids) -> None:
+        """The heartbeat of the queued or running jobs among ``job_ids``: their worker is alive."""
+        if not job_ids:
+            return
+        stmt = (update(jobs).where(jobs.c.id.in_(list(job_ids)), jobs.c.status.in_(("queued", "running")))
+                .values(heartbeat=repr(time.time())))
+        with self.engine.begin() as conn:
+            conn.execute(stmt)
+
     def get_job(self, job_id: str, with_result: bool = True, owner: str | None = None) -> dict:
         cols = list(jobs.c) if with_result else [c for c in jobs.c if c.name != "result"]
         with self.engine.connect() as conn:

@@ -6,7 +6,7 @@ from fastapi import Request, Response
 from fastapi.responses import JSONResponse
 
 from ..auth import principal_of, store_of
-from ..jobs import ACTIVE, Busy, public_status
+from ..jobs import ACTIVE, LOST, Busy, public_status
 from ..pages import PageParams, listed
 from ..routing import APIRouter
 from ..schemas import ErrorResponse, JobOut
@@ -17,7 +17,9 @@ router = APIRouter(prefix="/api/v1/jobs", tags=["jobs"], responses={404: {"model
 
 def job_state(row: dict) -> dict:
     """The fields of :class:`~app.schemas.JobState` from a job's row."""
-    return {"id": row["id"], "status": public_status(row), "progress": row["fraction"], "message": row["message"],
+    status = public_status(row)
+    message = row["message"] if status == row["status"] else f"{LOST} (last news: {row['message']})"
+    return {"id": row["id"], "status": status, "progress": row["fraction"], "message": message,
             "cancel_requested": row["cancel"], "created_at": row["created_at"], "updated_at": row["updated_at"],
             "error": row.get("error")}
 
