@@ -43,6 +43,16 @@ MAX_EVALUATIONS = 2_000_000
 MORRIS_LEVELS = 4
 MORRIS_TRAJECTORIES = 4
 """The fewest Morris trajectories a study takes."""
+STILL_SPREAD = 1e-9
+"""An output whose spread over the samples is at most this fraction of its magnitude does not vary:
+what is left is rounding (t99 of an isometric step does not depend on k, yet differs by 1e-16
+relative between samples), and Sobol's normalisation would share that noise out as if it were a
+dependence (an index of 0.96 for k). Its Sobol indices are 0, and a note says so."""
+
+
+def still(y: np.ndarray) -> bool:
+    """Whether the output ``y`` (its values at every sample) does not vary, STILL_SPREAD."""
+    return bool(np.ptp(y) <= STILL_SPREAD * np.max(np.abs(y)))
 
 
 @dataclass(frozen=True)
@@ -94,7 +104,7 @@ def sobol_indices(f, names, bounds, base_samples: int, *, seed: int = 0, outputs
     Y = _check_evaluated(f(X), X.shape[0])
     out = []
     for j in range(Y.shape[1]):
-        if np.ptp(Y[:, j]) == 0:  # a constant output: no variance to share out
+        if still(Y[:, j]):  # a constant output (to rounding): no variance to share out
             z = np.zeros(len(names))
             out.append({"S1": z, "S1_conf": z, "ST": z, "ST_conf": z})
             continue
@@ -229,12 +239,16 @@ def sensitivity_study(geometry: Geometry, params: IdentifiedParameters, supply: 
         return np.column_stack(cols)
 
     run = sobol_indices if method == "sobol" else morris_screening
-    values, n = run(model, names, [bounds[n] for n in names], samples, seed=seed)
+    evaluated = []
+    values, n = run(lambda X: evaluated.append(model(X)) or evaluated[-1], names, [bounds[n] for n in names],
+                    samples, seed=seed)
     outputs = []
     for j, point in enumerate(points):
         label = f"{point.mode}, L = {point.L * 1e3:.4g} mm, {point.supply_pressure / 1e3:.4g} kPa"
         outputs += [Indices(f"force ({label})", "N", values[2 * j]), Indices(f"t99 ({label})", "s", values[2 * j + 1])]
-    notes = []
+    notes = [f"{o.output} does not vary over these bounds (its spread, {np.ptp(y):.2g} {o.unit}, is rounding): "
+             + ("its indices are 0" if method == "sobol" else "its elementary effects are rounding")
+             for o, y in zip(outputs, evaluated[0].T, strict=True) if still(y)]
     if method == "sobol":
         widest = max(float(np.max(o.values[k])) for o in outputs for k in ("S1_conf", "ST_conf"))
         outside = any(np.any((o.values[k] + o.values[k + "_conf"] < 0) | (o.values[k] - o.values[k + "_conf"] > 1))

@@ -89,6 +89,22 @@ def test_sensitivity_study_of_k_and_c_m_gives_the_force_slopes_in_closed_form():
     assert float(F[1] - F[0]) == pytest.approx((L - G.L_f + K.c_m) * 1600.0, rel=1e-12)
 
 
+def test_an_output_that_does_not_vary_has_no_sobol_indices_and_a_note():
+    """t99 of an isometric step does not depend on k (eq. (21)'s elastic term does not enter the chambers'
+    pressures): over k's box it differs between samples by rounding only, which Sobol's normalisation
+    would make an index near 1. The force does depend on k: its index is the whole variance (k alone)."""
+    r = sensitivity_study(G, K, S, method="sobol", samples=64, bounds={"k": [7000.0, 8600.0]}, points=[POINT],
+                          seed=4)
+    force, t99 = r.outputs
+    assert np.all(t99.values["S1"] == 0) and np.all(t99.values["ST"] == 0)
+    assert force.values["ST"][0] == pytest.approx(1.0, abs=0.05)
+    still = [n for n in r.notes if "does not vary" in n]
+    assert len(still) == 1 and still[0].startswith(f"{t99.output} does not vary") and still[0].endswith("indices are 0")
+    # an output that varies by a part in a million is not rounding: indices as SALib gives them
+    (varies,), _ = sobol_indices(lambda X: 1.0 + 1e-6 * X[:, 0], ["x"], [[0.0, 1.0]], 64, seed=1)
+    assert varies["ST"][0] == pytest.approx(1.0, abs=0.05)
+
+
 def test_sensitivity_refuses_a_box_the_model_cannot_describe():
     with pytest.raises(ModelDomainError) as e:
         sensitivity_study(G, K, S, samples=8, bounds={"r_c": [0.05, 0.0605]}, points=[POINT])
