@@ -1340,7 +1340,8 @@ class ToleranceStudyIn(StudyBaseIn):
         description="Standard deviation of each of r_e, r_i, r_c, L_fe, L_fc [m], k [N/m], c_m [m], c_e, c_c [rad]")
     points: list[StudyPointIn] = Field(min_length=1, max_length=50, description="Working points")
     covariance: CovarianceIn | None = Field(None, description="Identified parameters drawn jointly from it "
-                                                              "instead of their own tolerances")
+                                                              "instead of their own tolerances (a parameter "
+                                                              "named here takes no tolerance)")
 
     @model_validator(mode="after")
     def _known_tolerances(self):

@@ -147,6 +147,10 @@ def check_covariance(covariance) -> tuple[list[str], np.ndarray] | None:
         return None
     names, matrix = covariance
     names = list(names)
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise InvalidInputError("covariance.names", f"name {', '.join(twice)} more than once: each parameter is one "
+                                "row and column of the matrix")
     bad = [n for n in names if n not in PARAMETER_TOLERANCES]
     if bad:
         raise InvalidInputError("covariance", f"names {bad}: only {', '.join(PARAMETER_TOLERANCES)} are drawn "
@@ -246,8 +250,13 @@ def check_study(geometry: Geometry, *, samples: int, tolerances: dict, points,
     if isinstance(samples, bool) or not isinstance(samples, int | np.integer) or not 2 <= samples <= MAX_SAMPLES:
         raise InvalidInputError("samples", f"must be a whole number from 2 to {MAX_SAMPLES}; got {samples!r}")
     points = check_points(geometry, params, points)
-    check_tolerances(tolerances)
-    check_covariance(covariance)
+    tolerances = check_tolerances(tolerances)
+    covariance = check_covariance(covariance)
+    both = [n for n in (covariance[0] if covariance else ()) if tolerances.get(n, 0.0) > 0]
+    if both:
+        raise InvalidInputError(f"tolerances.{both[0]}", f"is drawn from `covariance` as well: {', '.join(both)} "
+                                "would be drawn from the covariance and the tolerance left unused; give each "
+                                "parameter in one of them")
     return points
 
 

@@ -123,6 +123,9 @@ def test_a_covariance_draws_the_identified_parameters_jointly():
     ({"points": [dict(mode="tension", L=-0.08, supply_pressure=1e5)]}, "L"),
     ({"covariance": (["k", "r_e"], np.eye(2))}, "covariance"),
     ({"covariance": (["k", "c_e"], np.array([[1.0, 2.0], [2.0, 1.0]]))}, "covariance"),
+    ({"covariance": (["k", "k"], np.diag([1e4, 1e6]))}, "covariance.names"),  # which row would be k's?
+    # k from the covariance and from a tolerance: one of them would be silently unused
+    ({"covariance": (["k"], np.array([[1e4]])), "tolerances": {"k": 1000.0}}, "tolerances.k"),
 ])
 def test_bad_studies_name_the_field(changes, field):
     args = dict(samples=10, tolerances=TOL, points=POINTS[:1]) | changes
