@@ -678,7 +678,15 @@ def _study(args) -> int:
         sys.stderr.write("\n")
     text = {"tolerance": _tolerance_text, "sensitivity": _sensitivity_text, "pareto": _pareto_text,
             "valves": _valves_text}[args.kind](d)
-    return _emit(args, d, f"{text}\n(engine {d['engine']}, {d['workers']} workers)")
+    return _emit(args, d, f"{text}{_study_notes(d)}\n(engine {d['engine']}, {d['workers']} workers)")
+
+
+def _study_notes(d: dict) -> str:
+    """The study's notes (what it left out, how far to trust it, the model's warnings), one per line."""
+    notes = list(d.get("notes") or [])
+    notes += [f"{p['mode']} at {p['L'] / MM:.2f} mm, {p['supply_pressure'] / KPA:g} kPa: {n}"
+              for p in d.get("points") or () for n in p.get("notes") or ()]
+    return "\n" + "".join(f"\nnote: {n}" for n in notes) if notes else ""
 
 
 def _num(v, scale=1.0, w=7, digits=1):

@@ -27,11 +27,12 @@ import numpy as np
 
 from ..batch_steps import ParameterBatch, isometric_steps
 from ..design import tensile_strokes
-from ..dynamics import SHORTEST_REDUCED_LENGTH, SupplyParameters
+from ..dynamics import SHORTEST_REDUCED_LENGTH, SupplyParameters, step_response
 from ..errors import InvalidInputError, ModelDomainError, as_finite_array, as_gauge_pressure
 from ..forces import IdentifiedParameters, identified_force
 from ..geometry import Geometry, GeometryBatch
 from ..modes import MODES, mode_pressures
+from ..validity import check_validity
 from .engine import LocalEngine
 
 GEOMETRY_TOLERANCES = ("r_e", "r_i", "r_c", "L_fe", "L_fc")
@@ -284,6 +285,25 @@ def chunked(drawn: dict[str, np.ndarray], idx: np.ndarray, point: WorkingPoint, 
             for lo in range(0, idx.size, chunk)]
 
 
+def validity_notes(drawn: dict[str, np.ndarray], idx: np.ndarray, point: WorkingPoint, geometry: Geometry,
+                   params: IdentifiedParameters, supply: SupplyParameters) -> list[str]:
+    """The model's validity warnings at a working point, as the single-design endpoints give them: those of
+    the drawn actuators ``idx`` at the point's steady pressures (how many of them), and those met along the
+    nominal actuator's isometric step (the batched steps of the drawn ones carry none)."""
+    notes = []
+    if idx.size:
+        g = GeometryBatch(*(drawn[n][idx] for n in GEOMETRY_TOLERANCES))
+        k = ParameterBatch(*(drawn[n][idx] for n in PARAMETER_TOLERANCES))
+        for w in check_validity(np.full(idx.size, point.L), *mode_pressures(point.mode, point.supply_pressure), g, k,
+                                along=np.arange(idx.size), axis="index"):
+            notes.append(f"{w.code}: {w.count} of the {idx.size} drawn actuators at steady pressure: {w.message}")
+    step = step_response(geometry, params, supply, mode=point.mode, supply_pressure=point.supply_pressure, L=point.L)
+    for w in step.warnings:
+        when = ", ".join(f"{1e3 * a:.3g}-{1e3 * b:.3g} ms" for a, b in w.ranges[:3])
+        notes.append(f"{w.code}: along the nominal actuator's step response (t = {when}): {w.message}")
+    return notes
+
+
 def tolerance_study(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParameters, *,
                     samples: int, tolerances: dict, points, seed: int = 0, covariance=None,
                     progress=None, engine=None) -> ToleranceResult:
@@ -333,6 +353,7 @@ def tolerance_study(geometry: Geometry, params: IdentifiedParameters, supply: Su
         if (~defined).any():
             notes.append(f"the stroke of {int((~defined).sum())} drawn actuators with an angle correction <= 0 is "
                          "not defined (their fibres straighten before L_f) and left out of its statistics")
+        notes += validity_notes(drawn, idx, point, geometry, params, supply)
         results.append(PointResult(point, Distribution.of(F), Distribution.of(t99), int(idx.size), p_meets,
                                    Distribution.of(stroke[defined]), tuple(notes)))
     tell(1.0, "done")

@@ -756,7 +756,12 @@ function showStudy(result) {
   const notes = [...(result.notes || []), ...(result.points || []).flatMap((p) => p.notes.map(
     (n) => `${plots.modeLabel(p.mode)}: ${n}`))];
   $("study-summary").textContent = `${result.stored ? `${result.stored}. ` : ""}Ran on ${where}, `
-    + `${result.workers} workers.${notes.length ? ` ${notes.join(". ")}.` : ""}`;
+    + `${result.workers} workers.`;
+  $("study-notes").replaceChildren(...notes.map((n) => {
+    const li = document.createElement("li");
+    li.textContent = inUserUnits(n);
+    return li;
+  }));
   if (result.kind === "tolerance") {
     studyTable(["Mode", "Valid", "Force p05 [N]", "p50 [N]", "p95 [N]", "mean [N]", "std [N]", "t99 p05 [ms]",
                 "p50 [ms]", "p95 [ms]", "Stroke p05 [mm]", "p50 [mm]", "p95 [mm]", "Meets stage 1 [%]"],

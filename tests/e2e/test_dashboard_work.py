@@ -286,6 +286,11 @@ def test_a_tolerance_study_runs_with_a_progress_bar_and_plots_its_distributions(
     median = page.evaluate("() => Array.from(document.getElementById('plot-study')._fullData[2].y)")  # t99 [ms]
     assert median == pytest.approx([1e3 * p["t99"]["p50"] for p in result["result"]["points"]], rel=1e-9)
     assert 30 < min(median) and max(median) < 80  # ms on screen (Table 1's prototype: 40-60 ms)
+    # the model's warnings at each point (e.g. a reversed central membrane while compression A fills), one per line
+    shown = page.eval_on_selector_all("#study-notes li", "ls => ls.map(l => l.textContent)")
+    want = [(p["mode"], n) for p in result["result"]["points"] for n in p["notes"]]
+    assert want and len(shown) == len(want)
+    assert all(line.endswith(n) and n.split(":")[0] in line for line, (_, n) in zip(shown, want, strict=True))
     screenshot(page, "14-tolerance-study")
     assert page.console_errors == []
 

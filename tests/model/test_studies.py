@@ -207,3 +207,28 @@ def test_a_point_where_the_nominal_actuator_is_outside_the_model_is_refused_befo
         tolerance_study(P.geometry, P.identified, P.supply, samples=20, tolerances={},
                         points=[dict(mode="compression_a", L=0.05 * P.geometry.L_f, supply_pressure=75e3)])
     assert e.value.argument == "points.0.L"
+
+
+def test_the_models_warnings_at_a_point_are_noted_as_the_single_design_functions_give_them():
+    """At L = 0.725 L_f in tension the loaded membranes' arcs pass a half circle for some drawn actuators: the
+    note counts them as check_validity does one actuator at a time; the nominal actuator's step response
+    warnings (compression A's central membrane reversed while it fills) are noted with their codes."""
+    L = 0.725 * P.geometry.L_f
+    points = [dict(mode="tension", L=L, supply_pressure=75e3), dict(mode="compression_a", L=L, supply_pressure=75e3)]
+    r = tolerance_study(P.geometry, P.identified, P.supply, samples=300, tolerances=TOL, points=points, seed=5)
+    s = r.samples
+    flagged = sum(any(w.code == "phi_past_half_circle" for w in bm.check_validity(L, 0.0, 75e3, 75e3, *_one(s, i)))
+                  for i in range(300))
+    tension, compression = r.points
+    noted = [n for n in tension.notes if n.startswith("phi_past_half_circle: ") and "drawn actuators" in n]
+    assert 0 < flagged < 300 and len(noted) == 1 and noted[0].startswith(f"phi_past_half_circle: {flagged} of the 300 "
+                                                                   "drawn actuators")
+    for point, result in zip(points, r.points, strict=True):
+        step = bm.step_response(P.geometry, P.identified, P.supply, **point)
+        along = [n.split(":")[0] for n in result.notes if "step response" in n]
+        assert along == [w.code for w in step.warnings]
+    assert "pressure_reversal" in [n.split(":")[0] for n in compression.notes]
+    # inside every assumption: no note
+    quiet = tolerance_study(P.geometry, P.identified, P.supply, samples=50, tolerances={"k": 100.0},
+                            points=[dict(mode="tension", L=0.88 * P.geometry.L_f, supply_pressure=75e3)])
+    assert quiet.points[0].notes == ()
