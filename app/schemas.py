@@ -1299,8 +1299,8 @@ class LoopJobOut(JobState):
 class StudyPointIn(Strict):
     mode: Literal["tension", "compression_a", "compression_b"]
     L: float = Field(ge=1e-6, le=10, description="Plate distance [m]")
-    supply_pressure: float = Field(gt=0, le=1e7, description="Supply pressure [Pa gauge]: the force at it, the "
-                                                              "isometric step to it")
+    supply_pressure: float = Field(ge=1e3, le=1e7, description="Supply pressure [Pa gauge], at least 1 kPa: the "
+                                   "force at it, the isometric step to it (a step of a few Pa settles at once)")
     force_at_least: float | None = Field(None, ge=0, le=1e8, description="Requirement: the force in the mode's "
                                          "direction (a pull in tension, a push in compression) at least [N]")
     t99_at_most: float | None = Field(None, gt=0, le=1e3, description="Requirement: t99 at most [s]")
@@ -1395,7 +1395,8 @@ class ValveStudyIn(StudyBaseIn):
     targets: dict[Literal["tension", "compression_a", "compression_b"], Annotated[float, Field(gt=0, le=1000)]] = \
         Field(min_length=1, description="Target t99 per mode [s]")
     L: float = Field(ge=1e-6, le=10, description="Plate distance of the isometric step [m]")
-    supply_pressure: float = Field(gt=0, le=1e7, description="Step to this supply pressure [Pa gauge]")
+    supply_pressure: float = Field(ge=1e3, le=1e7, description="Step to this supply pressure [Pa gauge], at least "
+                                                               "1 kPa")
     span: list[Annotated[float, Field(gt=0, le=1e4)]] = Field(
         [0.02, 50.0], min_length=2, max_length=2, description="[low < 1, high > 1]: factors of the present "
         "conductances the curve t99(C) spans")

@@ -146,7 +146,7 @@ def plan(body) -> Callable:
             req, identified, supply, objectives=body.objectives, bounds=bounds, population=body.population,
             generations=body.generations, seed=body.seed, progress=progress, engine=engine))
     check_sizing(geometry, supply, targets=body.targets, L=body.L, supply_pressure=body.supply_pressure,
-                 span=body.span)
+                 span=body.span, params=identified)
     return lambda progress, engine: valve_result(body, valve_sizing(
         geometry, identified, supply, targets=body.targets, L=body.L, supply_pressure=body.supply_pressure,
         span=body.span, progress=progress, engine=engine))

@@ -30,6 +30,7 @@ from ..forces import IdentifiedParameters
 from ..geometry import Geometry
 from ..modes import MODES
 from .engine import LocalEngine
+from .tolerance import WorkingPoint, describable, nominal_values
 
 PORTS = ("c", "i", "e")
 CURVE_POINTS = 41
@@ -90,8 +91,10 @@ def curve_task(task) -> np.ndarray:
 
 
 def check_sizing(geometry: Geometry, supply: SupplyParameters, *, targets: dict, L, supply_pressure,
-                 span=DEFAULT_SPAN) -> tuple[dict, float, float, tuple[float, float]]:
-    """What :func:`valve_sizing` refuses, found without computing: (targets, L, supply_pressure, span)."""
+                 span=DEFAULT_SPAN, params: IdentifiedParameters | None = None
+                 ) -> tuple[dict, float, float, tuple[float, float]]:
+    """What :func:`valve_sizing` refuses, found without computing: (targets, L, supply_pressure, span); given
+    the identified ``params``, an L where the actuator is outside the model in a target's mode too."""
     if not targets:
         raise InvalidInputError("targets", "must give a target t99 for at least one mode")
     out = {}
@@ -116,6 +119,13 @@ def check_sizing(geometry: Geometry, supply: SupplyParameters, *, targets: dict,
     if not 0 < lo < 1 < hi:
         raise InvalidInputError("span", f"must be [low, high] factors of the present conductances with 0 < low < 1 "
                                 f"< high; got [{lo!r}, {hi!r}]")
+    if params is not None:
+        nominal = {n: np.array([v]) for n, v in nominal_values(geometry, params).items()}
+        for mode in out:
+            if not describable(nominal, WorkingPoint(mode, L, p))[0]:
+                raise ModelDomainError("L", f"= {L!r} m: the actuator is outside the model there in {mode} (a chamber "
+                                       "of no volume, the central membrane bulging onto the axis, or a loaded "
+                                       "membrane with straight fibres)")
     return out, L, p, (lo, hi)
 
 
@@ -124,7 +134,7 @@ def valve_sizing(geometry: Geometry, params: IdentifiedParameters, supply: Suppl
     """The smallest conductances that meet ``targets`` (mode -> t99 [s]) at plate distance ``L`` [m] for a
     step to ``supply_pressure`` [Pa gauge] (module notes)."""
     targets, L, p, (lo, hi) = check_sizing(geometry, supply, targets=targets, L=L, supply_pressure=supply_pressure,
-                                           span=span)
+                                           span=span, params=params)
     engine = engine or LocalEngine()
     tell = progress or (lambda fraction, message: None)
     factors = np.geomspace(lo, hi, CURVE_POINTS)

@@ -208,6 +208,11 @@ def test_a_study_is_stored_with_its_design(client, monkeypatch):
     (VALVES, {"targets": {}}, "targets"),
     (VALVES, {"targets": {"upwards": 0.1}}, "targets"),
     (VALVES, {"L": 0.2}, "L"),
+    # below 0.5 L_f the prototype's chambers are outside the model: refused at once, not a failed job
+    (VALVES, {"L": 0.005}, "L"),
+    # a step of a few Pa settles at once (t99 = 0): refused, as the rapid design refuses it
+    (VALVES, {"supply_pressure": 1.0}, "supply_pressure"),
+    (SENSITIVITY, {"points": [{"mode": "tension", "L": 0.075, "supply_pressure": 1e-3}]}, "supply_pressure"),
     ({"kind": "tolerance", "preset": "prototype", "samples": 10, "tolerances": {},
       "points": [{"mode": "compression_a", "L": 0.00428, "supply_pressure": 75e3}]}, {}, "points"),
     (VALVES, {"span": [2.0, 5.0]}, "span"),
