@@ -253,6 +253,23 @@ def check_pareto(requirements: RapidRequirements, *, objectives, bounds: dict, p
     return objectives, out
 
 
+ON_BOUND = 0.005
+"""A front design's variable within this fraction of its range from a bound is on that bound."""
+
+
+def on_bounds(X: np.ndarray, bounds: dict) -> tuple[str, ...]:
+    """Notes on the design variables the front presses against a bound of: the true optimum may lie beyond."""
+    notes = []
+    for j, (name, (lo, hi)) in enumerate(bounds.items()):
+        for side, value, at in (("lower", lo, X[:, j] <= lo + ON_BOUND * (hi - lo)),
+                                ("upper", hi, X[:, j] >= hi - ON_BOUND * (hi - lo))):
+            if at.any():
+                notes.append(f"{name} is at its {side} bound ({value:.4g} {UNITS[name]}) in {int(at.sum())} of the "
+                             f"{X.shape[0]} front designs: the best trade-off may lie beyond it; widen bounds.{name} "
+                             "if the design allows")
+    return tuple(notes)
+
+
 def pareto_study(requirements: RapidRequirements, params: IdentifiedParameters, supply: SupplyParameters, *,
                  objectives=("outer_diameter", "t99"), bounds: dict, population: int = 48, generations: int = 60,
                  seed: int = 0, progress=None, engine=None) -> ParetoResult:
@@ -279,8 +296,10 @@ def pareto_study(requirements: RapidRequirements, params: IdentifiedParameters, 
     X, F, evaluations = nsga2(f, lower, upper, n_obj=len(objectives), n_constr=n_constr, population=population,
                               generations=generations, seed=seed, progress=tell)
     # NSGA-II's last front can hold designs equal in every objective (a variable that changes nothing
-    # chosen): one of each is shown
-    _, first = np.unique(np.round(F, 12), axis=0, return_index=True) if F.size else (None, np.empty(0, dtype=int))
+    # chosen), or equal to a part in a million (the same trade-off): one of each is shown
+    scale = np.maximum(np.abs(F).max(axis=0), 1e-300) if F.size else 1.0
+    _, first = (np.unique(np.round(F / scale, 6), axis=0, return_index=True) if F.size
+                else (None, np.empty(0, dtype=int)))
     X, F = X[np.sort(first)], F[np.sort(first)]
     order = np.argsort(F[:, 0]) if F.size else np.empty(0, dtype=int)
     designs = []
@@ -291,8 +310,9 @@ def pareto_study(requirements: RapidRequirements, params: IdentifiedParameters, 
             designs.append({"r_e": float(d["r_e"][j]), "r_i": float(d["r_i"][j]), "r_c": float(d["r_c"][j]),
                             "L_fe": float(d["L_fe"][j]), "L_fc": float(d["L_fc"][j]), "C": float(d["C"][j]),
                             **{o: float(values[j, k]) for k, o in enumerate(OBJECTIVES)}})
-    notes = () if designs else ("no design within the bounds meets the requirements and the validity rules: relax "
-                                "the requirements or widen the bounds",)
+    notes = on_bounds(X, bounds) if designs else (
+        "no design within the bounds meets the requirements and the validity rules: relax the requirements or widen "
+        "the bounds",)
     tell(1.0, "done")
     return ParetoResult(objectives, bounds, tuple(designs), evaluations, generations, population, len(designs),
                         int(seed), engine.name, engine.workers, notes)

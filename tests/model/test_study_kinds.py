@@ -195,6 +195,25 @@ def test_pareto_front_is_feasible_non_dominated_and_reproducible():
     assert all(d["tensile_force"] >= 1000 and d["compressive_force"] >= 200 for d in a.designs)
 
 
+def test_a_front_pressed_against_a_bound_says_so():
+    """The fastest designs want the largest port conductance: with C's upper bound at a quarter of the
+    default, the front's C sits on it, and the note says so for exactly those designs (within 0.5 % of the
+    range), naming the bound to widen; a bound no design touches gets no note."""
+    bounds = dict(default_bounds(G, S)) | {"C": (3.86e-9, 1e-8)}
+    r = pareto_study(REQ, K, S, objectives=("outer_diameter", "t99"), bounds=bounds, population=24, generations=15,
+                     seed=5)
+    lo, hi = bounds["C"]
+    on = sum(d["C"] >= hi - 0.005 * (hi - lo) for d in r.designs)
+    assert on >= 1
+    assert [n for n in r.notes if n.startswith("C ")] == [
+        f"C is at its upper bound (1e-08 m^3/(s Pa)) in {on} of the {len(r.designs)} front designs: the best "
+        "trade-off may lie beyond it; widen bounds.C if the design allows"]
+    d_e = [d["r_e"] - d["r_i"] for d in r.designs]
+    lo, hi = bounds["dr_e"]
+    touching = any(v <= lo + 0.005 * (hi - lo) or v >= hi - 0.005 * (hi - lo) for v in d_e)
+    assert any(n.startswith("dr_e ") for n in r.notes) == touching
+
+
 def test_pareto_refuses_bad_objectives_and_bounds():
     bounds = default_bounds(G, S)
     with pytest.raises(InvalidInputError) as e:
