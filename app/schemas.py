@@ -8,7 +8,7 @@ import typing
 from collections import abc
 from typing import Annotated, Any, ClassVar, Literal
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
 
 import bifac3_model as bm
 
@@ -1325,11 +1325,16 @@ class StudyBaseIn(ActuatorIn):
         "A saved design (yours) to store the result with, in its `content.results.studies` (the newest "
         f"{STUDIES_KEPT} kept)"))
 
-    @model_validator(mode="after")
-    def _no_effects(self):
-        if self.effects:
+    effects: list = Field(default_factory=list, max_length=20, description=(
+        "Not in the studies' batched model yet: leave it out (or send []); a study evaluates the identified "
+        "model without the measured-data loop's effects"))
+
+    @field_validator("effects")
+    @classmethod
+    def _no_effects(cls, effects):
+        if effects:
             raise ValueError("`effects` are not in the studies' batched model yet: leave them out")
-        return self
+        return effects
 
 
 class ToleranceStudyIn(StudyBaseIn):

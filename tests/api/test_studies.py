@@ -81,6 +81,16 @@ def test_bad_studies_are_a_422_naming_the_field(client, changes, field):
     assert_error_names(client.post("/api/v1/studies", json=body | changes), field)
 
 
+def test_effects_are_refused_by_name_whatever_they_hold(client):
+    """The batched core has no effects: a valid effect or a malformed one, the answer is the same sentence at
+    the field, not the effect schema's details."""
+    body = {"kind": "tolerance", "preset": "prototype", "samples": 100, "tolerances": TOL, "points": POINTS}
+    for effects in ([{"name": "friction", "params": {"F_c": 5.0}}], [{"name": "friction", "values": [5.0]}], [1]):
+        detail = client.post("/api/v1/studies", json=body | {"effects": effects}).json()["detail"]
+        assert [(d["loc"], d["msg"]) for d in detail] == [
+            (["body", "effects"], "`effects` are not in the studies' batched model yet: leave them out")]
+
+
 def test_a_point_no_drawn_actuator_reaches_has_no_statistics_rather_than_nan(client):
     """Fibres +-5 cm at a point 0.1 mm short of the nominal fibre length: most drawn actuators cannot reach
     it; where none can the statistics are null (JSON has no NaN), and the count says why."""
