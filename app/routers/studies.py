@@ -11,6 +11,7 @@ import json
 import math
 import threading
 from collections.abc import Callable
+from datetime import UTC, datetime
 
 import numpy as np
 import plotly.io as pio
@@ -152,11 +153,15 @@ def plan(body) -> Callable:
         span=body.span, progress=progress, engine=engine))
 
 
-def store_with_design(app, principal, design_id: str, study_id: str, result: dict) -> str:
+def store_with_design(app, principal, design_id: str, study_id: str, result: dict, request: dict) -> str:
     """Put ``result`` (without its figures, which are rebuilt from it) in the design's
-    ``content.results.studies``, newest first, the newest STUDIES_KEPT kept; what happened, as text."""
+    ``content.results.studies``, newest first, the newest STUDIES_KEPT kept, with the ``request`` that made
+    it (the actuator as given: a preset or its parts, so that it can be run again) and when; what happened,
+    as text."""
     store = app.state.store
-    entry = {"id": study_id, "kind": result["kind"], "result": {k: v for k, v in result.items() if k != "figures"}}
+    entry = {"id": study_id, "kind": result["kind"],
+             "computed_at": datetime.now(UTC).isoformat(timespec="seconds"), "request": request,
+             "result": {k: v for k, v in result.items() if k != "figures"}}
     limit = app_settings(app).max_design_bytes
     for _ in range(5):  # another writer may change the design meanwhile: read it again and retry
         try:
@@ -205,7 +210,8 @@ def start_study(body: StudyIn, request: Request, response: Response):
         if body.design_id is not None:
             known.wait(10)  # the job's id, set once it is submitted
             result["design_id"] = body.design_id
-            result["stored"] = store_with_design(app, principal, body.design_id, holder.get("id"), result)
+            result["stored"] = store_with_design(app, principal, body.design_id, holder.get("id"), result,
+                                                 body.model_dump(mode="json", exclude={"design_id"}))
         return result
 
     out = submit_job(request, response, KIND, job, "/api/v1/studies", lambda row: study_job_out(row, body.kind))

@@ -3,6 +3,7 @@ the result equals the library's; bad input is a 422 naming the field."""
 
 import math
 import time
+from datetime import UTC, datetime, timedelta
 
 import pytest
 
@@ -187,6 +188,13 @@ def test_a_study_is_stored_with_its_design(client, monkeypatch):
     assert [s["id"] for s in kept] == ids[::-1][:2]  # newest first, the newest kept
     assert kept[0]["result"]["seed"] == 2 and "figures" not in kept[0]["result"]
     assert kept[0]["result"]["points"] == _wait(client, ids[-1])["result"]["points"]
+    # with the request that made it (the actuator as given, to run it again) and when
+    assert kept[0]["request"]["preset"] == "prototype"
+    assert {k: kept[0]["request"][k] for k in ("kind", "samples", "tolerances", "seed")} == {
+        "kind": "tolerance", "samples": 20, "tolerances": TOL, "seed": 2} and "design_id" not in kept[0]["request"]
+    assert kept[0]["request"]["points"][0]["L"] == POINTS[0]["L"]
+    age = datetime.now(UTC) - datetime.fromisoformat(kept[0]["computed_at"])
+    assert timedelta(0) <= age < timedelta(minutes=10)
     # a design that does not exist is a 404 naming the body's field, before anything runs
     r = client.post("/api/v1/studies", json={**body, "design_id": "no-such-design"})
     assert r.status_code == 404 and r.json()["detail"][0]["loc"] == ["body", "design_id"], r.text
