@@ -1388,9 +1388,9 @@ class ParetoStudyIn(StudyBaseIn):
         "outer_diameter [m], length [m], t99 [s], air_per_cycle [m^3 of free air] are minimised; tensile_force, "
         "compressive_force (the smallest over the stroke) [N] maximised"))
     bounds: dict[ParetoVariable, Bound] | None = Field(None, description=(
-        "[low, high] of r_e, dr_e = r_e - r_i, dr_i = r_i - r_c, L_f [m], C (every port) [m^3/(s Pa)]; by "
-        "default half to twice the actuator's r_e and L_f, a quarter to four times its gaps, a tenth to ten times "
-        "its largest port's C"))
+        "[low, high] of r_e, dr_e = r_e - r_i, dr_i = r_i - r_c, L_f [m], C (every port) [m^3/(s Pa)]; each one "
+        "not given keeps its default: half to twice the actuator's r_e and L_f, a quarter to four times its gaps, "
+        "a tenth to ten times its largest port's C"))
     population: int = Field(48, ge=4, le=1000)
     generations: int = Field(60, ge=1, le=2000)
 

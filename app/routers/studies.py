@@ -140,7 +140,7 @@ def plan(body) -> Callable:
             points=points, seed=body.seed, progress=progress, engine=engine))
     if body.kind == "pareto":
         req = body.requirements.build()
-        bounds = body.bounds or default_bounds(geometry, supply)
+        bounds = default_bounds(geometry, supply) | (body.bounds or {})  # each variable not given: its default
         check_pareto(req, objectives=body.objectives, bounds=bounds, population=body.population,
                      generations=body.generations)
         return lambda progress, engine: pareto_result(body, pareto_study(

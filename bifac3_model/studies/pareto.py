@@ -228,10 +228,13 @@ def check_pareto(requirements: RapidRequirements, *, objectives, bounds: dict, p
     if requirements.compression_mode not in COMPRESSION_MODES:
         raise InvalidInputError("compression_mode", f"must be one of {', '.join(COMPRESSION_MODES)}")
     out = {}
-    for name in VARIABLES:
+    unknown = sorted(set(bounds) - set(VARIABLES))
+    if unknown:
+        raise InvalidInputError("bounds", f"names {unknown}; the variables are {', '.join(VARIABLES)}")
+    for name in sorted(VARIABLES, key=lambda n: n not in bounds):  # those given first: their errors by name
         if name not in bounds:
             raise InvalidInputError("bounds", f"must give [low, high] for each of {', '.join(VARIABLES)}; "
-                                    f"{name} is missing")
+                                    f"{name} is missing (default_bounds gives the usual ones)")
         lo, hi = (float(v) for v in as_finite_array(f"bounds.{name}", bounds[name]))
         if not 0 < lo < hi:
             raise InvalidInputError(f"bounds.{name}", f"must have 0 < low < high; got [{lo!r}, {hi!r}] "
@@ -240,9 +243,11 @@ def check_pareto(requirements: RapidRequirements, *, objectives, bounds: dict, p
             raise InvalidInputError(f"bounds.{name}", f"high = {hi!r} {UNITS[name]} is beyond any actuator this model "
                                     f"describes (at most {LARGEST[name]:g} {UNITS[name]})")
         out[name] = (lo, hi)
-    unknown = sorted(set(bounds) - set(VARIABLES))
-    if unknown:
-        raise InvalidInputError("bounds", f"names {unknown}; the variables are {', '.join(VARIABLES)}")
+    out = {name: out[name] for name in VARIABLES}
+    if out["dr_e"][0] + out["dr_i"][0] >= out["r_e"][1]:  # r_c = r_e - dr_e - dr_i > 0 nowhere in the box
+        raise InvalidInputError("bounds", f"hold no actuator: the smallest gaps dr_e + dr_i = "
+                                f"{out['dr_e'][0] + out['dr_i'][0]:.4g} m leave no central membrane inside the largest "
+                                f"r_e = {out['r_e'][1]:.4g} m (r_c = r_e - dr_e - dr_i must be > 0)")
     if not 4 <= population <= 1000:
         raise InvalidInputError("population", f"must be 4 to 1000; got {population!r}")
     if not 1 <= generations <= 2000:

@@ -155,6 +155,14 @@ def test_a_pareto_study_gives_the_librarys_front(client):
     scatter = res["figures"]["pareto"]["data"][0]
     assert scatter["customdata"] == list(range(len(lib.designs)))
     assert scatter["x"] == pytest.approx([d["outer_diameter"] * 1e3 for d in lib.designs], rel=1e-12)
+    # bounds given for some variables: the others keep their defaults
+    res = _run(client, {**PARETO, "bounds": {"C": [4e-9, 1e-8]}})
+    lib = pareto_study(RapidRequirements(**REQUIREMENTS), P.identified, P.supply, objectives=("outer_diameter", "t99"),
+                       bounds=default_bounds(P.geometry, P.supply) | {"C": (4e-9, 1e-8)}, population=16,
+                       generations=6, seed=2)
+    assert res["bounds"]["C"] == [4e-9, 1e-8] and res["bounds"]["r_e"] == list(default_bounds(P.geometry,
+                                                                                              P.supply)["r_e"])
+    assert res["designs"] == pytest.approx([dict(d) for d in lib.designs], rel=1e-12) and res["notes"] == list(lib.notes)
 
 
 def test_a_valve_study_gives_the_librarys_sizing(client):
@@ -217,7 +225,8 @@ def test_a_study_is_stored_with_its_design(client, monkeypatch):
     (PARETO, {"objectives": ["t99", "beauty"]}, "objectives"),
     (PARETO, {"bounds": {"r_e": [0.03, 0.1], "dr_e": [0.001, 0.02], "dr_i": [0.002, 0.04], "L_f": [0.04, 0.2],
                          "C": [1e-8, 1e-9]}}, "bounds.C"),
-    (PARETO, {"bounds": {"r_e": [0.03, 0.1]}}, "bounds"),
+    (PARETO, {"bounds": {"C": [-1e-8, 1e-7]}}, "bounds.C"),  # the others keep their defaults
+    (PARETO, {"bounds": {"r_e": [0.02, 0.03], "dr_e": [0.03, 0.04]}}, "no central membrane"),  # r_c < 0 everywhere
     (PARETO, {"bounds": {"r_e": [0.03, 0.1], "dr_e": [0.001, 0.02], "dr_i": [0.002, 0.04], "L_f": [0.04, 0.2],
                          "C": [1e-8, 1e3]}}, "bounds.C"),
     (PARETO, {"requirements": {**REQUIREMENTS, "stroke": -1}}, "stroke"),
