@@ -31,6 +31,21 @@ def _untagged(loc) -> list:
     return loc
 
 
+def _retagged(error: dict) -> dict:
+    """A discriminated union's error (a study without a known ``kind``) at the discriminator's field, in
+    words: pydantic's is at the body, "Unable to extract tag using discriminator 'kind'"."""
+    if error.get("type") not in ("union_tag_not_found", "union_tag_invalid"):
+        return error
+    ctx = error.get("ctx") or {}
+    field = str(ctx.get("discriminator", "kind")).strip("'")
+    known = ", ".join(t.strip(" '") for t in str(ctx.get("expected_tags", ", ".join(STUDY_KINDS))).split(","))
+    if error["type"] == "union_tag_not_found":
+        msg = f"`{field}` is required: one of {known}"
+    else:
+        msg = f"`{field}` must be one of {known}; got {str(ctx.get('tag'))[:40]!r}"
+    return {**error, "loc": (*error.get("loc", ()), field), "msg": msg}
+
+
 def _message(error: dict) -> str:
     msg = str(error.get("msg", "invalid value")).removeprefix("Value error, ")  # pydantic's, before our sentences
     loc = [str(x) for x in _untagged(error.get("loc", ())) if x != "body"]
@@ -99,7 +114,7 @@ def install_error_handlers(app: FastAPI, security_headers: Mapping[str, str]) ->
             return JSONResponse(status_code=400, content=_detail(
                 ["body"], f"the body is not valid JSON: {why}{where}", "json_invalid"))
         # Only where and why: echoing the input back could hold NaN (not JSON) or 100 000 numbers.
-        errors = exc.errors()
+        errors = [_retagged(e) for e in exc.errors()]
         detail = [{"loc": _untagged(e.get("loc", ())), "msg": _message(e), "type": e.get("type", "value_error")}
                   for e in errors[:MAX_ERRORS]]
         if len(errors) > MAX_ERRORS:

@@ -308,7 +308,8 @@ def build_effects(effects: list[EffectIn]) -> tuple[bm.Effect, ...]:
 class ActuatorIn(Strict):
     """A preset, or explicit parts; explicit parts override the preset's."""
 
-    preset: str | None = Field(None, description="Name of a preset (GET /api/v1/presets), e.g. 'prototype'")
+    preset: str | None = Field(None, max_length=64, description="Name of a preset (GET /api/v1/presets), e.g. "
+                                                                "'prototype'")
     geometry: GeometryIn | None = None
     identified: IdentifiedIn | None = None
     supply: SupplyIn | None = None

@@ -260,3 +260,16 @@ def test_the_application_starts_without_the_study_libraries():
             "if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_a_missing_or_unknown_kind_is_named_with_the_known_ones(client):
+    """pydantic's own words were "Unable to extract tag using discriminator 'kind'" at the body."""
+    body = {"preset": "prototype", "samples": 100, "tolerances": TOL, "points": POINTS}
+    for sent, msg in ((body, "`kind` is required: one of tolerance, sensitivity, pareto, valves"),
+                      (body | {"kind": "anneal"}, "`kind` must be one of tolerance, sensitivity, pareto, valves; got "
+                                                  "'anneal'")):
+        detail = client.post("/api/v1/studies", json=sent).json()["detail"]
+        assert [(d["loc"], d["msg"]) for d in detail] == [(["body", "kind"], msg)]
+    # an unknown preset of 100 000 characters is not echoed back
+    r = client.post("/api/v1/studies", json=body | {"kind": "tolerance", "preset": "x" * 100_000})
+    assert r.status_code == 422 and len(r.content) < 500 and r.json()["detail"][0]["loc"] == ["body", "preset"]
