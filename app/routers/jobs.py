@@ -43,8 +43,11 @@ def submit_job(request: Request, response: Response, kind: str, work, path: str,
 def job_row(request: Request, job_id: str, kind: str, what: str, with_result: bool = True) -> dict:
     """The row of job ``job_id`` if it is of ``kind`` (a loop, a study: their own resources); else 404
     naming ``what``."""
-    row = store_of(request).get_job(job_id, with_result=with_result)
-    if row["kind"] != kind:
+    try:
+        row = store_of(request).get_job(job_id, with_result=with_result)
+    except NotFound:
+        raise NotFound(job_id, what) from None
+    if row["kind"] != kind and not row["kind"].startswith(f"{kind}:"):  # a study's: study:<its kind>
         raise NotFound(job_id, what)
     return row
 

@@ -43,7 +43,8 @@ def configured_engine() -> str:
 
 def study_job_out(row: dict, kind: str | None = None) -> StudyJobOut:
     result = row.get("result")
-    return StudyJobOut(**job_state(row), kind=(result or {}).get("kind", kind or "study"),
+    kind = kind or row["kind"].partition(":")[2] or "study"  # the job's kind: study:<the study's kind>
+    return StudyJobOut(**job_state(row), kind=(result or {}).get("kind", kind),
                        engine=(result or {}).get("engine", configured_engine()), result=result)
 
 
@@ -214,7 +215,8 @@ def start_study(body: StudyIn, request: Request, response: Response):
                                                  body.model_dump(mode="json", exclude={"design_id"}))
         return result
 
-    out = submit_job(request, response, KIND, job, "/api/v1/studies", lambda row: study_job_out(row, body.kind))
+    out = submit_job(request, response, f"{KIND}:{body.kind}", job, "/api/v1/studies",
+                     lambda row: study_job_out(row, body.kind))
     holder["id"] = getattr(out, "id", None)
     known.set()
     return out

@@ -57,9 +57,13 @@ def test_a_cancelled_study_ends_cancelled_without_a_result(client):
     while client.get(f"/api/v1/studies/{job['id']}").json()["status"] == "queued" and time.monotonic() < give_up:
         time.sleep(0.05)
     r = client.delete(f"/api/v1/studies/{job['id']}")
-    assert r.status_code == 202 and r.json()["cancel_requested"]
+    assert r.status_code == 202 and r.json()["cancel_requested"] and r.json()["kind"] == "tolerance"
     end = _wait(client, job["id"], timeout=60)
     assert end["status"] == "cancelled" and end["result"] is None, end
+    assert end["kind"] == "tolerance"  # without a result, still the study's kind
+    assert client.get("/api/v1/jobs/" + job["id"]).json()["kind"] == "study:tolerance"
+    gone = client.get("/api/v1/studies/no-such-study")
+    assert gone.status_code == 404 and "study" in gone.json()["detail"][0]["msg"]
 
 
 @pytest.mark.parametrize("changes, field", [
