@@ -16,7 +16,10 @@ actuator meets it.
 A drawn actuator the model cannot describe (radii out of order, a fibre shorter than the point's L,
 an angle correction beyond +-pi/2 or one that straightens a loaded membrane's fibres, a chamber of no
 volume, a negative stiffness: :func:`describable`) is left out of the statistics and counted; the
-result says how many were, and a note says so when it is more than 1 % of them.
+result says how many were, and a note says so when it is more than 1 % of them. The model's validity
+warnings at a point (:func:`~bifac3_model.validity.check_validity`) are notes too: how many drawn
+actuators each concerns at the point's steady pressures, and those along the nominal actuator's step
+response, as the single-design step gives them (:func:`validity_notes`).
 """
 
 from __future__ import annotations
