@@ -1369,7 +1369,7 @@ class SensitivityStudyIn(StudyBaseIn):
     method: Literal["sobol", "morris"] = Field("sobol", description="'sobol': first-order and total indices "
                                                "(Saltelli); 'morris': elementary effects mu*, sigma")
     samples: int = Field(ge=2, le=1_000_000, description="Sobol: the base sample N, a power of 2 (N (d + 2) "
-                         "evaluations); Morris: trajectories (d + 1 evaluations each)")
+                         "evaluations); Morris: trajectories, 4 to 10 000 (d + 1 evaluations each)")
     bounds: dict[StudyInput, Bound] = Field(min_length=1, max_length=9, description=(
         "The inputs varied, each uniform over [low, high]: r_e, r_i, r_c, L_fe, L_fc [m], k [N/m], c_m [m], c_e, "
         "c_c [rad]; the others keep their nominal values"))

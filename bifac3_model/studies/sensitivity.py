@@ -43,6 +43,9 @@ MAX_EVALUATIONS = 2_000_000
 MORRIS_LEVELS = 4
 MORRIS_TRAJECTORIES = 4
 """The fewest Morris trajectories a study takes."""
+MAX_MORRIS_TRAJECTORIES = 10_000
+"""The most: screening needs tens to hundreds of trajectories, and SALib draws them in Python, about
+20 us each here, without a way to report progress or stop (a million took over three minutes, at 0 %)."""
 STILL_SPREAD = 1e-9
 """An output whose spread over the samples is at most this fraction of its magnitude does not vary:
 what is left is rounding (t99 of an isometric step does not depend on k, yet differs by 1e-16
@@ -203,9 +206,10 @@ def check_sensitivity(geometry, params, *, method: str, samples: int, bounds: di
     d = len(bounds)
     if method == "sobol" and (samples < 2 or samples & (samples - 1)):
         raise InvalidInputError("samples", f"must be a power of 2 for Sobol's sequence (e.g. 1024); got {samples!r}")
-    if method == "morris" and samples < MORRIS_TRAJECTORIES:
-        raise InvalidInputError("samples", f"must be at least {MORRIS_TRAJECTORIES} Morris trajectories; got "
-                                f"{samples!r}")
+    if method == "morris" and not MORRIS_TRAJECTORIES <= samples <= MAX_MORRIS_TRAJECTORIES:
+        raise InvalidInputError("samples", f"must be {MORRIS_TRAJECTORIES} to {MAX_MORRIS_TRAJECTORIES} Morris "
+                                f"trajectories (screening needs tens to hundreds; for precise indices use Sobol's); "
+                                f"got {samples!r}")
     n = samples * (d + 2) if method == "sobol" else samples * (d + 1)
     if n * len(points) > MAX_EVALUATIONS:
         raise InvalidInputError("samples", f"give {n} evaluations x {len(points)} points, more than the "
@@ -229,8 +233,9 @@ def sensitivity_study(geometry: Geometry, params: IdentifiedParameters, supply: 
         drawn = {n: (X[:, names.index(n)] if n in names else np.full(X.shape[0], nominal[n])) for n in TOLERANCES}
         idx = np.arange(X.shape[0])
         tasks = [t for point in points for t in chunked(drawn, idx, point, supply)]
-        done = engine.map(evaluate, tasks, lambda j, n: tell(j / max(n, 1), f"chunk {j + 1} of {n} "
+        done = engine.map(evaluate, tasks, lambda j, n: tell(0.02 + 0.95 * j / max(n, 1), f"chunk {j + 1} of {n} "
                                                              f"({X.shape[0]} samples x {len(points)} points)"))
+        tell(0.97, "the indices (SALib's bootstrap)")
         per = len(tasks) // len(points)
         cols = []
         for j in range(len(points)):
@@ -240,6 +245,7 @@ def sensitivity_study(geometry: Geometry, params: IdentifiedParameters, supply: 
 
     run = sobol_indices if method == "sobol" else morris_screening
     evaluated = []
+    tell(0.0, f"drawing the samples ({'Sobol, N = ' if method == 'sobol' else 'Morris trajectories: '}{samples})")
     values, n = run(lambda X: evaluated.append(model(X)) or evaluated[-1], names, [bounds[n] for n in names],
                     samples, seed=seed)
     outputs = []

@@ -220,6 +220,8 @@ def test_a_study_is_stored_with_its_design(client, monkeypatch):
     (SENSITIVITY, {"bounds": {"q": [1, 2]}}, "bounds"),
     (SENSITIVITY, {"method": "fast"}, "method"),
     (SENSITIVITY, {"method": "morris", "samples": 3}, "samples"),
+    # SALib draws a million trajectories for minutes, without progress or a way to stop: refused at once
+    (SENSITIVITY, {"method": "morris", "samples": 1_000_000, "bounds": {"r_e": [0.0648, 0.0668]}}, "Morris"),
     (SENSITIVITY, {"bounds": {"c_e": [-1.5, 1.5]}}, "bounds.c_e"),
     (SENSITIVITY, {"bounds": {"r_e": [0.055, 0.07]}}, "bounds.r_e"),
     (SENSITIVITY, {"points": [{"mode": "compression_a", "L": 0.00428, "supply_pressure": 75e3}]}, "points"),

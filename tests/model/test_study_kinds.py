@@ -105,6 +105,18 @@ def test_an_output_that_does_not_vary_has_no_sobol_indices_and_a_note():
     assert varies["ST"][0] == pytest.approx(1.0, abs=0.05)
 
 
+def test_a_sensitivity_study_says_what_it_is_doing_in_order():
+    """Drawing the samples and the bootstrap run in SALib, which reports nothing: the study says when they
+    start, between the chunks' own progress, which only goes forward."""
+    calls = []
+    sensitivity_study(G, K, S, method="morris", samples=8, bounds={"k": [7000.0, 8600.0]}, points=[POINT],
+                      progress=lambda f, m: calls.append((f, m)))
+    fractions = [f for f, _ in calls]
+    assert fractions == sorted(fractions) and fractions[-1] == 1.0
+    assert calls[0][1].startswith("drawing the samples") and any("bootstrap" in m for _, m in calls)
+    assert any(m.startswith("chunk ") for _, m in calls)
+
+
 def test_sensitivity_refuses_a_box_the_model_cannot_describe():
     with pytest.raises(ModelDomainError) as e:
         sensitivity_study(G, K, S, samples=8, bounds={"r_c": [0.05, 0.0605]}, points=[POINT])
