@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Mapping
 
 from fastapi import FastAPI, Request
@@ -111,6 +112,11 @@ def install_error_handlers(app: FastAPI, security_headers: Mapping[str, str]) ->
             why = (broken.get("ctx") or {}).get("error") or "JSON decode error"
             at = [x for x in broken.get("loc", ()) if isinstance(x, int)]
             where = f" at character {at[0]}" if at and "line" not in why else ""  # counted from 0
+            if "out of range" in why:  # valid JSON, but a number no double holds (1e400, a 5000-digit integer)
+                return JSONResponse(status_code=400, content=_detail(["body"], (
+                    f"the body holds a number this server cannot read ({why}{where}): every number must be within "
+                    f"the range of a double (|x| <= {sys.float_info.max:.4g}) and have at most 4300 digits"),
+                    "json_invalid"))
             return JSONResponse(status_code=400, content=_detail(
                 ["body"], f"the body is not valid JSON: {why}{where}", "json_invalid"))
         # Only where and why: echoing the input back could hold NaN (not JSON) or 100 000 numbers.

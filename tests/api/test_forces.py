@@ -94,6 +94,12 @@ def test_malformed_json_is_a_400_that_says_where(client):
     r = client.post("/api/v1/designs", content='{"name": "a",}', headers={"content-type": "application/json"})
     assert r.status_code == 400 and r.json()["detail"][0]["msg"] == ("the body is not valid JSON: trailing comma at "
                                                                      "line 1 column 14")
+    # valid JSON with a number the parser cannot read (5000 digits): said as such, not as invalid JSON
+    r = client.post("/api/v1/forces", content='{"model": "ideal", "x": ' + "9" * 5000 + "}",
+                    headers={"content-type": "application/json"})
+    [detail] = r.json()["detail"]
+    assert r.status_code == 400 and detail["msg"].startswith("the body holds a number this server cannot read (")
+    assert "range of a double" in detail["msg"] and "not valid JSON" not in detail["msg"]
 
 
 def test_singular_point_is_a_clear_422(client, geometry):
