@@ -34,7 +34,16 @@ from ..errors import InvalidInputError, ModelDomainError, as_finite_array
 from ..forces import IdentifiedParameters
 from ..geometry import Geometry
 from .engine import LocalEngine
-from .tolerance import TOLERANCES, UNITS, check_points, chunked, describable, evaluate, nominal_values
+from .tolerance import (
+    TOLERANCES,
+    UNITS,
+    check_points,
+    chunked,
+    describable,
+    evaluate,
+    nominal_values,
+    validity_notes,
+)
 
 METHODS = ("sobol", "morris")
 CONF_LEVEL = 0.95
@@ -229,8 +238,12 @@ def sensitivity_study(geometry: Geometry, params: IdentifiedParameters, supply: 
     names = tuple(bounds)
     nominal = nominal_values(geometry, params)
 
+    def actuators(X: np.ndarray) -> dict[str, np.ndarray]:
+        return {n: (X[:, names.index(n)] if n in names else np.full(X.shape[0], nominal[n])) for n in TOLERANCES}
+
     def model(X: np.ndarray) -> np.ndarray:
-        drawn = {n: (X[:, names.index(n)] if n in names else np.full(X.shape[0], nominal[n])) for n in TOLERANCES}
+        sampled.append(X)
+        drawn = actuators(X)
         idx = np.arange(X.shape[0])
         tasks = [t for point in points for t in chunked(drawn, idx, point, supply)]
         done = engine.map(evaluate, tasks, lambda j, n: tell(0.02 + 0.95 * j / max(n, 1), f"chunk {j + 1} of {n} "
@@ -244,17 +257,20 @@ def sensitivity_study(geometry: Geometry, params: IdentifiedParameters, supply: 
         return np.column_stack(cols)
 
     run = sobol_indices if method == "sobol" else morris_screening
-    evaluated = []
+    evaluated, sampled = [], []
     tell(0.0, f"drawing the samples ({'Sobol, N = ' if method == 'sobol' else 'Morris trajectories: '}{samples})")
     values, n = run(lambda X: evaluated.append(model(X)) or evaluated[-1], names, [bounds[n] for n in names],
                     samples, seed=seed)
-    outputs = []
+    outputs, notes = [], []
     for j, point in enumerate(points):
         label = f"{point.mode}, L = {point.L * 1e3:.4g} mm, {point.supply_pressure / 1e3:.4g} kPa"
         outputs += [Indices(f"force ({label})", "N", values[2 * j]), Indices(f"t99 ({label})", "s", values[2 * j + 1])]
-    notes = [f"{o.output} does not vary over these bounds (its spread, {np.ptp(y):.2g} {o.unit}, is rounding): "
-             + ("its indices are 0" if method == "sobol" else "its elementary effects are rounding")
-             for o, y in zip(outputs, evaluated[0].T, strict=True) if still(y)]
+        notes += [f"{label}: {note}" for note in validity_notes(actuators(sampled[0]), np.arange(sampled[0].shape[0]),
+                                                                point, geometry, params, supply)]
+    notes += [f"{o.output} does not vary over these bounds"
+              + (f" (its spread, {np.ptp(y):.2g} {o.unit}, is rounding)" if np.ptp(y) else "") + ": "
+              + ("its indices are 0" if method == "sobol" else "its elementary effects are rounding")
+              for o, y in zip(outputs, evaluated[0].T, strict=True) if still(y)]
     if method == "sobol":
         widest = max(float(np.max(o.values[k])) for o in outputs for k in ("S1_conf", "ST_conf"))
         outside = any(np.any((o.values[k] + o.values[k + "_conf"] < 0) | (o.values[k] - o.values[k + "_conf"] > 1))

@@ -24,6 +24,7 @@ from bifac3_model.studies import LocalEngine
 from bifac3_model.studies.pareto import OBJECTIVES, default_bounds, evaluate_designs, nsga2, pareto_study
 from bifac3_model.studies.sensitivity import morris_screening, sensitivity_study, sobol_indices
 from bifac3_model.studies.valves import valve_sizing
+from bifac3_model.validity import check_validity
 from bifac3_model.volumes import chamber_volumes
 
 POINT = {"mode": "tension", "L": 0.88 * G.L_f, "supply_pressure": 75e3}
@@ -115,6 +116,30 @@ def test_a_sensitivity_study_says_what_it_is_doing_in_order():
     assert fractions == sorted(fractions) and fractions[-1] == 1.0
     assert calls[0][1].startswith("drawing the samples") and any("bootstrap" in m for _, m in calls)
     assert any(m.startswith("chunk ") for _, m in calls)
+
+
+def test_a_sensitivity_study_notes_the_models_warnings_over_its_box():
+    """At L = 0.725 L_f in tension, c_c over [0.15, 0.3] rad puts some samples' central arcs past a half circle: the
+    note counts them as check_validity does one sample at a time (SALib's samples drawn again with the
+    study's seed); the nominal actuator's step warnings are noted with their codes."""
+    from SALib.sample import sobol as sobol_sample
+
+    L = 0.725 * G.L_f
+    point = {"mode": "tension", "L": L, "supply_pressure": 75e3}
+    bounds = {"c_c": [0.15, 0.3]}
+    r = sensitivity_study(G, K, S, method="sobol", samples=32, bounds=bounds, points=[point], seed=6)
+    X = sobol_sample.sample({"num_vars": 1, "names": ["c_c"], "bounds": [bounds["c_c"]]}, 32, calc_second_order=False,
+                            seed=6)
+    flagged = sum(any(w.code == "phi_past_half_circle" for w in check_validity(L, 0.0, 75e3, 75e3, G,
+                                                                                  replace(K, c_c=float(c))))
+                  for c in X[:, 0])
+    assert 0 < flagged < X.shape[0] == r.evaluations
+    label = "tension, L = 62.06 mm, 75 kPa"
+    assert [n for n in r.notes if "drawn actuators" in n] == [
+        n for n in r.notes if n.startswith(f"{label}: phi_past_half_circle: {flagged} of the {X.shape[0]} drawn")]
+    assert len([n for n in r.notes if "drawn actuators" in n]) == 1
+    step = step_response(G, K, S, **point)
+    assert [n.split(": ")[1] for n in r.notes if "step response" in n] == [w.code for w in step.warnings]
 
 
 def test_sensitivity_refuses_a_box_the_model_cannot_describe():
