@@ -76,10 +76,10 @@ def as_float_array(name: str, value) -> np.ndarray:
         return _objects_as_float(name, arr) if kind == "O" else arr.astype(float)
     except OverflowError:  # a Python int beyond the float range
         raise InvalidInputError(name, f"must be finite; found an integer beyond the float range (|x| > "
-                                      f"{sys.float_info.max:.4g})") from None
+                                      f"{_FLOAT_MAX:.4g})") from None
+    except InvalidInputError:  # ours, above
+        raise
     except (TypeError, ValueError) as exc:
-        if isinstance(exc, InvalidInputError):
-            raise
         raise InvalidInputError(name, f"must be a number or an array of numbers ({exc})") from None
 
 

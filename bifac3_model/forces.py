@@ -270,16 +270,17 @@ _SCALAR_TYPES = frozenset((float, int, np.float64))
 
 
 @lru_cache(maxsize=64)
-def _one_design_columns(geometry: Geometry | SimplifiedGeometry, params: IdentifiedParameters) -> tuple:
-    return tuple(np.array([float(getattr(geometry if f in _DESIGN_FIELDS[:5] else params, f))])
-                 for f in _DESIGN_FIELDS)
-
-
-@lru_cache(maxsize=64)
 def _one_design_vector(geometry: Geometry | SimplifiedGeometry, params: IdentifiedParameters) -> np.ndarray:
+    """The nine inputs of one design in the order of _DESIGN_FIELDS (read-only: it is cached)."""
     vector = np.array([float(getattr(geometry if f in _DESIGN_FIELDS[:5] else params, f)) for f in _DESIGN_FIELDS])
     vector.flags.writeable = False
     return vector
+
+
+@lru_cache(maxsize=64)
+def _one_design_columns(geometry: Geometry | SimplifiedGeometry, params: IdentifiedParameters) -> tuple:
+    """The same as one-value columns of the fused kernel (writable, as it takes them)."""
+    return tuple(np.array([v]) for v in _one_design_vector(geometry, params))
 
 
 def _design_columns(geometry, params) -> tuple[tuple, tuple[int, ...] | None]:
