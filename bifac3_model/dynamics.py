@@ -439,6 +439,10 @@ class Simulation:
 
 SHORTEST_REDUCED_LENGTH = 0.05
 """Shortest L/L_f a simulation may reach (the arc is then almost a full circle)."""
+EMPTY_CHAMBER_FRACTION = 1e-3
+"""A simulation stops where a chamber keeps less than this fraction of its volume at L0. A chamber's
+pressure rate grows as 1/V, and an integrator step cannot end at V = 0 exactly: the event must lie at a
+positive volume, or the steps shrink to nothing at the zero (seen on some machines)."""
 
 
 def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParameters, load: Load, *,
@@ -462,8 +466,9 @@ def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyPar
 
     States (P_c, P_i, P_e, the supply effects' states, L, v) are integrated with an implicit
     method. The run stops early, with a ``left_domain`` warning, if L reaches L_f (fibres
-    straight), SHORTEST_REDUCED_LENGTH * L_f, or a length where a chamber has no volume left (the
-    central membrane's bulge reaches the axis; at L0 already: ModelDomainError).
+    straight), SHORTEST_REDUCED_LENGTH * L_f, or a length where a chamber has almost no volume left
+    (EMPTY_CHAMBER_FRACTION of its volume at L0: the central membrane's bulge reaches the axis; at L0
+    already: ModelDomainError).
     """
     unknown = set(supply_pressures) - set(CHAMBERS)
     if unknown:
@@ -516,8 +521,10 @@ def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyPar
     def reached_shortest(_t, y):
         return y[n] - L_min
 
+    V_stop = EMPTY_CHAMBER_FRACTION * V0
+
     def emptied_a_chamber(_t, y):  # the central membrane's bulge reaches the axis (empty_chamber_error)
-        return float(chamber_volumes(min(y[n], L_f), geometry, dead).min())
+        return float((chamber_volumes(min(y[n], L_f), geometry, dead) - V_stop).min())
 
     reached_full_length.terminal = reached_shortest.terminal = emptied_a_chamber.terminal = True
 
@@ -543,7 +550,8 @@ def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyPar
     if stop is not None:
         stop, event = stop
         end = ("its fibre length L_f (fibres straight)", "the shortest modelled length",
-               "a length where a chamber has no volume left (the central membrane's bulge reaches the axis)")[event]
+               f"a length where a chamber has almost no volume left (under {EMPTY_CHAMBER_FRACTION:.1%} of its volume "
+               "at the start: the central membrane's bulge reaches the axis)")[event]
         warnings.append(_warning("left_domain", f"the motion reached {end} at t = {stop:.4g} s; the simulation "
                                  "stops there", np.ones(1, dtype=bool), [stop], "t"))
     return Simulation(t, L, y[n + 1], F, p[0], p[1], p[2], supplies[0], supplies[1], supplies[2], tuple(warnings))
