@@ -28,7 +28,7 @@ import numpy as np
 if __package__ in (None, ""):  # run as a script: make the repository importable
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchmarks.load_test import forces_body  # noqa: E402
-from benchmarks.serverproc import free_port  # noqa: E402
+from tests.support.servers import free_port  # noqa: E402
 
 COMMANDS = {
     "bifac3 serve": [sys.executable, "-m", "app.cli", "serve", "--workers", "2"],

@@ -22,8 +22,8 @@ import httpx
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import bifac3_model as bm  # noqa: E402
-from benchmarks.serverproc import impatient_post, start_app  # noqa: E402
 from tests.api.test_bounded_work import GEOMETRY, LONG_LOOP, _big_csv  # noqa: E402
+from tests.support.servers import impatient_post, start_app  # noqa: E402
 
 
 def main() -> None:

@@ -27,7 +27,7 @@ import numpy as np
 
 if __package__ in (None, ""):  # run as a script: make the repository importable
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from benchmarks.serverproc import start_app  # noqa: E402
+from tests.support.servers import start_app  # noqa: E402
 
 
 def forces_body(n: int = 200) -> dict:

@@ -15,8 +15,7 @@ def first_order_lag(t, u, tau: float) -> np.ndarray:
     obeys e_{k+1} = a e_k - tau s (1 - a), a = exp(-h / tau); on a ramp e tends to -tau s. A gap in
     the series (h >> tau) lets the sensor settle. Cost: one compiled pass over the samples.
     """
-    t = np.ascontiguousarray(t, dtype=float)
-    u = np.ascontiguousarray(u, dtype=float)
+    t, u = (np.require(x, dtype=float, requirements="CW") for x in (t, u))  # one compiled signature
     if not tau > 0 or u.size < 2:
         return u.copy()
     e = np.empty(u.size)

@@ -367,7 +367,9 @@ class SupplySystem:
         pressures ``P_supply`` the valves receive (already delayed by their dead times) and the
         chambers' reference pressures ``P_0`` of eq. (5) [Pa]. Arrays (..., n) or (..., 3), which
         broadcast; for a stacked system of B members the leading axis is the member's."""
-        arrays = [np.asarray(a, dtype=float) for a in (y, P_supply, V, dV_dt, P_0)]
+        # C-ordered and writable, whatever the caller holds (slices, broadcasts, read-only views): the
+        # compiled function has one signature to compile, not one per combination of array flags
+        arrays = [np.require(a, dtype=float, requirements="CW") for a in (y, P_supply, V, dV_dt, P_0)]
         n = self.n_states
         if not self.stacked and all(a.shape == (w,) for a, w in zip(arrays, (n, 3, 3, 3, 3), strict=True)):
             dy = np.empty(n)  # one state: the adaptive replay's and the simulation's case
@@ -385,7 +387,7 @@ class SupplySystem:
         rows = int(np.prod(lead))
 
         def flat(a, width):
-            return np.ascontiguousarray(np.broadcast_to(a, lead + (width,))).reshape(rows, width)
+            return np.array(np.broadcast_to(a, lead + (width,)), dtype=float, order="C").reshape(rows, width)
 
         params = self.params.reshape(-1, N_PARAMS) if not self.stacked else flat(self.params, N_PARAMS)
         dy = np.empty((rows, n))

@@ -1,5 +1,8 @@
 #!/usr/bin/env bash
-# Installs what the test suite needs and runs it: the README's test command.
+# Installs what the test suite needs and runs it: the README's test command. Options go to pytest:
+#   bash scripts/test.sh                 everything, as CI runs it
+#   bash scripts/test.sh -m "not slow"   the fast tier, to run while working (see the README)
+# The tests run on every core (pytest-xdist, a whole module to a worker); -n 0 runs them in this process.
 #  - Python packages from the lock, requirements/test.txt, into the active virtual environment or
 #    .venv (scripts/venv.sh);
 #  - Debian's chromium drives the dashboard's end-to-end tests (Playwright never downloads a browser);
@@ -42,5 +45,9 @@ else
     echo "PostgreSQL is not available here: the store tests run against SQLite only"
 fi
 
+# pytest keeps its rewritten test modules, and Python the project's bytecode, only where bytecode may be
+# written: with PYTHONDONTWRITEBYTECODE set (some machines set it) every run, and every worker, would
+# rewrite some 330 modules again (pytest rewrites the whole package of every plugin, schemathesis's too)
+unset PYTHONDONTWRITEBYTECODE
 python -m ruff check .
-python -m pytest "$@"
+python -m pytest -n auto --dist loadfile "$@"

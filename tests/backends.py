@@ -8,7 +8,11 @@ import uuid
 from contextlib import contextmanager
 from pathlib import Path
 
-BACKENDS = ["sqlite"] + (["postgresql"] if os.environ.get("BIFAC3_TEST_POSTGRES_URL") else [])
+import pytest
+
+BACKENDS = ["sqlite"] + ([pytest.param("postgresql", marks=pytest.mark.slow)]
+                         if os.environ.get("BIFAC3_TEST_POSTGRES_URL") else [])
+"""Fixture parameters: a test on PostgreSQL is in the slow tier (a real server)."""
 
 
 @contextmanager

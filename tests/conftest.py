@@ -5,6 +5,15 @@ import bifac3_model as bm
 from tests.backends import BACKENDS, fresh_database
 
 
+def pytest_collection_modifyitems(config, items):
+    """Modules with slow tests run first. scripts/test.sh runs the suite on every core with pytest-xdist,
+    which hands whole modules (--dist loadfile) to whichever worker is free: the longest work started
+    first keeps every core busy to the end instead of one finishing a long module alone. Each module's
+    own order is kept."""
+    slow = {item.nodeid.split("::")[0] for item in items if item.get_closest_marker("slow")}
+    items.sort(key=lambda item: item.nodeid.split("::")[0] not in slow)
+
+
 @pytest.fixture
 def prototype():
     return bm.PROTOTYPE

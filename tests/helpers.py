@@ -28,6 +28,22 @@ def unsettled_step_in(monkeypatch, failing: str) -> None:
     monkeypatch.setattr(summary_module, "step_response", step)
 
 
+def wait_running(client, url: str, timeout: float = 120.0, poll: float = 0.05) -> dict:
+    """GET ``url`` (a job, loop or study) until its work has begun: running with its first progress
+    report (a message); its state then. Raises if it ends first."""
+    import time
+
+    give_up = time.monotonic() + timeout
+    while time.monotonic() < give_up:
+        job = client.get(url).json()
+        if job["status"] not in ("queued", "running"):
+            raise AssertionError(f"{url} ended ({job['status']}) before it was seen running: {job}")
+        if job["status"] == "running" and job.get("message"):
+            return job
+        time.sleep(poll)
+    raise AssertionError(f"{url} still {job['status']} after {timeout} s")
+
+
 def wait_job(client, url: str, timeout: float = 120.0, seen: list | None = None, poll: float = 0.05) -> dict:
     """GET ``url`` (a job, loop or study) until it is neither queued nor running; its last state. ``seen``
     collects the progress of every poll."""

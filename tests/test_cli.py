@@ -21,8 +21,8 @@ from app.cli import build_parser, main, serve_banner
 from app.csv_import import parse_csv
 from app.settings import Settings
 from app.store import designs, metadata
-from benchmarks.serverproc import free_port, start_app
 from bifac3_model.effects import Effect
+from tests.support.servers import free_port, start_app
 
 from .helpers import dataset_csv
 
@@ -32,6 +32,7 @@ PROTOTYPE_M = {"r_e": 0.0658, "r_i": 0.0601, "r_c": 0.0501, "L_fe": 0.0856, "L_f
 PROTOTYPE_MM = {"r_e": 65.8, "r_i": 60.1, "r_c": 50.1, "L_fe": 85.6, "L_fc": 85.6}
 
 
+@pytest.mark.slow  # a real server
 def test_bifac3_serve_starts_answers_and_says_where(tmp_path):
     db = str(tmp_path / "db.sqlite3")
     proc, url = start_app(["app.cli", "serve"], db, capture=True, env={"PATH": "/usr/bin:/bin"})

@@ -5,7 +5,6 @@ through the API with BIFAC3_DASK_SCHEDULER set, and a DELETE that cancels the st
 from __future__ import annotations
 
 import os
-import socket
 import subprocess
 import sys
 import time
@@ -21,6 +20,9 @@ from bifac3_model.presets import PROTOTYPE_SUPPLY as S
 from bifac3_model.studies import DaskEngine, EngineUnavailableError, LocalEngine, engine_from_env, tolerance_study
 from bifac3_model.studies.sensitivity import sensitivity_study
 from tests.helpers import wait_job
+from tests.support.servers import free_port
+
+pytestmark = pytest.mark.slow  # a Dask cluster in subprocesses
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", DeprecationWarning)
@@ -31,15 +33,9 @@ POINTS = [{"mode": "tension", "L": 0.88 * G.L_f, "supply_pressure": 75e3},
 TOL = {"r_e": 1e-4, "r_i": 1e-4, "r_c": 1e-4, "c_e": np.radians(0.5), "c_c": np.radians(0.5), "k": 0.05 * K.k}
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def scheduler():
-    port = _free_port()
+    port = free_port()
     address = f"tcp://127.0.0.1:{port}"
     env = {**os.environ, "DASK_DISTRIBUTED__WORKER__DAEMON": "False"}
     procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
@@ -54,11 +50,10 @@ def scheduler():
             c.wait_for_workers(2, timeout=90)
         yield address
     finally:
-        for p in reversed(procs):
+        for p in reversed(procs):  # the workers while their scheduler still answers them, then the scheduler
             p.terminate()
-        for p in procs:
             try:
-                p.wait(10)
+                p.wait(30)
             except subprocess.TimeoutExpired:
                 p.kill()
 
@@ -94,7 +89,7 @@ def test_a_sensitivity_study_on_the_cluster_equals_the_local_one(scheduler):
 
 
 def _tasks_on(scheduler) -> int:
-    with Client(scheduler, timeout=10) as c:
+    with Client(scheduler, timeout=30) as c:
         return c.run_on_scheduler(lambda dask_scheduler: len(dask_scheduler.tasks))
 
 
@@ -127,9 +122,9 @@ def test_the_api_runs_on_the_cluster_and_a_delete_cancels_its_tasks(scheduler, m
         time.sleep(1.0)
         assert client.delete(url).status_code == 202
         t0 = time.monotonic()
-        stopped = wait_job(client, url, timeout=30)
+        stopped = wait_job(client, url, timeout=120)
         assert stopped["status"] == "cancelled", stopped
-        while _tasks_on(scheduler) and time.monotonic() - t0 < 10:
+        while _tasks_on(scheduler) and time.monotonic() - t0 < 60:
             time.sleep(0.1)
         assert _tasks_on(scheduler) == 0  # the scheduler holds none of its tasks any more
         assert stopped["progress"] < 0.9  # it stopped, it did not run to the end

@@ -9,8 +9,11 @@ import sys
 from pathlib import Path
 
 import httpx
+import pytest
 
-from benchmarks.serverproc import wait_healthy
+from tests.support.servers import wait_healthy
+
+pytestmark = pytest.mark.slow  # the Dockerfile's command, run as a real server
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCKERFILE = (ROOT / "Dockerfile").read_text()

@@ -9,8 +9,11 @@ import threading
 import time
 
 import httpx
+import pytest
 
-from benchmarks.serverproc import free_port, start_app
+from tests.support.servers import free_port, start_app
+
+pytestmark = pytest.mark.slow  # a real server killed in the middle of writes
 
 CSV = "t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N\n" + "".join(f"{i * 0.1},{70 + i * 0.1},0,75,75,{100 + i}\n"
                                                          for i in range(40))

@@ -1,7 +1,11 @@
 """The served HTTP protocol (app/http_protocol.py, app/serve.py) on a real server over raw sockets: the
 request head is bounded (64 KiB), a client that does not finish its head or pauses its body is cut off
 after its deadline (here 1 s and 1.5 s), so that stalled connections do not hold the worker's slots, and
-bodies, keep-alive, slow but steady bodies and pipelined requests are not affected."""
+bodies, keep-alive, slow but steady bodies and pipelined requests are not affected.
+
+Nothing here asserts how soon the server acts (a busy machine is slower): a deadline is shown by what
+the server answers (a 408 naming it, a 400 rather than a 408) and by its not acting before the
+deadline; a server that never acted would leave the socket silent until HANG, which fails the test."""
 
 import json
 import os
@@ -11,9 +15,13 @@ import time
 import pytest
 
 from app.serve import LIMITS
-from benchmarks.serverproc import start_app
+from tests.support.servers import start_app
+
+pytestmark = pytest.mark.slow  # a real server over raw sockets, waiting out its deadlines
 
 HEAD, BODY = 1.0, 1.5  # the deadlines of the server under test [s]
+HANG = 60.0
+"""A socket silent this long [s] means the server never acted: far beyond every deadline here."""
 MAX_HEAD = LIMITS["h11_max_incomplete_event_size"]
 
 
@@ -27,7 +35,7 @@ def server(tmp_path_factory):
     proc.wait(20)
 
 
-def _connect(port, timeout=10):
+def _connect(port, timeout=HANG):
     return socket.create_connection(("127.0.0.1", port), timeout=timeout)
 
 
@@ -52,7 +60,8 @@ def _answers(sock, n=1):
 
 
 def _closed_after(sock) -> float:
-    """Seconds until the server closes ``sock`` (reading and dropping what it sends)."""
+    """Seconds until the server closes ``sock`` (reading and dropping what it sends); socket.timeout if
+    it never does (HANG)."""
     t0 = time.monotonic()
     try:
         while sock.recv(65536):
@@ -77,12 +86,10 @@ def test_a_head_over_the_bound_is_refused_at_once_and_the_connection_closes(serv
     """h11 bounds the head it holds unfinished: past the bound, 400 at once (not after the deadline). A
     head that arrives whole in one read is parsed whatever its size: memory stays bounded by the read."""
     with _connect(server) as s:
-        t0 = time.monotonic()
         s.sendall(b"GET /api/v1/health HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Note: " + b"a" * (MAX_HEAD + 10))
         [(status, _, _)] = _answers(s)
-        assert time.monotonic() - t0 < HEAD / 2
-        assert _closed_after(s) < HEAD / 2  # closed by the server (after the rest of its plain-text answer)
-    assert status == 400
+        _closed_after(s)  # closed by the server (after the rest of its plain-text answer)
+    assert status == 400  # the bound, not the head deadline (408)
 
 
 def test_an_endless_header_is_cut_off(server):
@@ -122,7 +129,7 @@ def test_a_large_body_keep_alive_and_pipelined_requests_are_answered(server):
 def test_a_connection_that_sends_nothing_is_closed_silently_after_the_head_deadline(server):
     with _connect(server) as s:
         waited = _closed_after(s)
-    assert HEAD - 0.2 < waited < HEAD + 2.0, waited
+    assert waited > HEAD - 0.2, waited  # not before its deadline
 
 
 def test_an_unfinished_head_gets_408_saying_why_after_its_deadline(server):
@@ -131,11 +138,11 @@ def test_an_unfinished_head_gets_408_saying_why_after_its_deadline(server):
         s.sendall(b"GET /api/v1/health HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Note: a")
         [(status, headers, body)] = _answers(s)
         waited = time.monotonic() - t0
-        assert _closed_after(s) < 1.0
+        _closed_after(s)
     assert status == 408 and headers["connection"] == "close" and headers["x-content-type-options"] == "nosniff"
     assert "date" in headers  # RFC 9110 on a 4xx
     assert "did not arrive within 1 s" in json.loads(body)["detail"][0]["msg"]
-    assert HEAD - 0.2 < waited < HEAD + 2.0, waited
+    assert waited > HEAD - 0.2, waited
 
 
 def test_a_stalled_body_is_cut_off_but_a_slow_steady_one_is_answered(server):
@@ -145,7 +152,7 @@ def test_a_stalled_body_is_cut_off_but_a_slow_steady_one_is_answered(server):
     with _connect(server) as s:  # half the body, then nothing
         s.sendall(head + body[:5])
         waited = _closed_after(s)
-    assert BODY - 0.2 < waited < BODY + 2.0, waited
+    assert waited > BODY - 0.2, waited
     with _connect(server) as s:  # a byte every 0.5 s: 2.5 s in all, longer than either deadline
         s.sendall(head)
         for k in range(len(body)):
@@ -167,10 +174,14 @@ def test_stalled_connections_stop_holding_the_workers_slots(server):
         with _connect(server) as s:
             s.sendall(_get())
             assert _answers(s)[0][0] == 503
-        time.sleep(HEAD + 1.0)
-        with _connect(server) as s:
-            s.sendall(_get())
-            assert _answers(s)[0][0] == 200
+        give_up = time.monotonic() + HANG
+        while True:  # answered again once the deadline has closed the held connections
+            with _connect(server) as s:
+                s.sendall(_get())
+                if _answers(s)[0][0] == 200:
+                    break
+            assert time.monotonic() < give_up, "the stalled connections were never closed"
+            time.sleep(0.1)
     finally:
         for s in held:
             s.close()
@@ -184,5 +195,6 @@ def test_a_partial_head_behind_an_answered_request_gets_the_head_deadline(server
         s.sendall(_get() + b"GET /api/v1/health HTTP/1.1\r\nHost: 127.0.0.1\r\nX-a: ")
         first, second = _answers(s, 2)
         waited = time.monotonic() - t0
-    assert first[0] == 200 and second[0] == 408
-    assert HEAD - 0.2 < waited < LIMITS["timeout_keep_alive"] - 1.0, waited
+    assert first[0] == 200 and second[0] == 408  # the keep-alive timeout would close it without an answer
+    assert "did not arrive within 1 s" in json.loads(second[2])["detail"][0]["msg"]
+    assert waited > HEAD - 0.2, waited

@@ -1,7 +1,11 @@
 """A short version of the load test (benchmarks/load_test.py): wrk against a real server for a
 few seconds; it checks that nothing fails under load. Throughput is measured, not asserted."""
 
+import pytest
+
 from benchmarks.load_test import STEP_BODY, forces_body, run_wrk, start_server
+
+pytestmark = pytest.mark.slow  # wrk against real servers
 
 
 def test_short_load_run_has_no_errors():

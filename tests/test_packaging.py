@@ -7,6 +7,10 @@ import sys
 import zipfile
 from pathlib import Path
 
+import pytest
+
+pytestmark = pytest.mark.slow  # builds a wheel in a subprocess
+
 ROOT = Path(__file__).resolve().parents[1]
 
 

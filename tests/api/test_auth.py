@@ -8,7 +8,7 @@ import sys
 import httpx
 import pytest
 
-from benchmarks.serverproc import free_port, wait_healthy
+from tests.support.servers import free_port, wait_healthy
 
 DESIGN = {"name": "mine", "content": {}}
 CSV = "t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N\n" + "".join(f"{i * 0.1:.1f},{70 + i * 0.1:.1f},0,50,50,{100 + i}\n"
@@ -50,6 +50,7 @@ def _h(token):
     return {"Authorization": f"Bearer {token}"}
 
 
+@pytest.mark.slow  # a real server in token or proxy mode
 def test_users_add_prints_the_token_once_alone_on_its_last_line(token_server):
     _, tokens, db = token_server
     listing = _cli(db, "users", "list")
@@ -80,6 +81,7 @@ def _call(url, method, path, kind, headers):
     return httpx.request(method, url + path, json=BODIES.get(kind), headers=headers)
 
 
+@pytest.mark.slow  # a real server in token or proxy mode
 @pytest.mark.parametrize("method, path, kind", ROUTES)
 def test_every_route_needs_a_valid_token(token_server, method, path, kind):
     """No token, a malformed header, an unknown token and a revoked one: 401 with WWW-Authenticate
@@ -96,6 +98,7 @@ def test_every_route_needs_a_valid_token(token_server, method, path, kind):
     assert _call(url, method, path, kind, _h(tokens["root"])).is_success
 
 
+@pytest.mark.slow  # a real server in token or proxy mode
 def test_designs_and_datasets_belong_to_their_creator(token_server):
     """Alice's design and dataset: listed, read, changed and deleted by her only; Bob sees none of
     them and gets 404 for their ids (as for a missing one); the admin sees and may change all."""
@@ -125,6 +128,7 @@ def test_designs_and_datasets_belong_to_their_creator(token_server):
     assert {u["name"]: u["revoked"] for u in users} == {"alice": False, "bob": False, "eve": True, "root": False}
 
 
+@pytest.mark.slow  # a real server in token or proxy mode
 def test_proxy_mode_trusts_the_user_header_only_from_the_proxy(tmp_path, database):
     """BIFAC3_AUTH=proxy: the header names the user when the request comes from an address in
     FORWARDED_ALLOW_IPS (here 127.0.0.1); without the header 401; from an address not listed (the
@@ -149,6 +153,7 @@ def test_proxy_mode_trusts_the_user_header_only_from_the_proxy(tmp_path, databas
         proc.wait(10)
 
 
+@pytest.mark.slow  # a real server in token or proxy mode
 def test_serve_refuses_to_be_open_on_all_interfaces(tmp_path):
     """`bifac3 serve --host 0.0.0.0` with the API open stops at once, naming --host and the ways
     out; BIFAC3_ALLOW_OPEN=1 or BIFAC3_AUTH=token lets it start; loopback says it is open."""
@@ -169,6 +174,7 @@ def test_serve_refuses_to_be_open_on_all_interfaces(tmp_path):
         assert ("the API is open" in text) == ("BIFAC3_ALLOW_OPEN" in extra), text
 
 
+@pytest.mark.slow  # a real server in token or proxy mode
 def test_every_operation_of_the_api_refuses_a_request_without_a_valid_token(token_server):
     """Every operation in /openapi.json but the health check (open for load balancers), asked with
     no token, an unknown one and a revoked one: 401 before anything is parsed or computed (the path
@@ -187,6 +193,7 @@ def test_every_operation_of_the_api_refuses_a_request_without_a_valid_token(toke
             assert r.status_code == expected, (method, path, headers, r.status_code, r.text[:200])
 
 
+@pytest.mark.slow  # a real server in token or proxy mode
 def test_jobs_belong_to_their_creator_too(token_server):
     """A job of Alice's (a supply loop she started): listed, read and cancelled by her and the admin
     only; Bob gets 404 for its id and does not see it in his list."""

@@ -13,9 +13,11 @@ import numpy as np
 import pytest
 
 import bifac3_model as bm
-from benchmarks.serverproc import free_port, impatient_post, start_app, wait_healthy
+from tests.support.servers import free_port, impatient_post, start_app, wait_healthy
 
 from ..helpers import dataset_csv
+
+pytestmark = pytest.mark.slow  # real servers busy with a 96 000-sample loop
 
 GEOMETRY = {"r_e": 0.0658, "r_i": 0.0601, "r_c": 0.0501, "L_fe": 0.0856, "L_fc": 0.0856}
 LONG_LOOP = {"geometry": GEOMETRY, "candidates": ["friction"]}

@@ -433,8 +433,9 @@ def test_transient_units_any_order_and_extra_columns(client):
 
 
 @pytest.mark.parametrize("effects", [[Effect("friction", (6.0,))],
-                                     [Effect("friction", (6.0,)), Effect("load_cell_gain", (0.03,)),
-                                      Effect("pressure_sensor_i", (2e3, 0.0))]])
+                                     pytest.param([Effect("friction", (6.0,)), Effect("load_cell_gain", (0.03,)),
+                                                   Effect("pressure_sensor_i", (2e3, 0.0))],
+                                                  marks=pytest.mark.slow, id="three effects")])
 def test_the_loops_model_through_forces_predicts_what_the_loop_reported(client, effects):
     """The loop's `model`, sent to POST /forces as returned (plus the geometry and the held-out
     series with its times), predicts the held-out readings with the RMSE the loop reported: the
@@ -465,6 +466,7 @@ def test_the_loops_model_through_forces_predicts_what_the_loop_reported(client, 
     assert np.abs(np.asarray(g.json()["F"]) - np.asarray(f.json()["F"])).max() < 1e-2
 
 
+@pytest.mark.slow  # a loop of several seconds
 def test_a_loop_model_with_a_lagging_reading_needs_the_times_and_then_predicts_what_the_loop_reported(client):
     """A bench whose load cell lags (tau = 0.5 s, simulated by the bench) swept at 1 and 3 mm/s: the
     loop's `model` names load_cell_lag. Through /forces with the held-out series' times it gives the

@@ -12,8 +12,10 @@ from pathlib import Path
 import httpx
 import pytest
 
-from benchmarks.serverproc import free_port, start_app
 from tests.backends import BACKENDS
+from tests.support.servers import free_port, start_app
+
+pytestmark = pytest.mark.slow  # real servers on a full tmpfs
 
 
 def _mount(path, size):

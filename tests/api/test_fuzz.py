@@ -19,6 +19,8 @@ from app.routers import identified, studies
 from app.settings import Settings
 from bifac3_model.studies import pareto, sensitivity
 
+pytestmark = pytest.mark.slow  # a large property-based run over every operation
+
 
 @pytest.fixture(scope="module")
 def fuzz_app(tmp_path_factory):

@@ -5,7 +5,9 @@ import os
 import httpx
 import pytest
 
-from benchmarks.serverproc import start_app
+from tests.support.servers import start_app
+
+pytestmark = pytest.mark.slow  # real servers
 
 DESIGN = {"name": "guarded", "content": {}}
 

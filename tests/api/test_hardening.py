@@ -101,6 +101,7 @@ def test_csv_fuzz_never_crashes(content):
         assert d.n >= 10
 
 
+@pytest.mark.slow  # a large property-based run
 @settings(max_examples=60, deadline=None, suppress_health_check=list(HealthCheck))
 @given(rows=st.lists(st.tuples(*[st.one_of(st.floats(-1e3, 1e3), st.just("x"), st.just("nan"))] * 6),
                      min_size=0, max_size=30))
@@ -164,6 +165,7 @@ FAULT = st.one_of(st.none(), st.tuples(st.integers(0, 30), st.integers(0, 9), st
     ["x", "nan", "inf", "", "1.5", "-1", "-200", "1e9", "0", "2000", "1e-12"])))
 
 
+@pytest.mark.slow  # a large property-based run
 @settings(max_examples=120, deadline=None, suppress_health_check=list(HealthCheck))
 @given(rows=st.lists(ROW, min_size=0, max_size=25), fault=FAULT)
 def test_transient_upload_fuzz_imports_all_or_nothing(rows, fault, tmp_path_factory):

@@ -21,14 +21,20 @@ def store(tmp_path):
     s.close()
 
 
+STALE_AFTER = 1.5
+"""The staleness of these tests [s]: thirty heartbeats missed, which a busy machine does not miss."""
+HANG = 60.0
+"""What a test waits for before it calls it a hang [s]."""
+
+
 @pytest.fixture
 def fast_clock(monkeypatch):
-    """Staleness after 0.6 s and a heartbeat every 0.1 s, so that the test waits seconds, not minutes."""
-    monkeypatch.setattr(jobs, "STALE_AFTER", 0.6)
-    monkeypatch.setattr(jobs, "HEARTBEAT_INTERVAL", 0.1)
+    """Staleness after STALE_AFTER and a heartbeat every 0.05 s, so that the test waits seconds, not minutes."""
+    monkeypatch.setattr(jobs, "STALE_AFTER", STALE_AFTER)
+    monkeypatch.setattr(jobs, "HEARTBEAT_INTERVAL", 0.05)
 
 
-def _wait(predicate, seconds=10.0):
+def _wait(predicate, seconds=HANG):
     end = time.monotonic() + seconds
     while not predicate():
         assert time.monotonic() < end, "timed out"
@@ -40,15 +46,15 @@ def _status(store, job_id):
 
 
 def test_a_long_step_without_progress_stays_running_and_the_queue_behind_it_queued(store, fast_clock):
-    """The work reports no progress for 5 x STALE_AFTER (a library call that cannot report); the worker's
+    """The work reports no progress for 2 x STALE_AFTER (a library call that cannot report); the worker's
     heartbeat keeps it running, and the job queued behind it queued, until it is done."""
     release = threading.Event()
     runner = JobRunner(store, max_jobs=1)
     try:
-        first = runner.submit("test", lambda progress: (release.wait(10), {"ok": 1})[1])
+        first = runner.submit("test", lambda progress: (release.wait(HANG), {"ok": 1})[1])
         second = runner.submit("test", lambda progress: {"ok": 2})
         _wait(lambda: store.get_job(first["id"])["status"] == "running")
-        for _ in range(15):  # 3 s = 5 x STALE_AFTER
+        for _ in range(round(2 * STALE_AFTER / 0.2)):
             time.sleep(0.2)
             assert (_status(store, first["id"]), _status(store, second["id"])) == ("running", "queued")
         release.set()
@@ -65,7 +71,7 @@ def test_a_killed_worker_leaves_its_jobs_interrupted_with_their_last_news(store,
     row = store.create_job("test")
     store.update_job(row["id"], status="running", fraction=0.25, message="chunk 7 of 56")
     assert job_state(store.get_job(row["id"]))["status"] == "running"
-    time.sleep(0.7)
+    time.sleep(STALE_AFTER + 0.1)
     state = job_state(store.get_job(row["id"]))
     assert state["status"] == "interrupted" and state["progress"] == 0.25
     assert "stopped answering" in state["message"] and "chunk 7 of 56" in state["message"]
@@ -88,10 +94,10 @@ def test_a_server_that_stops_marks_its_running_and_queued_jobs_interrupted_not_c
     runner = JobRunner(store, max_jobs=1)
     running = runner.submit("test", work)
     queued = runner.submit("test", lambda progress: {"never": True})
-    assert started.wait(10)
+    assert started.wait(HANG)
     runner.shutdown()
-    assert stopped.wait(10)
-    time.sleep(0.2)  # the work's thread records its end
+    assert stopped.wait(HANG)
+    _wait(lambda: {_status(store, j["id"]) for j in (running, queued)}.isdisjoint({"queued", "running"}))
     a, b = store.get_job(running["id"]), store.get_job(queued["id"])
     assert (public_status(a), public_status(b)) == ("interrupted", "interrupted")
     assert "stopped while it ran" in a["message"] and "stopped before it ran" in b["message"]
@@ -111,7 +117,7 @@ def test_a_cancelled_job_is_still_cancelled(store):
     runner = JobRunner(store, max_jobs=1)
     try:
         row = runner.submit("test", work)
-        assert started.wait(10)
+        assert started.wait(HANG)
         runner.cancel(row["id"])
         _wait(lambda: store.get_job(row["id"])["status"] == "cancelled")
         assert store.get_job(row["id"])["message"] == "cancelled by request"

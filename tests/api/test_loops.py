@@ -1,7 +1,6 @@
 """The measured-data loop as a job resource: POST /api/v1/loops (202), GET /api/v1/loops/{id} (status,
 progress, the report), DELETE (cancels within a second); the budget 422s."""
 
-import time
 
 import numpy as np
 import pytest
@@ -10,7 +9,7 @@ import bifac3_model as bm
 from app.csv_import import dataset_csv
 from bifac3_model.effects import Effect
 
-from ..helpers import wait_job
+from ..helpers import wait_job, wait_running
 from .conftest import assert_error_names
 
 P = bm.PROTOTYPE
@@ -54,13 +53,10 @@ def test_a_cancelled_loop_stops_inside_its_fit_and_frees_its_slot(client, geomet
                                     samples_per_sweep=400)
     key = _upload(client, data, "long")
     job = client.post("/api/v1/loops", json={"geometry": geometry, "dataset_id": key}).json()
-    give_up = time.monotonic() + 60
-    while client.get(f"/api/v1/loops/{job['id']}").json()["status"] == "queued" and time.monotonic() < give_up:
-        time.sleep(0.05)
-    time.sleep(1.0)  # well inside a fit
+    wait_running(client, f"/api/v1/loops/{job['id']}")  # inside its first fit
     r = client.delete(f"/api/v1/loops/{job['id']}")
     assert r.status_code == 202 and r.json()["cancel_requested"]
-    end = _wait(client, job["id"], timeout=30)
+    end = _wait(client, job["id"])
     assert end["status"] == "cancelled" and end["report"] is None and "cancelled" in end["message"], end
     # its slot is free: the next loop runs (a worker runs one job at a time by default)
     again = client.post("/api/v1/loops", json={"geometry": geometry, "dataset_id": key, "candidates": ["friction"]})

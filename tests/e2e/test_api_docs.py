@@ -8,6 +8,8 @@ import pytest
 
 from .conftest import screenshot
 
+pytestmark = pytest.mark.slow  # Chromium against a real server
+
 HTTP_METHODS = {"get", "put", "post", "delete", "options", "head", "patch", "trace"}
 RECORD_CSP_VIOLATIONS = """
 window.cspViolations = [];

@@ -2,11 +2,15 @@
 
 import re
 
+import pytest
+
 import bifac3_model as bm
 from bifac3_model.effects import Effect
 
 from ..helpers import dataset_csv
 from .conftest import screenshot
+
+pytestmark = pytest.mark.slow  # Chromium against a real server
 
 
 def wait_ready(page):

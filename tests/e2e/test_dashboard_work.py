@@ -12,6 +12,8 @@ import bifac3_model as bm
 from .conftest import screenshot
 from .test_dashboard import traces, wait_ready, wait_render
 
+pytestmark = pytest.mark.slow  # Chromium against a real server
+
 EVIL = '<a href="https://evil.example/x">evil</a>'
 
 
@@ -210,7 +212,7 @@ def test_the_dashboard_asks_for_the_token_once_and_keeps_it(browser, tmp_path):
     import subprocess
     import sys
 
-    from benchmarks.serverproc import start_app
+    from tests.support.servers import start_app
 
     db = str(tmp_path / "t.sqlite3")
     made = subprocess.run([sys.executable, "-m", "app.cli", "users", "add", "ann", "--database", db],

@@ -5,12 +5,15 @@ requirements' criteria, the failed verdict and the warning codes."""
 import math
 
 import httpx
+import pytest
 from pypdf import PdfReader
 
 from app.cli import main
 from app.store import Store
 
 from .conftest import ARTIFACTS, screenshot
+
+pytestmark = pytest.mark.slow  # Chromium against a real server
 
 GEOMETRY = {"r_e": 0.0658, "r_i": 0.0601, "r_c": 0.0501, "L_fe": 0.0856, "L_fc": 0.0856}
 P = 150e3

@@ -77,7 +77,7 @@ def test_mass_flow_slope_is_the_derivative_of_the_flow(m):
     from bifac3_model.flow import laminar_psi, mass_flow, mass_flow_slope
 
     r_lam = 0.999
-    psi_lam = laminar_psi(B, m, r_lam)
+    psi_lam = float(laminar_psi(B, m, r_lam))  # a float, as the library passes it
     P_node = 200e3
     for P_up in (400e3, 800e3, 300e3, 210e3, 200.1e3, 190e3, 100e3):  # r = 0.5 ... reverse flow
         h = 1e-6 * P_up

@@ -44,7 +44,13 @@ def test_library_has_the_required_effects():
         assert spec.description and len(spec.params) == len(spec.units) == len(spec.bounds)
 
 
-@pytest.mark.parametrize("name", sorted(INJECTED))
+LONG_LOOPS = {"pressure_sensor_c", "pressure_sensor_i", "pressure_sensor_e", "load_cell_gain", "circumferential_stretch",
+              "intermediate_axial_stiffness"}
+"""Effects whose loop takes seconds (the slow tier); friction and the stiffness stay in the fast one."""
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in LONG_LOOPS else n
+                                  for n in sorted(INJECTED)])
 def test_loop_finds_each_undeclared_effect(name):
     effects = [Effect(name, INJECTED[name])]
     train, hold = campaign(effects, seed=1), campaign(effects, seed=2)

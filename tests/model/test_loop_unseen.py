@@ -37,6 +37,7 @@ def _named(rep, name, truth):
         assert abs(value - true) < 3 * error, (p, value, true, error)
 
 
+@pytest.mark.slow  # a loop of several seconds
 def test_a_lagging_force_reading_is_named_as_lag_not_friction():
     """A load cell lagging the motion (first order, tau = 0.5 s, simulated by the bench), swept at 1 and
     3 mm/s: a hysteresis of the wrong sign for friction, growing with the speed. Friction is refused as
@@ -51,6 +52,7 @@ def test_a_lagging_force_reading_is_named_as_lag_not_friction():
     assert "one sweep speed" not in rep.conclusion
 
 
+@pytest.mark.slow  # a loop of several seconds
 def test_a_lag_seen_at_one_speed_is_reported_as_needing_a_second_speed():
     train, held = _pair(33, force_lag=0.5)
     rep = run_loop(train, P.geometry, heldout=held)
@@ -79,6 +81,7 @@ def test_pressure_dependent_friction_is_named_with_both_parameters():
     assert rep.heldout_after.rmse < 1.3 * _floor(held, [Effect("pressure_friction", (8.0, 1.5e-4))])
 
 
+@pytest.mark.slow  # a loop of several seconds
 def test_extensible_fibres_are_named():
     """Fibres 0.75 % longer under 150 kPa (lambda = 5e-8 1/Pa, the bench's own eq. (21) on the
     lengthened fibres): fibre_extensibility is named, lambda within 3 standard errors."""
@@ -165,6 +168,7 @@ def test_spikes_are_flagged_and_the_friction_under_them_is_found():
     assert f"{train.spiked.sum()} training and {held.spiked.sum()} held-out samples were flagged" in rep.conclusion
 
 
+@pytest.mark.slow  # a loop of several seconds
 def test_a_clean_campaign_has_no_outliers_and_a_lag_turn_around_is_not_one():
     """No spike: nothing flagged, on a clean campaign nor on a lagging reading's sharp turn-arounds
     (which the baseline cannot follow, but the final model with the lag explains)."""
@@ -175,6 +179,7 @@ def test_a_clean_campaign_has_no_outliers_and_a_lag_turn_around_is_not_one():
         assert rep.outliers.count == 0, (bench, rep.outliers.train, rep.outliers.heldout)
 
 
+@pytest.mark.slow  # a loop of several seconds
 def test_aliased_gains_are_reported_as_equivalent_explanations_with_the_calibration_that_separates_them():
     """+4 % gain on the intermediate transducer and +2.5 % on the load cell (issue's case): the force is
     nearly proportional to the three pressures together, so other transducers' gains explain the data

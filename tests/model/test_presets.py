@@ -1,10 +1,12 @@
 import numpy as np
+import pytest
 from numpy.testing import assert_allclose
 
 import bifac3_model as bm
 from bifac3_model.presets import PROTOTYPE_SUPPLY_FIT, table_1_tests
 
 
+@pytest.mark.slow  # the supply identification from Table 1, seconds
 def test_prototype_supply_is_what_the_documented_fit_returns(prototype):
     """Re-run the identification of docs/model.md and compare with the stored (rounded) preset."""
     fit = bm.fit_supply_to_response_times(prototype.geometry, prototype.identified, table_1_tests(),

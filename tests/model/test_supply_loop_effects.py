@@ -16,6 +16,8 @@ from bifac3_model.supply_effects import SupplyEffect
 from bifac3_model.supply_loop import run_supply_loop
 from bifac3_model.testbench import synthetic_transient_campaign
 
+pytestmark = pytest.mark.slow  # large statistical runs: a supply loop per injected effect
+
 RELEASE = {"release_time": 0.12, "duration": 0.24}
 """Runs that fill and then exhaust: a tube is told from a slow valve by the volume it adds, which
 the exhaust must empty too (on fills alone the two explain the records equally well, and the loop
