@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import sys
 from collections.abc import Mapping
 
@@ -130,7 +131,10 @@ def install_error_handlers(app: FastAPI, security_headers: Mapping[str, str]) ->
         return JSONResponse(status_code=422, content={"detail": detail})
 
     @app.exception_handler(bm.ComputeBudgetError)
-    async def _budget(_request: Request, exc: bm.ComputeBudgetError):
+    async def _budget(request: Request, exc: bm.ComputeBudgetError):
+        # in the server's log too: the client that went away never reads the answer, and an operator
+        # sees which computations a budget or a shutdown stopped
+        logging.getLogger("uvicorn.error").info("Stopped %s %s: %s", request.method, request.url.path, exc)
         loc = ["body", "duration"] if "simulat" in str(exc) else ["body"]  # the load simulation's own budget
         return JSONResponse(status_code=422, content=_detail(loc, str(exc), "compute_budget"))
 

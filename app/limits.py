@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import logging
 
 from fastapi import HTTPException, Request
 
@@ -116,6 +117,11 @@ async def _budgeted(request: Request, slot):
     token = _current.set(b)
     try:
         yield b
+    except asyncio.CancelledError:  # a shutdown past BIFAC3_SHUTDOWN_TIMEOUT cancels the request: its work stops too
+        b.reason = "the server is shutting down"
+        b.cancel.set()
+        logging.getLogger("uvicorn.error").info("Stopped %s %s: %s", request.method, request.url.path, b.reason)
+        raise
     finally:
         task.cancel()
         _running.discard(b)

@@ -19,19 +19,20 @@ import uvicorn
 
 APP = "app.main:app"
 MAX_PORT = 65535
-LIMITS = {"limit_concurrency": 200, "backlog": 512, "timeout_keep_alive": 5, "timeout_graceful_shutdown": 10,
-          "h11_max_incomplete_event_size": 64 * 1024}
+LIMITS = {"limit_concurrency": 200, "backlog": 512, "timeout_keep_alive": 5, "h11_max_incomplete_event_size": 64 * 1024}
 """uvicorn's own limits: connections served at once per worker (more get 503), the listen queue,
-idle keep-alive [s], how long a SIGTERM waits for requests in flight before cancelling them [s]
-(the expensive ones are stopped at their next check, app.limits.stop_all), and the largest
-request head [bytes]. The deadlines on a client's head and body: app.http_protocol."""
+idle keep-alive [s] and the largest request head [bytes]. The deadlines on a client's head and body:
+app.http_protocol; how long a SIGTERM waits for the requests in flight: BIFAC3_SHUTDOWN_TIMEOUT."""
 
 
 def _config() -> dict:
-    """uvicorn's options for every server: LIMITS, proxy headers, and the h11 protocol with deadlines."""
+    """uvicorn's options for every server: LIMITS, the shutdown timeout of the settings, proxy headers,
+    and the h11 protocol with deadlines."""
     from .http_protocol import DeadlineH11Protocol
+    from .settings import get_settings
 
-    return {**LIMITS, "proxy_headers": True, "http": DeadlineH11Protocol}
+    return {**LIMITS, "timeout_graceful_shutdown": get_settings().shutdown_timeout, "proxy_headers": True,
+            "http": DeadlineH11Protocol}
 
 
 def _bind(host: str, port: int) -> socket.socket:

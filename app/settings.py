@@ -57,6 +57,9 @@ class Settings(BaseSettings):
     body_timeout: float = Field(30.0, gt=0, le=3600)
     """Seconds a request body may go without a byte while the server reads it; past it the
     connection closes."""
+    shutdown_timeout: float = Field(10.0, gt=0, le=3600)
+    """Seconds a SIGTERM waits for the requests in flight to end; then the expensive computations still
+    running are stopped at their next check (app.limits.stop_all) and their requests cancelled."""
     telemetry: bool = False
     """FastAPI's own OpenTelemetry instrumentation (spans, metrics and logs to the providers configured
     in the process). Off: with no provider configured it still cost every request a check

@@ -1,13 +1,12 @@
 """Eight workers starting together on one new SQLite database all come up (none dies on the
 journal-mode switch or on creating the tables) and all serve."""
 
-import threading
 import time
 
 import httpx
 import pytest
 
-from tests.support.servers import start_app
+from tests.support.servers import Drained, start_app
 
 pytestmark = pytest.mark.slow  # eight real workers
 
@@ -20,13 +19,11 @@ def test_eight_workers_start_together_on_a_new_database(tmp_path):
     # without the retries in app/store.py, 2 of 3 such starts lost a worker to "database is locked"
     proc, url = start_app(["app.cli", "serve", "--workers", str(WORKERS)], str(tmp_path / "new.sqlite3"),
                           capture=True)
-    lines: list[str] = []
-    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)  # until the pipe closes
-    reader.start()
+    output = Drained(proc)
     try:
         give_up = time.monotonic() + HANG
-        while sum("Application startup complete" in line for line in list(lines)) < WORKERS:
-            assert proc.poll() is None and time.monotonic() < give_up, "".join(lines)[-3000:]
+        while output.count("Application startup complete") < WORKERS:
+            assert proc.poll() is None and time.monotonic() < give_up, "".join(output.lines)[-3000:]
             time.sleep(0.1)
         with httpx.Client(timeout=60) as c:
             for k in range(40):
@@ -34,7 +31,6 @@ def test_eight_workers_start_together_on_a_new_database(tmp_path):
     finally:
         proc.terminate()
         proc.wait(60)
-        reader.join(60)
-    out = "".join(lines)
+    out = output.text()
     assert "died" not in out and "database is locked" not in out, out[-3000:]
     assert out.count("Application startup complete") == WORKERS, out[-3000:]

@@ -1,5 +1,9 @@
-"""Bounded work over real HTTP: a loop whose client goes away frees its slot at once, a computing
-budget stops what would run too long, SIGTERM stops a server busy with a long loop."""
+"""Bounded work over real HTTP: a loop whose client goes away frees its slot, a computing budget stops
+what would run too long, SIGTERM stops a server busy with a long loop.
+
+Each is shown by what the server did, not by how soon (a busy machine is slower): the server's log says
+the loop was stopped because its client went away, the budget's reason is given, the loop's client
+is told of the shutdown. How soon a slot is free is measured by benchmarks/cancel_loops.py."""
 
 import os
 import signal
@@ -13,12 +17,14 @@ import numpy as np
 import pytest
 
 import bifac3_model as bm
-from tests.support.servers import free_port, impatient_post, start_app, wait_healthy
+from tests.support.servers import Drained, free_port, impatient_post, start_app, wait_healthy
 
 from ..helpers import dataset_csv
 
 pytestmark = pytest.mark.slow  # real servers busy with a 96 000-sample loop
 
+HANG = 120.0
+"""A slot still held, or a server still running, this long after it should not be [s]: a hang."""
 GEOMETRY = {"r_e": 0.0658, "r_i": 0.0601, "r_c": 0.0501, "L_fe": 0.0856, "L_fc": 0.0856}
 LONG_LOOP = {"geometry": GEOMETRY, "candidates": ["friction"]}
 """A loop of ~96 000 samples with one candidate: within the request's budget of samples x candidates,
@@ -50,41 +56,48 @@ def _upload(url, csv):
     return r.json()["id"]
 
 
-def test_a_loop_whose_client_leaves_frees_its_slot_within_a_second(tmp_path, big_csv):
+def _fit_body() -> dict:
+    d, _ = bm.synthetic_campaign(bm.PROTOTYPE.geometry, bm.PROTOTYPE.identified, (), seed=1)
+    return {"geometry": GEOMETRY, "data": {k: getattr(d, k).tolist() for k in ("t", "L", "p_c", "p_i", "p_e", "F")}}
+
+
+def _until_refused(url: str, fit_body: dict) -> None:
+    """Small fits until one is refused (503): the loop holds the only slot, it is running."""
+    give_up = time.monotonic() + HANG
+    while httpx.post(url + "/api/v1/identified/fit", json=fit_body, timeout=HANG).status_code != 503:
+        assert time.monotonic() < give_up, "the loop never took the slot"
+
+
+def test_a_loop_whose_client_leaves_frees_its_slot_and_stops(tmp_path, big_csv):
     """One slot for expensive work. A loop on ~96 000 samples is started and its client gives up
-    after 2 s; the slot is free again (a small fit answers 200, not 503) within 1 s of that."""
+    after 3 s; the slot is free again (a small fit answers 200, not 503), and the server's log says
+    the loop was stopped because its client went away, rather than run to its end."""
     env = dict(os.environ, BIFAC3_MAX_HEAVY_REQUESTS="1")
-    proc, url = start_app(["uvicorn", "app.main:app"], str(tmp_path / "b.sqlite3"), env=env)
+    proc, url = start_app(["uvicorn", "app.main:app"], str(tmp_path / "b.sqlite3"), env=env, capture=True)
+    output = Drained(proc)
     try:
         ds = _upload(url, big_csv)
-        small = bm.PROTOTYPE
-        d, _ = bm.synthetic_campaign(small.geometry, small.identified, (), seed=1)
-        fit_body = {"geometry": GEOMETRY, "data": {k: getattr(d, k).tolist() for k in ("t", "L", "p_c", "p_i", "p_e",
-                                                                                      "F")}}
+        fit_body = _fit_body()
         gone = []
-
         client = threading.Thread(target=impatient_post, args=(url + "/api/v1/identified/loop",
                                                                LONG_LOOP | {"dataset_id": ds}, 3, gone))
         client.start()
-        time.sleep(1.5)
-        held = httpx.post(url + "/api/v1/identified/fit", json=fit_body, timeout=60)
-        assert held.status_code == 503  # the loop holds the only slot
-        client.join(30)
+        _until_refused(url, fit_body)
+        client.join(HANG)
         assert gone, "the loop answered within 3 s: it is too short to test this"
-        left = gone[0]
-        while True:  # the time the first request that got the slot was sent (its fit's time is not in it)
-            sent = time.monotonic()
-            busy = httpx.post(url + "/api/v1/identified/fit", json=fit_body, timeout=60)
-            if busy.status_code != 503 or sent - left > 10:
+        give_up = time.monotonic() + HANG
+        while True:  # until a fit gets the slot
+            busy = httpx.post(url + "/api/v1/identified/fit", json=fit_body, timeout=HANG)
+            if busy.status_code != 503:
                 break
+            assert time.monotonic() < give_up, "the slot was never freed"
             time.sleep(0.02)
-        freed = sent - left
         assert busy.status_code == 200, busy.text
-        print(f"\nslot free {freed:.2f} s after the client left")
-        assert freed < 1.0
     finally:
         proc.terminate()
-        proc.wait(20)
+        proc.wait(HANG)
+    log = output.text()
+    assert "Stopped POST /api/v1/identified/loop: the computation was stopped: the client went away" in log, log[-3000:]
 
 
 def test_a_computation_past_its_budget_is_stopped_with_a_reason(tmp_path, big_csv):
@@ -92,38 +105,46 @@ def test_a_computation_past_its_budget_is_stopped_with_a_reason(tmp_path, big_cs
     proc, url = start_app(["uvicorn", "app.main:app"], str(tmp_path / "c.sqlite3"), env=env)
     try:
         ds = _upload(url, big_csv)
-        t0 = time.monotonic()
-        r = httpx.post(url + "/api/v1/identified/loop", json=LONG_LOOP | {"dataset_id": ds}, timeout=120)
-        took = time.monotonic() - t0
+        r = httpx.post(url + "/api/v1/identified/loop", json=LONG_LOOP | {"dataset_id": ds}, timeout=HANG)
         assert r.status_code == 422 and "budget of 1 s" in r.json()["detail"][0]["msg"], r.text
-        assert took < 30, took
     finally:
         proc.terminate()
-        proc.wait(20)
+        proc.wait(HANG)
 
 
 def test_sigterm_stops_a_server_busy_with_a_long_loop(tmp_path, big_csv):
-    """`bifac3 serve` with a loop running: SIGTERM ends the process within the graceful-shutdown
-    timeout (10 s) plus a moment, instead of when the loop would end (minutes)."""
+    """`bifac3 serve` with a loop running, and a shutdown timeout (1 s) shorter than the loop: SIGTERM
+    waits that long for the requests in flight, then cancels the loop's request and stops the loop
+    at its next check, which the server's log says (the loop was still running: it was stopped, not
+    awaited to its end), and the process ends."""
     port = free_port()
-    env = dict(os.environ, BIFAC3_DATABASE=str(tmp_path / "t.sqlite3"))
+    env = dict(os.environ, BIFAC3_DATABASE=str(tmp_path / "t.sqlite3"), BIFAC3_MAX_HEAVY_REQUESTS="1",
+               BIFAC3_SHUTDOWN_TIMEOUT="1")
     proc = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", "--port", str(port)], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    output = Drained(proc)
     url = f"http://127.0.0.1:{port}"
     try:
         wait_healthy(url, proc)
         ds = _upload(url, big_csv)
-        client = threading.Thread(target=lambda: httpx.post(url + "/api/v1/identified/loop",
-                                                            json=LONG_LOOP | {"dataset_id": ds},
-                                                            timeout=300), daemon=True)
-        client.start()
-        time.sleep(2)
+        fit_body = _fit_body()
+
+        def loop_client():  # retries at once while a fit holds the slot
+            try:
+                while httpx.post(url + "/api/v1/identified/loop", json=LONG_LOOP | {"dataset_id": ds},
+                                 timeout=HANG).status_code == 503:
+                    pass
+            except httpx.HTTPError:  # the server went away
+                pass
+
+        threading.Thread(target=loop_client, daemon=True).start()
+        _until_refused(url, fit_body)
         t0 = time.monotonic()
         proc.send_signal(signal.SIGTERM)
-        proc.wait(30)
-        took = time.monotonic() - t0
-        print(f"\nstopped {took:.1f} s after SIGTERM")
-        assert took < 10 + 3, took
+        proc.wait(HANG)
+        print(f"\nstopped {time.monotonic() - t0:.1f} s after SIGTERM")
     finally:
         if proc.poll() is None:
             proc.kill()
+    log = output.text()
+    assert "Stopped POST /api/v1/identified/loop: the server is shutting down" in log, log[-3000:]

@@ -54,6 +54,27 @@ def start_app(module_args: list[str], database: str, *, port: int | None = None,
     return proc, url
 
 
+class Drained:
+    """What a process started with ``capture`` prints, read by a thread as it comes, so that a chatty
+    server never blocks on a full pipe."""
+
+    def __init__(self, proc: subprocess.Popen):
+        import threading
+
+        self.lines: list[str] = []
+        self._reader = threading.Thread(target=lambda: self.lines.extend(proc.stdout), daemon=True)
+        self._reader.start()
+
+    def count(self, text: str) -> int:
+        """Lines printed so far that contain ``text``."""
+        return sum(text in line for line in list(self.lines))
+
+    def text(self, timeout: float = 60.0) -> str:
+        """Everything printed, once the process has closed its output (it has ended)."""
+        self._reader.join(timeout)
+        return "".join(self.lines)
+
+
 def impatient_post(url: str, body: dict, give_up_after: float, gone: list) -> None:
     """POST ``body`` as a client that gives up after ``give_up_after`` s, retrying at once while the
     server answers 503 (every slot of the worker it reached held) so that the work does start;
