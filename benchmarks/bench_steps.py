@@ -27,8 +27,9 @@ import bifac3_model as bm
 from bifac3_model.batch_replay import THREADS
 from bifac3_model.batch_steps import isometric_steps
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "model"))
-from test_batch_steps import random_members  # noqa: E402  (the tests' generator of valid designs)
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from tests.support.designs import random_members  # noqa: E402  (the tests' generator of valid designs)
 
 P = bm.PROTOTYPE
 

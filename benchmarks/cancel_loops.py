@@ -22,7 +22,7 @@ import httpx
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import bifac3_model as bm  # noqa: E402
-from tests.api.test_bounded_work import GEOMETRY, LONG_LOOP, _big_csv  # noqa: E402
+from tests.support.campaigns import GEOMETRY, LONG_LOOP, big_campaign_csv  # noqa: E402
 from tests.support.servers import impatient_post, start_app  # noqa: E402
 
 
@@ -30,8 +30,8 @@ def main() -> None:
     db = str(Path(tempfile.mkdtemp()) / "cancel.sqlite3")
     proc, url = start_app(["app.cli", "serve", "--workers", "2", "--no-access-log"], db)
     try:
-        ds = httpx.post(url + "/api/v1/datasets?name=big", content=_big_csv(), headers={"content-type": "text/csv"},
-                        timeout=120).json()["id"]
+        ds = httpx.post(url + "/api/v1/datasets?name=big", content=big_campaign_csv(),
+                        headers={"content-type": "text/csv"}, timeout=120).json()["id"]
         d, _ = bm.synthetic_campaign(bm.PROTOTYPE.geometry, bm.PROTOTYPE.identified, (), seed=1)
         fit = {"geometry": GEOMETRY, "data": {k: getattr(d, k).tolist() for k in ("t", "L", "p_c", "p_i", "p_e", "F")}}
         gone = []

@@ -2,7 +2,8 @@
 # Installs what the test suite needs and runs it: the README's test command. Options go to pytest:
 #   bash scripts/test.sh                 everything, as CI runs it
 #   bash scripts/test.sh -m "not slow"   the fast tier, to run while working (see the README)
-# The tests run on every core (pytest-xdist, a whole module to a worker); -n 0 runs them in this process.
+# The tests run on every core (pytest-xdist: tests/conftest.py says how they are shared); -n 0 runs them in
+# this process.
 #  - Python packages from the lock, requirements/test.txt, into the active virtual environment or
 #    .venv (scripts/venv.sh);
 #  - Debian's chromium drives the dashboard's end-to-end tests (Playwright never downloads a browser);
@@ -50,4 +51,4 @@ fi
 # rewrite some 330 modules again (pytest rewrites the whole package of every plugin, schemathesis's too)
 unset PYTHONDONTWRITEBYTECODE
 python -m ruff check .
-python -m pytest -n auto --dist loadfile "$@"
+python -m pytest -n auto --dist loadgroup "$@"

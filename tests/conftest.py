@@ -1,3 +1,5 @@
+import os
+
 import numpy as np
 import pytest
 
@@ -5,11 +7,30 @@ import bifac3_model as bm
 from tests.backends import BACKENDS, fresh_database
 
 
+def pytest_configure(config):
+    """In a pytest-xdist worker the compiled kernels run on one thread: the workers already share the
+    cores between them, and two threads in each only contend (the tests that are about threads set
+    THREADS themselves)."""
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        from bifac3_model import batch_replay
+
+        batch_replay.THREADS = 1
+
+
 def pytest_collection_modifyitems(config, items):
-    """Modules with slow tests run first. scripts/test.sh runs the suite on every core with pytest-xdist,
-    which hands whole modules (--dist loadfile) to whichever worker is free: the longest work started
-    first keeps every core busy to the end instead of one finishing a long module alone. Each module's
-    own order is kept."""
+    """How pytest-xdist shares the tests among its workers (scripts/test.sh: ``--dist loadgroup``): a
+    module whose tests share a module- or session-scoped fixture of ours (a server, a browser, a
+    campaign) goes whole to one worker, so that the fixture is made once (the e2e modules as one
+    group: their server and browser are the session's); any other test goes to whichever worker is
+    free. Modules with slow tests run first: the longest work started first keeps every core busy
+    to the end. Each module's own order is kept."""
+    for item in items:
+        module = item.nodeid.split("::")[0]
+        shared = [module if d.scope in ("module", "class") else d.baseid  # a session fixture: where it is defined
+                  for defs in item._fixtureinfo.name2fixturedefs.values() for d in defs[-1:]
+                  if d.scope != "function" and d.baseid.startswith("tests")]
+        if shared:
+            item.add_marker(pytest.mark.xdist_group(min(shared, key=len)))
     slow = {item.nodeid.split("::")[0] for item in items if item.get_closest_marker("slow")}
     items.sort(key=lambda item: item.nodeid.split("::")[0] not in slow)
 

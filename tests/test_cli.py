@@ -37,11 +37,11 @@ def test_bifac3_serve_starts_answers_and_says_where(tmp_path):
     db = str(tmp_path / "db.sqlite3")
     proc, url = start_app(["app.cli", "serve"], db, capture=True, env={"PATH": "/usr/bin:/bin"})
     try:
-        assert httpx.get(url + "/api/v1/health", timeout=2).json() == {"status": "ok"}
-        assert "BiFAC3" in httpx.get(url + "/", timeout=2).text
+        assert httpx.get(url + "/api/v1/health", timeout=60).json() == {"status": "ok"}
+        assert "BiFAC3" in httpx.get(url + "/", timeout=60).text
     finally:
         proc.terminate()
-        out = proc.communicate(timeout=10)[0]
+        out = proc.communicate(timeout=60)[0]
     lines = out.splitlines()
     banner = [line for line in lines if line.startswith("bifac3: ")]
     assert f"bifac3: database {db} (from BIFAC3_DATABASE)" in banner, out

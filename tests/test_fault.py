@@ -43,7 +43,7 @@ def test_sigkill_during_writes_loses_no_acknowledged_write(tmp_path):
     acked_designs, acked_datasets, stop = {}, {}, threading.Event()
 
     def writer(k):
-        with httpx.Client(timeout=5) as c:
+        with httpx.Client(timeout=60) as c:
             j = 0
             while not stop.is_set():
                 j += 1
@@ -64,7 +64,10 @@ def test_sigkill_during_writes_loses_no_acknowledged_write(tmp_path):
     threads = [threading.Thread(target=writer, args=(k,)) for k in range(4)]
     for t in threads:
         t.start()
-    time.sleep(2.0)
+    give_up = time.monotonic() + 120
+    while len(acked_designs) <= 10 or len(acked_datasets) <= 3:  # writes acknowledged, more on their way
+        assert time.monotonic() < give_up, "the writers got too few answers"
+        time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGKILL)  # master and both workers, mid-stream
     proc.wait(10)
     stop.set()
@@ -76,7 +79,7 @@ def test_sigkill_during_writes_loses_no_acknowledged_write(tmp_path):
         assert conn.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
     proc = _start(db, port)
     try:
-        with httpx.Client(timeout=10) as c:
+        with httpx.Client(timeout=60) as c:
             stored = {d["id"]: d["name"] for d in _all(c, url + "/api/v1/designs")}
             for i, name in acked_designs.items():
                 assert stored.get(i) == name

@@ -170,7 +170,7 @@ def test_serve_refuses_to_be_open_on_all_interfaces(tmp_path):
             wait_healthy(f"http://127.0.0.1:{port}", proc)
         finally:
             proc.terminate()
-            text = proc.communicate(timeout=20)[0]
+            text = proc.communicate(timeout=60)[0]
         assert ("the API is open" in text) == ("BIFAC3_ALLOW_OPEN" in extra), text
 
 

@@ -13,41 +13,19 @@ import threading
 import time
 
 import httpx
-import numpy as np
 import pytest
 
 import bifac3_model as bm
+from tests.support.campaigns import GEOMETRY, LONG_LOOP, big_campaign_csv
 from tests.support.servers import Drained, free_port, impatient_post, start_app, wait_healthy
-
-from ..helpers import dataset_csv
 
 pytestmark = pytest.mark.slow  # real servers busy with a 96 000-sample loop
 
 HANG = 120.0
 """A slot still held, or a server still running, this long after it should not be [s]: a hang."""
-GEOMETRY = {"r_e": 0.0658, "r_i": 0.0601, "r_c": 0.0501, "L_fe": 0.0856, "L_fc": 0.0856}
-LONG_LOOP = {"geometry": GEOMETRY, "candidates": ["friction"]}
-"""A loop of ~96 000 samples with one candidate: within the request's budget of samples x candidates,
-and tens of seconds long."""
-
-
-def _big_csv(copies: int = 160) -> str:
-    """The prototype's synthetic campaign (598 samples) repeated to ~96 000 samples, each copy later
-    in time: a bench file of the size that kept a worker busy for half an hour."""
-    P = bm.PROTOTYPE
-    d, _ = bm.synthetic_campaign(P.geometry, P.identified, (), seed=3)
-    span = float(d.t[-1] - d.t[0]) + 1.0
-    parts = [bm.Dataset(t=d.t + k * span, L=d.L, p_c=d.p_c, p_i=d.p_i, p_e=d.p_e, F=d.F) for k in range(copies)]
-    t, L, p_c, p_i, p_e, F = (np.concatenate([getattr(p, f) for p in parts]) for f in ("t", "L", "p_c", "p_i", "p_e",
-                                                                                        "F"))
-    rows = np.column_stack([t, L * 1e3, p_c / 1e3, p_i / 1e3, p_e / 1e3, F])
-    lines = "\n".join(f"{a:.3f},{b:.4f},{c:.3f},{e:.3f},{f:.3f},{g:.2f}" for a, b, c, e, f, g in rows)
-    return dataset_csv(parts[0]).split("\n", 1)[0] + "\n" + lines + "\n"  # the canonical header
-
-
 @pytest.fixture(scope="module")
 def big_csv():
-    return _big_csv()
+    return big_campaign_csv()
 
 
 def _upload(url, csv):

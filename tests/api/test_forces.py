@@ -2,6 +2,7 @@ import asyncio
 import json
 import math
 import random
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -120,7 +121,11 @@ def test_bodies_parse_to_the_same_values_as_the_standard_library(client, geometr
     async def receive():
         return {"type": "http.request", "body": text.encode(), "more_body": False}
 
-    parsed = asyncio.run(JSONRequest({"type": "http", "method": "POST", "headers": []}, receive).json())
+    # in a thread of its own: Playwright's synchronous API keeps an event loop running in the main thread
+    # while the e2e tests' browser is open, and this test may run on the same worker after them
+    with ThreadPoolExecutor(1) as pool:
+        parsed = pool.submit(asyncio.run, JSONRequest({"type": "http", "method": "POST", "headers": []},
+                                                      receive).json()).result()
     expected = json.loads(text)
     assert parsed == expected and parsed["n"] == 7
     assert [math.copysign(1, x) for x in parsed["v"]] == [math.copysign(1, x) for x in expected["v"]]
