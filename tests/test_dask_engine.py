@@ -119,7 +119,6 @@ def test_the_api_runs_on_the_cluster_and_a_delete_cancels_its_tasks(scheduler, m
         while _tasks_on(scheduler) == 0 and time.monotonic() < deadline:
             time.sleep(0.1)
         assert _tasks_on(scheduler) > 0  # its tasks are on the cluster
-        time.sleep(1.0)
         assert client.delete(url).status_code == 202
         t0 = time.monotonic()
         stopped = wait_job(client, url, timeout=120)
