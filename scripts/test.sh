@@ -22,8 +22,8 @@ if [ ${#need[@]} -gt 0 ]; then
         DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need[@]}" >/dev/null || true
     fi
 fi
-for tool in chromium wrk; do
-    command -v "$tool" >/dev/null 2>&1 || { echo "$tool is missing: install Debian's $tool package" >&2; exit 1; }
+for tool in chromium wrk; do  # the slow tier's end-to-end and load tests fail without them; the fast tier needs neither
+    command -v "$tool" >/dev/null 2>&1 || echo "$tool is missing (install Debian's $tool package): the tests that use it will fail" >&2
 done
 . scripts/venv.sh test editable
 
