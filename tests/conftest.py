@@ -18,12 +18,13 @@ def pytest_configure(config):
 
 
 def pytest_collection_modifyitems(config, items):
-    """How pytest-xdist shares the tests among its workers (scripts/test.sh: ``--dist loadgroup``): a
-    module whose tests share a module- or session-scoped fixture of ours (a server, a browser, a
-    campaign) goes whole to one worker, so that the fixture is made once (the e2e modules as one
-    group: their server and browser are the session's); any other test goes to whichever worker is
-    free. Modules with slow tests run first: the longest work started first keeps every core busy
-    to the end. Each module's own order is kept."""
+    """How pytest-xdist shares the tests among its workers (scripts/test.sh: ``--dist loadgroup``): the
+    tests of a module that use a module- or session-scoped fixture of ours (a server, a browser, a
+    campaign) go together to one worker, so that the fixture is made once (the e2e tests as one group:
+    their server and browser are the session's); any other test goes to whichever worker is free
+    (``_fixtureinfo`` is pytest's own record of an item's fixtures). Modules with slow tests run
+    first: the longest work started first keeps every core busy to the end. Each module's own order
+    is kept."""
     for item in items:
         module = item.nodeid.split("::")[0]
         shared = [module if d.scope in ("module", "class") else d.baseid  # a session fixture: where it is defined
