@@ -32,19 +32,9 @@ import httpx
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from tests.support.campaigns import LONG_LOOP, big_campaign_csv  # noqa: E402
-from tests.support.servers import start_app  # noqa: E402
+from tests.support.servers import closed_after, start_app  # noqa: E402
 
 HEAD, BODY, SHUTDOWN = 1.0, 1.5, 1.0
-
-
-def _closed_after(sock: socket.socket) -> float:
-    t0 = time.monotonic()
-    try:
-        while sock.recv(65536):
-            pass
-    except ConnectionResetError:
-        pass
-    return time.monotonic() - t0
 
 
 def _connect(port: int) -> socket.socket:
@@ -59,7 +49,7 @@ def main() -> None:
     port = int(url.rsplit(":", 1)[1])
     try:
         with _connect(port) as s:
-            silent = _closed_after(s)
+            silent = closed_after(s)
         with _connect(port) as s:
             t0 = time.monotonic()
             s.sendall(b"GET /api/v1/health HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Note: a")
@@ -68,7 +58,7 @@ def main() -> None:
         with _connect(port) as s:
             s.sendall(b"POST /api/v1/designs HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
                       b"Content-Length: 20\r\n\r\n{\"name\": ")
-            stalled = _closed_after(s)
+            stalled = closed_after(s)
         print(f"silent connection closed after {silent:.2f} s ({silent / HEAD:.2f} x the head deadline)")
         print(f"unfinished head answered {answer.split(b' ', 2)[1].decode()} after {unfinished:.2f} s "
               f"({unfinished / HEAD:.2f} x the head deadline)")

@@ -15,7 +15,7 @@ import time
 import pytest
 
 from app.serve import LIMITS
-from tests.support.servers import start_app
+from tests.support.servers import closed_after, start_app
 
 pytestmark = pytest.mark.slow  # a real server over raw sockets, waiting out its deadlines
 
@@ -59,18 +59,6 @@ def _answers(sock, n=1):
     return out
 
 
-def _closed_after(sock) -> float:
-    """Seconds until the server closes ``sock`` (reading and dropping what it sends); socket.timeout if
-    it never does (HANG)."""
-    t0 = time.monotonic()
-    try:
-        while sock.recv(65536):
-            pass
-    except ConnectionResetError:
-        pass
-    return time.monotonic() - t0
-
-
 def _get(path="/api/v1/health", extra=b""):
     return b"GET " + path.encode() + b" HTTP/1.1\r\nHost: 127.0.0.1\r\n" + extra + b"\r\n"
 
@@ -88,7 +76,7 @@ def test_a_head_over_the_bound_is_refused_at_once_and_the_connection_closes(serv
     with _connect(server) as s:
         s.sendall(b"GET /api/v1/health HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Note: " + b"a" * (MAX_HEAD + 10))
         [(status, _, _)] = _answers(s)
-        _closed_after(s)  # closed by the server (after the rest of its plain-text answer)
+        closed_after(s)  # closed by the server (after the rest of its plain-text answer)
     assert status == 400  # the bound, not the head deadline (408)
 
 
@@ -128,7 +116,7 @@ def test_a_large_body_keep_alive_and_pipelined_requests_are_answered(server):
 
 def test_a_connection_that_sends_nothing_is_closed_silently_after_the_head_deadline(server):
     with _connect(server) as s:
-        waited = _closed_after(s)
+        waited = closed_after(s)
     assert waited > HEAD - 0.2, waited  # not before its deadline
 
 
@@ -138,7 +126,7 @@ def test_an_unfinished_head_gets_408_saying_why_after_its_deadline(server):
         s.sendall(b"GET /api/v1/health HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Note: a")
         [(status, headers, body)] = _answers(s)
         waited = time.monotonic() - t0
-        _closed_after(s)
+        closed_after(s)
     assert status == 408 and headers["connection"] == "close" and headers["x-content-type-options"] == "nosniff"
     assert "date" in headers  # RFC 9110 on a 4xx
     assert "did not arrive within 1 s" in json.loads(body)["detail"][0]["msg"]
@@ -151,7 +139,7 @@ def test_a_stalled_body_is_cut_off_but_a_slow_steady_one_is_answered(server):
             b"Content-Length: " + str(len(body)).encode() + b"\r\n\r\n")
     with _connect(server) as s:  # half the body, then nothing
         s.sendall(head + body[:5])
-        waited = _closed_after(s)
+        waited = closed_after(s)
     assert waited > BODY - 0.2, waited
     with _connect(server) as s:  # a byte every 0.5 s: 2.5 s in all, longer than either deadline
         s.sendall(head)

@@ -6,6 +6,7 @@ import os
 import socket
 import subprocess
 import sys
+import threading
 import time
 
 import httpx
@@ -54,13 +55,23 @@ def start_app(module_args: list[str], database: str, *, port: int | None = None,
     return proc, url
 
 
+def closed_after(sock: socket.socket) -> float:
+    """Seconds until the server closes ``sock`` (reading and dropping what it sends); socket.timeout if
+    it never does within the socket's own timeout."""
+    t0 = time.monotonic()
+    try:
+        while sock.recv(65536):
+            pass
+    except ConnectionResetError:
+        pass
+    return time.monotonic() - t0
+
+
 class Drained:
     """What a process started with ``capture`` prints, read by a thread as it comes, so that a chatty
     server never blocks on a full pipe."""
 
     def __init__(self, proc: subprocess.Popen):
-        import threading
-
         self.lines: list[str] = []
         self._reader = threading.Thread(target=lambda: self.lines.extend(proc.stdout), daemon=True)
         self._reader.start()
