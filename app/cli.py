@@ -26,7 +26,7 @@ from pathlib import Path
 from pydantic import ValidationError
 
 import bifac3_model as bm
-from bifac3_model.effects import LIBRARY
+from bifac3_model.model.effects import LIBRARY
 from bifac3_model.modes import MODES
 
 from .schemas import GeometryIn, IdentifiedIn
@@ -468,7 +468,8 @@ def _on_data(path: str, func, *args, **kwargs):
 
 
 def _fit(args) -> int:
-    from bifac3_model.loop import fit, fit_sequential
+    from bifac3_model.identification.static_loop import fit
+    from bifac3_model.identification.static_loop.fit import fit_sequential
 
     from .report import fit_dict
 
@@ -515,7 +516,7 @@ def progress_bar(enabled: bool, stream=None):
 
 
 def _loop(args) -> int:
-    from bifac3_model.loop import run_loop
+    from bifac3_model.identification.static_loop.run import run_loop
 
     from .report import report_dict, report_html
 
@@ -772,7 +773,7 @@ def _supply_value(value: float, si_unit: str, stderr: float | None = None) -> st
 
 def _supply_param_unit(name: str) -> str:
     """SI unit of a supply-loop parameter name (``conductance_c``, ``leak_c.conductance``...)."""
-    from bifac3_model.supply_effects import SUPPLY_LIBRARY
+    from bifac3_model.supply.effects import SUPPLY_LIBRARY
 
     if "." in name:
         effect, param = name.split(".", 1)
@@ -782,7 +783,7 @@ def _supply_param_unit(name: str) -> str:
 
 
 def _supply_loop(args) -> int:
-    from bifac3_model.supply_loop import run_supply_loop
+    from bifac3_model.identification.supply_loop.run import run_supply_loop
 
     from .csv_import import CsvError, parse_csv
     from .report import supply_report_dict
@@ -802,7 +803,7 @@ def _supply_loop(args) -> int:
         raise CliError(f"DATA {args.data}", "is a static campaign; the supply loop needs recorded transients (CSV "
                                             "header run,t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N,ps_c_kPa,ps_i_kPa,"
                                             "ps_e_kPa)")
-    from bifac3_model.supply_effects import SUPPLY_LIBRARY
+    from bifac3_model.supply.effects import SUPPLY_LIBRARY
 
     unknown = [c for c in args.candidate or () if c not in SUPPLY_LIBRARY]
     if unknown:

@@ -20,7 +20,7 @@ import csv
 import math
 
 import bifac3_model as bm
-from bifac3_model.dataset import MAX_RUN_ID
+from bifac3_model.identification.dataset import MAX_RUN_ID
 
 from .schemas import (
     MAX_CAMPAIGN_VALUE,
@@ -94,8 +94,9 @@ def dataset_csv(data: bm.Dataset | bm.TransientDataset, digits: int | None = Non
 
 def parse_csv(content: bytes | str, *, max_bytes: int = MAX_BYTES,
               max_rows: int = MAX_ROWS) -> bm.Dataset | bm.TransientDataset:
-    """Parse a file into a :class:`~bifac3_model.dataset.Dataset` (static campaign) or a
-    :class:`~bifac3_model.dataset.TransientDataset` (a ``run`` or ``ps_*`` column) in SI units, or raise CsvError."""
+    """Parse a file into a :class:`~bifac3_model.identification.dataset.Dataset` (static campaign) or a
+    :class:`~bifac3_model.identification.dataset.TransientDataset` (a ``run`` or ``ps_*`` column) in SI units,
+    or raise CsvError."""
     if isinstance(content, bytes):
         if len(content) > max_bytes:
             raise CsvError(f"the file has {len(content)} bytes; the limit is {max_bytes}")
@@ -219,7 +220,7 @@ def _run_id(cell: str, line: int) -> int:
 class _RunChecker:
     """The structure of a transient file, checked row by row so that an error names its line: the
     samples of a run contiguous, at least 2 and at most MAX_RUN_SAMPLES of them, time strictly
-    increasing within a run (what :class:`~bifac3_model.dataset.TransientDataset` requires)."""
+    increasing within a run (what :class:`~bifac3_model.identification.dataset.TransientDataset` requires)."""
 
     def __init__(self, time_column: str):
         self.time_column = time_column

@@ -1,7 +1,7 @@
 """A saved design's summary (GET /api/v1/designs/{id}/summary) and its printable report
 (GET /api/v1/designs/{id}/report, ``bifac3 report``).
 
-The figures come from :func:`bifac3_model.summary.design_summary`; this module reads them out of a
+The figures come from :func:`bifac3_model.design.summary.design_summary`; this module reads them out of a
 stored design (whose inputs are validated again: a design stored by an earlier version may no
 longer pass) and writes the page. The page is built with ``html.escape`` around every value, what
 the user typed (name, notes) above all. Its two plots are drawn in the browser by the dashboard's
@@ -24,8 +24,8 @@ from typing import Any
 from pydantic import TypeAdapter, ValidationError
 
 import bifac3_model as bm
-from bifac3_model.design import RapidRequirements
-from bifac3_model.summary import DesignSummary, design_summary
+from bifac3_model.design.requirements import RapidRequirements
+from bifac3_model.design.summary import DesignSummary, design_summary
 
 from .assets import PLOTLY_JS, STATIC_DIR
 from .schemas import (
@@ -60,7 +60,7 @@ CRITERIA = {
     "valid_over_stroke": "model valid over the stroke",
     "stroke": "stroke fits in the geometry",
 }
-"""Criterion of :func:`bifac3_model.design.check_design` -> how the report names it."""
+"""Criterion of :func:`bifac3_model.design.detailed.check_design` -> how the report names it."""
 MODE_LABELS = {"tension": "tension", "compression_a": "compression A", "compression_b": "compression B"}
 REPORT_JS = ("units.js", "plots.js", "report.js")
 """The modules of static/js the report's plots need, in the order an inlined copy defines them."""
@@ -164,7 +164,7 @@ def _saved_supply_effects(results: dict) -> tuple:
 
 
 def summarise(design: dict) -> tuple[DesignInputs, DesignSummary]:
-    """The stored ``design`` read and summarised (:func:`bifac3_model.summary.design_summary`)."""
+    """The stored ``design`` read and summarised (:func:`bifac3_model.design.summary.design_summary`)."""
     inputs = read_design(design)
     return inputs, design_summary(inputs.geometry, inputs.requirements, **inputs.library_inputs)
 

@@ -7,7 +7,7 @@ import numpy as np
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
-from bifac3_model.loop import LoopReport
+from bifac3_model.identification.static_loop.report import LoopReport
 
 MODE_COLOURS = {"tension": "#1f77b4", "compression_a": "#d62728", "compression_b": "#2ca02c",
                 "exhausted": "#7f7f7f", "other": "#9467bd"}

@@ -9,8 +9,9 @@ from dataclasses import asdict
 import numpy as np
 import plotly.io as pio
 
-from bifac3_model.loop import BASE, LoopReport
-from bifac3_model.loop.outliers import criterion
+from bifac3_model.identification.static_loop.fit import BASE
+from bifac3_model.identification.static_loop.outliers import criterion
+from bifac3_model.identification.static_loop.report import LoopReport
 
 from .plots import loop_figures, supply_loop_figures
 

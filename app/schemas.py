@@ -227,7 +227,7 @@ class EffectIn(Strict):
         return self
 
     def build(self) -> bm.Effect:
-        from bifac3_model.effects import DATA_DRIVEN, LIBRARY
+        from bifac3_model.model.effects import DATA_DRIVEN, LIBRARY
 
         if self.name == DATA_DRIVEN:
             if not self.terms:
@@ -263,7 +263,7 @@ Effects = Annotated[list[EffectIn], Field(default_factory=list, max_length=20), 
 
 
 class SupplyEffectIn(Strict):
-    """A supply-side effect (bifac3_model.supply_effects.SUPPLY_LIBRARY) with its parameter values [SI]."""
+    """A supply-side effect (bifac3_model.supply.effects.SUPPLY_LIBRARY) with its parameter values [SI]."""
 
     name: str = Field(description="Supply effect name, e.g. 'valve_e', 'tubing_i', 'leak_c', 'heat_exchange'")
     params: dict[str, Annotated[float, Field(ge=-1e13, le=1e13)]] = Field(
@@ -276,7 +276,7 @@ class SupplyEffectIn(Strict):
         return self
 
     def build(self):
-        from bifac3_model.supply_effects import SUPPLY_LIBRARY, SupplyEffect
+        from bifac3_model.supply.effects import SUPPLY_LIBRARY, SupplyEffect
 
         if self.name not in SUPPLY_LIBRARY:
             raise ValueError(f"`name` {self.name!r} is not a known supply effect; known: {', '.join(SUPPLY_LIBRARY)}")
@@ -444,7 +444,7 @@ class ForcesIn(Strict):
                              "'identified', or [0, 0]")
         if not self.effects and not self.measured:  # nothing needs the time or the velocity
             return self
-        from bifac3_model.effects import moving, needs
+        from bifac3_model.model.effects import moving, needs
 
         effects = [e.build() for e in self.effects]
         need = needs(effects, measured=self.measured)
@@ -500,7 +500,7 @@ class RapidIn(Strict):
         return self
 
     def build(self, **extra):
-        from bifac3_model.design import RapidRequirements
+        from bifac3_model.design.requirements import RapidRequirements
 
         return RapidRequirements(**self.model_dump(include=set(RapidIn.model_fields)), **extra)
 
@@ -635,7 +635,7 @@ class DetailedCheckOut(BaseModel):
 
 
 def check_out(r) -> DetailedCheckOut:
-    """The API form of a :class:`bifac3_model.design.DesignCheck`."""
+    """The API form of a :class:`bifac3_model.design.detailed.DesignCheck`."""
     import math
 
     return DetailedCheckOut(passed=r.passed, warnings=warnings_out(r.warnings), notes=list(r.notes), criteria=[
@@ -760,7 +760,7 @@ class TableIn(Strict):
 HistoryIn = Annotated[ConstantIn | StepHistoryIn | RampIn | SineIn | TableIn, Field(discriminator="type")]
 
 
-def build_history(h) -> bm.histories.History:
+def build_history(h) -> bm.supply.histories.History:
     data = h.model_dump()
     kind = data.pop("type")
     cls = {"constant": bm.Constant, "step": bm.Step, "ramp": bm.Ramp, "sine": bm.Sine, "table": bm.Table}[kind]
@@ -1005,7 +1005,7 @@ class LoopIn(MeasuredIn):
 
     @model_validator(mode="after")
     def _known_candidates(self):
-        from bifac3_model.effects import LIBRARY
+        from bifac3_model.model.effects import LIBRARY
 
         unknown = [c for c in (self.candidates or []) if c not in LIBRARY]
         if unknown:
@@ -1209,7 +1209,7 @@ class SupplyLoopIn(Strict):
 
     @model_validator(mode="after")
     def _checks(self):
-        from bifac3_model.supply_effects import SUPPLY_LIBRARY
+        from bifac3_model.supply.effects import SUPPLY_LIBRARY
 
         if (self.dataset_id is None) == (self.data is None):
             raise ValueError("give exactly one of `dataset_id` and `data`")

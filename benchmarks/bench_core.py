@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 
 import bifac3_model as bm
-from bifac3_model import forces
-from bifac3_model.geometry import GeometryBatch
+from bifac3_model.model import forces
+from bifac3_model.model.geometry import GeometryBatch
 
 
 def _best_of(fn, repeat: int) -> float:

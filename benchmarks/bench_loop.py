@@ -13,8 +13,9 @@ import statistics
 import time
 
 import bifac3_model as bm
-from bifac3_model.effects import Effect
-from bifac3_model.loop import fit, run_loop
+from bifac3_model.identification.static_loop import fit
+from bifac3_model.identification.static_loop.run import run_loop
+from bifac3_model.model.effects import Effect
 
 CASES = {
     "no effect": [],

@@ -31,10 +31,10 @@ import time
 import numpy as np
 
 import bifac3_model as bm
-from bifac3_model import batch_replay
-from bifac3_model.batch_replay import replay_batch
-from bifac3_model.supply_effects import SupplyEffect, SupplySystem
-from bifac3_model.testbench import Noise, synthetic_transient
+from bifac3_model._kernels import threads
+from bifac3_model.identification.testbench import Noise, synthetic_transient
+from bifac3_model.supply.batch_replay import replay_batch
+from bifac3_model.supply.effects import SupplyEffect, SupplySystem
 
 TARGET = 0.020
 BATCH_TARGET = 0.003
@@ -44,8 +44,8 @@ import time
 t0 = time.perf_counter()
 import numpy as np
 import bifac3_model as bm
-from bifac3_model.batch_replay import replay_batch
-from bifac3_model.supply_effects import SupplySystem
+from bifac3_model.supply.batch_replay import replay_batch
+from bifac3_model.supply.effects import SupplySystem
 imported = time.perf_counter()
 s = bm.PROTOTYPE.supply
 t = np.arange(11)[None] * 1e-3
@@ -121,7 +121,7 @@ def main() -> None:
             print(f"batch replay, {label} ({system.n_states} states), B = {B:2d}: {m * 1e3:6.1f} ms, "
                   f"{per_run * 1e3:5.2f} ms per run = {per_run / base:.2f} x the baseline, "
                   f"{per_run / BATCH_TARGET:.2f} x the {BATCH_TARGET * 1e3:.0f} ms target "
-                  f"({batch_replay.THREADS} threads)")
+                  f"({threads.THREADS} threads)")
 
 
 if __name__ == "__main__":

@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 
 import bifac3_model as bm
-from bifac3_model.batch_replay import THREADS
-from bifac3_model.batch_steps import isometric_steps
+from bifac3_model._kernels.threads import THREADS
+from bifac3_model.supply.batch_steps import isometric_steps
 
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))

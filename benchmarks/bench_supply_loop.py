@@ -1,4 +1,4 @@
-"""Benchmark of the supply loop (bifac3_model.supply_loop.run_supply_loop) on 24 recorded runs.
+"""Benchmark of the supply loop (bifac3_model.identification.supply_loop.run.run_supply_loop) on 24 recorded runs.
 
     python benchmarks/bench_supply_loop.py [--effect NAME=V1[,V2]] [--repeat N]
 
@@ -19,9 +19,10 @@ import time
 import numpy as np
 
 import bifac3_model as bm
-from bifac3_model.supply_effects import SUPPLY_LIBRARY, SupplyEffect
-from bifac3_model.supply_loop import _Problem, run_supply_loop
-from bifac3_model.testbench import synthetic_transient_campaign
+from bifac3_model.identification.supply_loop.fit import _Problem
+from bifac3_model.identification.supply_loop.run import run_supply_loop
+from bifac3_model.identification.testbench import synthetic_transient_campaign
+from bifac3_model.supply.effects import SUPPLY_LIBRARY, SupplyEffect
 
 TARGET = 30.0
 

@@ -20,7 +20,7 @@ from app.csv_import import dataset_csv
 from app.jobs import CANCEL_POLL
 from app.main import create_app
 from app.settings import Settings
-from bifac3_model.effects import Effect
+from bifac3_model.model.effects import Effect
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", DeprecationWarning)

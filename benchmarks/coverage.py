@@ -20,9 +20,9 @@ from multiprocessing import Pool
 import numpy as np
 
 import bifac3_model as bm
-from bifac3_model.effects import Effect
-from bifac3_model.loop import run_loop
-from bifac3_model.testbench import Noise, synthetic_campaign
+from bifac3_model.identification.static_loop.run import run_loop
+from bifac3_model.identification.testbench import Noise, synthetic_campaign
+from bifac3_model.model.effects import Effect
 
 P = bm.PROTOTYPE
 
@@ -55,7 +55,7 @@ def one(args):
     if named:  # the base parameters too, when the model is the true one
         for base, true in P.identified.as_dict().items():
             z[base] = (rep.final.value(base) - true) / rep.final.error(base)
-        from bifac3_model.effects import LIBRARY
+        from bifac3_model.model.effects import LIBRARY
 
         for p, true in zip(LIBRARY[name].params, truth, strict=True):
             se = rep.final.error(f"{name}.{p}")

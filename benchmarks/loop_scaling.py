@@ -16,8 +16,9 @@ import argparse
 import time
 
 import bifac3_model as bm
-from bifac3_model.effects import Effect
-from bifac3_model.loop import fit, run_loop
+from bifac3_model.identification.static_loop import fit
+from bifac3_model.identification.static_loop.run import run_loop
+from bifac3_model.model.effects import Effect
 
 PER_SWEEP = {600: 23, 6000: 230, 60000: 2300}
 

@@ -9,47 +9,37 @@ ones ``P_*``. Equation numbers in docstrings refer to the paper.
 """
 
 from .constants import P_ATM, RHO_N, T_AMBIENT
-from .dataset import Dataset, TransientDataset, TransientRun
-from .dynamics import (
-    Load,
-    Replay,
-    Simulation,
-    StepResponse,
-    SupplyParameters,
-    closed_chamber_stiffness,
-    mode_supply_pressures,
-    natural_frequency,
-    pressure_rates,
-    replay,
-    settling_time,
-    simulate,
-    step_response,
-)
-from .effects import LIBRARY as EFFECTS
-from .effects import Effect, augmented_force
 from .errors import Bifac3Error, ComputeBudgetError, GeometryError, InvalidInputError, ModelDomainError, SolverError
-from .flow import flow_function, port_mass_flow
-from .forces import (
-    IdentifiedParameters,
+from .identification.dataset import Dataset, TransientDataset, TransientRun
+from .identification.static_loop import fit
+from .identification.static_loop.diagnostics import residual_diagnostics
+from .identification.static_loop.fit import fit_sequential
+from .identification.static_loop.report import LoopReport
+from .identification.static_loop.run import run_loop
+from .identification.supply_times import ResponseTime, fit_supply_to_response_times
+from .identification.testbench import Noise, synthetic_campaign, synthetic_transient, synthetic_transient_campaign
+from .model.characteristics import (
     compression_a_characteristic,
     compression_b_characteristic,
-    ideal_force,
     ideal_tension_characteristic,
-    identified_force,
-    pressure_gradient,
-    regulated_stiffness,
-    simplified_force,
     tension_characteristic,
 )
-from .geometry import TWO_OVER_PI, Geometry, SimplifiedGeometry, Stack, inverse_sinc, membrane_sag, phi_of_length
-from .histories import Constant, Ramp, Sine, Step, Table
-from .loop import LoopReport, fit, fit_sequential, residual_diagnostics, run_loop
+from .model.effects import LIBRARY as EFFECTS
+from .model.effects import Effect, augmented_force
+from .model.forces import ideal_force, identified_force, simplified_force
+from .model.geometry import TWO_OVER_PI, Geometry, SimplifiedGeometry, Stack, inverse_sinc, membrane_sag, phi_of_length
+from .model.parameters import IdentifiedParameters
+from .model.stiffness import pressure_gradient, regulated_stiffness
+from .model.validity import ValidityWarning, check_validity
+from .model.volumes import DeadVolumes, chamber_volume_derivatives, chamber_volumes, membrane_volume
 from .modes import MODES, mode_pressures
 from .presets import PRESETS, PROTOTYPE, TABLE_1
-from .supply_identification import ResponseTime, fit_supply_to_response_times
-from .testbench import Noise, synthetic_campaign, synthetic_transient, synthetic_transient_campaign
-from .validity import ValidityWarning, check_validity
-from .volumes import DeadVolumes, chamber_volume_derivatives, chamber_volumes, membrane_volume
+from .supply.flow import flow_function, port_mass_flow
+from .supply.histories import Constant, Ramp, Sine, Step, Table
+from .supply.load import Load, Simulation, simulate
+from .supply.parameters import SupplyParameters, mode_supply_pressures, pressure_rates
+from .supply.replay import Replay, replay
+from .supply.response import StepResponse, closed_chamber_stiffness, natural_frequency, settling_time, step_response
 
 __all__ = [
     "synthetic_campaign",

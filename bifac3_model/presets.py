@@ -6,11 +6,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .dynamics import SupplyParameters
-from .forces import IdentifiedParameters
-from .geometry import Geometry
-from .supply_identification import ResponseTime
-from .volumes import DeadVolumes
+from .identification.supply_times import ResponseTime
+from .model.geometry import Geometry
+from .model.parameters import IdentifiedParameters
+from .model.volumes import DeadVolumes
+from .supply.parameters import SupplyParameters
 
 TABLE_1 = (
     # (mode, L/L_f, t99 [s]) - response to a 75 kPa supply step, section 7: the paper's simulations of

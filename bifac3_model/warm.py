@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 
-from ._jit import cache_dir
+from ._kernels.jit import cache_dir
 
 
 def warm() -> float:
@@ -16,9 +16,10 @@ def warm() -> float:
     import numpy as np
 
     from . import PROTOTYPE, check_validity, ideal_force, identified_force
-    from .batch_steps import isometric_steps
-    from .dynamics import replay, step_response
-    from .geometry import one_minus_sinc
+    from .model.geometry import one_minus_sinc
+    from .supply.batch_steps import isometric_steps
+    from .supply.replay import replay
+    from .supply.response import step_response
 
     start = time.monotonic()
     g, k, s = PROTOTYPE.geometry, PROTOTYPE.identified, PROTOTYPE.supply
@@ -40,10 +41,10 @@ def _warm_measured_data(g, k, s) -> None:
     """The kernels of the loops: a short recorded transient with a supply effect of each kind, replayed
     adaptively and as a batch, and the static loop's effects on a short campaign."""
 
-    from .effects import LIBRARY, Effect, augmented_force
-    from .supply_effects import SUPPLY_LIBRARY, SupplyEffect
-    from .supply_loop import heldout_rmse
-    from .testbench import synthetic_campaign, synthetic_transient_campaign
+    from .identification.supply_loop.fit import heldout_rmse
+    from .identification.testbench import synthetic_campaign, synthetic_transient_campaign
+    from .model.effects import LIBRARY, Effect, augmented_force
+    from .supply.effects import SUPPLY_LIBRARY, SupplyEffect
 
     kinds = {}
     for name, spec in SUPPLY_LIBRARY.items():  # one of each kind: valve, tubing, leak, heat exchange...

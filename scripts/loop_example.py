@@ -10,8 +10,8 @@ from __future__ import annotations
 import sys
 
 import bifac3_model as bm
-from bifac3_model.effects import Effect
-from bifac3_model.loop import run_loop
+from bifac3_model.identification.static_loop.run import run_loop
+from bifac3_model.model.effects import Effect
 
 EFFECTS = [Effect("friction", (15.0,)), Effect("load_cell_gain", (0.02,))]
 

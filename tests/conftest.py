@@ -12,9 +12,9 @@ def pytest_configure(config):
     cores between them, and two threads in each only contend (the tests that are about threads set
     THREADS themselves)."""
     if os.environ.get("PYTEST_XDIST_WORKER"):
-        from bifac3_model import batch_replay
+        from bifac3_model._kernels import threads
 
-        batch_replay.THREADS = 1
+        threads.THREADS = 1
 
 
 def pytest_collection_modifyitems(config, items):

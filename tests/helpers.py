@@ -16,7 +16,7 @@ def unsettled_step_in(monkeypatch, failing: str) -> None:
     """Make the design summary's step response of mode ``failing`` fail as a response that never
     settles does (SolverError); the other modes run as usual."""
     import bifac3_model as bm
-    import bifac3_model.summary as summary_module
+    import bifac3_model.design.summary as summary_module
 
     real = summary_module.step_response
 

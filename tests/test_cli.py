@@ -21,7 +21,7 @@ from app.cli import build_parser, main, serve_banner
 from app.csv_import import parse_csv
 from app.settings import Settings
 from app.store import designs, metadata
-from bifac3_model.effects import Effect
+from bifac3_model.model.effects import Effect
 from tests.support.servers import free_port, start_app
 
 from .helpers import dataset_csv
@@ -667,8 +667,8 @@ def test_version(capsys, monkeypatch, installed):
 @pytest.fixture(scope="module")
 def transient_csv(tmp_path_factory):
     from app.csv_import import dataset_csv
-    from bifac3_model.supply_effects import SupplyEffect
-    from bifac3_model.testbench import synthetic_transient_campaign
+    from bifac3_model.identification.testbench import synthetic_transient_campaign
+    from bifac3_model.supply.effects import SupplyEffect
 
     P = bm.PROTOTYPE
     data = synthetic_transient_campaign(P.geometry, P.identified, P.supply, modes=("compression_a",),

@@ -10,13 +10,11 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import HTMLResponse, JSONResponse
 
 import bifac3_model as bm
-from bifac3_model.effects import DATA_DRIVEN, LIBRARY, data_driven_terms
-from bifac3_model.loop import fit, fit_sequential, run_loop
-from bifac3_model.supply_identification import (
-    ResponseTime,
-    fit_supply_to_response_times,
-    fit_supply_to_step,
-)
+from bifac3_model.identification.static_loop import fit
+from bifac3_model.identification.static_loop.fit import fit_sequential
+from bifac3_model.identification.static_loop.run import run_loop
+from bifac3_model.identification.supply_times import ResponseTime, fit_supply_to_response_times, fit_supply_to_step
+from bifac3_model.model.effects import DATA_DRIVEN, LIBRARY, data_driven_terms
 
 from ..auth import check_quota, store_of
 from ..csv_import import CANONICAL_HEADER, MAX_BYTES, CsvError, parse_csv

@@ -6,7 +6,7 @@ import numpy as np
 from fastapi import Depends
 
 import bifac3_model as bm
-from bifac3_model.design import characteristic, check_design, detailed_design, force_range
+from bifac3_model.design.detailed import characteristic, check_design, detailed_design, force_range
 from bifac3_model.modes import MODES
 
 from ..limits import quick_work

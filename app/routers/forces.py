@@ -8,9 +8,9 @@ from fastapi import Response
 from starlette.concurrency import run_in_threadpool
 
 import bifac3_model as bm
-from bifac3_model.dataset import series_velocity
-from bifac3_model.design import model_force
-from bifac3_model.effects import moving
+from bifac3_model.design.detailed import model_force
+from bifac3_model.identification.dataset import series_velocity
+from bifac3_model.model.effects import moving
 
 from ..routing import APIRouter, DirectJSONRoute
 from ..schemas import MAX_PLATE_VELOCITY, ErrorResponse, ForcesIn, ForcesOut, build_effects, warning_objects

@@ -6,7 +6,7 @@ import numpy as np
 from fastapi import Depends
 
 import bifac3_model as bm
-from bifac3_model.design import characteristic, force_range, tensile_stroke
+from bifac3_model.design.detailed import characteristic, force_range, tensile_stroke
 from bifac3_model.modes import MODES
 
 from ..limits import heavy_work, quick_work

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from fastapi import Request, Response
 
-from bifac3_model.loop import run_loop
+from bifac3_model.identification.static_loop.run import run_loop
 
 from ..report import report_dict
 from ..routing import APIRouter

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from bifac3_model.design import explain, figure_10_curves, rapid_design, rapid_point
+from bifac3_model.design.rapid import explain, figure_10_curves, rapid_design, rapid_point
 
 from ..routing import APIRouter
 from ..schemas import (

@@ -5,9 +5,9 @@ from __future__ import annotations
 from fastapi import Depends, Request, Response
 
 import bifac3_model as bm
+from bifac3_model.identification.supply_loop.run import run_supply_loop, split_runs
 from bifac3_model.presets import PROTOTYPE
-from bifac3_model.supply_effects import SUPPLY_LIBRARY
-from bifac3_model.supply_loop import run_supply_loop, split_runs
+from bifac3_model.supply.effects import SUPPLY_LIBRARY
 
 from ..auth import store_of
 from ..limits import heavy_work

@@ -5,7 +5,7 @@ a generation's candidates) and hands them to an engine's :meth:`map`, which retu
 order. Both engines call the same chunk functions, so a study gives the same result on either.
 
 * :class:`LocalEngine` runs the chunks one after the other in this process (each chunk's batched step
-  responses use this machine's cores through :mod:`~bifac3_model.batch_replay`'s threads).
+  responses use this machine's cores through :mod:`~bifac3_model.supply.batch_replay`'s threads).
 * :class:`DaskEngine` submits the chunks as tasks to the scheduler at ``address``
   (``tcp://host:port``) and gathers them as they finish; the workers need this package installed at
   the same version. A study stopped while its tasks run (the budget's cancel flag, a progress
@@ -20,7 +20,7 @@ import os
 import time
 from collections.abc import Callable, Sequence
 
-from ..batch_replay import THREADS
+from .._kernels import threads
 from ..budget import check as check_budget
 from ..errors import InvalidInputError
 
@@ -40,7 +40,7 @@ class LocalEngine:
 
     @property
     def workers(self) -> int:
-        return THREADS
+        return threads.THREADS
 
     def map(self, fn: Callable, chunks: Sequence, progress: Callable[[int, int], None] | None = None) -> list:
         """``[fn(c) for c in chunks]``; ``progress(done, total)`` before each chunk (it may raise to stop);

@@ -19,7 +19,7 @@ check it):
 * ``tensile_force`` (maximised) - the smallest tension force over the stroke [N];
 * ``compressive_force`` (maximised) - the smallest push of the requirements' compression mode [N];
 * ``t99`` (minimised) - the longest isometric step t99 of tension and the compression mode at both
-  ends of the stroke [s] (:func:`~bifac3_model.batch_steps.isometric_steps`);
+  ends of the stroke [s] (:func:`~bifac3_model.supply.batch_steps.isometric_steps`);
 * ``air_per_cycle`` (minimised) - the free air (at the ISO 8778 reference density) one cycle
   takes: the tension chambers filled isothermally from ambient to the supply pressure at L_min, then
   the compression mode's at L_max [m^3 of free air].
@@ -44,15 +44,17 @@ from pymoo.core.callback import Callback
 from pymoo.core.problem import Problem
 from pymoo.optimize import minimize
 
-from ..batch_steps import isometric_steps
 from ..constants import R_AIR, RHO_N, T_AMBIENT
-from ..design import COMPRESSION_MODES, RapidRequirements, outer_diameter
-from ..dynamics import SHORTEST_REDUCED_LENGTH, SupplyParameters
+from ..design.requirements import COMPRESSION_MODES, RapidRequirements, outer_diameter
 from ..errors import InvalidInputError, as_finite_array
-from ..forces import IdentifiedParameters, identified_force
-from ..geometry import GeometryBatch, inverse_sinc, membrane_sag
+from ..model.forces import identified_force
+from ..model.geometry import GeometryBatch, inverse_sinc, membrane_sag
+from ..model.parameters import IdentifiedParameters
+from ..model.volumes import chamber_volumes
 from ..modes import MODES
-from ..volumes import chamber_volumes
+from ..supply.batch_steps import isometric_steps
+from ..supply.load import SHORTEST_REDUCED_LENGTH
+from ..supply.parameters import SupplyParameters
 from .engine import LocalEngine
 
 VARIABLES = ("r_e", "dr_e", "dr_i", "L_f", "C")

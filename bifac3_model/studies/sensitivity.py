@@ -29,10 +29,11 @@ from SALib.analyze import sobol as sobol_analyze
 from SALib.sample import morris as morris_sample
 from SALib.sample import sobol as sobol_sample
 
-from ..dynamics import SHORTEST_REDUCED_LENGTH, SupplyParameters
 from ..errors import InvalidInputError, ModelDomainError, as_finite_array
-from ..forces import IdentifiedParameters
-from ..geometry import Geometry
+from ..model.geometry import Geometry
+from ..model.parameters import IdentifiedParameters
+from ..supply.load import SHORTEST_REDUCED_LENGTH
+from ..supply.parameters import SupplyParameters
 from .engine import LocalEngine
 from .tolerance import (
     TOLERANCES,

@@ -7,9 +7,9 @@ with the standard deviation given in ``tolerances`` (SI: m, N/m, m, rad; indepen
 covariance of identified parameters is given (from a fit or a loop report), those parameters drawn
 jointly from it instead. At every working point (mode, plate distance L, supply pressure) it gives
 the distribution of the force at the regulated supply pressure (eq. (21), vectorised over the
-samples) and of the isometric step's t99 (:func:`~bifac3_model.batch_steps.isometric_steps`, the
+samples) and of the isometric step's t99 (:func:`~bifac3_model.supply.batch_steps.isometric_steps`, the
 whole sample in one compiled call) and of the tensile stroke at that pressure (the paper's definition,
-identified model, :func:`~bifac3_model.design.tensile_strokes`): mean, standard deviation and the 5,
+identified model, :func:`~bifac3_model.design.detailed.tensile_strokes`): mean, standard deviation and the 5,
 50 and 95 % percentiles, and, when the point carries a requirement, the probability that a drawn
 actuator meets it.
 
@@ -17,7 +17,7 @@ A drawn actuator the model cannot describe (radii out of order, a fibre shorter 
 an angle correction beyond +-pi/2 or one that straightens a loaded membrane's fibres, a chamber of no
 volume, a negative stiffness: :func:`describable`) is left out of the statistics and counted; the
 result says how many were, and a note says so when it is more than 1 % of them. The model's validity
-warnings at a point (:func:`~bifac3_model.validity.check_validity`) are notes too: how many drawn
+warnings at a point (:func:`~bifac3_model.model.validity.check_validity`) are notes too: how many drawn
 actuators each concerns at the point's steady pressures, and those along the nominal actuator's step
 response, as the single-design step gives them (:func:`validity_notes`).
 """
@@ -28,14 +28,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..batch_steps import ParameterBatch, isometric_steps
-from ..design import tensile_strokes
-from ..dynamics import SHORTEST_REDUCED_LENGTH, SupplyParameters, step_response
+from ..design.detailed import tensile_strokes
 from ..errors import InvalidInputError, ModelDomainError, as_finite_array, as_gauge_pressure
-from ..forces import IdentifiedParameters, identified_force
-from ..geometry import Geometry, GeometryBatch
+from ..model.forces import identified_force
+from ..model.geometry import Geometry, GeometryBatch
+from ..model.parameters import IdentifiedParameters
+from ..model.validity import check_validity
 from ..modes import MODES, mode_pressures
-from ..validity import check_validity
+from ..supply.batch_steps import ParameterBatch, isometric_steps
+from ..supply.load import SHORTEST_REDUCED_LENGTH
+from ..supply.parameters import SupplyParameters
+from ..supply.response import step_response
 from .engine import LocalEngine
 
 GEOMETRY_TOLERANCES = ("r_e", "r_i", "r_c", "L_fe", "L_fc")
@@ -194,8 +197,8 @@ def describable(s: dict[str, np.ndarray], point: WorkingPoint) -> np.ndarray:
     ``point``: radii in order, k >= 0, angle corrections within +-pi/2, the point's L within 0.5 L_f
     to L_f, every loaded membrane's angle phi + c above 0 (at 0 its fibres are straight and eq. (21) is
     singular), and no chamber of zero volume (a central membrane bulging onto the axis)."""
-    from ..geometry import inverse_sinc
-    from ..volumes import chamber_volumes
+    from ..model.geometry import inverse_sinc
+    from ..model.volumes import chamber_volumes
 
     L = point.L
     L_f = np.minimum(s["L_fe"], s["L_fc"])

@@ -3,11 +3,11 @@
 For each mode with a target, the conductances of the ports that mode supplies (tension: i and e;
 compression A: c and i; compression B: all three) are scaled together by one factor s, keeping
 their ratio; the other ports do not take part in the step. The curve t99(s) is computed on a
-logarithmic grid of s (one batched call, :func:`~bifac3_model.batch_steps.isometric_steps`), the
+logarithmic grid of s (one batched call, :func:`~bifac3_model.supply.batch_steps.isometric_steps`), the
 smallest s on it that meets the target is bracketed, and refined by Brent's method to
 ``RTOL``; each sized port's C is then s times its present one, with the diameter of the ideal
-orifice of the same choked flow (:func:`~bifac3_model.flow.equivalent_orifice_diameter`). The
-sized supply is checked once through :func:`~bifac3_model.dynamics.step_response`.
+orifice of the same choked flow (:func:`~bifac3_model.supply.flow.equivalent_orifice_diameter`). The
+sized supply is checked once through :func:`~bifac3_model.supply.response.step_response`.
 
 In this isometric model (plain ISO 6358 ports, no valve dynamics or tubing) the mass flows are
 proportional to C, so t99 is exactly proportional to 1/s: the curve is a straight line of slope
@@ -22,13 +22,15 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import brentq
 
-from ..batch_steps import isometric_steps
-from ..dynamics import SHORTEST_REDUCED_LENGTH, SupplyParameters, step_response
 from ..errors import InvalidInputError, ModelDomainError, as_finite_array, as_gauge_pressure
-from ..flow import equivalent_orifice_diameter
-from ..forces import IdentifiedParameters
-from ..geometry import Geometry
+from ..model.geometry import Geometry
+from ..model.parameters import IdentifiedParameters
 from ..modes import MODES
+from ..supply.batch_steps import isometric_steps
+from ..supply.flow import equivalent_orifice_diameter
+from ..supply.load import SHORTEST_REDUCED_LENGTH
+from ..supply.parameters import SupplyParameters
+from ..supply.response import step_response
 from .engine import LocalEngine
 from .tolerance import WorkingPoint, describable, nominal_values
 

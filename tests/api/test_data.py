@@ -3,7 +3,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 import bifac3_model as bm
-from bifac3_model.effects import Effect
+from bifac3_model.model.effects import Effect
 
 from ..helpers import CANONICAL_HEADER, TRANSIENT_HEADER, dataset_csv
 from .conftest import assert_error_names

@@ -11,7 +11,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 import bifac3_model as bm
-from bifac3_model.geometry import inverse_sinc, membrane_sag
+from bifac3_model.model.geometry import inverse_sinc, membrane_sag
 
 from ..helpers import unsettled_step_in
 from .conftest import assert_error_names

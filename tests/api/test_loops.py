@@ -7,7 +7,7 @@ import pytest
 
 import bifac3_model as bm
 from app.csv_import import dataset_csv
-from bifac3_model.effects import Effect
+from bifac3_model.model.effects import Effect
 
 from ..helpers import wait_job, wait_running
 from .conftest import assert_error_names

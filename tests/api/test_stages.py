@@ -379,7 +379,8 @@ def test_the_issues_requirements_were_sized_by_the_simplified_model_alone_and_fa
     """Without the starting geometry's check the simplified optimum (r = 10.3 mm, L_f = 51.5 mm)
     gives 179 N of the 300 N pull with the ideal model and touches the axis: the point the
     recommendation moved away from."""
-    from bifac3_model.design import RapidRequirements, check_design, starting_geometry
+    from bifac3_model.design.detailed import check_design
+    from bifac3_model.design.requirements import RapidRequirements, starting_geometry
 
     req = RapidRequirements(tensile_force=300, stroke=0.012, compressive_force=200, supply_pressure=600e3,
                             max_outer_diameter=0.09)

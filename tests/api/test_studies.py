@@ -149,7 +149,7 @@ def test_a_sensitivity_study_gives_the_librarys_indices(client):
 
 
 def test_a_pareto_study_gives_the_librarys_front(client):
-    from bifac3_model.design import RapidRequirements
+    from bifac3_model.design.requirements import RapidRequirements
     from bifac3_model.studies.pareto import default_bounds, pareto_study
 
     res = _run(client, PARETO)

@@ -8,7 +8,7 @@ import bifac3_model as bm
 from app.csv_import import dataset_csv
 from app.main import create_app
 from app.settings import Settings
-from bifac3_model.supply_effects import SupplyEffect
+from bifac3_model.supply.effects import SupplyEffect
 
 from ..helpers import wait_job, wait_running
 from .conftest import assert_error_names
@@ -90,7 +90,7 @@ def test_bad_requests_name_their_field(client, geometry, leaky, friction_csv):
 
 @pytest.fixture(scope="module")
 def friction_csv():
-    from bifac3_model.effects import Effect
+    from bifac3_model.model.effects import Effect
 
     data, _ = bm.synthetic_campaign(P.geometry, P.identified, [Effect("friction", (10.0,))], seed=1)
     return dataset_csv(data)

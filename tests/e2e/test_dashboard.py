@@ -5,7 +5,7 @@ import re
 import pytest
 
 import bifac3_model as bm
-from bifac3_model.effects import Effect
+from bifac3_model.model.effects import Effect
 
 from ..helpers import dataset_csv
 from .conftest import screenshot
@@ -214,8 +214,8 @@ def test_supply_loop_on_recorded_transients(page, server, tmp_path):
     job (progress shown), which names the leak; the per-run overlays show measured and model
     pressures in kPa; the fitted supply side then drives the identified evaluation."""
     from app.csv_import import dataset_csv as transient_csv
-    from bifac3_model.supply_effects import SupplyEffect
-    from bifac3_model.testbench import synthetic_transient_campaign
+    from bifac3_model.identification.testbench import synthetic_transient_campaign
+    from bifac3_model.supply.effects import SupplyEffect
 
     P = bm.PROTOTYPE
     data = synthetic_transient_campaign(P.geometry, P.identified, P.supply, modes=("compression_a",),

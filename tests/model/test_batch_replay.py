@@ -6,11 +6,11 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
 import bifac3_model as bm
-import bifac3_model.batch_replay as batch
-from bifac3_model.batch_replay import replay_batch
+from bifac3_model._kernels import threads
 from bifac3_model.constants import P_ATM, R_AIR, RHO_N, T_AMBIENT
-from bifac3_model.supply_effects import SupplyEffect, SupplySystem
-from bifac3_model.testbench import Noise, synthetic_transient
+from bifac3_model.identification.testbench import Noise, synthetic_transient
+from bifac3_model.supply.batch_replay import replay_batch
+from bifac3_model.supply.effects import SupplyEffect, SupplySystem
 
 CELLS = [(m, x) for m in ("tension", "compression_a", "compression_b") for x in (0.84, 0.88, 0.92)]
 
@@ -142,9 +142,9 @@ def test_threads_change_nothing(prototype, table_1_runs, monkeypatch):
     t, L, ps = _stack(table_1_runs)
     system = SupplySystem.stack([SupplySystem(s, EFFECTS["valve, tube and a clamp leak"])] * len(t))
     args = dict(t=t, L=L, p_supply=ps)
-    monkeypatch.setattr(batch, "THREADS", 1)
+    monkeypatch.setattr(threads, "THREADS", 1)
     one = replay_batch(prototype.geometry, system, _dead(s, len(t)), **args)
-    monkeypatch.setattr(batch, "THREADS", 4)
+    monkeypatch.setattr(threads, "THREADS", 4)
     assert_array_equal(replay_batch(prototype.geometry, system, _dead(s, len(t)), **args), one)
 
 

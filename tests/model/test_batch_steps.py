@@ -10,11 +10,11 @@ from scipy.integrate import quad, solve_ivp
 from scipy.optimize import brentq
 
 import bifac3_model as bm
-from bifac3_model.batch_steps import ParameterBatch, isometric_samples, isometric_steps
 from bifac3_model.constants import P_ATM, R_AIR, T_AMBIENT
-from bifac3_model.dynamics import mode_supply_pressures
 from bifac3_model.errors import InvalidInputError, ModelDomainError
-from bifac3_model.geometry import GeometryBatch
+from bifac3_model.model.geometry import GeometryBatch
+from bifac3_model.supply.batch_steps import ParameterBatch, isometric_samples, isometric_steps
+from bifac3_model.supply.parameters import mode_supply_pressures
 from tests.support.designs import random_members
 
 P = bm.PROTOTYPE
@@ -75,9 +75,9 @@ def test_bad_members_name_the_field(changes, field):
 
 
 def test_a_member_with_an_empty_chamber_is_named_or_left_out():
-    from bifac3_model.dynamics import step_response
-    from bifac3_model.geometry import Geometry
+    from bifac3_model.model.geometry import Geometry
     from bifac3_model.presets import PROTOTYPE_GEOMETRY, PROTOTYPE_IDENTIFIED, PROTOTYPE_SUPPLY
+    from bifac3_model.supply.response import step_response
 
     # r_c = 4.2 mm with L_f = 123.5 mm: at L = 0.83 L_f the central membrane's bulge reaches the axis
     bad = Geometry(0.0329, 0.0180, 0.0042, 0.1235, 0.1235)

@@ -5,7 +5,7 @@ import pytest
 from numpy.testing import assert_array_equal
 
 import bifac3_model as bm
-from bifac3_model.dataset import MAX_RUN_ID, SUPPLIED_FLOOR, TransientDataset, supplied_mode
+from bifac3_model.identification.dataset import MAX_RUN_ID, SUPPLIED_FLOOR, TransientDataset, supplied_mode
 
 
 def two_runs(**changes):

@@ -6,14 +6,9 @@ from numpy.testing import assert_allclose
 from scipy.optimize import brentq
 
 import bifac3_model as bm
-from bifac3_model.design import (
-    RapidRequirements,
-    characteristic,
-    detailed_design,
-    figure_10_curves,
-    rapid_design,
-    tensile_stroke,
-)
+from bifac3_model.design.detailed import characteristic, detailed_design, tensile_stroke
+from bifac3_model.design.rapid import figure_10_curves, rapid_design
+from bifac3_model.design.requirements import RapidRequirements
 
 
 def _phi(x):
@@ -61,7 +56,7 @@ def test_rapid_criteria_pick_their_optimum():
     assert pts["smallest_volume"].volume <= min(p.volume for p in pts.values()) * (1 + 1e-6)
     # the refined point beats (or equals) every feasible grid point
     d = rapid_design(RapidRequirements(**base, criterion="smallest_diameter"))
-    from bifac3_model.design import evaluate_rapid_point
+    from bifac3_model.design.rapid import evaluate_rapid_point
     R, LF = np.meshgrid(d.r_grid, d.L_f_grid, indexing="ij")
     D = evaluate_rapid_point(d.requirements, R, LF)["outer_diameter"]
     assert d.recommended.outer_diameter <= D[d.feasible].min() * (1 + 1e-12)
@@ -159,7 +154,8 @@ def test_the_smallest_envelope_of_an_infeasible_request_does_not_depend_on_the_g
     is reported within 0.1 mm of a brute-force search (a 1000 x 1000 grid around the optimum, on a
     closed form written out here) at every grid size, where the grid's own best was 56.4 mm at 21
     points, 51.9 at 121 (simplified model)."""
-    from bifac3_model.design import RapidRequirements, explain, rapid_design
+    from bifac3_model.design.rapid import explain, rapid_design
+    from bifac3_model.design.requirements import RapidRequirements
 
     base = dict(tensile_force=300.0, stroke=0.012, compressive_force=200.0, supply_pressure=600e3)
     req = RapidRequirements(**base, max_outer_diameter=0.040)
@@ -183,7 +179,9 @@ def test_the_shortest_design_is_a_finite_optimum_at_every_grid_size():
     force within 0.1 mm, as the limit of a 30 mm request and as the "shortest" recommendation, at
     every grid size; for a push only, the length is the half-circle bound x_max s / (x_max - 2/pi)
     (a closed form) and the slimmest radius there is chosen, whatever the grid."""
-    from bifac3_model.design import TWO_OVER_PI, RapidRequirements, explain, rapid_design
+    from bifac3_model.design.rapid import explain, rapid_design
+    from bifac3_model.design.requirements import RapidRequirements
+    from bifac3_model.model.geometry import TWO_OVER_PI
 
     base = dict(tensile_force=300.0, stroke=0.012, compressive_force=200.0, supply_pressure=600e3)
     R, LF = np.meshgrid(np.geomspace(0.015, 0.03, 1000), np.geomspace(0.050, 0.058, 1000), indexing="ij")
@@ -213,7 +211,7 @@ def test_headline_forces_come_from_the_working_range(prototype):
     near phi = pi/2, it would reach towards pi r_e^2 p); the largest tensile force is the tension at
     0.95 L_f, far from the 12.9 kN the curve reaches next to L_f. Before: 25 710 N and 2 487 N from
     where the model does not hold."""
-    from bifac3_model.design import detailed_design, model_force
+    from bifac3_model.design.detailed import detailed_design, model_force
 
     g = prototype.geometry
     p = 75e3
@@ -237,7 +235,7 @@ def test_identified_headline_forces_stay_within_compression_a_and_the_stiffness(
     pressure (from the identified tensile stroke's start, where eq. (21)'s tension vanishes) the
     largest push is compression A's, pi r_i^2 p - F_k, at most pi r_i^2 p + k (L_f - c_m - L_min)
     (eq. (18) written out); compression B's larger push below the stroke is left out."""
-    from bifac3_model.design import characteristic, force_range
+    from bifac3_model.design.detailed import characteristic, force_range
 
     g, k = prototype.geometry, prototype.identified
     curves = [characteristic(g, m, p, model="identified", params=k)

@@ -7,7 +7,8 @@ from scipy.integrate import quad
 
 import bifac3_model as bm
 from bifac3_model.constants import P_ATM, R_AIR, T_AMBIENT
-from bifac3_model.dynamics import _solve, chamber_mass, pressure_rates
+from bifac3_model.supply.integrate import integrate
+from bifac3_model.supply.parameters import chamber_mass, pressure_rates
 
 
 def test_settling_time_of_a_first_order_lag():
@@ -136,7 +137,7 @@ def test_solver_failure_raises_with_message():
         return np.array([np.nan]) if t > 0.01 else np.array([1.0])
 
     with pytest.raises(bm.SolverError, match="integrator failed"):
-        _solve(rhs, (0.0, 1.0), [0.0], None, method="Radau")
+        integrate(rhs, (0.0, 1.0), [0.0], None, method="Radau")
 
 
 def test_pressure_rates_eq5_closed_form():
@@ -203,7 +204,7 @@ def test_replay_of_a_2ms_supply_ramp_sampled_at_1khz(prototype):
                            np.full(3, P_ATM), t, breakpoints=(0.010, 0.012))
     r = bm.replay(g, prototype.identified, s, t=t, L=np.full(t.size, L), p_supply=np.outer(on, ramp(t)))
     got = np.array([r.p_c, r.p_i, r.p_e])
-    tolerance = 100 * (bm.dynamics.REPLAY_RTOL * (P_ATM + 75e3) + bm.dynamics.REPLAY_ATOL)  # 0.28 Pa
+    tolerance = 100 * (bm.supply.replay.REPLAY_RTOL * (P_ATM + 75e3) + bm.supply.replay.REPLAY_ATOL)  # 0.28 Pa
     assert np.abs(got - truth).max() < tolerance
     assert truth[2, -1] > 0.99 * 75e3 and np.abs(truth[0]).max() == 0.0  # it did fill; c stays exhausted
     assert_allclose(r.F, bm.identified_force(L, r.p_c, r.p_i, r.p_e, g, prototype.identified), rtol=1e-12)
@@ -280,7 +281,7 @@ def test_a_noisy_recorded_transient_replayed_with_the_true_model_sits_at_the_noi
     records is well above it."""
     from scipy.integrate import solve_ivp
 
-    from bifac3_model.testbench import synthetic_transient
+    from bifac3_model.identification.testbench import synthetic_transient
 
     g, k, s = prototype.geometry, prototype.identified, prototype.supply
     rec = synthetic_transient(g, k, s, mode="compression_a", supply_pressure=75e3, L=0.84 * g.L_f, seed=seed)
@@ -309,9 +310,9 @@ def test_a_leaking_chamber_settles_below_its_supply_and_the_step_settles_there(p
     from scipy.optimize import brentq
 
     from bifac3_model.constants import P_ATM
-    from bifac3_model.dynamics import steady_pressures
-    from bifac3_model.flow import flow_function
-    from bifac3_model.supply_effects import SupplyEffect
+    from bifac3_model.supply.effects import SupplyEffect
+    from bifac3_model.supply.flow import flow_function
+    from bifac3_model.supply.response import steady_pressures
 
     g, k, s = prototype.geometry, prototype.identified, prototype.supply
     leak = (SupplyEffect("leak_c", (2e-8,)),)
@@ -348,7 +349,7 @@ def test_a_step_where_a_chamber_has_no_volume_names_the_geometry(prototype):
 def test_a_motion_into_an_empty_chamber_stops_there_with_a_warning(prototype):
     from scipy.optimize import brentq
 
-    from bifac3_model.histories import Constant
+    from bifac3_model.supply.histories import Constant
 
     s, k = prototype.supply, prototype.identified
     with pytest.raises(bm.ModelDomainError, match="bulge reaches the axis"):

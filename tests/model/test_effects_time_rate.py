@@ -8,9 +8,9 @@ from numpy.testing import assert_allclose
 from scipy import signal
 
 import bifac3_model as bm
-from bifac3_model.effects import LIBRARY, Effect, augmented_force, needs
 from bifac3_model.errors import InvalidInputError
-from bifac3_model.signals import first_order_lag
+from bifac3_model.model.effects import LIBRARY, Effect, augmented_force, needs
+from bifac3_model.model.signals import first_order_lag
 
 P = bm.PROTOTYPE
 G, ID = P.geometry, P.identified
@@ -107,7 +107,7 @@ def test_every_new_effect_has_its_physical_story_and_range():
 
 
 def test_the_bench_takes_the_library_time_effects_as_its_own_lag_and_drift():
-    from bifac3_model.testbench import synthetic_campaign
+    from bifac3_model.identification.testbench import synthetic_campaign
 
     by_kw, _ = synthetic_campaign(G, ID, seed=4, force_lag=0.3, force_drift=0.02)
     by_effect, _ = synthetic_campaign(G, ID, [Effect("load_cell_lag", (0.3,)), Effect("load_cell_drift", (0.02,))],

@@ -9,14 +9,14 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
 import bifac3_model as bm
-from bifac3_model.dataset import SweepNeighbours
-from bifac3_model.effects import Effect
-from bifac3_model.forces import noise_corrected_abs
-from bifac3_model.loop.equivalence import alternatives
-from bifac3_model.testbench import Noise, synthetic_campaign
+from bifac3_model.identification.dataset import SweepNeighbours
+from bifac3_model.identification.static_loop.equivalence import alternatives
+from bifac3_model.identification.testbench import Noise, synthetic_campaign
+from bifac3_model.model.effects import Effect
+from bifac3_model.model.forces import noise_corrected_abs
 
 P = bm.PROTOTYPE
-loop_fit = sys.modules["bifac3_model.loop.fit"]
+loop_fit = sys.modules["bifac3_model.identification.static_loop.fit"]
 
 
 def _others_by_hand(x, sweeps, m):

@@ -14,7 +14,7 @@ P_UP = 500e3
 @pytest.mark.parametrize("m", [0.5, 0.3, 0.8])
 @pytest.mark.parametrize("boundary", ["b", "laminar"])
 def test_flow_continuous_across_regime_boundaries(m, boundary):
-    r0 = B if boundary == "b" else bm.flow.DEFAULT_LAMINAR_RATIO
+    r0 = B if boundary == "b" else bm.supply.flow.DEFAULT_LAMINAR_RATIO
     eps = 1e-10
     below = bm.port_mass_flow(P_UP, P_UP * (r0 - eps), C, B, m)
     above = bm.port_mass_flow(P_UP, P_UP * (r0 + eps), C, B, m)
@@ -26,7 +26,7 @@ def test_flow_continuous_across_regime_boundaries(m, boundary):
 
 
 def test_flow_continuous_at_equal_pressures():
-    r_l = bm.flow.DEFAULT_LAMINAR_RATIO
+    r_l = bm.supply.flow.DEFAULT_LAMINAR_RATIO
     slope = math.sqrt(1 - ((r_l - B) / (1 - B)) ** 2) / (1 - r_l)  # laminar: psi = slope (1 - r)
     for eps in (1e-4, 1e-7, 1e-10):
         into = bm.port_mass_flow(P_UP, P_UP * (1 - eps), C, B)
@@ -53,7 +53,7 @@ def test_flow_is_antisymmetric_and_monotone():
 
 
 def test_laminar_segment_is_linear():
-    r_l = bm.flow.DEFAULT_LAMINAR_RATIO
+    r_l = bm.supply.flow.DEFAULT_LAMINAR_RATIO
     r = np.array([r_l, 0.5 * (1 + r_l), 1.0])
     psi = bm.flow_function(r, B)
     assert_allclose(psi[1], 0.5 * psi[0], rtol=1e-12)
@@ -67,14 +67,14 @@ def test_laminar_segment_is_linear():
 ])
 def test_flow_parameters_validated(kwargs, field):
     with pytest.raises(ValueError, match=f"`{field}`"):
-        bm.flow.check_flow_parameters(**kwargs)
+        bm.supply.flow.check_flow_parameters(**kwargs)
 
 
 @pytest.mark.parametrize("m", [0.5, 0.2])
 def test_mass_flow_slope_is_the_derivative_of_the_flow(m):
     """d G / d P_up (used by the supply droop's Newton iterations): sonic, subsonic, laminar and
     reverse flow, against central differences of the same flow, away from the branch points."""
-    from bifac3_model.flow import laminar_psi, mass_flow, mass_flow_slope
+    from bifac3_model.supply.flow import laminar_psi, mass_flow, mass_flow_slope
 
     r_lam = 0.999
     psi_lam = float(laminar_psi(B, m, r_lam))  # a float, as the library passes it
@@ -92,7 +92,7 @@ def test_mass_flow_slope_is_the_derivative_of_the_flow(m):
 def test_laminar_gain_is_the_flow_per_pressure_difference_in_the_laminar_segment(b, m, r_lam):
     """In the laminar segment psi(r) = psi(r_lam) (1 - r) / (1 - r_lam), so G = rho_N C P_up psi(r) =
     rho_N C psi(r_lam) (P_s - P) / (1 - r_lam) whichever way the air flows (psi(r_lam) from eq. (3))."""
-    from bifac3_model.flow import laminar_gain
+    from bifac3_model.supply.flow import laminar_gain
 
     C, P_s = 2.4e-9, 3.0e5
     psi_lam = math.sqrt(1 - ((r_lam - b) / (1 - b)) ** 2) ** (2 * m)

@@ -188,8 +188,8 @@ def test_identified_parameters_validate():
 def test_design_batches_give_the_forces_of_their_designs(prototype, rng, shape):
     """A GeometryBatch and a ParameterBatch (scalars, one member, one design per point) give what each
     design gives alone, whatever path the fused kernel takes."""
-    from bifac3_model.batch_steps import ParameterBatch
-    from bifac3_model.geometry import GeometryBatch
+    from bifac3_model.model.geometry import GeometryBatch
+    from bifac3_model.supply.batch_steps import ParameterBatch
 
     g, k = prototype.geometry, prototype.identified
     L = rng.uniform(0.5, 0.99, 300) * g.L_f
@@ -207,7 +207,8 @@ def test_design_batches_give_the_forces_of_their_designs(prototype, rng, shape):
 def test_one_point_of_one_design_equals_the_array_path_and_the_numpy_formulation(rng):
     """Four numbers and one design take the one-point path; it gives the force of the fused kernel's
     array path and of the numpy formulation (forces._force) over random designs, models and points."""
-    from bifac3_model.forces import NO_CORRECTION, _force, operating_points
+    from bifac3_model.model.forces import _force
+    from bifac3_model.model.parameters import NO_CORRECTION, operating_points
 
     for _ in range(200):
         r_c = rng.uniform(0.01, 0.05)

@@ -6,7 +6,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 import bifac3_model as bm
-from bifac3_model.geometry import one_minus_sinc, sinc_derivative
+from bifac3_model.model.geometry import one_minus_sinc, sinc_derivative
 
 
 def test_prototype_geometry_matches_paper(prototype):

@@ -5,9 +5,12 @@ import pytest
 from numpy.testing import assert_allclose
 
 import bifac3_model as bm
-from bifac3_model.effects import LIBRARY, Effect, augmented_force
-from bifac3_model.loop import fit, fit_sequential, residual_diagnostics, run_loop
-from bifac3_model.testbench import Noise, synthetic_campaign
+from bifac3_model.identification.static_loop import fit
+from bifac3_model.identification.static_loop.diagnostics import residual_diagnostics
+from bifac3_model.identification.static_loop.fit import fit_sequential
+from bifac3_model.identification.static_loop.run import run_loop
+from bifac3_model.identification.testbench import Noise, synthetic_campaign
+from bifac3_model.model.effects import LIBRARY, Effect, augmented_force
 
 P = bm.PROTOTYPE
 INJECTED = {

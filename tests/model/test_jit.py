@@ -14,7 +14,7 @@ from pathlib import Path
 from numba.core.registry import CPUDispatcher
 
 import bifac3_model
-from bifac3_model import _jit
+from bifac3_model._kernels import jit as _jit
 
 PACKAGE = Path(bifac3_model.__file__).resolve().parent
 
@@ -22,23 +22,24 @@ PACKAGE = Path(bifac3_model.__file__).resolve().parent
 def test_every_module_with_compiled_code_is_in_the_fingerprint():
     """A compiled function inlines what it calls: the cache must change when any of their sources does."""
     sources = set()
-    for info in pkgutil.iter_modules([str(PACKAGE)]):
-        module = importlib.import_module(f"bifac3_model.{info.name}")
+    for info in pkgutil.walk_packages([str(PACKAGE)], prefix="bifac3_model."):
+        module = importlib.import_module(info.name)
         for value in vars(module).values():
             if isinstance(value, CPUDispatcher):
-                sources.add(Path(value.py_func.__code__.co_filename).name)
-    assert {"flow.py", "supply_effects.py", "volumes.py", "batch_replay.py"} <= sources
+                sources.add(Path(value.py_func.__code__.co_filename).resolve().relative_to(PACKAGE).as_posix())
+    assert {"supply/flow.py", "supply/effects.py", "model/volumes.py", "supply/batch_replay.py"} <= sources
     assert sources <= set(_jit.COMPILED_SOURCES)
 
 
 def test_fingerprint_follows_the_compiled_sources_only(tmp_path):
-    for name in (*_jit.COMPILED_SOURCES, "design.py"):
+    for name in (*_jit.COMPILED_SOURCES, "design/rapid.py"):
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(PACKAGE / name, tmp_path / name)
     before = _jit.source_fingerprint(tmp_path)
     assert before == _jit.source_fingerprint(PACKAGE)
-    (tmp_path / "design.py").write_text("# not compiled\n")
+    (tmp_path / "design/rapid.py").write_text("# not compiled\n")
     assert _jit.source_fingerprint(tmp_path) == before
-    with open(tmp_path / "flow.py", "a") as f:
+    with open(tmp_path / "supply/flow.py", "a") as f:
         f.write("\n# an edit\n")
     assert _jit.source_fingerprint(tmp_path) not in (before, None)
     (tmp_path / "constants.py").unlink()
@@ -88,7 +89,7 @@ def test_a_read_only_install_caches_in_the_user_cache_directory(tmp_path):
     site, env = _read_only_install(tmp_path)
     env["XDG_CACHE_HOME"] = str(tmp_path / "xdg")
     out = _run("""
-        import bifac3_model, bifac3_model._jit as j
+        import bifac3_model, bifac3_model._kernels.jit as j
         print(bifac3_model.__file__)
         print(j.cache_dir())
     """, env, tmp_path)
@@ -106,9 +107,9 @@ def test_nothing_writable_compiles_in_memory(tmp_path):
     env.update(XDG_CACHE_HOME=str(blocker / "xdg"), HOME=str(blocker / "home"))
     out = _run("""
         import numpy as np
-        import bifac3_model as bm, bifac3_model._jit as j
+        import bifac3_model as bm, bifac3_model._kernels.jit as j
         from bifac3_model.constants import RHO_N
-        from bifac3_model.supply_effects import SupplySystem
+        from bifac3_model.supply.effects import SupplySystem
         assert j.cache_dir() is None
         G = bm.port_mass_flow(500e3, 100e3, 3e-8, 0.5)
         assert abs(G / (RHO_N * 3e-8 * 500e3) - 1) < 1e-15, G
@@ -116,7 +117,7 @@ def test_nothing_writable_compiles_in_memory(tmp_path):
         dy = SupplySystem(s).rates(np.full(3, 2e5), np.full(3, 2e5), np.full(3, 1e-4), np.array([1e-3, 0, 0]),
                                    np.full(3, 2e5))
         assert abs(dy[0] / (-1.4 * 2e5 / 1e-4 * 1e-3) - 1) < 1e-14, dy
-        print(type(bm.flow.psi._cache).__name__)
+        print(type(bm.supply.flow.psi._cache).__name__)
     """, env, tmp_path)
     assert out.split() == ["NullCache"]
 
@@ -124,5 +125,5 @@ def test_nothing_writable_compiles_in_memory(tmp_path):
 def test_numba_cache_dir_is_honoured(tmp_path):
     _, env = _read_only_install(tmp_path)
     env["NUMBA_CACHE_DIR"] = str(tmp_path / "mine")
-    out = _run("import bifac3_model._jit as j; print(j.cache_dir())", env, tmp_path)
+    out = _run("import bifac3_model._kernels.jit as j; print(j.cache_dir())", env, tmp_path)
     assert Path(out.strip()).parent == tmp_path / "mine"

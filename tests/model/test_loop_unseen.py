@@ -1,16 +1,16 @@
 """The measured-data loop on campaigns with effects it was not built against (issue: right names,
 honest claims): the bench's imperfections are simulated by the synthetic bench from their own
-physics (bifac3_model.testbench), never through the loop's effect library."""
+physics (bifac3_model.identification.testbench), never through the loop's effect library."""
 
 import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
 
 import bifac3_model as bm
-from bifac3_model.effects import Effect
 from bifac3_model.errors import InvalidInputError
-from bifac3_model.loop import run_loop
-from bifac3_model.testbench import synthetic_campaign, synthetic_campaign_with_truth
+from bifac3_model.identification.static_loop.run import run_loop
+from bifac3_model.identification.testbench import synthetic_campaign, synthetic_campaign_with_truth
+from bifac3_model.model.effects import Effect
 
 P = bm.PROTOTYPE
 
@@ -143,7 +143,7 @@ def test_a_drifting_load_cell_is_named_as_drift_never_as_a_gain():
 
 def test_drift_outside_the_candidates_is_reported_as_structure_in_time():
     """Without the drift among the candidates, the conclusion says structure is left against time."""
-    from bifac3_model.effects import LIBRARY
+    from bifac3_model.model.effects import LIBRARY
 
     data, _ = synthetic_campaign(P.geometry, P.identified, seed=5, force_drift=0.08)
     rep = run_loop(data, P.geometry, candidates=[c for c in LIBRARY if c != "load_cell_drift"])
@@ -211,7 +211,8 @@ def test_the_baseline_is_never_worse_than_a_fit_from_any_corner_of_the_plausible
     the prototype's values."""
     import itertools
 
-    from bifac3_model.loop import fit, global_fit
+    from bifac3_model.identification.static_loop import fit
+    from bifac3_model.identification.static_loop.fit import global_fit
 
     G = P.geometry
     g = bm.Geometry(r_e=G.r_e * scale, r_i=G.r_i * scale, r_c=G.r_c * scale, L_fe=G.L_fe * scale,

@@ -1,10 +1,10 @@
-"""The outlier filter (bifac3_model.loop.outliers) on series built for it: Gaussian noise, spikes, a
+"""The outlier filter (bifac3_model.identification.static_loop.outliers) on series built for it: Gaussian noise, spikes, a
 smooth misfit and a sharp but real feature."""
 
 import numpy as np
 from scipy import stats
 
-from bifac3_model.loop.outliers import GROSS, MEDIAN_DEVIATION, deviation, flag, threshold
+from bifac3_model.identification.static_loop.outliers import GROSS, MEDIAN_DEVIATION, deviation, flag, threshold
 
 
 def test_the_threshold_is_gross_or_the_bonferroni_quantile():

@@ -20,7 +20,7 @@ def test_prototype_supply_is_what_the_documented_fit_returns(prototype):
     # send C_c anywhere from 3.2e-8 to 1.1e-7 m^3/(s Pa), the response times then within 0.1 % to
     # 0.43 % of the preset's, the fit's error on Table 1 the same to 1e-5).
     assert_allclose([s.conductance_i, s.conductance_e], [p.conductance_i, p.conductance_e], rtol=0.03)
-    preset_t99 = bm.supply_identification.simulated_response_times(
+    preset_t99 = bm.identification.supply_times.simulated_response_times(
         prototype.geometry, prototype.identified, p, table_1_tests())
     assert_allclose(fit.model_t99, preset_t99, rtol=6e-3)
     assert_allclose(s.subsonic_index, p.subsonic_index, rtol=0.01)

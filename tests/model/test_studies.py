@@ -73,7 +73,7 @@ def test_the_t99_percentiles_are_those_of_a_plain_monte_carlo_loop_of_step_respo
     s = study.samples
     for i in range(5):
         one = bm.step_response(*_one(s, i), P.supply, mode="tension", supply_pressure=75e3, L=POINTS[0]["L"])
-        from bifac3_model.batch_steps import isometric_steps
+        from bifac3_model.supply.batch_steps import isometric_steps
 
         batch = isometric_steps(*_one(s, i), P.supply, mode="tension", supply_pressure=75e3, L=POINTS[0]["L"])
         assert abs(batch.t99[0] - one.t99) < 1e-4
@@ -150,8 +150,8 @@ def test_the_stroke_is_the_tensile_stroke_of_each_drawn_actuator(study):
     ending at L_f where the tension force is positive) found here by brentq on the single-design force."""
     from scipy.optimize import brentq
 
-    from bifac3_model.design import tensile_strokes
-    from bifac3_model.geometry import GeometryBatch
+    from bifac3_model.design.detailed import tensile_strokes
+    from bifac3_model.model.geometry import GeometryBatch
     from bifac3_model.studies.tolerance import ParameterBatch
 
     s = study.samples
@@ -196,7 +196,7 @@ def test_actuators_outside_the_model_are_counted_not_fatal():
     r = tolerance_study(P.geometry, P.identified, P.supply, samples=200, tolerances={"c_e": 10.0},
                         points=POINTS[:1], seed=2)
     c_e = r.samples["c_e"]
-    phi_e = float(bm.geometry.inverse_sinc(POINTS[0]["L"] / P.geometry.L_fe))
+    phi_e = float(bm.model.geometry.inverse_sinc(POINTS[0]["L"] / P.geometry.L_fe))
     expected = int(np.sum((np.abs(c_e) < np.pi / 2) & (phi_e + c_e > 0)))
     assert r.points[0].valid == expected and 0 < expected < 200
     assert "left out" in r.points[0].notes[0]

@@ -11,12 +11,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from bifac3_model.design import RapidRequirements
-from bifac3_model.dynamics import step_response
+from bifac3_model.design.requirements import RapidRequirements
 from bifac3_model.errors import InvalidInputError, ModelDomainError
-from bifac3_model.flow import equivalent_orifice_diameter
-from bifac3_model.forces import identified_force
-from bifac3_model.geometry import Geometry
+from bifac3_model.model.forces import identified_force
+from bifac3_model.model.geometry import Geometry
+from bifac3_model.model.validity import check_validity
+from bifac3_model.model.volumes import chamber_volumes
 from bifac3_model.presets import PROTOTYPE_GEOMETRY as G
 from bifac3_model.presets import PROTOTYPE_IDENTIFIED as K
 from bifac3_model.presets import PROTOTYPE_SUPPLY as S
@@ -24,8 +24,8 @@ from bifac3_model.studies import LocalEngine
 from bifac3_model.studies.pareto import OBJECTIVES, default_bounds, evaluate_designs, nsga2, pareto_study
 from bifac3_model.studies.sensitivity import morris_screening, sensitivity_study, sobol_indices
 from bifac3_model.studies.valves import valve_sizing
-from bifac3_model.validity import check_validity
-from bifac3_model.volumes import chamber_volumes
+from bifac3_model.supply.flow import equivalent_orifice_diameter
+from bifac3_model.supply.response import step_response
 
 POINT = {"mode": "tension", "L": 0.88 * G.L_f, "supply_pressure": 75e3}
 

@@ -4,8 +4,9 @@ import pytest
 from numpy.testing import assert_allclose
 
 import bifac3_model as bm
-from bifac3_model.design import RapidRequirements, working_range
-from bifac3_model.summary import design_summary
+from bifac3_model.design.detailed import working_range
+from bifac3_model.design.requirements import RapidRequirements
+from bifac3_model.design.summary import design_summary
 
 from ..helpers import unsettled_step_in
 

@@ -7,7 +7,7 @@ from scipy.integrate import solve_ivp
 
 import bifac3_model as bm
 from bifac3_model.constants import P_ATM, R_AIR, RHO_N, T_AMBIENT
-from bifac3_model.supply_effects import SUPPLY_LIBRARY, SupplyEffect, SupplySystem
+from bifac3_model.supply.effects import SUPPLY_LIBRARY, SupplyEffect, SupplySystem
 
 
 @pytest.fixture

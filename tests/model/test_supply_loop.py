@@ -1,11 +1,11 @@
-"""Fitting the supply side to recorded transients (bifac3_model.supply_loop)."""
+"""Fitting the supply side to recorded transients (bifac3_model.identification.supply_loop)."""
 
 import numpy as np
 import pytest
 
 import bifac3_model as bm
-from bifac3_model.supply_loop import _supply_from, fit_supply_to_runs, heldout_rmse, pressure_noise
-from bifac3_model.testbench import Noise, synthetic_transient_campaign
+from bifac3_model.identification.supply_loop.fit import _supply_from, fit_supply_to_runs, heldout_rmse, pressure_noise
+from bifac3_model.identification.testbench import Noise, synthetic_transient_campaign
 
 
 @pytest.mark.parametrize("sigma", [100.0, 400.0])
@@ -56,8 +56,8 @@ def test_the_supply_loop_names_a_leak_and_adds_nothing_when_nothing_is_there(pro
     75 kPa steady state) the loop names leak_c, finds its conductance within 3 % and brings the
     held-out error to within 1.3 x the noise; without it, it adds nothing. Candidates: a valve,
     a tube and a leak on the central port, and heat exchange (the full list costs minutes)."""
-    from bifac3_model.supply_effects import SupplyEffect
-    from bifac3_model.supply_loop import run_supply_loop
+    from bifac3_model.identification.supply_loop.run import run_supply_loop
+    from bifac3_model.supply.effects import SupplyEffect
 
     g, k, s = prototype.geometry, prototype.identified, prototype.supply
     effects = () if injected is None else (SupplyEffect(*injected),)

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 import bifac3_model as bm
-from bifac3_model.supply_effects import SupplyEffect
-from bifac3_model.supply_loop import run_supply_loop
-from bifac3_model.testbench import synthetic_transient_campaign
+from bifac3_model.identification.supply_loop.run import run_supply_loop
+from bifac3_model.identification.testbench import synthetic_transient_campaign
+from bifac3_model.supply.effects import SupplyEffect
 
 pytestmark = pytest.mark.slow  # large statistical runs: a supply loop per injected effect
 

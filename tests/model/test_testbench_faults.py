@@ -13,10 +13,10 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 import bifac3_model as bm
-from bifac3_model.dataset import Dataset
-from bifac3_model.effects import LIBRARY, Effect, augmented_force
+from bifac3_model.identification.dataset import Dataset
+from bifac3_model.identification.testbench import CampaignTruth, synthetic_campaign_with_truth
+from bifac3_model.model.effects import LIBRARY, Effect, augmented_force
 from bifac3_model.modes import mode_pressures
-from bifac3_model.testbench import CampaignTruth, synthetic_campaign_with_truth
 
 P = bm.PROTOTYPE
 G, ID = P.geometry, P.identified

@@ -112,7 +112,7 @@ def test_warnings_match_their_definitions_on_random_points(prototype, seed):
 
 def test_warnings_of_a_geometry_batch_match_each_design(prototype):
     """A batch of two designs (one per row) warns as each design on its own row, with flat indices."""
-    from bifac3_model.geometry import GeometryBatch
+    from bifac3_model.model.geometry import GeometryBatch
 
     other = bm.Geometry(r_e=0.03, r_i=0.025, r_c=0.012, L_fe=0.07, L_fc=0.08)
     g = prototype.geometry

@@ -6,7 +6,7 @@ from numpy.testing import assert_allclose
 from scipy.integrate import quad
 
 import bifac3_model as bm
-from bifac3_model.volumes import membrane_volume_derivative
+from bifac3_model.model.volumes import membrane_volume_derivative
 
 
 def _revolved_volume(L, r, L_f, bulge):

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import bifac3_model as bm
-from bifac3_model.histories import Constant, Step
-from bifac3_model.validity import PRESSURE_TOLERANCE_FLOOR, PRESSURE_TOLERANCE_FRACTION
+from bifac3_model.model.validity import PRESSURE_TOLERANCE_FLOOR, PRESSURE_TOLERANCE_FRACTION
+from bifac3_model.supply.histories import Constant, Step
 
 
 def _dashboard_default(prototype, n_samples, step_time=0.01, duration=0.3):

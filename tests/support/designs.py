@@ -3,8 +3,8 @@
 import numpy as np
 
 import bifac3_model as bm
-from bifac3_model.batch_steps import ParameterBatch
-from bifac3_model.geometry import GeometryBatch
+from bifac3_model.model.geometry import GeometryBatch
+from bifac3_model.supply.batch_steps import ParameterBatch
 
 P = bm.PROTOTYPE
 MODES = ("tension", "compression_a", "compression_b")

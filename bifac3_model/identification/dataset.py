@@ -1,0 +1,538 @@
+"""Measured test-bench data: static campaigns (samples in time order, with their mode, direction and
+sweep) and recorded supply transients (runs of step tests, each with its supply pressures)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..budget import check as check_budget
+from ..errors import InvalidInputError, as_finite_array, as_gauge_pressure
+from ..modes import MODES
+
+MODE_NAMES = ("exhausted", "tension", "compression_a", "compression_b", "other")
+
+
+@dataclass(frozen=True)
+class Dataset:
+    """A static campaign in SI units, sorted by time.
+
+    Attributes
+    ----------
+    t [s], L [m], p_c, p_i, p_e [Pa gauge], F [N] : the samples.
+    """
+
+    t: np.ndarray
+    L: np.ndarray
+    p_c: np.ndarray
+    p_i: np.ndarray
+    p_e: np.ndarray
+    F: np.ndarray
+    F_sigma: np.ndarray | None = None
+    """Standard deviation of each force sample as the model sees it [N] (None: equal weights)."""
+    sweep_ids: np.ndarray | None = None
+    """Sweep of each sample; computed from the time series when not given (kept by subsets)."""
+    directions: np.ndarray | None = None
+    """Direction of motion of each sample; computed from the time series when not given."""
+    velocities: np.ndarray | None = None
+    """Plate velocity dL/dt of each sample [m/s]; computed from the time series when not given."""
+
+    def __post_init__(self) -> None:
+        arrays = {}
+        for name in ("t", "L", "p_c", "p_i", "p_e", "F"):
+            a = as_finite_array(name, getattr(self, name)).ravel()
+            arrays[name] = a
+        n = arrays["t"].size
+        for name, a in arrays.items():
+            if a.size != n:
+                raise InvalidInputError(name, f"has {a.size} samples but `t` has {n}")
+        if n < 10:
+            raise InvalidInputError("t", f"has {n} samples; at least 10 are needed")
+        order = np.argsort(arrays["t"], kind="stable")
+        for name, a in arrays.items():
+            object.__setattr__(self, name, a[order])
+        if self.F_sigma is not None:
+            sigma = as_finite_array("F_sigma", self.F_sigma).ravel()
+            if sigma.size != n or (sigma <= 0).any():
+                raise InvalidInputError("F_sigma", "must hold one positive standard deviation per sample")
+            object.__setattr__(self, "F_sigma", sigma[order])
+        # velocity, direction and sweeps come from the whole time series, before any subset is taken
+        if self.velocities is None:
+            object.__setattr__(self, "velocities", series_velocity(self.t, self.L))
+        else:
+            object.__setattr__(self, "velocities", np.asarray(self.velocities, dtype=float)[order])
+        if self.directions is None:
+            object.__setattr__(self, "directions", self._direction_from_series())
+        else:
+            object.__setattr__(self, "directions", np.asarray(self.directions, dtype=float)[order])
+        if self.sweep_ids is None:
+            object.__setattr__(self, "sweep_ids", self._sweeps_from_series())
+        else:
+            object.__setattr__(self, "sweep_ids", np.asarray(self.sweep_ids, dtype=int)[order])
+
+    @property
+    def n(self) -> int:
+        return self.t.size
+
+    @property
+    def pressures(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.p_c, self.p_i, self.p_e
+
+    def subset(self, mask) -> Dataset:
+        mask = np.asarray(mask)
+        return Dataset(self.t[mask], self.L[mask], self.p_c[mask], self.p_i[mask], self.p_e[mask], self.F[mask],
+                       None if self.F_sigma is None else self.F_sigma[mask], self.sweep_ids[mask],
+                       self.directions[mask], self.velocities[mask])
+
+    def with_sigma(self, sigma) -> Dataset:
+        return Dataset(self.t, self.L, self.p_c, self.p_i, self.p_e, self.F, sigma, self.sweep_ids, self.directions,
+                       self.velocities)
+
+    def replace_arrays(self, **arrays) -> Dataset:
+        """The same samples (sweeps, directions, velocities, weights kept) with some arrays replaced."""
+        d = {k: getattr(self, k) for k in ("t", "L", "p_c", "p_i", "p_e", "F")} | arrays
+        return Dataset(**d, F_sigma=self.F_sigma, sweep_ids=self.sweep_ids, directions=self.directions,
+                       velocities=self.velocities)
+
+    def length_noise(self) -> float:
+        """Standard deviation of the noise on L [m], from second differences within sweeps.
+
+        The bench drives L along ramps, whose second difference vanishes: what is left is noise
+        (variance 6 sigma^2); robust estimate from the median absolute value.
+        """
+        sweeps = self.sweeps()
+        d2 = self.L[2:] - 2 * self.L[1:-1] + self.L[:-2]
+        same = (sweeps[2:] == sweeps[1:-1]) & (sweeps[1:-1] == sweeps[:-2])
+        return noise_from_differences(d2[same], 2)
+
+    def as_dict(self) -> dict[str, list[float]]:
+        return {n: getattr(self, n).tolist() for n in ("t", "L", "p_c", "p_i", "p_e", "F")}
+
+    def pressure_noise(self) -> tuple[float, float, float]:
+        """Standard deviation of the noise of each pressure channel (c, i, e) [Pa].
+
+        From successive differences within each sweep (robust: median absolute difference /
+        (0.6745 sqrt 2)); regulated pressures are constant within a sweep, so what varies is noise.
+        """
+        sweeps = self.sweeps()
+        same = sweeps[1:] == sweeps[:-1]
+        out = []
+        for p in self.pressures:
+            d = np.diff(p)[same]
+            out.append(noise_from_differences(d, 1))
+        return tuple(out)
+
+    def membrane_noise(self) -> tuple[float, float]:
+        """Noise of the membranes' pressure differences (p_i - p_c, p_e) [Pa]."""
+        c, i, e = self.pressure_noise()
+        return float(np.hypot(c, i)), e
+
+    def direction(self) -> np.ndarray:
+        """-1 shortening, +1 extending, 0 at rest (from the whole series, see _direction_from_series)."""
+        return self.directions
+
+    def moving(self) -> np.ndarray:
+        """The direction of motion as a label: -1 shortening, +1 extending, 0 at rest or turning
+        (|direction| <= 0.5)."""
+        d = self.direction()
+        return np.where(np.abs(d) > 0.5, np.sign(d), 0.0)
+
+    def velocity(self) -> np.ndarray:
+        """Plate velocity dL/dt [m/s] (the smoothed slope of the whole series, see series_velocity)."""
+        return self.velocities
+
+    def sweeps(self) -> np.ndarray:
+        """Sweep index of each sample (from the whole series, see _sweeps_from_series)."""
+        return self.sweep_ids
+
+    def neighbours(self) -> SweepNeighbours:
+        """Each sample's neighbours in its sweep (:class:`SweepNeighbours`)."""
+        return SweepNeighbours.of(self.sweep_ids)
+
+    def _direction_from_series(self) -> np.ndarray:
+        """Direction of motion in [-1, 1]: :func:`~bifac3_model.model.effects.direction_from_velocity`
+        (the one function of velocity every part of the tool uses) of the smoothed velocity."""
+        from ..model.effects import direction_from_velocity
+
+        return direction_from_velocity(self.velocities)
+
+    def modes(self) -> np.ndarray:
+        """Operating mode of each sample from its pressures (tolerance 3 % of the largest, >= 2 kPa)."""
+        p = np.vstack(self.pressures)
+        tol = max(0.03 * np.abs(p).max(), 2e3)
+        on = np.abs(p) > tol
+        c, i, e = on
+        labels = np.full(self.n, "other", dtype=object)
+        labels[~c & ~i & ~e] = "exhausted"
+        labels[~c & i & e] = "tension"
+        labels[c & i & ~e] = "compression_a"
+        labels[c & i & e] = "compression_b"
+        return labels.astype(str)
+
+    def _sweeps_from_series(self) -> np.ndarray:
+        """Sweep index of each sample: runs of equal mode, pressure level and direction of motion.
+
+        Levels are clusters of the largest chamber pressure (split where sorted values leave a gap
+        wider than the regulation's spread), not roundings, so that a level near a rounding
+        boundary stays one level; runs shorter than 3 samples (turning points) join the run before
+        them. Cost: linear in the samples (a sort for the levels).
+        """
+        level = pressure_levels(np.max(np.abs(np.vstack(self.pressures)), axis=0))
+        moving = self.moving()
+        mode = np.unique(self.modes(), return_inverse=True)[1]
+        change = np.zeros(self.n, dtype=bool)
+        change[1:] = (mode[1:] != mode[:-1]) | (level[1:] != level[:-1]) | (moving[1:] != moving[:-1])
+        runs = np.cumsum(change)
+        counts = np.bincount(runs)
+        long = counts >= 3
+        if long.any():
+            index = np.arange(counts.size)
+            before = np.maximum.accumulate(np.where(long, index, -1))
+            first_long = int(np.flatnonzero(long)[0])
+            target = np.where(before >= 0, before, first_long)  # short runs at the very start: the first long one
+            runs = target[runs]
+        check_budget()
+        return np.unique(runs, return_inverse=True)[1]
+
+
+def noise_from_differences(d, order: int) -> float:
+    """Standard deviation of white noise on a signal from its first (``order`` 1) or second (2)
+    differences ``d``, robustly: median |d| / (0.6745 sqrt(2) or sqrt(6)) (a ramp's or a constant's
+    differences vanish or are constant and small against the noise; the median ignores the few
+    steps and turning points). 0 without differences."""
+    d = np.asarray(d, dtype=float)
+    return float(np.median(np.abs(d)) / (0.6745 * np.sqrt((2.0, 6.0)[order - 1]))) if d.size else 0.0
+
+
+def robust_scale(r) -> float:
+    """Robust standard deviation of ``r``: 1.4826 x its median absolute deviation (equal to the
+    standard deviation for Gaussian samples; a few per cent of gross errors barely move it). 0 when
+    empty."""
+    r = np.asarray(r, dtype=float)
+    return float(1.4826 * np.median(np.abs(r - np.median(r)))) if r.size else 0.0
+
+
+LEVEL_GAP = 2e3
+"""Smallest gap between two regulated pressure levels [Pa] (with 8 noise standard deviations)."""
+
+
+def pressure_levels(p: np.ndarray) -> np.ndarray:
+    """Cluster index of each sample's regulated pressure ``p`` [Pa]: sorted values are split where
+    they leave a gap wider than max(LEVEL_GAP, 8 sigma), sigma the noise from successive
+    differences (robust)."""
+    p = np.asarray(p, dtype=float)
+    sigma = noise_from_differences(np.diff(p), 1)
+    order = np.argsort(p, kind="stable")
+    gaps = np.diff(p[order]) > max(LEVEL_GAP, 8 * sigma)
+    cluster_sorted = np.concatenate([[0], np.cumsum(gaps)])
+    out = np.empty(p.size, dtype=int)
+    out[order] = cluster_sorted
+    return out
+
+
+MOTION_SPAN = 20.0
+"""The smoothed velocity's window spans at least this many standard deviations of the noise on L."""
+
+
+def sweep_bounds(sweeps) -> tuple[np.ndarray, np.ndarray]:
+    """The first sample and one past the last of each sample's sweep (a sweep: consecutive samples
+    with one sweep index)."""
+    sweeps = np.asarray(sweeps)
+    n = sweeps.size
+    new = np.flatnonzero(np.r_[True, sweeps[1:] != sweeps[:-1]]) if n else np.array([], dtype=int)
+    at = np.searchsorted(new, np.arange(n), side="right") - 1
+    return new[at], np.r_[new[1:], n][at]
+
+
+def sweep_windows(sweeps, half: int) -> np.ndarray:
+    """Indices of the 2 ``half`` + 1 samples around each sample of a time series, clipped to its sweep
+    (a sweep's end samples repeated): shape (n, 2 half + 1). ``sweeps`` - sweep index of each sample."""
+    first, stop = sweep_bounds(sweeps)
+    j = np.arange(first.size)
+    return np.clip(j[:, None] + np.arange(-half, half + 1), first[:, None], stop[:, None] - 1)
+
+
+KINK_NEIGHBOURS = 10
+"""Samples of its sweep over which a sample's membrane pressure difference is averaged, itself left
+out, where eq. (9) takes its absolute value in a fit (:class:`SweepNeighbours`)."""
+
+
+@dataclass(frozen=True)
+class SweepNeighbours:
+    """For each sample of a series, up to ``m`` other samples of its sweep: the window of m + 1
+    consecutive samples around it, shifted inside the sweep at its ends, itself left out.
+
+    Where a fit takes |dp| of a membrane (eq. (9)), the noise on a sample's pressures enters both that
+    kink and the sample's pressure-area term; the kink's slope then follows the noise that the area
+    term adds to the residual, and the estimates are biased by an amount proportional to the pressure
+    noise (errors in variables: a p_c transducer offset came out -0.68 sigma_p off, 2.4 standard
+    errors with 150 Pa of noise). Evaluated at the mean of the other samples' dp, the kink no longer
+    shares the sample's noise. The regulated pressures of a static campaign are constant along a
+    sweep (as :meth:`Dataset.pressure_noise` assumes); a pressure varying along the sweep is averaged
+    over m + 1 samples, exactly where it varies linearly except near the sweep's ends.
+    """
+
+    start: np.ndarray
+    stop: np.ndarray
+
+    @classmethod
+    def of(cls, sweeps, m: int = KINK_NEIGHBOURS) -> SweepNeighbours:
+        first, end = sweep_bounds(sweeps)
+        start = np.clip(np.arange(first.size) - (m + 1) // 2, first, np.maximum(end - (m + 1), first))
+        return cls(start, np.minimum(start + m + 1, end))
+
+    @property
+    def count(self) -> np.ndarray:
+        """How many other samples each sample's mean is taken over (0 for a sweep of one sample)."""
+        return self.stop - self.start - 1
+
+    def mean_of_others(self, x) -> np.ndarray:
+        """The mean of ``x`` over each sample's neighbours (``x`` itself where it has none)."""
+        x = np.asarray(x, dtype=float)
+        if x.ndim == 0:
+            return x
+        x = np.broadcast_to(x, self.start.shape)
+        c = np.r_[0.0, np.cumsum(x)]
+        count = self.count
+        total = c[self.stop] - c[self.start] - x
+        return np.where(count > 0, total / np.maximum(count, 1), x)
+
+    def noise_of_mean(self, sigma: float) -> np.ndarray:
+        """Standard deviation of that mean for white noise of ``sigma`` on each sample."""
+        return sigma / np.sqrt(np.maximum(self.count, 1))
+
+
+def sweep_median(x, sweeps, half: int) -> np.ndarray:
+    """Median of each sample of ``x`` and its ``half`` neighbours either side in the same sweep."""
+    x = np.asarray(x, dtype=float)
+    if x.size == 0:
+        return x.copy()
+    return np.median(x[sweep_windows(sweeps, half)], axis=1)
+
+
+def series_velocity(t, L) -> np.ndarray:
+    """Plate velocity dL/dt of each sample of a time series [m/s], robust to the noise on L.
+
+    A central difference over +-h samples, h the smallest power of two for which the plate
+    travels (75th percentile of |L[j+h] - L[j-h]|) at least MOTION_SPAN standard deviations of the
+    noise on L (estimated from second differences, robustly): on a 23-sample sweep h = 1, on a
+    1 kHz recording with 10 um of noise at 1 mm/s h is about 128 (0.26 s). Ends use the samples
+    there are. Cost: linear in the samples.
+    """
+    t = np.asarray(t, dtype=float)
+    L = np.asarray(L, dtype=float)
+    n = L.size
+    if n < 3:
+        return np.zeros(n)
+    d2 = L[2:] - 2 * L[1:-1] + L[:-2]
+    sigma = noise_from_differences(d2, 2)
+    h, cap = 1, max(1, n // 20)
+    while h < cap:
+        travel = np.abs(L[2 * h:] - L[:-2 * h])
+        if travel.size == 0 or np.percentile(travel, 75) >= MOTION_SPAN * sigma:
+            break
+        h *= 2
+    h = min(h, cap)
+    j = np.arange(n)
+    hi, lo = np.minimum(j + h, n - 1), np.maximum(j - h, 0)
+    dt = t[hi] - t[lo]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v = np.where(dt > 0, (L[hi] - L[lo]) / dt, 0.0)
+    return v
+
+
+# --- recorded supply transients ----------------------------------------------------------
+
+TRANSIENT_FIELDS = ("run", "t", "L", "p_c", "p_i", "p_e", "F", "ps_c", "ps_i", "ps_e")
+"""Keys of :meth:`TransientDataset.as_dict`: the run id, then the arrays, as the CSV columns name them."""
+MAX_RUN_ID = 2**31 - 1
+"""Largest run id accepted (ids are non-negative integers)."""
+SUPPLIED_FRACTION = 0.03
+"""A port counts as supplied in a run when its supply pressure exceeds this fraction of the run's
+largest supply pressure [-] ..."""
+SUPPLIED_FLOOR = 2e3
+"""... and this gauge pressure [Pa] (well above a transducer's noise), as for the static modes."""
+
+_ARRAYS = TRANSIENT_FIELDS[1:]
+_PRESSURES = ("p_c", "p_i", "p_e", "ps_c", "ps_i", "ps_e")
+
+
+def supplied_mode(p_supply) -> str:
+    """Operating mode (:data:`~bifac3_model.modes.MODES`) of a run from which ports it supplies.
+
+    ``p_supply``: gauge supply pressures (p_sc, p_si, p_se) upstream of each port's valve, shape
+    (3, n) [Pa]. A port is supplied when its largest supply pressure exceeds SUPPLIED_FRACTION of the
+    run's largest and SUPPLIED_FLOOR; 'exhausted' when none is, 'other' for a pattern no mode has.
+    """
+    peak = np.abs(np.asarray(p_supply, dtype=float)).reshape(3, -1).max(axis=1)
+    on = tuple(bool(x) for x in peak > max(SUPPLIED_FRACTION * peak.max(), SUPPLIED_FLOOR))
+    if not any(on):
+        return "exhausted"
+    return next((m for m, f in MODES.items() if tuple(x > 0 for x in f) == on), "other")
+
+
+@dataclass(frozen=True)
+class TransientRun:
+    """One recorded run of a :class:`TransientDataset` (arrays in SI, time as recorded).
+
+    Attributes
+    ----------
+    run : its id.  t [s], L [m], p_c, p_i, p_e [Pa gauge], F [N] : the samples.
+    ps_c, ps_i, ps_e : supply pressures upstream of each port's valve [Pa gauge].
+    """
+
+    run: int
+    t: np.ndarray
+    L: np.ndarray
+    p_c: np.ndarray
+    p_i: np.ndarray
+    p_e: np.ndarray
+    F: np.ndarray
+    ps_c: np.ndarray
+    ps_i: np.ndarray
+    ps_e: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return self.t.size
+
+    @property
+    def p_supply(self) -> np.ndarray:
+        """(p_sc, p_si, p_se), shape (3, n) [Pa gauge]: the ``p_supply`` of
+        :func:`~bifac3_model.supply.replay.replay`."""
+        return np.vstack([self.ps_c, self.ps_i, self.ps_e])
+
+    @property
+    def mode(self) -> str:
+        """The run's operating mode, from which ports it supplies (:func:`supplied_mode`)."""
+        return supplied_mode(self.p_supply)
+
+    @property
+    def duration(self) -> float:
+        """t[-1] - t[0] [s]."""
+        return float(self.t[-1] - self.t[0])
+
+
+@dataclass(frozen=True)
+class TransientDataset:
+    """Recorded supply transients (step tests sampled at ~1 kHz), one or more runs, SI units.
+
+    The samples of each run are contiguous and in time order; time restarts in each run.
+
+    Attributes
+    ----------
+    run_ids : run id of each sample (non-negative integers).
+    t [s], L [m], p_c, p_i, p_e [Pa gauge], F [N] : the samples.
+    ps_c, ps_i, ps_e : supply pressure measured upstream of each port's valve [Pa gauge].
+
+    Raises :class:`~bifac3_model.errors.InvalidInputError` naming the field when the arrays differ
+    in length or hold a non-finite value, when there is no run, a run has fewer than 2 samples or
+    reappears after another run, time does not increase strictly within a run, a pressure is at or
+    below vacuum, or L <= 0.
+    """
+
+    run_ids: np.ndarray
+    t: np.ndarray
+    L: np.ndarray
+    p_c: np.ndarray
+    p_i: np.ndarray
+    p_e: np.ndarray
+    F: np.ndarray
+    ps_c: np.ndarray
+    ps_i: np.ndarray
+    ps_e: np.ndarray
+
+    def __post_init__(self) -> None:
+        run = _run_ids(self.run_ids)
+        n = run.size
+        arrays = {}
+        for name in _ARRAYS:
+            a = as_finite_array(name, getattr(self, name))
+            if a.ndim != 1 or a.size != n:
+                raise InvalidInputError(name, f"has shape {a.shape}; it must hold one value per sample ({n}, "
+                                              "as `run_ids`)")
+            arrays[name] = a
+        if n == 0:
+            raise InvalidInputError("run_ids", "is empty: at least one run of at least 2 samples is needed")
+        for name in _PRESSURES:
+            as_gauge_pressure(name, arrays[name])
+        if (arrays["L"] <= 0).any():
+            k = int(np.flatnonzero(arrays["L"] <= 0)[0])
+            raise InvalidInputError("L", f"must be positive; got {float(arrays['L'][k])!r} m at index {k}")
+        starts = np.concatenate([[0], np.flatnonzero(np.diff(run) != 0) + 1])
+        ids = run[starts]
+        _, first = np.unique(ids, return_index=True)
+        if first.size < ids.size:  # an id met again in a later block
+            j = int(np.setdiff1d(np.arange(ids.size), first)[0])
+            raise InvalidInputError("run_ids", f"run {int(ids[j])} reappears at index {int(starts[j])} after run "
+                                               f"{int(ids[j - 1])}: the samples of a run must be contiguous")
+        lengths = np.diff(np.append(starts, n))
+        if (lengths < 2).any():
+            j = int(np.flatnonzero(lengths < 2)[0])
+            raise InvalidInputError("run_ids", f"run {int(ids[j])} has a single sample (index {int(starts[j])}); "
+                                               "every run needs at least 2")
+        t = arrays["t"]
+        backwards = (np.diff(t) <= 0) & (np.diff(run) == 0)
+        if backwards.any():
+            k = int(np.flatnonzero(backwards)[0]) + 1
+            raise InvalidInputError("t", f"must be strictly increasing within a run; in run {int(run[k])}, "
+                                         f"t[{k}] = {float(t[k])!r} s follows {float(t[k - 1])!r} s")
+        object.__setattr__(self, "run_ids", run)
+        for name, a in arrays.items():
+            object.__setattr__(self, name, a)
+        # not a field: where each run lies, in order of appearance
+        object.__setattr__(self, "_slices", {int(i): slice(int(a), int(a + m))
+                                             for i, a, m in zip(ids, starts, lengths, strict=True)})
+
+    @property
+    def n(self) -> int:
+        """Number of samples, all runs together."""
+        return self.t.size
+
+    def runs(self) -> list[int]:
+        """Run ids in order of appearance."""
+        return list(self._slices)
+
+    def run(self, run_id: int) -> TransientRun:
+        """The samples of one run."""
+        if run_id not in self._slices:
+            shown = ", ".join(str(i) for i in self.runs()[:20]) + (", ..." if len(self._slices) > 20 else "")
+            raise InvalidInputError("run_id", f"= {run_id!r} is not a run of this dataset; its runs are {shown}")
+        s = self._slices[run_id]
+        return TransientRun(int(run_id), *(getattr(self, name)[s] for name in _ARRAYS))
+
+    def p_supply(self, run_id: int) -> np.ndarray:
+        """Supply pressures (p_sc, p_si, p_se) of one run, shape (3, n) [Pa gauge], for
+        :func:`~bifac3_model.supply.replay.replay`."""
+        return self.run(run_id).p_supply
+
+    def run_modes(self) -> dict[int, str]:
+        """Run id -> operating mode, from which ports the run supplies (:func:`supplied_mode`)."""
+        return {i: self.run(i).mode for i in self.runs()}
+
+    def as_dict(self) -> dict[str, list]:
+        """Plain lists keyed as the CSV columns: ``run`` (ints), then t, L, p_c, ..., ps_e (SI floats)."""
+        return {"run": self.run_ids.tolist()} | {name: getattr(self, name).tolist() for name in _ARRAYS}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> TransientDataset:
+        """The inverse of :meth:`as_dict`."""
+        missing = [k for k in TRANSIENT_FIELDS if k not in data]
+        if missing:
+            raise InvalidInputError(missing[0], "is missing: a transient dataset has " + ", ".join(TRANSIENT_FIELDS))
+        return cls(data["run"], *(data[name] for name in _ARRAYS))
+
+
+def _run_ids(value) -> np.ndarray:
+    """Run ids as int64: non-negative integers up to MAX_RUN_ID (integral floats accepted)."""
+    raw = np.asarray(value)
+    ids = as_finite_array("run_ids", raw) if raw.dtype.kind not in "iub" else raw.astype(float)
+    if ids.ndim != 1:
+        raise InvalidInputError("run_ids", f"must be a 1-D array, one id per sample; got shape {ids.shape}")
+    bad = (ids != np.round(ids)) | (ids < 0) | (ids > MAX_RUN_ID)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise InvalidInputError("run_ids", f"must hold integers from 0 to {MAX_RUN_ID}; "
+                                           f"got {float(ids[k])!r} at index {k}")
+    return ids.astype(np.int64)

@@ -1,0 +1,533 @@
+"""The supply loop: which named supply effect (:mod:`bifac3_model.supply.effects`) the residual needs.
+
+A likelihood-ratio screen of every candidate, the best candidates fitted and judged on held-out runs,
+equivalent explanations named, and a labelled data-driven correction for what no named effect explains.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...errors import InvalidInputError, SolverError
+from ...model.geometry import Geometry
+from ...supply.effects import SUPPLY_LIBRARY, SupplyEffect
+from ...supply.parameters import SupplyParameters
+from ..dataset import TransientDataset
+from .fit import (
+    MAX_CORRELATION_LAG,
+    SUPPLY_NOISE_SAMPLES,
+    SupplyRunsFit,
+    _fit,
+    _Problem,
+    fit_supply_to_runs,
+    heldout_rmse,
+    screen_runs,
+)
+
+START_GRID = {
+    "valve": tuple((d, o) for d in (0.0, 2e-3, 5e-3) for o in (5e-4, 2e-3, 5e-3)),
+    "tubing": tuple((v, c) for v in (3e-6, 1e-5, 2e-5, 4e-5, 1e-4) for c in (2e-8, 3e-8, 5e-8, 1e-7)),
+    "leak": ((1e-10,), (3e-9,), (1e-8,), (3e-8,)),
+    "heat_exchange": ((0.01,), (0.03,), (0.1,), (0.3,), (1.0,)),
+    "exhaust": ((0.3,), (0.6,), (1.5,), (3.0,)),
+    "droop": ((1e6,), (3e6,), (1e7,), (3e7,)),
+}
+"""Starting values tried for each kind of effect before it is fitted (the best one is kept): a
+tube's least-squares surface is a narrow valley in (volume, conductance, port conductance) with
+local minima, a valve's has them in its dead time."""
+EXACT_SUBSTEPS = 16
+"""Substeps per sample of the batch replay of the polished final fit and the report
+(second order: about 1 Pa RMS from the adaptive replay where 4 substeps give 17 Pa)."""
+EQUIVALENT_MARGIN = 0.05
+"""Two effects explain the data equally well when their held-out errors differ by less than this
+fraction of the larger one's excess over the noise."""
+EXPLAINED = 1.05
+"""The loop adds nothing more once the held-out error is within this factor of the noise floor.
+(Above it, a candidate must still pass the screen, whose statistic allows for the slow supply noise
+the chambers carry: without that allowance, a tube or valve that only smoothed the supply readings'
+noise passed for an effect - p = 1e-14 to 1e-19 on four campaigns out of 27, for 4 to 10 Pa of
+held-out gain.)"""
+MIN_ABSOLUTE_GAIN = 0.03
+"""...and an effect must lower the held-out error by at least this fraction of the floor (below
+that, a held-out gain is the noise of the split, or a tube or valve smoothing the supply readings'
+noise: 4 Pa on a 244 Pa floor for a tube that is not there; a tube that is, 30 Pa)."""
+TRIALS_PER_ROUND = 3
+"""The most significant candidates of a round that are fitted and compared on held-out runs."""
+
+
+def _kind(name: str) -> str:
+    return "heat_exchange" if name == "heat_exchange" else name.split("_")[0]
+
+
+@dataclass(frozen=True)
+class Correction:
+    """A data-driven correction of the chamber pressures: no physical claim, a regression of what
+    the named effects leave on the training runs, per chamber, on the model's own signals.
+
+    terms : the regressors, described.  coefficients : (3, len(terms)) per chamber (c, i, e).
+    heldout_before, heldout_after : held-out RMS pressure error without and with it [Pa].
+    """
+
+    terms: tuple[str, ...]
+    coefficients: np.ndarray
+    heldout_before: float
+    heldout_after: float
+    label: str = ("data-driven correction: a regression of the residual on the model's pressure, its square, "
+                  "its rate and the port's pressure drop; no physical meaning")
+
+    def apply(self, p_model: np.ndarray, p_supply: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Corrected pressures (3, N) of one run from its model pressures and supply (3, N) [Pa]."""
+        return p_model + np.einsum("knj,kj->kn", _features(p_model, p_supply, t), self.coefficients)
+
+
+CORRECTION_TERMS = ("1 [Pa]", "p [Pa]", "p^2 / 100 kPa [Pa]", "dp/dt x 1 ms [Pa]", "(p_s - p) [Pa]")
+
+
+def _features(p: np.ndarray, ps: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Regressors (3, N, 5) of CORRECTION_TERMS for one run's model pressures p and supply ps (3, N)."""
+    rate = np.gradient(p, t, axis=1) * 1e-3
+    return np.stack([np.ones_like(p), p, p ** 2 / 1e5, rate, ps - p], axis=-1)
+
+
+@dataclass(frozen=True)
+class RunPrediction:
+    """One run, measured and modelled: t [s], pressures (3, N) [Pa], forces [N]."""
+
+    run: int
+    heldout: bool
+    t: np.ndarray
+    measured: np.ndarray
+    baseline: np.ndarray
+    final: np.ndarray
+    F_measured: np.ndarray
+    F_baseline: np.ndarray
+    F_final: np.ndarray
+
+    def rmse(self, model: str) -> float:
+        """RMS chamber-pressure error [Pa] of the ``model`` ('baseline' or 'final') on this run."""
+        return float(np.sqrt(np.mean((getattr(self, model) - self.measured) ** 2)))
+
+
+@dataclass(frozen=True)
+class SupplyLoopReport:
+    """Result of :func:`run_supply_loop`.
+
+    baseline, final : the fits before and after the effects were added.
+    heldout_before, heldout_after : RMS chamber-pressure error on the held-out runs [Pa] (after:
+    with the correction, if one was added).  force_before, force_after : RMS force error on them [N].
+    noise : the pressure readings' noise [Pa].  noise_floor : the held-out error the true model
+    would make [Pa] (:func:`noise_floor`).  effects : names added, in order.  evidence : name -> dict
+    (likelihood-ratio statistic, p-value, held-out RMSE with it [Pa], equivalent explanations).
+    rejected : name -> reason.  correction : the data-driven correction, or None.
+    equivalents : name added -> the effects that explain the data as well.  rounds : per round, the
+    likelihood-ratio screen (statistic, p) of every candidate.  conclusion : text.  train_runs, heldout_runs : the
+    split (by run).  predictions : every run, measured and modelled.
+    """
+
+    baseline: SupplyRunsFit
+    final: SupplyRunsFit
+    heldout_before: float
+    heldout_after: float
+    force_before: float
+    force_after: float
+    noise: float
+    noise_floor: float
+    effects: tuple[str, ...]
+    evidence: dict
+    rejected: dict
+    correction: Correction | None
+    equivalents: dict
+    rounds: tuple
+    conclusion: str
+    train_runs: tuple[int, ...]
+    heldout_runs: tuple[int, ...]
+    predictions: tuple[RunPrediction, ...]
+
+    def stderr(self) -> dict[str, float]:
+        return dict(zip(self.final.names, self.final.stderr, strict=True))
+
+
+def candidate_effects(data: TransientDataset, runs) -> list[str]:
+    """The supply effects the runs can show: valves, tubes and droop on the ports they supply,
+    exhaust ratios on ports they exhaust from pressure, leaks, heat exchange."""
+    supplied, exhausted = set(), set()
+    for run in runs:
+        r = data.run(run)
+        ps = r.p_supply
+        chamber = np.vstack([r.p_c, r.p_i, r.p_e])
+        for k, port in enumerate("cie"):
+            if ps[k].max() > 2e3:
+                supplied.add(port)
+            if (chamber[k] - ps[k]).max() > 5e3:
+                exhausted.add(port)
+    names = [f"{kind}_{p}" for kind in ("valve", "tubing", "droop") for p in "cie" if p in supplied]
+    names += [f"exhaust_{p}" for p in "cie" if p in exhausted]
+    names += [f"leak_{p}" for p in "cie" if p in supplied] + ["leak_ci", "leak_ie", "heat_exchange"]
+    return names
+
+
+FLOOR_DRAWS = 4
+"""Replays with noise added to the supply readings from which :func:`noise_floor` estimates the
+supply readings' share of it."""
+
+
+def noise_statistics(data: TransientDataset, geometry: Geometry, fit: SupplyRunsFit, runs, noise: float,
+                     seed: int = 0) -> tuple[float, float]:
+    """(floor [Pa], inflation [-]) of the residuals the true model is expected to leave on runs like
+    ``runs``: the pressure readings' white noise (``noise``) and the supply readings' noise carried
+    into the chambers by a model driven by them.
+
+    The carried part is measured: the runs are replayed with the recorded supply pressures and again,
+    FLOOR_DRAWS times, with as much noise added to them (estimated from the records as for the
+    chambers); the model's answer to that added noise has the statistics of its answer to the noise
+    already in the records. Pass every run (training and held out): the carried noise is a slow,
+    run-to-run random quantity (its RMS on one run varies by a factor 2 between noise draws), so a
+    few runs estimate it poorly. (With a supply droop, which acts on filling flow only, the estimate
+    is about 20 % low on the carried part: see EXPLAINED.)
+
+    ``floor`` is the RMS of these residuals. ``inflation`` is their long-run variance (Bartlett
+    weights up to the lag where their autocorrelation falls below 0.05) over their variance: the
+    factor by which slow noise inflates a sum of squares that smooth regressors remove, and so a
+    likelihood-ratio statistic computed as if the samples were independent (:func:`_screen`)."""
+    pb = _Problem(data, geometry, fit.supply, (), fit.supply_effects, (), runs, EXACT_SUBSTEPS)
+    sigma = pb.supply_noise()
+    recorded = pb.ps
+    rng = np.random.default_rng(seed)
+    noisy = [recorded + rng.normal(0.0, 1.0, recorded.shape) * sigma[None, :, None] for _ in range(FLOOR_DRAWS)]
+    clean, *answers = pb.model(np.repeat(pb.v0[None], 1 + FLOOR_DRAWS, axis=0), np.stack([recorded, *noisy]))
+    carried = np.stack([(a - clean) * pb.mask for a in answers])  # (D, R, 3, N), zero on the padding
+    count = FLOOR_DRAWS * pb.n_residuals
+    variance = float(np.sum(carried ** 2)) / count + noise ** 2
+    long_run, lag = variance, 1
+    bandwidth = min(MAX_CORRELATION_LAG, carried.shape[-1] - 1)
+    covariances = []
+    while lag <= bandwidth:
+        pairs = FLOOR_DRAWS * 3 * float(np.sum(pb.mask[..., lag:] * pb.mask[..., :-lag]))
+        c = float(np.sum(carried[..., lag:] * carried[..., :-lag])) / max(pairs, 1.0)
+        if c / variance < 0.05:
+            break
+        covariances.append(c)
+        lag += 1
+    for k, c in enumerate(covariances, start=1):
+        long_run += 2.0 * (1.0 - k / (len(covariances) + 1.0)) * c
+    return float(np.sqrt(variance)), float(max(long_run / variance, 1.0))
+
+
+def noise_floor(data: TransientDataset, geometry: Geometry, fit: SupplyRunsFit, runs, noise: float,
+                seed: int = 0) -> float:
+    """The RMS pressure error [Pa] the true model is expected to make on runs like ``runs``
+    (:func:`noise_statistics`)."""
+    return noise_statistics(data, geometry, fit, runs, noise, seed)[0]
+
+
+SERIES_KINDS = ("tubing", "droop")
+"""Effects in series with their port: the baseline's conductance of that port has absorbed part of
+them, so their starts are tried with it raised by each of PORT_MULTIPLIERS."""
+PORT_MULTIPLIERS = (1.0, 1.2, 1.4, 1.7)
+SCREEN_EVALUATIONS = 15
+"""Replays of the short fit that screens a candidate."""
+SCREEN_SUBSTEPS = 4
+"""Substeps of the screen's replays, as the loop's fits (it once needed 8: a strong supply droop
+left the finite numbers with 4, which was the droop's flow solved by open secant iterations, not
+the replay)."""
+TRIAL_EVALUATIONS = 60
+"""Replays of a candidate's full fit, which starts from the screen's."""
+
+
+def _screen(data, geometry, current: SupplyRunsFit, name, runs, substeps, ssr0, s2, tick, free=()):
+    """Likelihood-ratio screen of adding effect ``name`` to ``current`` on ``runs``: the best of its
+    START_GRID, then its parameters, the effects already there and the supply parameters ``free``
+    fitted (SCREEN_EVALUATIONS replays). The statistic is the drop from ``ssr0`` (the sum of
+    squared scaled residuals with the same fit without the new effect, on the same runs) over
+    ``s2``, the residual variance; with its chi-square p-value and the fit. (The rest is freed
+    with it: a tube in series with a port is partly a smaller conductance, which the baseline
+    absorbed, and partly a slower valve, which an earlier round may have added.)"""
+    from scipy.stats import chi2
+
+    kind = _kind(name)
+    port = f"conductance_{name[-1]}" if kind in SERIES_KINDS and f"conductance_{name[-1]}" in free else None
+    trial = (*current.supply_effects, SupplyEffect(name, START_GRID[kind][0]))
+    pb = _Problem(data, geometry, current.supply, (port,) if port else (), trial, (name,), runs, substeps)
+    rows = np.array([([getattr(current.supply, port) * m] if port else []) + list(start)
+                     for start in START_GRID[kind] for m in (PORT_MULTIPLIERS if port else (1.0,))])
+    rows = np.clip(rows, pb.lower, pb.upper)
+    if tick is not None:
+        tick()
+    try:  # every start in one batch
+        ssr = [float(np.sum(pb.scaled(p) ** 2)) for p in pb.model(rows)]
+    except SolverError:  # some start is too stiff for the fitting replay: each on its own, skipping those
+        ssr = []
+        for row in rows:
+            try:
+                ssr.append(float(np.sum(pb.scaled(pb.model(row[None])[0]) ** 2)))
+            except SolverError:
+                ssr.append(np.inf)
+    if not np.isfinite(min(ssr)):
+        raise SolverError(f"no starting value of {name} can be replayed")
+    best_supply, best = pb.parts(rows[int(np.argmin(ssr))])
+    f = _fit(data, geometry, best_supply, tuple(free), best, None, runs, substeps, SCREEN_EVALUATIONS, tick)
+    ssr1 = (f.rmse / f.noise) ** 2 * pb.n_residuals
+    stat = max(ssr0 - ssr1, 0.0) / s2
+    return stat, float(chi2.sf(stat, len(SUPPLY_LIBRARY[name].params))), f
+
+
+def _predict(data, geometry, identified, fit: SupplyRunsFit, runs):
+    """Model pressures (R, 3, N) and forces (R, N) of ``fit`` on ``runs``, and the problem (for
+    its measured pressures and mask), from the batch replay at EXACT_SUBSTEPS."""
+    from ...model.effects import actuator_force
+
+    pb = _Problem(data, geometry, fit.supply, (), fit.supply_effects, (), runs, EXACT_SUBSTEPS)
+    p = pb.model(pb.v0[None])[0]
+    F = np.stack([actuator_force(pb.L[j], p[j, 0], p[j, 1], p[j, 2], geometry, identified) for j in range(pb.R)])
+    return p, F, pb
+
+
+def _force_rmse(data, runs, F) -> float:
+    err = [F[j, :data.run(r).n] - data.run(r).F for j, r in enumerate(runs)]
+    return float(np.sqrt(np.mean(np.concatenate(err) ** 2)))
+
+
+def _fit_correction(data, train, held, p_train, p_held, pb_train, pb_held) -> tuple[Correction, float]:
+    """The data-driven correction fitted on the training runs' residuals, and its held-out RMSE [Pa]."""
+    def design(pb, p):
+        X = np.stack([_features(p[j], pb.ps[j], pb.t[j]) for j in range(pb.R)])  # (R, 3, N, 5)
+        return X, (pb.measured - p), pb.mask[:, 0, :].astype(bool)
+
+    X, y, m = design(pb_train, p_train)
+    coef = np.empty((3, len(CORRECTION_TERMS)))
+    for k in range(3):
+        A, b = X[:, k][m], y[:, k][m]
+        scale = np.maximum(np.sqrt(np.mean(A ** 2, axis=0)), 1e-12)
+        coef[k] = np.linalg.lstsq(A / scale, b, rcond=None)[0] / scale
+    Xh, yh, mh = design(pb_held, p_held)
+    corrected = np.einsum("rknj,kj->rkn", Xh, coef)
+    before = float(np.sqrt(np.sum((yh * pb_held.mask) ** 2) / pb_held.n_residuals))
+    after = float(np.sqrt(np.sum(((yh - corrected) * pb_held.mask) ** 2) / pb_held.n_residuals))
+    return Correction(CORRECTION_TERMS, coef, before, after), after
+
+
+MIN_RUN_SAMPLES = 3
+
+
+def split_runs(data: TransientDataset, heldout_runs=None, geometry: Geometry | None = None
+               ) -> tuple[list[int], list[int], list[str]]:
+    """The training and held-out run ids of a supply loop (held out: ``heldout_runs``, or every 4th
+    run), and the ports the training runs supply. Raises InvalidInputError naming what makes the
+    data unusable: a split without runs on both sides, a run too short or not uniformly sampled,
+    a plate distance outside the modelled range of ``geometry``, no port supplied."""
+    from ...errors import ModelDomainError
+    from ...supply.load import SHORTEST_REDUCED_LENGTH
+
+    runs = list(data.runs())
+    for run in runs:
+        r = data.run(run)
+        if geometry is not None:
+            lo, hi = SHORTEST_REDUCED_LENGTH * geometry.L_f, geometry.L_f
+            bad = (r.L < lo) | (r.L > hi)
+            if bad.any():
+                k = int(np.flatnonzero(bad)[0])
+                raise ModelDomainError("L_mm", f"of run {run} at t = {r.t[k]:.6g} s is {r.L[k] * 1e3:.6g} mm, outside "
+                                       f"the modelled range {lo * 1e3:.4g} to {hi * 1e3:.4g} mm (0.05 L_f to L_f) "
+                                       "of this geometry: is it the actuator the data was recorded on?")
+        steps = np.diff(r.t)
+        if r.n < MIN_RUN_SAMPLES:
+            raise InvalidInputError("run", f"run {run} has {r.n} samples; a transient needs at least {MIN_RUN_SAMPLES}")
+        if np.ptp(steps) > 1e-3 * steps.mean():
+            k = int(np.argmax(np.abs(steps - np.median(steps))))
+            raise InvalidInputError("t_s", f"of run {run} must be uniformly sampled: the interval after t = "
+                                    f"{r.t[k]:.6g} s is {steps[k]:.6g} s where most are {np.median(steps):.6g} s")
+    held = list(runs[3::4] if heldout_runs is None else dict.fromkeys(heldout_runs))
+    unknown_runs = [r for r in held if r not in runs]
+    if unknown_runs:
+        raise InvalidInputError("heldout_runs", f"names runs the data does not have: {unknown_runs[:5]}")
+    train = [r for r in runs if r not in held]
+    if not held or not train:
+        raise InvalidInputError("heldout_runs", f"must leave runs on both sides of the split; the data has "
+                                f"{len(runs)} run{'s' if len(runs) != 1 else ''}, at least 2 are needed")
+    supplied = [p for p in "cie" if any(data.run(r).p_supply["cie".index(p)].max() > 2e3 for r in train)]
+    if not supplied:
+        raise InvalidInputError("ps_c", "no training run supplies any port (every supply pressure stays below "
+                                "2 kPa): there is no transient to fit")
+    return train, held, supplied
+
+
+def run_supply_loop(data: TransientDataset, geometry: Geometry, start: SupplyParameters, identified=None, *,
+                    heldout_runs=None, candidates=None, alpha: float = 1e-3, min_gain: float = 0.1,
+                    max_effects: int = 3, substeps: int = 4, progress=None) -> SupplyLoopReport:
+    """Fit the supply side to recorded runs, find which named supply effect the residual needs, add
+    it, repeat (the static loop's discipline, on transients).
+
+    The runs are split by run: ``heldout_runs`` (default every 4th) are never fitted. The baseline
+    fits the conductances of the ports the training runs supply and b. Each round screens every
+    candidate (:func:`candidate_effects`) with a likelihood-ratio test (:func:`_screen`: its own
+    parameters fitted on a few training runs); the TRIALS_PER_ROUND most significant (p <
+    ``alpha``) are fitted on every training run with everything else free, and the one with the
+    lowest held-out error is kept if it removes at least ``min_gain`` of the held-out error in
+    excess of the noise floor (:func:`noise_floor`); others within EQUIVALENT_MARGIN of it are
+    reported as equivalent explanations. The final fit is polished with the replay at
+    EXACT_SUBSTEPS (its parameters and standard errors free of the fitting replay's integration
+    error). When no named effect is left to add and the held-out error is still above 1.3 x the
+    floor, a data-driven :class:`Correction` is tried, kept on the same held-out rule, labelled.
+
+    ``identified`` (the force model; the prototype's by default) gives the forces reported beside
+    the pressures. ``progress(fraction, message)`` is called as the loop goes (it may raise to cancel).
+    """
+    from ...presets import PROTOTYPE
+
+    identified = PROTOTYPE.identified if identified is None else identified
+    say = progress or (lambda fraction, message: None)
+    train, held, supplied = split_runs(data, heldout_runs, geometry)
+    names = list(candidates) if candidates is not None else candidate_effects(data, train)
+    unknown = [n for n in names if n not in SUPPLY_LIBRARY]
+    if unknown:
+        raise InvalidInputError("candidates", f"names unknown supply effects {unknown}")
+    free = tuple(f"conductance_{p}" for p in supplied) + ("critical_pressure_ratio",)
+    now = {"fraction": 0.0, "message": "baseline fit", "replays": 0}
+
+    def tick():  # before every replay: progress within the current stage, and a chance to cancel
+        now["replays"] += 1
+        say(now["fraction"], f"{now['message']} (replay {now['replays']})")
+
+    def stage(fraction, message):
+        now.update(fraction=fraction, message=message)
+        say(fraction, message)
+
+    stage(0.0, "baseline fit")
+    baseline = fit_supply_to_runs(data, geometry, start, free=free, runs=train, substeps=substeps, tick=tick)
+    noise = baseline.noise
+    floor, inflation = noise_statistics(data, geometry, baseline, train + held, noise)
+    current, current_held = baseline, heldout_rmse(data, geometry, baseline.supply, runs=held,
+                                                   substeps=EXACT_SUBSTEPS)
+    before = current_held
+    screen_on = screen_runs(data, train)
+    n_screen = _Problem(data, geometry, baseline.supply, (), (), (), screen_on, 1).n_residuals
+    added, evidence, rejected, equivalents, rounds = [], {}, {}, {}, []
+    failed: dict[str, str] = {}  # candidates that cannot be replayed: out of every later round
+    while len(added) < max_effects and current_held > EXPLAINED * floor:
+        # every candidate not added is screened again each round: what an added effect explains changes
+        open_names = [n for n in names if n not in added and n not in failed]
+        if not open_names:
+            break
+        round_no = len(rounds) + 1
+        scores, screened = {}, {}
+        null = _fit(data, geometry, current.supply, free[:-1], current.supply_effects, None, screen_on,
+                    SCREEN_SUBSTEPS, SCREEN_EVALUATIONS, tick)
+        ssr0 = (null.rmse / null.noise) ** 2 * n_screen
+        # the residual variance, inflated for the slow supply noise the chambers carry
+        s2 = ssr0 / max(n_screen - len(null.names) - len(current.names), 1) * inflation
+        for j, n in enumerate(open_names):
+            stage(0.2 + 0.6 * (len(added) + 0.5 * j / len(open_names)) / max_effects,
+                  f"round {round_no}: screening {n} ({j + 1} of {len(open_names)})")
+            try:
+                *scores[n], screened[n] = _screen(data, geometry, current, n, screen_on, SCREEN_SUBSTEPS, ssr0, s2,
+                                                  tick, free=free[:-1])
+            except SolverError as exc:
+                failed[n] = f"could not be screened: {exc}"
+        open_names = [n for n in open_names if n in scores]
+        rounds.append({n: tuple(v) for n, v in scores.items()})
+        significant = sorted((n for n in open_names if scores[n][1] < alpha), key=lambda n: -scores[n][0])
+        for n in open_names:
+            if n not in significant:
+                rejected[n] = f"not significant (likelihood-ratio p = {scores[n][1]:.2g})"
+        trials = {}
+        for n in significant[:TRIALS_PER_ROUND]:
+            stage(0.2 + 0.6 * (len(added) + 0.5 + 0.5 * len(trials) / TRIALS_PER_ROUND) / max_effects,
+                  f"round {round_no}: fitting {n}")
+            start = screened[n]  # the screen's fit: the new effect's values, the conductances with it
+            try:
+                # b again from several starts: an effect the baseline lacked can have pushed its b to a bound
+                try:
+                    trial = fit_supply_to_runs(data, geometry, start.supply, free=free,
+                                               supply_effects=start.supply_effects, runs=train, substeps=substeps,
+                                               max_evaluations=TRIAL_EVALUATIONS, tick=tick)
+                except SolverError:  # some start of b too stiff to replay on some run: from the screen's own
+                    trial = _fit(data, geometry, start.supply, free, start.supply_effects, None, train, substeps,
+                                 TRIAL_EVALUATIONS, tick, SUPPLY_NOISE_SAMPLES)
+                trials[n] = (trial, heldout_rmse(data, geometry, trial.supply, trial.supply_effects, runs=held,
+                                                 substeps=EXACT_SUBSTEPS))
+            except SolverError as exc:
+                failed[n] = f"significant (p = {scores[n][1]:.2g}) but its fit failed: {exc}"
+        if not trials:
+            break
+        best = min(trials, key=lambda n: trials[n][1])
+        trial, trial_held = trials[best]
+        excess = max(current_held - floor, 1e-9)
+        gain = (current_held - trial_held) / excess
+        if gain < min_gain or current_held - trial_held < MIN_ABSOLUTE_GAIN * floor:
+            for n, (_, h) in trials.items():
+                rejected[n] = (f"significant (p = {scores[n][1]:.2g}) but removes "
+                               f"{(current_held - h) / excess:.0%} of the held-out error above the noise floor "
+                               f"({current_held:.0f} -> {h:.0f} Pa, floor {floor:.0f} Pa): it needs {min_gain:.0%} "
+                               f"and {MIN_ABSOLUTE_GAIN * floor:.0f} Pa")
+            break
+        same = [n for n, (_, h) in trials.items() if n != best and
+                h - trial_held < EQUIVALENT_MARGIN * max(trial_held - floor, current_held - trial_held)]
+        for n, (_, h) in trials.items():
+            if n != best:
+                rejected[n] = (f"explains the data as well as {best} ({h:.0f} against {trial_held:.0f} Pa held out): "
+                               "the data cannot tell them apart" if n in same else
+                               f"fitted, but {best} explains the held-out runs better ({trial_held:.0f} against "
+                               f"{h:.0f} Pa)")
+        added.append(best)
+        equivalents[best] = same
+        evidence[best] = {"statistic": scores[best][0], "p_value": scores[best][1], "heldout_rmse": trial_held,
+                          "equivalent": same}
+        current, current_held = trial, trial_held
+        # what the true model would leave, and how slow it is, now judged with the better model
+        floor, inflation = noise_statistics(data, geometry, current, train + held, noise)
+    rejected = {n: r for n, r in (rejected | failed).items() if n not in added}
+    if added:
+        stage(0.85, "polishing the final fit")
+        current = _fit(data, geometry, current.supply, free, current.supply_effects, None, train, EXACT_SUBSTEPS,
+                       12, tick, SUPPLY_NOISE_SAMPLES)
+        current_held = heldout_rmse(data, geometry, current.supply, current.supply_effects, runs=held,
+                                    substeps=EXACT_SUBSTEPS)
+        floor = noise_floor(data, geometry, current, train + held, noise)
+    stage(0.9, "correction and report")
+    p_train, F_train, pb_train = _predict(data, geometry, identified, current, train)
+    p_held, F_held, pb_held = _predict(data, geometry, identified, current, held)
+    correction = None
+    if current_held > 1.3 * floor:
+        trial_corr, corr_held = _fit_correction(data, train, held, p_train, p_held, pb_train, pb_held)
+        if (current_held - corr_held) / max(current_held - floor, 1e-9) >= min_gain:
+            correction, current_held = trial_corr, corr_held
+        else:
+            rejected["data-driven correction"] = (f"removes {(current_held - corr_held) / (current_held - floor):.0%} "
+                                                  f"of the held-out error above the noise floor, less than "
+                                                  f"{min_gain:.0%}")
+    p0_train, F0_train, _ = _predict(data, geometry, identified, baseline, train)
+    p0_held, F0_held, _ = _predict(data, geometry, identified, baseline, held)
+    predictions = []
+    for ids, p0, p1, F0, F1, pb, is_held in ((train, p0_train, p_train, F0_train, F_train, pb_train, False),
+                                             (held, p0_held, p_held, F0_held, F_held, pb_held, True)):
+        for j, r in enumerate(ids):
+            rec = data.run(r)
+            n = rec.n
+            final = p1[j, :, :n]
+            if correction is not None:
+                final = correction.apply(final, pb.ps[j, :, :n], rec.t)
+            predictions.append(RunPrediction(r, is_held, rec.t, np.vstack([rec.p_c, rec.p_i, rec.p_e]),
+                                             p0[j, :, :n], final, rec.F, F0[j, :n], F1[j, :n]))
+    predictions.sort(key=lambda p: p.run)
+    force_before, force_after = _force_rmse(data, held, F0_held), _force_rmse(data, held, F_held)
+    parts = []
+    if added:
+        parts.append(f"Added {', '.join(added)}.")
+        for n in added:
+            if equivalents[n]:
+                parts.append(f"The data cannot tell {n} from {', '.join(equivalents[n])}: they explain it equally "
+                             "well; measure differently (other supply pressures, an exhaust phase) to decide.")
+    else:
+        parts.append("No named supply effect is needed." if correction is None and current_held <= 1.3 * floor
+                     else "No named supply effect explains the residual.")
+    if correction is not None:
+        parts.append("A data-driven correction (no physical meaning) was added for what no named effect explains.")
+    parts.append(f"Held-out RMS pressure error {before:.0f} -> {current_held:.0f} Pa (noise floor {floor:.0f} Pa: "
+                 f"{noise:.0f} Pa of pressure noise and the supply readings' noise)"
+                 + ("." if current_held <= 1.3 * floor else "; structure is left in the residual."))
+    say(1.0, "done")
+    return SupplyLoopReport(baseline, current, before, current_held, force_before, force_after, noise, floor,
+                            tuple(added), evidence, rejected, correction, equivalents, tuple(rounds), " ".join(parts),
+                            tuple(train), tuple(held), tuple(predictions))
