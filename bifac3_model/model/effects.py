@@ -25,8 +25,8 @@ import numpy as np
 
 from ..errors import InvalidInputError, as_finite_array
 from .forces import (
-    _fibre_angles,
     _force,
+    fibre_angles,
     identified_force,
     membrane_axial_force,
     membrane_differences,
@@ -165,7 +165,7 @@ def data_driven_terms() -> tuple[str, ...]:
     return tuple(terms)
 
 
-def _data_driven_column(term: str, L, p, direction, L_f) -> np.ndarray:
+def data_driven_column(term: str, L, p, direction, L_f) -> np.ndarray:
     u = (np.asarray(L) / L_f - 0.8) / 0.2
     leg = [np.ones_like(u), u, 0.5 * (3 * u**2 - 1), 0.5 * (5 * u**3 - 3 * u), (35 * u**4 - 30 * u**2 + 3) / 8,
            (63 * u**5 - 70 * u**3 + 15 * u) / 8]
@@ -303,7 +303,7 @@ def augmented_force(L, p_c, p_i, p_e, geometry, params: IdentifiedParameters, ef
     for e in effects:
         if e.name == DATA_DRIVEN:
             for term, coef in zip(e.terms, e.values, strict=True):
-                F = F + coef * _data_driven_column(term, L, p, direction, geometry.L_f)
+                F = F + coef * data_driven_column(term, L, p, direction, geometry.L_f)
         elif e.name == "friction":
             F = F + e.values[0] * direction
         elif e.name == "pressure_friction":
@@ -346,7 +346,7 @@ def _fibre_stretch_force(L, membranes, geometry, params, lam) -> np.ndarray:
     g = geometry
     (dp_c, sig_c), (dp_e, sig_e) = membranes
     out = np.zeros(np.broadcast(L, dp_c, dp_e).shape)
-    phi_e, phi_c = _fibre_angles(np.broadcast_to(L, out.shape), g)
+    phi_e, phi_c = fibre_angles(np.broadcast_to(L, out.shape), g)
     for name, r, L_f, c, dp, sigma, phi in (
             ("external", g.r_e, g.L_fe, params.c_e, dp_e, sig_e, phi_e),
             ("central", g.r_c, g.L_fc, params.c_c, dp_c, sig_c, phi_c)):
@@ -362,7 +362,7 @@ def _hoop_force(L, membranes, geometry, params, E_h) -> np.ndarray:
     g = geometry
     (dp_c, sig_c), (dp_e, sig_e) = membranes
     out = np.zeros(np.broadcast(L, dp_c, dp_e).shape)
-    phi_e, phi_c = _fibre_angles(np.broadcast_to(L, out.shape), g)
+    phi_e, phi_c = fibre_angles(np.broadcast_to(L, out.shape), g)
     for r, L_f, c, dp, sigma, phi in ((g.r_e, g.L_fe, params.c_e, dp_e, sig_e, phi_e),
                                       (g.r_c, g.L_fc, params.c_c, dp_c, sig_c, phi_c)):
         angle = phi + c

@@ -396,11 +396,11 @@ ANGLE_CACHE_SIZE = 200_000
 
 
 def _membrane_angles(L: np.ndarray, geometry: AnyGeometry, c_e: float, c_c: float):
-    phi_e, phi_c = _fibre_angles(L, geometry)
+    phi_e, phi_c = fibre_angles(L, geometry)
     return phi_e, phi_c, phi_e + c_e, phi_c + c_c
 
 
-def _fibre_angles(L: np.ndarray, geometry: AnyGeometry):
+def fibre_angles(L: np.ndarray, geometry: AnyGeometry):
     """phi_e, phi_c of eq. (7) at ``L`` (read-only arrays), remembered by the content of ``L``."""
     key = None
     if L.size <= ANGLE_CACHE_SIZE and np.ndim(geometry.L_fe) == 0 and np.ndim(geometry.L_fc) == 0:

@@ -106,7 +106,8 @@ def _warnings_of(flags: np.ndarray, kinds, along, axis: str) -> list[ValidityWar
 _NO_VALUES = np.empty(0)
 
 
-def _warning(code: str, message: str, mask: np.ndarray, along=None, axis: str = "index") -> ValidityWarning | None:
+def validity_warning(code: str, message: str, mask: np.ndarray, along=None,
+                     axis: str = "index") -> ValidityWarning | None:
     """The warning ``code`` of the points where ``mask`` is true (None where it is nowhere true)."""
     found = _warnings_of(np.asarray(mask, dtype=bool), ((code, message),), along, axis)
     return found[0] if found else None

@@ -61,7 +61,7 @@ from .._kernels.jit import jit
 from .._kernels.threads import in_threads
 from ..constants import P_ATM, R_AIR, T_AMBIENT
 from ..errors import InvalidInputError, ModelDomainError, SolverError, as_finite_array, as_gauge_pressure
-from ..model.forces import _fibre_angles, membrane_axial_force, plate_pressure_force
+from ..model.forces import fibre_angles, membrane_axial_force, plate_pressure_force
 from ..model.geometry import Geometry, GeometryBatch
 from ..model.parameters import IdentifiedParameters
 from ..model.volumes import chamber_volumes, empty_chamber_error
@@ -411,7 +411,7 @@ def isometric_steps(geometry: Geometry | GeometryBatch, params: IdentifiedParame
     if (C < 0).any():
         raise InvalidInputError("conductances", "must be >= 0 m^3/(s Pa)")
     # eq. (21) at fixed L as coefficients of |p_e|, |p_i - p_c| and the pressures, from the model's functions
-    phi_e, phi_c = _fibre_angles(L, g)
+    phi_e, phi_c = fibre_angles(L, g)
     ones = np.ones(n)
     K_e = membrane_axial_force(g.r_e, g.L_fe, phi_e + c_e, ones, membrane="external")
     K_c = membrane_axial_force(g.r_c, g.L_fc, phi_c + c_c, ones, membrane="central")

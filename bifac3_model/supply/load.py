@@ -19,7 +19,7 @@ from ..errors import (
 from ..model.effects import actuator_force
 from ..model.geometry import Geometry
 from ..model.parameters import IdentifiedParameters
-from ..model.validity import ValidityWarning, _warning, check_validity, on_samples
+from ..model.validity import ValidityWarning, check_validity, on_samples, validity_warning
 from ..model.volumes import chamber_volumes, chamber_volumes_and_derivatives, empty_chamber_error
 from .effects import SupplySystem
 from .histories import Constant, History
@@ -199,7 +199,7 @@ def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyPar
         end = ("its fibre length L_f (fibres straight)", "the shortest modelled length",
                f"a length where a chamber has almost no volume left (under {EMPTY_CHAMBER_FRACTION:.1%} of its volume "
                "at the start: the central membrane's bulge reaches the axis)")[event]
-        warnings.append(_warning("left_domain", f"the motion reached {end} at t = {stop:.4g} s; the simulation "
+        warnings.append(validity_warning("left_domain", f"the motion reached {end} at t = {stop:.4g} s; the simulation "
                                  "stops there", np.ones(1, dtype=bool), [stop], "t"))
     return Simulation(t, L, y[n + 1], F, p[0], p[1], p[2], supplies[0], supplies[1], supplies[2], tuple(warnings))
 

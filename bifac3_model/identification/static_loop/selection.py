@@ -158,6 +158,6 @@ def _select_data_driven(data: Dataset, geometry: Geometry, current: FitResult, g
 
 
 def _column(term, data, geometry, direction):
-    from ...model.effects import _data_driven_column
+    from ...model.effects import data_driven_column
 
-    return _data_driven_column(term, data.L, data.pressures, direction, geometry.L_f)
+    return data_driven_column(term, data.L, data.pressures, direction, geometry.L_f)
