@@ -1,14 +1,12 @@
-"""A saved design's summary (GET /api/v1/designs/{id}/summary) and its printable report
-(GET /api/v1/designs/{id}/report, ``bifac3 report``).
+"""A saved design's printable report (GET /api/v1/designs/{id}/report, ``bifac3 report``).
 
-The figures come from :func:`bifac3_model.summary.design_summary`; this module reads them out of a
-stored design (whose inputs are validated again: a design stored by an earlier version may no
-longer pass) and writes the page. The page is built with ``html.escape`` around every value, what
-the user typed (name, notes) above all. Its two plots are drawn in the browser by the dashboard's
-own functions (static/js/plots.js) from ``static/js/report.js``, with the data the page embeds in a
-``<script type="application/json">``: served, the scripts are files of this origin (the
-Content-Security-Policy allows no inline script); as a file (``bifac3 report``), plotly.js and the
-three modules are inlined so that it opens with no server.
+The figures come from :func:`app.services.designs.summarise` (the design read again and
+:func:`bifac3_model.summary.design_summary`); this module writes the page. The page is built with
+``html.escape`` around every value, what the user typed (name, notes) above all. Its two plots are
+drawn in the browser by the dashboard's own functions (static/js/plots.js) from ``static/js/report.js``,
+with the data the page embeds in a ``<script type="application/json">``: served, the scripts are files of
+this origin (the Content-Security-Policy allows no inline script); as a file (``bifac3 report``),
+plotly.js and the three modules are inlined so that it opens with no server.
 """
 
 from __future__ import annotations
@@ -17,36 +15,19 @@ import html
 import json
 import math
 import re
-from dataclasses import dataclass
 from datetime import UTC, datetime
-from typing import Any
-
-from pydantic import TypeAdapter, ValidationError
+from urllib.parse import quote
 
 import bifac3_model as bm
-from bifac3_model.design import RapidRequirements
-from bifac3_model.summary import DesignSummary, design_summary
+from bifac3_model.summary import DesignSummary
 
+from .answers import detailed_out, step_out
 from .assets import PLOTLY_JS, STATIC_DIR
-from .schemas import (
-    MIN_GAUGE,
-    DesignContent,
-    DesignExport,
-    DesignSummaryOut,
-    DetailedIn,
-    EnvelopeOut,
-    GeometryIn,
-    GeometryOut,
-    ModeValues,
-    SummaryForcesOut,
-    SummaryStepsOut,
-    SupplyEffects,
-    build_effects,
-    build_supply_effects,
-    check_out,
-    warnings_out,
-)
+from .schemas import DesignExport, DetailedIn, GeometryIn
+from .services.design import detailed_characteristics
+from .services.designs import summarise
 from .units import UNITS
+from .version import package_version
 
 MM, KPA, MS = UNITS["length"]["mm"], UNITS["pressure"]["kPa"], UNITS["time"]["ms"]
 SHOWN = {"m": ("mm", MM), "Pa": ("kPa", KPA), "s": ("ms", MS), "N": ("N", 1.0)}
@@ -66,134 +47,6 @@ REPORT_JS = ("units.js", "plots.js", "report.js")
 """The modules of static/js the report's plots need, in the order an inlined copy defines them."""
 _IMPORT = re.compile(r"^import\s[^;]*;[ \t]*\n", re.MULTILINE)
 _EXPORT = re.compile(r"^export\s+", re.MULTILINE)
-_STATE = ("results", "state")
-"""Where the dashboard keeps its state in a design's content (``results.state``)."""
-
-
-class DesignInputError(bm.InvalidInputError):
-    """An input of a stored design that does not validate (any more); ``loc`` is its path in the
-    design, e.g. ``("content", "detailed", "geometry", "r_c")``."""
-
-    def __init__(self, loc: tuple, reason: str):
-        self.loc = tuple(loc)
-        super().__init__(".".join(str(x) for x in self.loc), reason)
-
-
-@dataclass(frozen=True)
-class DesignInputs:
-    """A stored design read for its summary: the validated content and the library's objects."""
-
-    content: DesignContent
-    geometry: bm.Geometry
-    geometry_source: str
-    requirements: RapidRequirements | None
-    library_inputs: dict[str, Any]
-
-
-def read_design(design: dict) -> DesignInputs:
-    """The inputs of a stored design (``Store.get_design``'s dict); DesignInputError naming the
-    field when one does not validate or there is no geometry."""
-    try:
-        content = DesignContent.model_validate(design["content"])
-    except ValidationError as exc:
-        raise _input_error(("content",), exc) from None
-    actuator = content.identified
-    preset = bm.PRESETS[actuator.preset] if actuator is not None and actuator.preset else None
-    if content.detailed is not None:
-        geometry, source = content.detailed.geometry.build(), "content.detailed"
-    elif actuator is not None and actuator.geometry is not None:
-        geometry, source = actuator.geometry.build(), "content.identified"
-    elif preset is not None:
-        geometry, source = preset.geometry, f"the preset {preset.name!r} (content.identified.preset)"
-    else:
-        raise DesignInputError(("content", "detailed"), "is missing and so is a geometry in `content.identified` "
-                                                        "(nor a preset): the design has no geometry to report on")
-    params = actuator.identified.build() if actuator is not None and actuator.identified else None
-    supply = actuator.supply.build() if actuator is not None and actuator.supply else None
-    if preset is not None:  # explicit parts override the preset's, as in ActuatorIn.parts
-        params = preset.identified if params is None else params
-        supply = preset.supply if supply is None else supply
-    inputs = {
-        "params": params,  # None: the prototype's, and the summary says so
-        "supply": supply,
-        "effects": build_effects(actuator.effects) if actuator is not None else (),
-        "supply_effects": _saved_supply_effects(content.results),
-        "step_pressure": _saved_number(content.results, ("identified", "step_pressure"), MIN_GAUGE, 1e7, "Pa"),
-        "step_reduced_length": _saved_number(content.results, ("identified", "step_x"), 0.0, 1.0, "-"),
-    }
-    return DesignInputs(content, geometry, source, content.rapid.build() if content.rapid else None, inputs)
-
-
-def _input_error(prefix: tuple, exc: ValidationError) -> DesignInputError:
-    e = exc.errors(include_url=False)[0]
-    return DesignInputError((*prefix, *e["loc"]), str(e["msg"]).removeprefix("Value error, "))
-
-
-def _saved(results: dict, path: tuple):
-    """The value at ``results.state.<path>``, None where any level is missing or not an object."""
-    value: Any = results
-    for key in (*_STATE[1:], *path):
-        if not isinstance(value, dict):
-            return None
-        value = value.get(key)
-    return value
-
-
-def _saved_number(results: dict, path: tuple, low: float, high: float, unit: str) -> float | None:
-    value = _saved(results, path)
-    if value is None:
-        return None
-    if isinstance(value, bool) or not isinstance(value, int | float) or not (math.isfinite(value)
-                                                                             and low < value <= high):
-        raise DesignInputError(("content", *_STATE, *path), f"must be a number in ({low:g}, {high:g}] {unit}; "
-                                                            f"got {value!r}")
-    return float(value)
-
-
-def _saved_supply_effects(results: dict) -> tuple:
-    """The supply effects the supply loop found, as the dashboard keeps them
-    (``results.state.supplyModel.supply_effects``)."""
-    path = ("supplyModel", "supply_effects")
-    value = _saved(results, path)
-    if value is None:
-        return ()
-    try:
-        return build_supply_effects(TypeAdapter(SupplyEffects).validate_python(value))
-    except ValidationError as exc:
-        raise _input_error(("content", *_STATE, *path), exc) from None
-
-
-def summarise(design: dict) -> tuple[DesignInputs, DesignSummary]:
-    """The stored ``design`` read and summarised (:func:`bifac3_model.summary.design_summary`)."""
-    inputs = read_design(design)
-    return inputs, design_summary(inputs.geometry, inputs.requirements, **inputs.library_inputs)
-
-
-def _finite(value) -> float | None:
-    return float(value) if value is not None and math.isfinite(value) else None
-
-
-def summary_out(design: dict, inputs: DesignInputs, s: DesignSummary) -> DesignSummaryOut:
-    """The API form of a design's summary."""
-    from .cli import package_version
-
-    responses = s.steps.responses
-    return DesignSummaryOut(
-        id=design["id"], name=design["name"], version=design["version"], model_version=package_version(),
-        geometry=GeometryOut(**s.geometry.as_dict()),
-        requirements=inputs.content.rapid,
-        check=check_out(s.check) if s.check is not None else None,
-        check_identified=check_out(s.check_identified) if s.check_identified is not None else None,
-        envelope=EnvelopeOut(**vars(s.envelope)) if s.envelope is not None else None,
-        stroke=s.stroke,
-        forces=SummaryForcesOut(**vars(s.forces)) if s.forces is not None else None,
-        steps=SummaryStepsOut(
-            pressure=s.steps.pressure, L=s.steps.L,
-            t99=ModeValues(**{m: _finite(r.t99) if r is not None else None for m, r in responses.items()}),
-            F_final=ModeValues(**{m: _finite(r.F_final) if r is not None else None for m, r in responses.items()})),
-        warnings=warnings_out(s.warnings),
-        notes=list(s.notes),
-    )
 
 
 def safe_filename(name: str) -> str:
@@ -205,8 +58,6 @@ def content_disposition(name: str, suffix: str) -> str:
     """An attachment's Content-Disposition for a design's name (RFC 6266): an ASCII ``filename``
     for old clients and the name itself, UTF-8 percent-encoded, as ``filename*`` (RFC 5987): a
     header must be Latin-1, and a name like 'Δ' made the export answer 500."""
-    from urllib.parse import quote
-
     full = safe_filename(name) + suffix
     ascii_name = "".join(c if c.isascii() else "_" for c in full)
     return f"attachment; filename=\"{ascii_name}\"; filename*=UTF-8''{quote(full, safe='')}"
@@ -370,13 +221,10 @@ def plot_data(s: DesignSummary) -> tuple[dict, list[str]]:
     """What report.js draws: the /detailed/characteristics answer at the requirement's pressure
     (else the steps'), the /identified/step answers of the steps that settled, the unit table;
     with notes on what could not be drawn."""
-    from .routers.detailed import characteristics
-    from .routers.identified import step_out
-
     notes = []
     try:
-        curves = characteristics(DetailedIn(geometry=GeometryIn(**s.geometry.as_dict()),
-                                            pressures=[data_pressure(s)]))
+        body = DetailedIn(geometry=GeometryIn(**s.geometry.as_dict()), pressures=[data_pressure(s)])
+        curves = detailed_out(detailed_characteristics(body.geometry.build(), body.pressures, body.n_points))
         curves = curves.model_dump(mode="json")
     except bm.Bifac3Error as exc:
         curves = None
@@ -406,8 +254,6 @@ def _script_text(js: str) -> str:
 def report_html(design: dict, *, standalone: bool = False, root_path: str = "") -> str:
     """The printable page of a stored ``design``: served (scripts and style from this origin, under
     ``root_path``) or ``standalone`` (one file: style, plotly.js and the plot code inlined)."""
-    from .cli import package_version
-
     inputs, s = summarise(design)
     data, plot_notes = plot_data(s)
     name = design["name"]

@@ -1,4 +1,6 @@
-"""Map library errors to HTTP answers whose message names the field and the reason."""
+"""The application's exception handlers: every error a request can end with, as an answer whose message
+names the field and the reason. What each library error answers is :mod:`app.failures`' (which the job
+runner reads too)."""
 
 from __future__ import annotations
 
@@ -14,14 +16,11 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 import bifac3_model as bm
 
+from .failures import LIBRARY_ERRORS, failure
+from .jobs import Busy
 from .limits import PayloadTooLarge
 from .schemas import STUDY_KINDS, ErrorResponse
 from .store import NotFound, VersionConflict
-
-
-def argument_loc(argument: str) -> list:
-    """Where a library error's argument lies in the body: ``points.0.L`` -> ["body", "points", 0, "L"]."""
-    return ["body", *(int(x) if x.isdigit() else x for x in str(argument).split("."))]
 
 
 def _untagged(loc) -> list:
@@ -72,6 +71,8 @@ COMMON_RESPONSES = {
 """Error answers every endpoint can give, documented once."""
 
 
+BUSY_RETRY_AFTER = 10
+"""Seconds a client refused for a full job queue (503) is told to wait (``Retry-After``)."""
 MAX_ERRORS = 50
 """Validation errors listed in one answer; more are counted (a 1.6 MB body of NaN gave 400 000 of them, a
 48 MB answer that took a worker 10 s and 760 MB to write)."""
@@ -130,22 +131,21 @@ def install_error_handlers(app: FastAPI, security_headers: Mapping[str, str]) ->
                 "and send the request again")})
         return JSONResponse(status_code=422, content={"detail": detail})
 
-    @app.exception_handler(bm.ComputeBudgetError)
-    async def _budget(request: Request, exc: bm.ComputeBudgetError):
-        # in the server's log too: the client that went away never reads the answer, and an operator
-        # sees which computations a budget or a shutdown stopped
-        logging.getLogger("uvicorn.error").info("Stopped %s %s: %s", request.method, request.url.path, exc)
-        loc = ["body", "duration"] if "simulat" in str(exc) else ["body"]  # the load simulation's own budget
-        return JSONResponse(status_code=422, content=_detail(loc, str(exc), "compute_budget"))
+    async def _library(request: Request, exc: Exception):
+        answer = failure(exc)
+        if isinstance(exc, bm.ComputeBudgetError):
+            # in the server's log too: the client that went away never reads the answer, and an operator
+            # sees which computations a budget or a shutdown stopped
+            logging.getLogger("uvicorn.error").info("Stopped %s %s: %s", request.method, request.url.path, exc)
+        return JSONResponse(status_code=answer.status, content={"detail": [answer.detail]})
 
-    @app.exception_handler(bm.InvalidInputError)
-    async def _invalid(_request: Request, exc: bm.InvalidInputError):
-        return JSONResponse(status_code=422, content=_detail(argument_loc(exc.argument), str(exc), "value_error"))
+    for error in LIBRARY_ERRORS:
+        app.add_exception_handler(error, _library)
 
-    @app.exception_handler(bm.SolverError)
-    async def _solver(_request: Request, exc: bm.SolverError):
-        return JSONResponse(status_code=422, content=_detail(["body"], f"the computation failed: {exc}",
-                                                             "solver_error"))
+    @app.exception_handler(Busy)
+    async def _busy(_request: Request, exc: Busy):
+        return JSONResponse(status_code=503, headers={"Retry-After": str(BUSY_RETRY_AFTER)},
+                            content=_detail([], f"{exc}; retry later", "busy"))
 
     @app.exception_handler(NotFound)
     async def _not_found(_request: Request, exc: NotFound):

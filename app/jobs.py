@@ -23,9 +23,8 @@ from concurrent.futures import ThreadPoolExecutor
 
 import bifac3_model as bm
 from bifac3_model.budget import Budget, budget
-from bifac3_model.studies.engine import EngineUnavailableError
 
-from .errors import argument_loc
+from .failures import failure
 from .store import Store
 
 PROGRESS_INTERVAL = 0.5
@@ -126,29 +125,23 @@ class JobRunner:
                     self.store.update_job(job_id, status="interrupted", message=STOPPED_WHILE_RUNNING)
                 else:
                     self.store.update_job(job_id, status="cancelled", message=str(exc))
-            except bm.ComputeBudgetError as exc:
-                cancelled = b.cancel.is_set()
+            except Exception as exc:  # noqa: BLE001 - a job's failure is reported in the job, never lost
+                cancelled = isinstance(exc, bm.ComputeBudgetError) and b.cancel.is_set()
                 if cancelled and self._stopping.is_set():
                     self.store.update_job(job_id, status="interrupted", message=STOPPED_WHILE_RUNNING)
                     return
-                self.store.update_job(job_id, status="cancelled" if cancelled else "failed",
-                                      message=b.reason if cancelled else "over its budget",
-                                      error=None if cancelled else {"loc": [], "msg": str(exc), "type": "budget"})
-            except bm.InvalidInputError as exc:
-                self.store.update_job(job_id, status="failed", message="invalid input",
-                                      error={"loc": argument_loc(exc.argument), "msg": str(exc),
-                                             "type": "value_error"})
-            except EngineUnavailableError as exc:
-                self.store.update_job(job_id, status="failed", message="the cluster cannot be reached",
-                                      error={"loc": [], "msg": str(exc), "type": "engine_unavailable"})
-            except bm.SolverError as exc:
-                self.store.update_job(job_id, status="failed", message="the solver failed",
-                                      error={"loc": [], "msg": str(exc), "type": "solver_error"})
-            except Exception as exc:  # noqa: BLE001 - a job's failure is reported in the job, never lost
-                traceback.print_exc()
-                self.store.update_job(job_id, status="failed", message="internal error",
-                                      error={"loc": [], "msg": f"internal error ({type(exc).__name__})",
-                                             "type": "internal_error"})
+                if cancelled:  # its budget's cancel flag: stopped by request, not failed
+                    self.store.update_job(job_id, status="cancelled", message=b.reason, error=None)
+                    return
+                answer = failure(exc)
+                if answer is None:
+                    traceback.print_exc()
+                    self.store.update_job(job_id, status="failed", message="internal error",
+                                          error={"loc": [], "msg": f"internal error ({type(exc).__name__})",
+                                                 "type": "internal_error"})
+                else:
+                    self.store.update_job(job_id, status="failed", message=answer.job_message,
+                                          error=answer.job_error)
             else:
                 self.store.update_job(job_id, status="done", fraction=1.0, message="done", result=result)
             finally:

@@ -20,6 +20,7 @@ from .limits import BodyLimit, stop_all
 from .routers import data, designs, detailed, forces, identified, jobs, loops, presets, rapid, studies, supply, users
 from .settings import Settings, get_settings
 from .store import Store
+from .version import package_version
 
 AUTH_RESPONSES = {**COMMON_RESPONSES, 401: {"model": ErrorResponse, "description": "BIFAC3_AUTH needs a user: no, "
                                             "an unknown or a revoked token (or not through the proxy)"}}
@@ -40,7 +41,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         docs_url=None,  # replaced by api_docs' pages, which need no CDN and no inline script
         redoc_url=None,
         title="BiFAC3 design explorer",
-        version="0.1.0",
+        version=package_version(),
         description="Design procedure of the BiFAC3 bi-directional deformable fluid actuator "
         "(Ferraresi, Franco, Quaglia 2014): rapid design (simplified model), detailed design (ideal model), "
         "identified evaluation (identified model, supply dynamics). SI units throughout: m, Pa gauge, N, s, rad.",

@@ -1,4 +1,5 @@
-"""Application settings, read from environment variables prefixed ``BIFAC3_``."""
+"""Application settings, read from environment variables prefixed ``BIFAC3_``: the one place the
+application (and, through its arguments, the library) reads its configuration."""
 
 from __future__ import annotations
 
@@ -64,6 +65,9 @@ class Settings(BaseSettings):
     """FastAPI's own OpenTelemetry instrumentation (spans, metrics and logs to the providers configured
     in the process). Off: with no provider configured it still cost every request a check
     (measured: about 15 us of a /forces answer)."""
+    dask_scheduler: str = ""
+    """Address of the Dask distributed scheduler studies run on (``tcp://host:8786``); empty: this
+    server's threads."""
     allowed_hosts: list[str] | None = None
     """Host names the server answers to (others get 400: DNS rebinding); "*" for any. Unset: the
     loopback names when bound to a loopback address, any name otherwise (app/guards.py)."""

@@ -14,10 +14,12 @@ import numpy as np
 import pytest
 from distributed import Client
 
+from app.services.studies import open_engine
+from app.settings import Settings
 from bifac3_model.presets import PROTOTYPE_GEOMETRY as G
 from bifac3_model.presets import PROTOTYPE_IDENTIFIED as K
 from bifac3_model.presets import PROTOTYPE_SUPPLY as S
-from bifac3_model.studies import DaskEngine, EngineUnavailableError, LocalEngine, engine_from_env, tolerance_study
+from bifac3_model.studies import DaskEngine, EngineUnavailableError, LocalEngine, make_engine, tolerance_study
 from bifac3_model.studies.sensitivity import sensitivity_study
 from tests.helpers import wait_job
 from tests.support.servers import free_port
@@ -132,6 +134,8 @@ def test_the_api_runs_on_the_cluster_and_a_delete_cancels_its_tasks(scheduler, m
 def test_an_unreachable_cluster_is_named():
     with pytest.raises(EngineUnavailableError, match="127.0.0.1:9"):
         DaskEngine("tcp://127.0.0.1:9", timeout=1)
-    assert isinstance(engine_from_env({}), LocalEngine)
-    with pytest.raises(Exception, match="BIFAC3_DASK_SCHEDULER"):
-        engine_from_env({"BIFAC3_DASK_SCHEDULER": "localhost"})
+    assert isinstance(make_engine(""), LocalEngine)
+    with pytest.raises(Exception, match="`scheduler` must be a scheduler address"):
+        make_engine("localhost")
+    with pytest.raises(Exception, match="BIFAC3_DASK_SCHEDULER"):  # the application names its setting
+        open_engine(Settings(dask_scheduler="localhost").dask_scheduler)

@@ -6,15 +6,11 @@ from fastapi import HTTPException
 
 import bifac3_model as bm
 
+from ..answers import preset_out
 from ..routing import APIRouter
 from ..schemas import PresetOut
 
 router = APIRouter(prefix="/api/v1/presets", tags=["presets"])
-
-
-def preset_out(p: bm.presets.Preset) -> PresetOut:
-    return PresetOut(name=p.name, description=p.description, geometry=p.geometry.as_dict(),
-                     identified=p.identified.as_dict(), supply=p.supply.as_dict())
 
 
 @router.get("", response_model=list[PresetOut], summary="All presets")

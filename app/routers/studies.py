@@ -3,233 +3,55 @@ the result when done), DELETE cancels it. Kinds (:mod:`bifac3_model.studies`): `
 Carlo over manufacturing tolerances and the identified parameters' uncertainty), ``sensitivity``
 (Sobol indices, Morris screening), ``pareto`` (NSGA-II over the design variables), ``valves`` (the
 smallest port conductances meeting target t99s). Where they run: this server's threads, or the Dask
-cluster of ``BIFAC3_DASK_SCHEDULER``. A study given a ``design_id`` stores its result with that design."""
+cluster of ``BIFAC3_DASK_SCHEDULER``. A study given a ``design_id`` stores its result with that design.
+What each does is :mod:`app.services.studies`'."""
 
 from __future__ import annotations
 
-import json
-import math
-import threading
-from collections.abc import Callable
-from datetime import UTC, datetime
-
-import numpy as np
-import plotly.io as pio
 from fastapi import HTTPException, Request, Response
 
-import bifac3_model as bm
-from bifac3_model.studies import check_study, engine_from_env, tolerance_study
-from bifac3_model.studies.engine import scheduler_address
-
-from ..auth import principal_of, store_of
-from ..plots import pareto_figure, sensitivity_figure, tolerance_figure, valve_figure
+from ..answers import study_job_out
+from ..deps import PrincipalDep, RunnerDep, SettingsDep, StoreDep, located, stopped_or_deleted
 from ..routing import APIRouter
-from ..schemas import STUDIES_KEPT, ErrorResponse, StudyIn, StudyJobOut
-from ..settings import app_settings
-from ..store import NotFound, VersionConflict
-from .jobs import cancel_or_delete, job_row, job_state, submit_job
+from ..schemas import ErrorResponse, StudyIn, StudyJobOut
+from ..services.jobs import cancel_or_delete, job_of_kind
+from ..services.studies import KIND, configured_engine, plan, submit_study
+from ..store import NotFound
 
 router = APIRouter(prefix="/api/v1/studies", tags=["studies"],
                    responses={404: {"model": ErrorResponse}, 422: {"model": ErrorResponse}})
-KIND = "study"
-STUDY_BUDGET = 5_000_000
-"""Samples x working points one tolerance study may compute (about 5 minutes of this 2-core machine)."""
-
-
-def configured_engine() -> str:
-    """The engine's name a study submitted now will run on (without connecting to a cluster)."""
-    return "dask" if scheduler_address() else "local"
-
-
-def study_job_out(row: dict, kind: str | None = None) -> StudyJobOut:
-    result = row.get("result")
-    kind = kind or row["kind"].partition(":")[2] or "study"  # the job's kind: study:<the study's kind>
-    return StudyJobOut(**job_state(row), kind=(result or {}).get("kind", kind),
-                       engine=(result or {}).get("engine", configured_engine()), result=result)
-
-
-def finite(x):
-    """``x`` (numbers, arrays, dicts, lists of them) as plain JSON, NaN and inf as null."""
-    if isinstance(x, dict):
-        return {k: finite(v) for k, v in x.items()}
-    if isinstance(x, list | tuple | np.ndarray):
-        return [finite(v) for v in (x.tolist() if isinstance(x, np.ndarray) else x)]
-    if isinstance(x, float | np.floating):
-        return float(x) if math.isfinite(x) else None
-    if isinstance(x, np.integer):
-        return int(x)
-    return x
-
-
-def _figure(fig) -> dict:
-    return json.loads(pio.to_json(fig))
-
-
-def _common(r) -> dict:
-    return {"seed": r.seed, "engine": r.engine, "workers": r.workers}
-
-
-def tolerance_result(body, r) -> dict:
-    out = {"kind": "tolerance", "samples": body.samples, "tolerances": r.tolerances, **_common(r),
-           "points": [{"mode": p.point.mode, "L": p.point.L, "supply_pressure": p.point.supply_pressure,
-                       "force": finite(p.force.as_dict()), "t99": finite(p.t99.as_dict()),
-                       "stroke": finite(p.stroke.as_dict()), "valid": p.valid, "notes": list(p.notes),
-                       "p_meets": p.p_meets if p.valid else None}
-                      for p in r.points]}
-    out["figures"] = {"tolerance": _figure(tolerance_figure(out))}
-    return out
-
-
-def sensitivity_result(body, r) -> dict:
-    out = {"kind": "sensitivity", "method": r.method, "samples": body.samples, "evaluations": r.evaluations,
-           "bounds": {n: list(b) for n, b in r.bounds.items()}, **_common(r), "notes": list(r.notes),
-           "outputs": [{"output": o.output, "unit": o.unit,
-                        "indices": {name: finite({k: v[j] for k, v in o.values.items()})
-                                    for j, name in enumerate(r.inputs)}} for o in r.outputs]}
-    out["figures"] = {"sensitivity": _figure(sensitivity_figure(out))}
-    return out
-
-
-def pareto_result(body, r) -> dict:
-    out = {"kind": "pareto", "objectives": list(r.objectives), "bounds": {n: list(b) for n, b in r.bounds.items()},
-           "designs": finite(list(r.designs)), "evaluations": r.evaluations, "population": r.population,
-           "generations": r.generations, "notes": list(r.notes), **_common(r)}
-    out["figures"] = {"pareto": _figure(pareto_figure(out))}
-    return out
-
-
-def valve_result(body, r) -> dict:
-    out = {"kind": "valves", "L": r.L, "supply_pressure": r.supply_pressure, "seed": body.seed,
-           "engine": r.engine, "workers": r.workers,
-           "modes": [finite({"mode": m.mode, "target": m.target, "ports": list(m.ports), "factor": m.factor,
-                             "conductances": m.conductances, "diameters": m.diameters, "t99_check": m.t99_check,
-                             "t99_present": m.t99_present,
-                             "curve": {"factor": m.curve_factor, "C": m.curve_C, "t99": m.curve_t99},
-                             "note": m.note})
-                     for m in r.modes]}
-    out["figures"] = {"valves": _figure(valve_figure(out))}
-    return out
-
-
-def plan(body) -> Callable:
-    """Checks ``body`` at once, without computing (an InvalidInputError names the field); the study's work,
-    ``work(progress, engine) -> result dict``. The sensitivity and Pareto kinds' libraries (SALib and its
-    pandas, pymoo) are imported at their first study, not with the application (its workers' start-up)."""
-    from bifac3_model.studies.pareto import check_pareto, default_bounds, pareto_study
-    from bifac3_model.studies.sensitivity import check_sensitivity, sensitivity_study
-    from bifac3_model.studies.valves import check_sizing, valve_sizing
-
-    geometry, identified, supply = body.parts(need_supply=True)
-    if body.kind == "tolerance":
-        if body.samples * len(body.points) > STUDY_BUDGET:
-            raise bm.InvalidInputError("samples", f"x points = {body.samples} x {len(body.points)} is more than "
-                                       f"the {STUDY_BUDGET} one study may compute: draw fewer samples or study "
-                                       "fewer points")
-        covariance = (body.covariance.names, body.covariance.matrix) if body.covariance else None
-        points = [p.model_dump() for p in body.points]
-        check_study(geometry, samples=body.samples, tolerances=body.tolerances, points=points, covariance=covariance,
-                    params=identified)
-        return lambda progress, engine: tolerance_result(body, tolerance_study(
-            geometry, identified, supply, samples=body.samples, tolerances=body.tolerances, points=points,
-            covariance=covariance, seed=body.seed, progress=progress, engine=engine))
-    if body.kind == "sensitivity":
-        points = [p.model_dump() for p in body.points]
-        check_sensitivity(geometry, identified, method=body.method, samples=body.samples, bounds=body.bounds,
-                          points=points)
-        return lambda progress, engine: sensitivity_result(body, sensitivity_study(
-            geometry, identified, supply, method=body.method, samples=body.samples, bounds=body.bounds,
-            points=points, seed=body.seed, progress=progress, engine=engine))
-    if body.kind == "pareto":
-        req = body.requirements.build()
-        bounds = default_bounds(geometry, supply) | (body.bounds or {})  # each variable not given: its default
-        check_pareto(req, objectives=body.objectives, bounds=bounds, population=body.population,
-                     generations=body.generations)
-        return lambda progress, engine: pareto_result(body, pareto_study(
-            req, identified, supply, objectives=body.objectives, bounds=bounds, population=body.population,
-            generations=body.generations, seed=body.seed, progress=progress, engine=engine))
-    check_sizing(geometry, supply, targets=body.targets, L=body.L, supply_pressure=body.supply_pressure,
-                 span=body.span, params=identified)
-    return lambda progress, engine: valve_result(body, valve_sizing(
-        geometry, identified, supply, targets=body.targets, L=body.L, supply_pressure=body.supply_pressure,
-        span=body.span, progress=progress, engine=engine))
-
-
-def store_with_design(app, principal, design_id: str, study_id: str, result: dict, request: dict) -> str:
-    """Put ``result`` (without its figures, which are rebuilt from it) in the design's
-    ``content.results.studies``, newest first, the newest STUDIES_KEPT kept, with the ``request`` that made
-    it (the actuator as given: a preset or its parts, so that it can be run again) and when; what happened,
-    as text."""
-    store = app.state.store
-    entry = {"id": study_id, "kind": result["kind"],
-             "computed_at": datetime.now(UTC).isoformat(timespec="seconds"), "request": request,
-             "result": {k: v for k, v in result.items() if k != "figures"}}
-    limit = app_settings(app).max_design_bytes
-    for _ in range(5):  # another writer may change the design meanwhile: read it again and retry
-        try:
-            d = store.get_design(design_id, owner=principal.scope)
-        except NotFound:
-            return "not stored: the design was deleted while the study ran"
-        content = d["content"]
-        results = content.setdefault("results", {})
-        kept = [s for s in results.get("studies", []) if isinstance(s, dict) and s.get("id") != study_id]
-        results["studies"] = [entry] + kept[:STUDIES_KEPT - 1]
-        if len(json.dumps(content)) > limit:
-            return f"not stored: the design would exceed its {limit} bytes (BIFAC3_MAX_DESIGN_BYTES)"
-        try:
-            store.update_design(design_id, d["name"], content, version=d["version"], owner=principal.scope)
-            return f"stored with design {design_id} (content.results.studies)"
-        except VersionConflict:
-            continue
-        except NotFound:
-            return "not stored: the design was deleted while the study ran"
-    return "not stored: the design kept changing while the result was being stored"
 
 
 @router.post("", response_model=StudyJobOut, status_code=202, summary="Start a study as a job",
              responses={503: {"model": ErrorResponse}})
-def start_study(body: StudyIn, request: Request, response: Response):
+def start_study(body: StudyIn, request: Request, response: Response, store: StoreDep, runner: RunnerDep,
+                principal: PrincipalDep, settings: SettingsDep):
     """Checks the input at once (a 422 names the field), then runs the study in the background, on this
     server or on the Dask cluster it is configured with. Follow it with `GET /api/v1/studies/{id}`: status,
     progress 0-1, the engine and, once done, the result; stop it with `DELETE`. With a `design_id`, the
     result is also stored with that design."""
     work = plan(body)
-    principal = principal_of(request)
     if body.design_id is not None:
         try:
-            store_of(request).get_design(body.design_id)  # 404 now, not after the study
+            store.get_design(body.design_id)  # 404 now, not after the study
         except NotFound:
             raise HTTPException(404, detail=[{"loc": ["body", "design_id"], "type": "not_found", "msg": (
                 f"`design_id` {body.design_id!r}: no design of yours has this id (POST /api/v1/designs)")}]) from None
-    app, holder, known = request.app, {}, threading.Event()
-
-    def job(progress):
-        engine = engine_from_env()
-        try:
-            result = work(progress, engine)
-        finally:
-            engine.close()
-        if body.design_id is not None:
-            known.wait(10)  # the job's id, set once it is submitted
-            result["design_id"] = body.design_id
-            result["stored"] = store_with_design(app, principal, body.design_id, holder.get("id"), result,
-                                                 body.model_dump(mode="json", exclude={"design_id"}))
-        return result
-
-    out = submit_job(request, response, f"{KIND}:{body.kind}", job, "/api/v1/studies",
-                     lambda row: study_job_out(row, body.kind))
-    holder["id"] = getattr(out, "id", None)
-    known.set()
-    return out
+    row = submit_study(runner, store, principal.name, body, work, scheduler=settings.dask_scheduler,
+                       max_design_bytes=settings.max_design_bytes)
+    engine = configured_engine(settings.dask_scheduler)
+    return study_job_out(located(request, response, "/api/v1/studies", row), engine, body.kind)
 
 
 @router.get("/{study_id}", response_model=StudyJobOut, summary="One study: status, progress, the result when done")
-def get_study(study_id: str, request: Request) -> StudyJobOut:
-    return study_job_out(job_row(request, study_id, KIND, "study"))
+def get_study(study_id: str, store: StoreDep, settings: SettingsDep) -> StudyJobOut:
+    return study_job_out(job_of_kind(store, study_id, KIND, "study"), configured_engine(settings.dask_scheduler))
 
 
 @router.delete("/{study_id}", summary="Cancel a queued or running study (its cluster tasks too); delete a finished "
                "one", responses={202: {"model": StudyJobOut, "description": "Cancelling: it stops within a second"},
                                  204: {"description": "Deleted"}})
-def delete_study(study_id: str, request: Request, response: Response):
-    row = job_row(request, study_id, KIND, "study", with_result=False)
-    return cancel_or_delete(row, request, response, study_job_out)
+def delete_study(study_id: str, response: Response, store: StoreDep, runner: RunnerDep, settings: SettingsDep):
+    row = job_of_kind(store, study_id, KIND, "study", with_result=False)
+    engine = configured_engine(settings.dask_scheduler)
+    return stopped_or_deleted(cancel_or_delete(store, runner, row), response, lambda r: study_job_out(r, engine))

@@ -8,7 +8,7 @@
 * :mod:`.valves` - the smallest port conductance that meets a target t99, and the curve t99(C).
 """
 
-from .engine import DaskEngine, EngineUnavailableError, LocalEngine, engine_from_env
+from .engine import DaskEngine, EngineUnavailableError, LocalEngine, make_engine
 from .tolerance import (
     GEOMETRY_TOLERANCES,
     PARAMETER_TOLERANCES,
@@ -25,6 +25,6 @@ from .tolerance import (
     tolerance_study,
 )
 
-__all__ = ["DaskEngine", "EngineUnavailableError", "LocalEngine", "engine_from_env", "GEOMETRY_TOLERANCES",
+__all__ = ["DaskEngine", "EngineUnavailableError", "LocalEngine", "make_engine", "GEOMETRY_TOLERANCES",
            "PARAMETER_TOLERANCES", "TOLERANCES", "UNITS", "Distribution", "PointResult", "ToleranceResult",
            "WorkingPoint", "check_covariance", "check_study", "check_tolerances", "draw", "tolerance_study"]

@@ -11,12 +11,11 @@ order. Both engines call the same chunk functions, so a study gives the same res
   the same version. A study stopped while its tasks run (the budget's cancel flag, a progress
   callable that raises) cancels every task of its own that has not finished.
 
-:func:`engine_from_env` picks the Dask engine when ``BIFAC3_DASK_SCHEDULER`` is set, else the local one.
+:func:`make_engine` picks the Dask engine when it is given a scheduler's address, else the local one.
 """
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Callable, Sequence
 
@@ -24,7 +23,6 @@ from ..batch_replay import THREADS
 from ..budget import check as check_budget
 from ..errors import InvalidInputError
 
-SCHEDULER_VARIABLE = "BIFAC3_DASK_SCHEDULER"
 CONNECT_TIMEOUT = 10.0
 """Seconds to reach the scheduler before a study fails with a message naming it."""
 POLL = 0.1
@@ -101,17 +99,12 @@ class DaskEngine:
         self.client.close()
 
 
-def scheduler_address(environ=None) -> str:
-    """``BIFAC3_DASK_SCHEDULER`` as set (stripped), "" when unset."""
-    return (environ if environ is not None else os.environ).get(SCHEDULER_VARIABLE, "").strip()
-
-
-def engine_from_env(environ=None) -> LocalEngine | DaskEngine:
-    """The Dask engine when ``BIFAC3_DASK_SCHEDULER`` is set (``tcp://host:port``), else the local one."""
-    address = scheduler_address(environ)
+def make_engine(scheduler: str = "") -> LocalEngine | DaskEngine:
+    """The Dask engine of the scheduler at ``scheduler`` (``tcp://host:port``), the local one when it is
+    empty (or blank)."""
+    address = scheduler.strip()
     if not address:
         return LocalEngine()
     if "://" not in address:
-        raise InvalidInputError(SCHEDULER_VARIABLE, f"must be a scheduler address like tcp://host:8786; got "
-                                f"{address!r}")
+        raise InvalidInputError("scheduler", f"must be a scheduler address like tcp://host:8786; got {address!r}")
     return DaskEngine(address)

@@ -15,7 +15,7 @@ from schemathesis.checks import (
 )
 
 from app.main import create_app
-from app.routers import identified, studies
+from app.services import dynamics, studies
 from app.settings import Settings
 from bifac3_model.studies import pareto, sensitivity
 
@@ -38,7 +38,7 @@ def fuzz_schema(fuzz_app):
 @schema.parametrize()
 @settings(max_examples=int(os.environ.get("BIFAC3_FUZZ_EXAMPLES", "40")), deadline=None, suppress_health_check=list(HealthCheck))
 def test_api_never_errors_and_keeps_its_schema(case, monkeypatch):
-    monkeypatch.setattr(identified, "SIMULATION_BUDGET", 0.5)
+    monkeypatch.setattr(dynamics, "SIMULATION_BUDGET", 0.5)
     monkeypatch.setattr(studies, "STUDY_BUDGET", 10_000)  # a study the fuzz starts stays short
     monkeypatch.setattr(sensitivity, "MAX_EVALUATIONS", 10_000)
     monkeypatch.setattr(pareto, "MAX_EVALUATIONS", 2_000)

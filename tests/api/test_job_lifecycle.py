@@ -10,7 +10,7 @@ import pytest
 
 from app import jobs
 from app.jobs import JobRunner, public_status
-from app.routers.jobs import job_state
+from app.answers import job_state
 from app.store import Store
 
 

@@ -182,7 +182,7 @@ def test_a_valve_study_gives_the_librarys_sizing(client):
 
 
 def test_a_study_is_stored_with_its_design(client, monkeypatch):
-    from app.routers import studies
+    from app.services import studies
 
     design = client.post("/api/v1/designs", json={"name": "sized", "content": {"notes": "keep me"}}).json()
     body = {"kind": "tolerance", "preset": "prototype", "samples": 20, "tolerances": TOL, "points": POINTS[:1],

@@ -1,0 +1,91 @@
+"""Measured data: the fit of the identified parameters, the measured-data loop (answered at once or as a
+job's work) and the identification of the supply parameters."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import bifac3_model as bm
+from bifac3_model.effects import LIBRARY
+from bifac3_model.loop import FitResult, LoopReport, fit, fit_sequential, run_loop
+from bifac3_model.supply_identification import (
+    ResponseTime,
+    SupplyFit,
+    fit_supply_to_response_times,
+    fit_supply_to_step,
+)
+
+from ..report import report_dict
+from ..schemas import FitIn, LoopIn, SupplyFitIn
+from .datasets import loop_inputs, static_dataset
+
+LOOP_BUDGET = {"request": 300_000, "job": 4_000_000}
+"""Samples x (candidate effects + 1) one loop may take: a request answered at once (about 20 000 samples
+with the whole library, a few tens of seconds), a job (about 250 000 samples). The loop's cost grows
+linearly with both (benchmarks/loop_scaling.py)."""
+FEW_RESPONSE_TIMES = 7
+"""Below this many measured response times the supply fit holds b, n and the subsonic index at their
+textbook values (FIXED_WITH_FEW) and fits the conductances only."""
+FIXED_WITH_FEW = {"critical_pressure_ratio": 0.5, "polytropic_index": 1.4, "subsonic_index": 0.5}
+
+
+def check_loop_budget(data: bm.Dataset, candidates, where: str) -> None:
+    """An InvalidInputError naming `data` when the loop would cost more than its budget (``where``:
+    "request" or "job")."""
+    m = len(candidates) if candidates else len(LIBRARY)
+    cost = data.n * (m + 1)
+    if cost > LOOP_BUDGET[where]:
+        hint = ("; or run it as a job, POST /api/v1/loops, which may take "
+                f"{LOOP_BUDGET['job'] // (m + 1)} samples") if where == "request" else ""
+        raise bm.InvalidInputError("data", f"has {data.n} samples for {m} candidate effects: {data.n} x {m + 1} = "
+                                   f"{cost} is more than the {LOOP_BUDGET[where]} one loop "
+                                   f"{'request ' if where == 'request' else ''}may compute (the cost grows with "
+                                   f"both): send at most {LOOP_BUDGET[where] // (m + 1)} samples, or fewer "
+                                   f"`candidates`{hint}")
+
+
+def fit_data(store, body: FitIn) -> FitResult:
+    """Bounded nonlinear least squares of (k, c_m, c_e, c_c), or the paper's sequential procedure, on the
+    campaign of ``body``."""
+    data, g = static_dataset(store, body), body.geometry.build()
+    return fit_sequential(data, g) if body.method == "sequential" else fit(data, g)
+
+
+def loop(store, body: LoopIn) -> LoopReport:
+    """The measured-data loop on the campaign of ``body``, within a request's budget."""
+    data, heldout, g = loop_inputs(store, body)
+    check_loop_budget(data, body.candidates, "request")
+    return run_loop(data, g, heldout=heldout, candidates=body.candidates, alpha=body.alpha)
+
+
+def loop_work(store, body: LoopIn) -> Callable[[Callable], dict]:
+    """The inputs read and checked now, within a job's budget; the loop itself as a job's work,
+    ``work(progress) -> report dict``."""
+    data, heldout, geometry = loop_inputs(store, body)
+    check_loop_budget(data, body.candidates, "job")
+
+    def work(progress) -> dict:
+        rep = run_loop(data, geometry, heldout=heldout, candidates=body.candidates, alpha=body.alpha,
+                       progress=progress)
+        return report_dict(rep)
+
+    return work
+
+
+def supply_fit(body: SupplyFitIn) -> SupplyFit:
+    """The supply parameters from measured response times (t99), or from a measured isometric step
+    response; an input error names the request's fields."""
+    g, k, s = body.parts()
+    if body.response_times is not None:
+        tests = [ResponseTime(r.mode, r.supply_pressure, r.L, r.t99) for r in body.response_times]
+        try:
+            return fit_supply_to_response_times(g, k, tests,
+                                                fixed=dict(FIXED_WITH_FEW) if len(tests) < FEW_RESPONSE_TIMES else None)
+        except bm.InvalidInputError as exc:  # the library's names for the API's fields
+            if exc.argument in ("tests", "L"):
+                raise bm.InvalidInputError("response_times" if exc.argument == "tests" else "response_times.L",
+                                           exc.reason.replace("tests", "response times")) from None
+            raise
+    st = body.step
+    return fit_supply_to_step(g, k, mode=st.mode, supply_pressure=st.supply_pressure, L=st.L, t=st.t, p_c=st.p_c,
+                              p_i=st.p_i, p_e=st.p_e, initial=s)
