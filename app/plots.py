@@ -186,7 +186,7 @@ def tolerance_figure(result: dict) -> go.Figure:
     """A tolerance study at each working point: the force's spread about its median [N] (the forces of
     the modes differ by far more than their spreads, which one axis of forces would hide), t99 [ms] and
     the tensile stroke at the point's pressure [mm]:
-    the 5 to 95 % range as bars, the median and the mean (a study result of app.routers.studies)."""
+    the 5 to 95 % range as bars, the median and the mean (a study result of app.services.studies)."""
     fig = make_subplots(rows=1, cols=3, subplot_titles=("Force about its median [N]", "t99 [ms]",
                                                         "Tensile stroke [mm]"), horizontal_spacing=0.08)
     points = [p for p in result["points"] if p["valid"]]

@@ -61,8 +61,8 @@ def check_address(host: str, port: int) -> None:
         sock.bind((host, port))
 
 
-PRELOADED = ("app.api_docs", "app.assets", "app.auth", "app.errors", "app.guards", "app.jobs", "app.limits",
-             "app.routers", "app.settings", "app.store")
+PRELOADED = ("app.answers", "app.api_docs", "app.assets", "app.auth", "app.deps", "app.errors", "app.guards",
+             "app.jobs", "app.limits", "app.services", "app.settings", "app.store")
 """What the workers import, loaded once in the parent before it forks them (app.main itself is left to
 each worker: importing it builds the application, with its database connections and job threads)."""
 
@@ -74,12 +74,12 @@ def preload() -> None:
     import importlib
     import pkgutil
 
-    import app.routers
+    import app.services
 
     for name in PRELOADED:
         importlib.import_module(name)
-    for info in pkgutil.iter_modules(app.routers.__path__):
-        importlib.import_module(f"app.routers.{info.name}")
+    for info in pkgutil.iter_modules(app.services.__path__):  # what the routers compute with
+        importlib.import_module(f"app.services.{info.name}")
     import bifac3_model as bm
 
     g = bm.PROTOTYPE.geometry

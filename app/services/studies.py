@@ -19,6 +19,7 @@ import plotly.io as pio
 
 import bifac3_model as bm
 from bifac3_model.studies import check_study, make_engine, tolerance_study
+from bifac3_model.studies.engine import EngineUnavailableError
 
 from ..jobs import JobRunner
 from ..plots import pareto_figure, sensitivity_figure, tolerance_figure, valve_figure
@@ -48,6 +49,10 @@ def open_engine(scheduler: str):
         return make_engine(scheduler)
     except bm.InvalidInputError as exc:
         raise bm.InvalidInputError(SCHEDULER_SETTING, exc.reason) from None
+    except EngineUnavailableError as exc:
+        cause = exc.__cause__
+        raise EngineUnavailableError(f"the Dask scheduler at {scheduler.strip()} ({SCHEDULER_SETTING}) cannot be "
+                                     f"reached: {cause if cause is not None else exc}") from cause
 
 
 def finite(x):

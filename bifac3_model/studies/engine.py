@@ -66,8 +66,7 @@ class DaskEngine:
         try:
             self.client = Client(address, timeout=timeout, set_as_default=False)
         except (OSError, TimeoutError) as exc:
-            raise EngineUnavailableError(f"the Dask scheduler at {address} ({SCHEDULER_VARIABLE}) cannot be "
-                                         f"reached: {exc}") from exc
+            raise EngineUnavailableError(f"the Dask scheduler at {address} cannot be reached: {exc}") from exc
         self.address = address
 
     @property

@@ -9,8 +9,8 @@ import time
 import pytest
 
 from app import jobs
-from app.jobs import JobRunner, public_status
 from app.answers import job_state
+from app.jobs import JobRunner, public_status
 from app.store import Store
 
 
