@@ -42,7 +42,7 @@ class Load:
     mass : moving mass M, plate included [kg].
     stiffness : spring rate k_s [N/m].  spring_length : free length L_s of that spring [m].
     damping : viscous damping c_s [N s/m].
-    external_force : F_ext(t) [N], a :mod:`~bifac3_model.histories` object.
+    external_force : F_ext(t) [N], a :mod:`~bifac3_model.supply.histories` object.
     """
 
     mass: float
@@ -107,7 +107,7 @@ def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyPar
     initial_pressures : gauge chamber pressures at t = 0 [Pa]; default ambient.
     max_wall_time : computing-time budget [s]; :class:`ComputeBudgetError` past it.
     effects : physical effects added to the force (friction uses the plate velocity).
-    supply_effects : supply-side effects (:mod:`bifac3_model.supply_effects`), their states at
+    supply_effects : supply-side effects (:mod:`bifac3_model.supply.effects`), their states at
         rest at t = 0 (valves passing the supply pressure of t = 0, tubes at their chamber's
         pressure, gas at ambient temperature); a valve's dead time reads the history earlier.
 

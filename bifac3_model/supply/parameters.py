@@ -5,8 +5,8 @@ Each chamber k in (c, i, e) obeys the polytropic continuity equation, eq. (5)::
 
     dP_k/dt = gamma R_G T_0 / V_k (P_k / P_0k)^((gamma-1)/gamma) G_k  -  gamma P_k / V_k dV_k/dt
 
-with absolute pressures P, the ISO 6358 port flow G_k of :mod:`bifac3_model.flow`, the
-chamber volumes V_k(L) of :mod:`bifac3_model.volumes` (dead volumes included) and
+with absolute pressures P, the ISO 6358 port flow G_k of :mod:`bifac3_model.supply.flow`, the
+chamber volumes V_k(L) of :mod:`bifac3_model.model.volumes` (dead volumes included) and
 """
 
 from __future__ import annotations

@@ -87,7 +87,7 @@ def replay(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParam
     t : sample times, strictly increasing [s].  L : plate distance at each sample [m].
     p_supply : gauge supply pressures (p_sc, p_si, p_se), shape (3, len(t)) [Pa].
     effects : physical effects added to the force (friction takes dL/dt).
-    supply_effects : supply-side effects (:mod:`bifac3_model.supply_effects`); their states start
+    supply_effects : supply-side effects (:mod:`bifac3_model.supply.effects`); their states start
         at rest at ``t[0]``: tubes at their chamber's pressure, valves passing ``p_supply[:, 0]``.
         A valve's dead time reads the supply pressure dead_time earlier, so before ``t[0]`` it
         reads ``p_supply[:, 0]``.
