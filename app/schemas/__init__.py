@@ -2,6 +2,7 @@
 module per domain; every name is re-exported here, so ``from app.schemas import X`` is the way to
 import them."""
 
+from ..quantities import MAX_GAUGE, MAX_LENGTH, MAX_SIMULATED_TIME, MIN_GAUGE, MIN_LENGTH  # noqa: F401
 from .actuator import (  # noqa: F401
     ActuatorIn,
     EffectIn,
@@ -18,15 +19,10 @@ from .actuator import (  # noqa: F401
 )
 from .common import (  # noqa: F401
     MAX_CAMPAIGN_VALUE,
-    MAX_GAUGE,
     MAX_JSON_DEPTH,
-    MAX_LENGTH,
     MAX_POINTS,
     MAX_RECORDED_TIME,
     MAX_SAMPLES,
-    MAX_SIMULATED_TIME,
-    MIN_GAUGE,
-    MIN_LENGTH,
     ErrorDetail,
     ErrorResponse,
     FloatArray,

@@ -2,70 +2,61 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Annotated
 
 from pydantic import AfterValidator, BaseModel, Field, model_validator
 
 import bifac3_model as bm
 
-from .common import Strict
+from .common import Builds, Strict, mirror, quantity_field, unique_names
 
 
-class GeometryIn(Strict):
-    r_e: float = Field(ge=1e-4, le=10, description="Connection radius of the external membrane [m]")
-    r_i: float = Field(ge=1e-4, le=10, description="Connection radius of the intermediate membrane [m]")
-    r_c: float = Field(ge=1e-4, le=10, description="Connection radius of the central membrane [m]")
-    L_fe: float = Field(ge=1e-4, le=10, description="Fibre length of the external membrane [m]")
-    L_fc: float = Field(ge=1e-4, le=10, description="Fibre length of the central membrane [m]")
-
-    @model_validator(mode="after")
-    def _physical(self):
-        self.build()  # raises GeometryError naming the field
-        return self
-
+class _BuildsGeometry(Builds):
     def build(self) -> bm.Geometry:
-        return bm.Geometry(r_e=self.r_e, r_i=self.r_i, r_c=self.r_c, L_fe=self.L_fe, L_fc=self.L_fc)
+        return bm.Geometry(**self.model_dump())  # raises GeometryError naming the field
 
 
-class GeometryOut(BaseModel):
-    r_e: float = Field(description="Connection radius of the external membrane [m]")
-    r_i: float = Field(description="Connection radius of the intermediate membrane [m]")
-    r_c: float = Field(description="Connection radius of the central membrane [m]")
-    L_fe: float = Field(description="Fibre length of the external membrane [m]")
-    L_fc: float = Field(description="Fibre length of the central membrane [m]")
+GeometryIn = mirror(bm.Geometry, "GeometryIn", "geometry", base=_BuildsGeometry)
+"""bifac3_model.Geometry's fields, bounded, checked by building it."""
+GeometryOut = mirror(bm.Geometry, "GeometryOut", "geometry", request=False)
 
 
-class IdentifiedIn(Strict):
-    k: float = Field(ge=0, lt=1e9, description="Axial stiffness of the membranes, eq. (18) [N/m]")
-    c_m: float = Field(gt=-10, lt=10, description="Offset of the elastic force, eq. (18) [m]")
-    c_e: float = Field(gt=-1.5707, lt=1.5707, description="Angle correction of the external membrane, eq. (20) [rad]")
-    c_c: float = Field(gt=-1.5707, lt=1.5707, description="Angle correction of the central membrane, eq. (19) [rad]")
-
+class _BuildsIdentified(Strict):
     def build(self) -> bm.IdentifiedParameters:
-        return bm.IdentifiedParameters(k=self.k, c_m=self.c_m, c_e=self.c_e, c_c=self.c_c)
+        return bm.IdentifiedParameters(**self.model_dump())
 
 
-class SupplyIn(Strict):
-    conductance_c: float = Field(ge=0, lt=1e-3, description="Sonic conductance of the central port [m^3/(s Pa)]")
-    conductance_i: float = Field(ge=0, lt=1e-3, description="Sonic conductance of the intermediate port [m^3/(s Pa)]")
-    conductance_e: float = Field(ge=0, lt=1e-3, description="Sonic conductance of the external port [m^3/(s Pa)]")
-    critical_pressure_ratio: float = Field(0.5, ge=0, lt=0.99, description="ISO 6358 critical pressure ratio b [-]")
-    polytropic_index: float = Field(1.4, ge=1.0, le=1.4, description="Polytropic index gamma, eq. (5) [-]")
-    subsonic_index: float = Field(0.5, gt=0, le=5, description="ISO 6358 subsonic index m [-]")
-    laminar_ratio: float = Field(0.999, gt=0, lt=1, description="Pressure ratio above which the flow is laminar [-]")
-    dead_volume_c: float = Field(0.0, ge=0, lt=1, description="Dead volume of the central chamber [m^3]")
-    dead_volume_i: float = Field(0.0, ge=0, lt=1, description="Dead volume of the intermediate chamber [m^3]")
-    dead_volume_e: float = Field(0.0, ge=0, lt=1, description="Dead volume of the external chamber [m^3]")
+IdentifiedIn = mirror(bm.IdentifiedParameters, "IdentifiedIn", "identified", base=_BuildsIdentified)
+"""bifac3_model.IdentifiedParameters' fields, bounded."""
 
-    @model_validator(mode="after")
-    def _physical(self):
-        self.build()
-        return self
+_SUPPLY_DEFAULTS = {f.name: f.default for f in dataclasses.fields(bm.SupplyParameters)}
+_DEAD_DEFAULTS = {f.name: f.default for f in dataclasses.fields(bm.DeadVolumes)}
+
+
+# bifac3_model.SupplyParameters with its dead volumes (bifac3_model.DeadVolumes) as three fields, the
+# defaults the library's (no docstring: it would become the schema's description in /openapi.json)
+class SupplyIn(Builds):
+    conductance_c: float = quantity_field("supply.conductance_c")
+    conductance_i: float = quantity_field("supply.conductance_i")
+    conductance_e: float = quantity_field("supply.conductance_e")
+    critical_pressure_ratio: float = quantity_field("supply.critical_pressure_ratio",
+                                                    _SUPPLY_DEFAULTS["critical_pressure_ratio"])
+    polytropic_index: float = quantity_field("supply.polytropic_index", _SUPPLY_DEFAULTS["polytropic_index"])
+    subsonic_index: float = quantity_field("supply.subsonic_index", _SUPPLY_DEFAULTS["subsonic_index"])
+    laminar_ratio: float = quantity_field("supply.laminar_ratio", _SUPPLY_DEFAULTS["laminar_ratio"])
+    dead_volume_c: float = quantity_field("supply.dead_volume_c", _DEAD_DEFAULTS["c"])
+    dead_volume_i: float = quantity_field("supply.dead_volume_i", _DEAD_DEFAULTS["i"])
+    dead_volume_e: float = quantity_field("supply.dead_volume_e", _DEAD_DEFAULTS["e"])
 
     def build(self) -> bm.SupplyParameters:
         d = self.model_dump()
         dead = bm.DeadVolumes(d.pop("dead_volume_c"), d.pop("dead_volume_i"), d.pop("dead_volume_e"))
         return bm.SupplyParameters(**d, dead_volumes=dead)
+
+
+ParameterValue = Annotated[float, Field(ge=-1e13, le=1e13)]
+"""An effect's parameter value [SI]."""
 
 
 def _exact_params(name: str, params: dict[str, float], names: tuple[str, ...]) -> tuple[float, ...]:
@@ -78,18 +69,13 @@ def _exact_params(name: str, params: dict[str, float], names: tuple[str, ...]) -
     return tuple(params[q] for q in names)
 
 
-class EffectIn(Strict):
+class EffectIn(Builds):
     """An effect of the library (GET /api/v1/effects) with its parameter values [SI]."""
 
     name: str = Field(description="Effect name, e.g. 'friction', or 'data_driven'")
-    params: dict[str, Annotated[float, Field(ge=-1e13, le=1e13)]] = Field(
+    params: dict[str, ParameterValue] = Field(
         description="Parameter values by name, in the units of GET /api/v1/effects")
     terms: list[str] = Field(default_factory=list, max_length=30, description="Selected terms (data_driven only)")
-
-    @model_validator(mode="after")
-    def _known(self):
-        self.build()
-        return self
 
     def build(self) -> bm.Effect:
         from bifac3_model.effects import DATA_DRIVEN, LIBRARY
@@ -116,29 +102,20 @@ class EffectIn(Strict):
 
 
 def _unique_effects(items: list[EffectIn]) -> list[EffectIn]:
-    names = [e.name for e in items]
-    twice = sorted({n for n in names if names.count(n) > 1})
-    if twice:
-        raise ValueError(f"names {twice} more than once (an effect listed twice would be added twice): give each "
-                         "effect once, with its parameters")
-    return items
+    return unique_names(items, " (an effect listed twice would be added twice): give each effect once, with its "
+                               "parameters")
 
 
 Effects = Annotated[list[EffectIn], Field(default_factory=list, max_length=20), AfterValidator(_unique_effects)]
 
 
-class SupplyEffectIn(Strict):
+class SupplyEffectIn(Builds):
     """A supply-side effect (bifac3_model.supply_effects.SUPPLY_LIBRARY) with its parameter values [SI]."""
 
     name: str = Field(description="Supply effect name, e.g. 'valve_e', 'tubing_i', 'leak_c', 'heat_exchange'")
-    params: dict[str, Annotated[float, Field(ge=-1e13, le=1e13)]] = Field(
+    params: dict[str, ParameterValue] = Field(
         description="Parameter values by name: times [s], volumes [m^3], conductances [m^3/(s Pa)], "
                     "ratio [-], resistance [Pa s/kg]")
-
-    @model_validator(mode="after")
-    def _known(self):
-        self.build()
-        return self
 
     def build(self):
         from bifac3_model.supply_effects import SUPPLY_LIBRARY, SupplyEffect
@@ -149,11 +126,7 @@ class SupplyEffectIn(Strict):
 
 
 def _unique_supply_effects(items: list[SupplyEffectIn]) -> list[SupplyEffectIn]:
-    names = [e.name for e in items]
-    twice = sorted({n for n in names if names.count(n) > 1})
-    if twice:
-        raise ValueError(f"names {twice} more than once")
-    return items
+    return unique_names(items)
 
 
 SupplyEffects = Annotated[list[SupplyEffectIn], Field(default_factory=list, max_length=20,

@@ -3,22 +3,23 @@ validity warnings and the arrays of operating points (SI units, every field docu
 
 from __future__ import annotations
 
+import dataclasses
 import enum
+import sys
 import types
 import typing
 from collections import abc
 from typing import Annotated, Any, ClassVar, Literal
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, create_model, model_validator
+from pydantic_core import PydanticUndefined
 
-import bifac3_model as bm
+from ..quantities import MAX_GAUGE, MAX_LENGTH, MIN_GAUGE, MIN_LENGTH, QUANTITIES
 
 MAX_POINTS = 100_000
 """Largest array accepted in one request (operating points, histories)."""
 MAX_SAMPLES = 20_001
 """Largest number of output samples of a time response."""
-MAX_SIMULATED_TIME = 5.0
-"""Longest simulated time of one load simulation [s]."""
 
 
 MAX_JSON_DEPTH = 32
@@ -131,12 +132,6 @@ class ErrorResponse(BaseModel):
     detail: list[ErrorDetail]
 
 
-MIN_GAUGE = -bm.P_ATM + 1000.0
-"""Lowest gauge pressure accepted: 1 kPa absolute."""
-MAX_GAUGE = 1e8
-"""Highest gauge pressure accepted [Pa]."""
-MIN_LENGTH, MAX_LENGTH = 1e-6, 10.0
-"""Range of a plate distance accepted [m]."""
 MAX_RECORDED_TIME = 1e3
 """Largest magnitude of a sample time of a recorded run [s]."""
 MAX_CAMPAIGN_VALUE = 1e9
@@ -176,3 +171,80 @@ FloatArray = Annotated[list[float], Field(min_length=1, max_length=MAX_POINTS, f
 LengthArray = Annotated[list[Annotated[float, Field(ge=MIN_LENGTH, le=MAX_LENGTH)]],
                         Field(min_length=1, max_length=MAX_POINTS, fail_fast=True)]
 PressureArray = Annotated[list[Pressure], Field(min_length=1, max_length=MAX_POINTS, fail_fast=True)]
+
+
+Mode = Literal["tension", "compression_a", "compression_b"]
+"""An operating mode: which chambers the supply fills."""
+CompressionMode = Literal["compression_a", "compression_b"]
+
+
+def quantity_field(name: str, default: Any = PydanticUndefined, *, bounded: bool = True, **extra: Any) -> Any:
+    """The ``Field`` of quantity ``name`` of :data:`app.quantities.QUANTITIES`: its description and, unless
+    ``bounded`` is false (a response's field), its bounds; ``extra`` are further ``Field`` arguments."""
+    quantity = QUANTITIES[name]
+    return Field(default, description=quantity.description, **(quantity.bounds if bounded else {}), **extra)
+
+
+def mirror(source: type, model_name: str, group: str, *, base: type[BaseModel] = BaseModel, request: bool = True,
+           exclude: tuple[str, ...] = (), types: dict[str, Any] | None = None, required: tuple[str, ...] = (),
+           fields: dict[str, tuple[Any, Any]] | None = None) -> type[BaseModel]:
+    """A model with the fields of the library dataclass ``source``, in its order, with its types and (for a
+    request) its defaults; each field that is a quantity ``group.field`` of :data:`app.quantities.QUANTITIES`
+    takes its description and, for a request, its bounds. A response's fields are all required.
+
+    ``exclude``: fields left out; ``types``: a field's type in the API instead of the library's (a Literal
+    for a str); ``required``: fields the API requires though the library has a default; ``fields``: a
+    field's (type, Field) given whole, kept in the library's place."""
+    hints = typing.get_type_hints(source)
+    definitions = {}
+    for f in dataclasses.fields(source):
+        if f.name in exclude:
+            continue
+        if fields and f.name in fields:
+            definitions[f.name] = fields[f.name]
+            continue
+        has_default = request and f.name not in required and f.default is not dataclasses.MISSING
+        default = f.default if has_default else PydanticUndefined
+        key = f"{group}.{f.name}"
+        info = quantity_field(key, default, bounded=request) if key in QUANTITIES else Field(default)
+        definitions[f.name] = ((types or {}).get(f.name, hints[f.name]), info)
+    return create_model(model_name, __base__=base, __module__=sys._getframe(1).f_globals["__name__"], **definitions)
+
+
+class Builds(Strict):
+    """A request that builds a library object (``build()``), which checks it: a physically impossible
+    request is refused with the library's message, naming the field."""
+
+    @model_validator(mode="after")
+    def _physical(self):
+        self.build()
+        return self
+
+    def build(self):
+        raise NotImplementedError
+
+
+def unique_names(items: list, why: str = "") -> list:
+    """``items`` (effects) if no name is listed twice; else ValueError naming them, followed by ``why``."""
+    names = [e.name for e in items]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise ValueError(f"names {twice} more than once{why}")
+    return items
+
+
+def check_same_length(model, names: tuple[str, ...], reference: str, why: str = "") -> None:
+    """ValueError if a field of ``names`` that is given has another length than ``reference``."""
+    n = len(getattr(model, reference))
+    for name in names:
+        values = getattr(model, name)
+        if values is not None and len(values) != n:
+            raise ValueError(f"`{name}` has {len(values)} values but `{reference}` has {n}{why}")
+
+
+def check_increasing(t: list[float] | None) -> None:
+    """ValueError naming the first sample time of ``t`` [s] that does not follow the one before."""
+    k = next((j for j in range(1, len(t)) if t[j] <= t[j - 1]), None) if t else None
+    if k is not None:
+        raise ValueError(f"`t` must be strictly increasing: t[{k}] = {t[k]!r} s follows t[{k - 1}] = {t[k - 1]!r} s")
+

@@ -9,18 +9,9 @@ from pydantic import BaseModel, Field, model_validator
 
 import bifac3_model as bm
 
+from ..quantities import MAX_LENGTH, MAX_SIMULATED_TIME, MIN_GAUGE, MIN_LENGTH
 from .actuator import ActuatorIn, SupplyEffects
-from .common import (
-    MAX_LENGTH,
-    MAX_RECORDED_TIME,
-    MAX_SAMPLES,
-    MAX_SIMULATED_TIME,
-    MIN_GAUGE,
-    MIN_LENGTH,
-    Pressure,
-    Strict,
-    WarningOut,
-)
+from .common import MAX_RECORDED_TIME, MAX_SAMPLES, Pressure, Strict, WarningOut
 
 
 class StepIn(ActuatorIn):

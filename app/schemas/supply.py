@@ -8,17 +8,9 @@ from pydantic import BaseModel, Field, model_validator
 
 import bifac3_model as bm
 
+from ..quantities import MAX_LENGTH, MIN_LENGTH
 from .actuator import ActuatorIn, GeometryIn, IdentifiedIn, SupplyIn
-from .common import (
-    MAX_CAMPAIGN_VALUE,
-    MAX_LENGTH,
-    MAX_RECORDED_TIME,
-    MIN_LENGTH,
-    FloatArray,
-    Pressure,
-    PressureArray,
-    Strict,
-)
+from .common import MAX_CAMPAIGN_VALUE, MAX_RECORDED_TIME, FloatArray, Pressure, PressureArray, Strict
 
 
 class ResponseTimeIn(Strict):
