@@ -1,6 +1,6 @@
 """Request and response schemas (the edge of the API: SI units, every field documents its unit), one
 module per domain; every name is re-exported here, so ``from app.schemas import X`` is the way to
-import them."""
+import them. Descriptions and bounds of the inputs come from :mod:`app.quantities`."""
 
 from ..quantities import MAX_GAUGE, MAX_LENGTH, MAX_SIMULATED_TIME, MIN_GAUGE, MIN_LENGTH  # noqa: F401
 from .actuator import (  # noqa: F401
@@ -10,6 +10,7 @@ from .actuator import (  # noqa: F401
     GeometryIn,
     GeometryOut,
     IdentifiedIn,
+    ParameterValue,
     PresetOut,
     SupplyEffectIn,
     SupplyEffects,
@@ -23,17 +24,26 @@ from .common import (  # noqa: F401
     MAX_POINTS,
     MAX_RECORDED_TIME,
     MAX_SAMPLES,
+    Builds,
+    CompressionMode,
     ErrorDetail,
     ErrorResponse,
     FloatArray,
     LengthArray,
+    Mode,
     Pressure,
     PressureArray,
     Strict,
     Text,
     WarningOut,
+    check_increasing,
+    check_one_of,
+    check_same_length,
+    mirror,
     no_nul_text,
     plain_json,
+    quantity_field,
+    unique_names,
     warning_objects,
     warnings_out,
 )
@@ -124,6 +134,7 @@ from .rapid import (  # noqa: F401
     RapidSizeOut,
 )
 from .requirements import (  # noqa: F401
+    Criterion,
     CriterionOut,
     DetailedCheckOut,
     RapidIn,

@@ -248,3 +248,9 @@ def check_increasing(t: list[float] | None) -> None:
     if k is not None:
         raise ValueError(f"`t` must be strictly increasing: t[{k}] = {t[k]!r} s follows t[{k - 1}] = {t[k - 1]!r} s")
 
+
+
+def check_one_of(model, first: str, second: str) -> None:
+    """ValueError unless exactly one of the fields ``first`` and ``second`` is given."""
+    if (getattr(model, first) is None) == (getattr(model, second) is None):
+        raise ValueError(f"give exactly one of `{first}` and `{second}`")

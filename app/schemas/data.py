@@ -7,9 +7,19 @@ from typing import Any, Literal
 from pydantic import BaseModel, Field, model_validator
 
 import bifac3_model as bm
+from bifac3_model.loop.diagnostics import Metrics
 
 from .actuator import GeometryIn
-from .common import MAX_CAMPAIGN_VALUE, FloatArray, LengthArray, PressureArray, Strict
+from .common import (
+    MAX_CAMPAIGN_VALUE,
+    FloatArray,
+    LengthArray,
+    PressureArray,
+    Strict,
+    check_one_of,
+    check_same_length,
+    mirror,
+)
 
 
 class DataIn(Strict):
@@ -22,10 +32,8 @@ class DataIn(Strict):
 
     @model_validator(mode="after")
     def _same_length(self):
+        check_same_length(self, ("L", "p_c", "p_i", "p_e", "F"), "t")
         n = len(self.t)
-        for name in ("L", "p_c", "p_i", "p_e", "F"):
-            if len(getattr(self, name)) != n:
-                raise ValueError(f"`{name}` has {len(getattr(self, name))} values but `t` has {n}")
         if n < 10:
             raise ValueError(f"`t` has {n} samples; at least 10 are needed")
         if any(abs(v) > MAX_CAMPAIGN_VALUE for v in self.F) or any(abs(v) > MAX_CAMPAIGN_VALUE for v in self.t):
@@ -76,8 +84,7 @@ class MeasuredIn(Strict):
 
     @model_validator(mode="after")
     def _one_source(self):
-        if (self.dataset_id is None) == (self.data is None):
-            raise ValueError("give exactly one of `dataset_id` and `data`")
+        check_one_of(self, "dataset_id", "data")
         return self
 
 
@@ -110,17 +117,8 @@ class FitOut(BaseModel):
     warnings: list[str]
 
 
-class MetricsOut(BaseModel):
-    rmse: float
-    mae: float
-    max_error: float
-    rmse_percent: float
-    mae_percent: float
-    max_percent: float
-    n: int
-    rmse_inliers: float = Field(description="RMSE over the samples not flagged as outliers [N]")
-    robust_scale: float = Field(description="1.4826 x the median absolute deviation of the error [N]")
-    n_outliers: int
+MetricsOut = mirror(Metrics, "MetricsOut", "metrics", request=False)
+"""bifac3_model.loop.diagnostics.Metrics' fields, all in every answer."""
 
 
 class OutliersOut(BaseModel):

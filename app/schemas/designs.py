@@ -7,7 +7,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, Field, model_validator
 
 from .actuator import ActuatorIn, GeometryOut
-from .common import Strict, WarningOut, plain_json
+from .common import CompressionMode, Strict, WarningOut, plain_json
 from .detailed import DetailedIn
 from .requirements import DetailedCheckOut, RapidIn, RequirementsIn
 
@@ -72,7 +72,7 @@ class SummaryForcesOut(BaseModel):
     min_tensile: float = Field(description="Smallest tension force over the working stroke, ideal model [N]")
     min_compressive: float = Field(description="Smallest push (magnitude) of the compression mode over the "
                                                "working stroke, ideal model [N]")
-    compression_mode: Literal["compression_a", "compression_b"]
+    compression_mode: CompressionMode
 
 
 class ModeValues(BaseModel):

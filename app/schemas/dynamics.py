@@ -9,16 +9,27 @@ from pydantic import BaseModel, Field, model_validator
 
 import bifac3_model as bm
 
-from ..quantities import MAX_LENGTH, MAX_SIMULATED_TIME, MIN_GAUGE, MIN_LENGTH
+from ..quantities import MAX_LENGTH, MIN_GAUGE, MIN_LENGTH
 from .actuator import ActuatorIn, SupplyEffects
-from .common import MAX_RECORDED_TIME, MAX_SAMPLES, Pressure, Strict, WarningOut
+from .common import (
+    MAX_RECORDED_TIME,
+    MAX_SAMPLES,
+    Mode,
+    Pressure,
+    Strict,
+    WarningOut,
+    check_increasing,
+    check_same_length,
+    mirror,
+    quantity_field,
+)
 
 
 class StepIn(ActuatorIn):
     supply_effects: SupplyEffects
-    mode: Literal["tension", "compression_a", "compression_b"]
-    supply_pressure: float = Field(ge=MIN_GAUGE, le=1e7, description="Supply step from ambient [Pa gauge]")
-    L: float = Field(ge=1e-6, le=10, description="Fixed plate distance [m]")
+    mode: Mode
+    supply_pressure: float = quantity_field("step.supply_pressure")
+    L: float = quantity_field("step.L")
     n_samples: int = Field(1001, ge=10, le=MAX_SAMPLES, description="Output samples")
 
 
@@ -96,12 +107,9 @@ def build_history(h) -> bm.histories.History:
     return cls(**data)
 
 
-class LoadIn(Strict):
-    mass: float = Field(ge=1e-4, le=1e6, description="Moving mass [kg]")
-    stiffness: float = Field(0.0, ge=0, lt=1e10, description="Spring rate [N/m]")
-    spring_length: float = Field(0.0, ge=0, lt=100, description="Free length of that spring [m]")
-    damping: float = Field(0.0, ge=0, lt=1e8, description="Viscous damping [N s/m]")
-    external_force: HistoryIn | None = Field(None, description="External force, extending positive [N]")
+LoadIn = mirror(bm.Load, "LoadIn", "load", base=Strict, fields={
+    "external_force": (HistoryIn | None, quantity_field("load.external_force", None))})
+"""bifac3_model.Load's fields, bounded; the external force is optional (none: no force)."""
 
 
 class SimulateIn(ActuatorIn):
@@ -122,9 +130,9 @@ class SimulateIn(ActuatorIn):
                 raise ValueError(f"`supply_pressures.{port}` reaches {min(low):g} Pa gauge, below -1 atm + 1 kPa "
                                  f"({MIN_GAUGE:g} Pa): the absolute pressure would be (nearly) zero or negative")
         return self
-    duration: float = Field(gt=0, le=MAX_SIMULATED_TIME, description="Simulated time [s]")
-    L0: float = Field(ge=1e-6, le=10, description="Initial plate distance [m]")
-    v0: float = Field(0.0, gt=-100, lt=100, description="Initial dL/dt [m/s]")
+    duration: float = quantity_field("simulate.duration")
+    L0: float = quantity_field("simulate.L0")
+    v0: float = quantity_field("simulate.v0", 0.0)
     initial_pressures: list[Pressure] | None = Field(None, min_length=3, max_length=3,
                                                      description="Initial gauge pressures (c, i, e) [Pa]")
     n_samples: int = Field(1001, ge=10, le=MAX_SAMPLES)
@@ -169,15 +177,8 @@ class ReplayIn(ActuatorIn):
 
     @model_validator(mode="after")
     def _same_length(self):
-        n = len(self.t)
-        for name in ("L", "ps_c", "ps_i", "ps_e"):
-            if len(getattr(self, name)) != n:
-                raise ValueError(f"`{name}` has {len(getattr(self, name))} values but `t` has {n}: "
-                                 "one value per sample time")
-        bad = next((k for k in range(1, n) if self.t[k] <= self.t[k - 1]), None)
-        if bad is not None:
-            raise ValueError(f"`t` must be strictly increasing: t[{bad}] = {self.t[bad]!r} s follows "
-                             f"t[{bad - 1}] = {self.t[bad - 1]!r} s")
+        check_same_length(self, ("L", "ps_c", "ps_i", "ps_e"), "t", ": one value per sample time")
+        check_increasing(self.t)
         return self
 
 

@@ -7,7 +7,7 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, Field, model_validator
 
 from .actuator import Effects, GeometryIn, IdentifiedIn
-from .common import MAX_POINTS, LengthArray, PressureArray, Strict, WarningOut
+from .common import MAX_POINTS, LengthArray, PressureArray, Strict, WarningOut, check_increasing, check_same_length
 
 MAX_PLATE_VELOCITY = 100.0
 """The largest plate velocity a request may give or imply [m/s] (a pneumatic actuator moves at well under
@@ -38,19 +38,11 @@ class PointsIn(Strict):
 
     @model_validator(mode="after")
     def _same_length(self):
-        n = len(self.L)
         if self.dL_dt is not None and self.direction is not None:
             raise ValueError("give the direction of motion as `dL_dt` or as `direction`, not both")
-        k = next((j for j in range(1, len(self.t)) if self.t[j] <= self.t[j - 1]), None) if self.t else None
-        if k is not None:
-            raise ValueError(f"`t` must be strictly increasing: t[{k}] = {self.t[k]} s follows t[{k - 1}] = "
-                             f"{self.t[k - 1]} s")
-        for name in ("p_c", "p_i", "p_e", "dL_dt", "direction", "t"):
-            if getattr(self, name) is None:
-                continue
-            if len(getattr(self, name)) != n:
-                raise ValueError(f"`{name}` has {len(getattr(self, name))} values but `L` has {n}: "
-                                 "every array must have the same length")
+        check_increasing(self.t)
+        check_same_length(self, ("p_c", "p_i", "p_e", "dL_dt", "direction", "t"), "L",
+                          ": every array must have the same length")
         return self
 
 

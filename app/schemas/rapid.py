@@ -5,7 +5,7 @@ from __future__ import annotations
 from pydantic import BaseModel, Field, model_validator
 
 from .actuator import GeometryOut
-from .common import Strict
+from .common import Strict, quantity_field
 from .requirements import DetailedCheckOut, RapidIn, RequirementsIn
 
 
@@ -78,8 +78,8 @@ class RapidSizeOut(BaseModel):
 
 class RapidEvaluateIn(Strict):
     requirements: RapidIn
-    r: float = Field(ge=1e-4, le=10, description="Connection radius [m]")
-    L_f: float = Field(ge=1e-4, le=10, description="Fibre length [m]")
+    r: float = quantity_field("rapid.r")
+    L_f: float = quantity_field("rapid.L_f")
 
 
 class RapidEvaluateOut(BaseModel):

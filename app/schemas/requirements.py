@@ -5,37 +5,25 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, Field, model_validator
+from pydantic import BaseModel, Field
 
-from .common import Strict, WarningOut, warnings_out
+from bifac3_model.design import RapidRequirements
+
+from .common import Builds, CompressionMode, WarningOut, mirror, warnings_out
+
+Criterion = Literal["smallest_diameter", "shortest", "smallest_volume"]
+"""Which feasible (r, L_f) stage 1 recommends."""
 
 
-class RapidIn(Strict):
-    tensile_force: float = Field(ge=0, le=1e7, description="Smallest tensile force over the stroke [N]")
-    stroke: float = Field(ge=1e-5, le=10, description="Working stroke [m]")
-    compressive_force: float = Field(0.0, ge=0, le=1e7, description="Smallest compressive force magnitude [N]")
-    compression_mode: Literal["compression_a", "compression_b"] = "compression_a"
-    supply_pressure: float = Field(ge=1e3, le=1e8, description="Largest supply pressure [Pa gauge]")
-    max_outer_diameter: float | None = Field(None, ge=1e-4, le=100, description="Envelope: outer diameter [m]")
-    max_length: float | None = Field(None, ge=1e-4, le=100, description="Envelope: longest working length [m]")
-    max_reduced_length: float = Field(0.95, gt=0.6367, lt=1, description="Longest working L/L_f [-]")
-    criterion: Literal["smallest_diameter", "shortest", "smallest_volume"] = "smallest_diameter"
-    safety_factor: float = Field(1.0, ge=1, le=10, description="Forces must reach this multiple of the required [-]")
-    response_time: float | None = Field(
-        None, gt=0, le=100, description="Longest acceptable t99 of a supply step, tension and the compression mode, "
-        "over the stroke [s]; checked at stage 3 (identified model and supply)")
-
-    @model_validator(mode="after")
-    def _physical(self):
-        self.build()
-        return self
-
-    def build(self, **extra):
-        from bifac3_model.design import RapidRequirements
-
+class _BuildsRequirements(Builds):
+    def build(self, **extra) -> RapidRequirements:
         return RapidRequirements(**self.model_dump(include=set(RapidIn.model_fields)), **extra)
 
 
+RapidIn = mirror(RapidRequirements, "RapidIn", "rapid", base=_BuildsRequirements, exclude=("radius_ratios",),
+                 types={"compression_mode": CompressionMode, "criterion": Criterion}, required=("supply_pressure",))
+"""bifac3_model.design.RapidRequirements' fields but the radius ratios (RapidSizeIn's), bounded; the API
+requires the supply pressure."""
 RequirementsIn = RapidIn
 """The requirements object that lives with a design through the three stages."""
 

@@ -7,13 +7,13 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, Field, field_validator, model_validator
 
 from .actuator import ActuatorIn
-from .common import Strict
+from .common import Mode, Strict
 from .jobs import JobState
 from .requirements import RapidIn
 
 
 class StudyPointIn(Strict):
-    mode: Literal["tension", "compression_a", "compression_b"]
+    mode: Mode
     L: float = Field(ge=1e-6, le=10, description="Plate distance [m]")
     supply_pressure: float = Field(ge=1e3, le=1e7, description="Supply pressure [Pa gauge], at least 1 kPa: the "
                                    "force at it, the isometric step to it (a step of a few Pa settles at once)")
@@ -113,7 +113,7 @@ class ParetoStudyIn(StudyBaseIn):
 
 class ValveStudyIn(StudyBaseIn):
     kind: Literal["valves"] = Field(description="The smallest port conductances meeting target t99s")
-    targets: dict[Literal["tension", "compression_a", "compression_b"], Annotated[float, Field(gt=0, le=1000)]] = \
+    targets: dict[Mode, Annotated[float, Field(gt=0, le=1000)]] = \
         Field(min_length=1, description="Target t99 per mode [s]")
     L: float = Field(ge=1e-6, le=10, description="Plate distance of the isometric step [m]")
     supply_pressure: float = Field(ge=1e3, le=1e7, description="Step to this supply pressure [Pa gauge], at least "

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any
 
 from pydantic import BaseModel, Field, model_validator
 
@@ -10,20 +10,32 @@ import bifac3_model as bm
 
 from ..quantities import MAX_LENGTH, MIN_LENGTH
 from .actuator import ActuatorIn, GeometryIn, IdentifiedIn, SupplyIn
-from .common import MAX_CAMPAIGN_VALUE, MAX_RECORDED_TIME, FloatArray, Pressure, PressureArray, Strict
+from .common import (
+    MAX_CAMPAIGN_VALUE,
+    MAX_RECORDED_TIME,
+    FloatArray,
+    Mode,
+    Pressure,
+    PressureArray,
+    Strict,
+    check_one_of,
+)
 
 
-class ResponseTimeIn(Strict):
-    mode: Literal["tension", "compression_a", "compression_b"]
+class _StepConditionsIn(Strict):
+    """Where a measured isometric step was taken (no docstring on the subclasses: it would describe their
+    schemas)."""
+
+    mode: Mode
     supply_pressure: float = Field(ge=1e3, le=1e7, description="[Pa gauge]")
     L: float = Field(ge=1e-4, le=10, description="[m]")
+
+
+class ResponseTimeIn(_StepConditionsIn):
     t99: float = Field(gt=1e-4, le=100, description="Measured response time [s]")
 
 
-class MeasuredStepIn(Strict):
-    mode: Literal["tension", "compression_a", "compression_b"]
-    supply_pressure: float = Field(ge=1e3, le=1e7, description="[Pa gauge]")
-    L: float = Field(ge=1e-4, le=10, description="[m]")
+class MeasuredStepIn(_StepConditionsIn):
     t: FloatArray = Field(description="[s]")
     p_c: PressureArray = Field(description="[Pa gauge]")
     p_i: PressureArray = Field(description="[Pa gauge]")
@@ -45,8 +57,7 @@ class SupplyFitIn(ActuatorIn):
 
     @model_validator(mode="after")
     def _one(self):
-        if (self.response_times is None) == (self.step is None):
-            raise ValueError("give exactly one of `response_times` and `step`")
+        check_one_of(self, "response_times", "step")
         return self
 
 
@@ -112,8 +123,7 @@ class SupplyLoopIn(Strict):
     def _checks(self):
         from bifac3_model.supply_effects import SUPPLY_LIBRARY
 
-        if (self.dataset_id is None) == (self.data is None):
-            raise ValueError("give exactly one of `dataset_id` and `data`")
+        check_one_of(self, "dataset_id", "data")
         unknown = [c for c in (self.candidates or []) if c not in SUPPLY_LIBRARY]
         if unknown:
             raise ValueError(f"`candidates` names unknown supply effects {unknown}; known: {', '.join(SUPPLY_LIBRARY)}")
