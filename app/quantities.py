@@ -113,27 +113,30 @@ _UNIT = re.compile(r"\[([^\]]+)\]")
 
 
 def si_unit(name: str) -> str:
-    """The SI unit of quantity ``name`` (``"rapid.stroke"`` -> ``"m"``; ``"-"`` for a ratio): the first
-    word of the last bracket of its description that names a unit of :data:`app.units.ENGINEERING`."""
-    for inside in reversed(_UNIT.findall(QUANTITIES[name].description)):
-        word = inside.split(" gauge")[0]
-        if word in ENGINEERING:
-            return word
-    raise ValueError(f"the description of `{name}` names no SI unit of app.units.ENGINEERING")
+    """The SI unit of quantity ``name`` (``"rapid.stroke"`` -> ``"m"``, ``"rapid.supply_pressure"`` -> ``"Pa"``;
+    ``"-"`` for a ratio): the last bracket of its description that holds a unit of
+    :data:`app.units.ENGINEERING`, else its last bracket (a unit the tables have no other unit for)."""
+    brackets = [inside.removesuffix(" gauge") for inside in _UNIT.findall(QUANTITIES[name].description)]
+    if not brackets:
+        raise ValueError(f"the description of `{name}` gives no unit in brackets")
+    return next((u for u in reversed(brackets) if u in ENGINEERING), brackets[-1])
 
 
 def engineering_unit(name: str) -> str:
     """The unit the command line and the dashboard take quantity ``name`` in (``"rapid.stroke"`` -> ``"mm"``)."""
-    return ENGINEERING[si_unit(name)][1]
+    si = si_unit(name)
+    return ENGINEERING[si][1] if si in ENGINEERING else si
 
 
-def help_text(name: str) -> str:
-    """The description of quantity ``name`` as a command-line help: its unit the engineering one, the first
-    letter in lower case unless the first word is a symbol or an abbreviation (``"rapid.stroke"`` ->
-    ``"working stroke [mm]"``, ``"rapid.supply_pressure"`` -> ``"largest supply pressure [kPa gauge]"``)."""
+def help_text(name: str, unit: str | None = None) -> str:
+    """The description of quantity ``name`` as a command-line help, in ``unit`` (by default its engineering
+    unit, :func:`engineering_unit`), the first letter in lower case unless the first word is a symbol or an
+    abbreviation: ``"rapid.stroke"`` -> ``"working stroke [mm]"``, ``"rapid.supply_pressure"`` ->
+    ``"largest supply pressure [kPa gauge]"``, ``help_text("rapid.response_time", "ms")`` -> ``"longest
+    acceptable t99 ... [ms]; ..."``."""
     text = QUANTITIES[name].description
-    si, unit = si_unit(name), engineering_unit(name)
-    text = re.sub(rf"\[{re.escape(si)}(?=[\] ])", f"[{unit}", text)
+    si = si_unit(name)
+    text = re.sub(rf"\[{re.escape(si)}(?=[\] ])", f"[{unit or engineering_unit(name)}", text, count=1)
     first = text.split(" ", 1)[0]
     if first[:1].isupper() and first[1:2].islower():
         text = text[0].lower() + text[1:]

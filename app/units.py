@@ -32,25 +32,31 @@ UNITS: dict[str, dict[str, float]] = {
 }
 """quantity -> unit -> factor to SI (value_SI = value * factor). Pressures are gauge."""
 
-ENGINEERING: dict[str, tuple[str, str]] = {
-    "s": ("time", "s"),
-    "m": ("length", "mm"),
-    "Pa": ("pressure", "kPa"),
-    "N": ("force", "N"),
-    "rad": ("angle", "deg"),
-    "N/m": ("stiffness", "N/mm"),
-    "N/m^3": ("cubic_stiffness", "N/mm^3"),
-    "N/(m Pa)": ("pressure_stiffness", "N/(mm kPa)"),
-    "kg": ("mass", "kg"),
-    "m^3": ("volume", "cm^3"),
-    "m^3/(s Pa)": ("conductance", "dm^3/(s bar)"),
-    "Pa s/kg": ("flow_resistance", "kPa s/g"),
-    "N s/m": ("damping", "N s/m"),
-    "N/Pa": ("force_per_pressure", "N/kPa"),
-    "1/Pa": ("compliance", "1/MPa"),
-    "N/s": ("force_rate", "N/s"),
-    "-": ("ratio", "-"),
+ENGINEERING_UNITS: dict[str, str] = {
+    "time": "s",
+    "length": "mm",
+    "pressure": "kPa",
+    "force": "N",
+    "angle": "deg",
+    "stiffness": "N/mm",
+    "cubic_stiffness": "N/mm^3",
+    "pressure_stiffness": "N/(mm kPa)",
+    "volume": "cm^3",
+    "conductance": "dm^3/(s bar)",
+    "flow_resistance": "kPa s/g",
+    "mass": "kg",
+    "damping": "N s/m",
+    "force_per_pressure": "N/kPa",
+    "compliance": "1/MPa",
+    "force_rate": "N/s",
+    "ratio": "-",
 }
+"""quantity -> the unit of :data:`UNITS` a mechanical engineer types and reads."""
+
+SI_UNITS: dict[str, str] = {quantity: next(iter(units)) for quantity, units in UNITS.items()}
+"""quantity -> its SI unit: the first of its units in :data:`UNITS`, whose factor is 1."""
+
+ENGINEERING: dict[str, tuple[str, str]] = {SI_UNITS[q]: (q, unit) for q, unit in ENGINEERING_UNITS.items()}
 """SI unit -> (quantity, the unit a mechanical engineer types and reads): what the command line uses."""
 
 ATMOSPHERE = P_ATM
