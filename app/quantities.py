@@ -89,8 +89,8 @@ QUANTITIES: dict[str, Quantity] = {
     "rapid.response_time": Quantity(
         "Longest acceptable t99 of a supply step, tension and the compression mode, over the stroke [s]; checked "
         "at stage 3 (identified model and supply)", gt=0, le=100),
-    "rapid.r": Quantity("Connection radius [m]", **_LENGTH),
-    "rapid.L_f": Quantity("Fibre length [m]", **_LENGTH),
+    "rapid_point.r": Quantity("Connection radius [m]", **_LENGTH),
+    "rapid_point.L_f": Quantity("Fibre length [m]", **_LENGTH),
     # the load on the moving plate, bifac3_model.Load
     "load.mass": Quantity("Moving mass [kg]", ge=1e-4, le=1e6),
     "load.stiffness": Quantity("Spring rate [N/m]", ge=0, lt=1e10),

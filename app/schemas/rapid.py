@@ -78,8 +78,8 @@ class RapidSizeOut(BaseModel):
 
 class RapidEvaluateIn(Strict):
     requirements: RapidIn
-    r: float = quantity_field("rapid.r")
-    L_f: float = quantity_field("rapid.L_f")
+    r: float = quantity_field("rapid_point.r")
+    L_f: float = quantity_field("rapid_point.L_f")
 
 
 class RapidEvaluateOut(BaseModel):
