@@ -168,7 +168,12 @@ def warnings_out(warnings) -> list[WarningOut]:
 # takes pydantic and FastAPI seconds and most of a gigabyte.
 
 FloatArray = Annotated[list[float], Field(min_length=1, max_length=MAX_POINTS, fail_fast=True)]
-LengthArray = Annotated[list[Annotated[float, Field(ge=MIN_LENGTH, le=MAX_LENGTH)]],
+PlateDistance = Annotated[float, Field(ge=MIN_LENGTH, le=MAX_LENGTH)]
+"""A plate distance of an array (operating points, recorded runs) [m]."""
+RecordedTime = Annotated[float, Field(ge=-MAX_RECORDED_TIME, le=MAX_RECORDED_TIME)]
+"""A sample time of a recorded run [s]."""
+
+LengthArray = Annotated[list[PlateDistance],
                         Field(min_length=1, max_length=MAX_POINTS, fail_fast=True)]
 PressureArray = Annotated[list[Pressure], Field(min_length=1, max_length=MAX_POINTS, fail_fast=True)]
 

@@ -9,13 +9,14 @@ from pydantic import BaseModel, Field, model_validator
 
 import bifac3_model as bm
 
-from ..quantities import MAX_LENGTH, MIN_GAUGE, MIN_LENGTH
+from ..quantities import MIN_GAUGE
 from .actuator import ActuatorIn, SupplyEffects
 from .common import (
-    MAX_RECORDED_TIME,
     MAX_SAMPLES,
     Mode,
+    PlateDistance,
     Pressure,
+    RecordedTime,
     Strict,
     WarningOut,
     check_increasing,
@@ -152,10 +153,10 @@ class SimulateOut(BaseModel):
     warnings: list[WarningOut]
 
 
-SampleArray = Annotated[list[Annotated[float, Field(ge=-MAX_RECORDED_TIME, le=MAX_RECORDED_TIME)]],
+SampleArray = Annotated[list[RecordedTime],
                         Field(min_length=2, max_length=MAX_SAMPLES, fail_fast=True)]
 RecordedPressures = Annotated[list[Pressure], Field(min_length=2, max_length=MAX_SAMPLES, fail_fast=True)]
-RecordedLengths = Annotated[list[Annotated[float, Field(ge=MIN_LENGTH, le=MAX_LENGTH)]],
+RecordedLengths = Annotated[list[PlateDistance],
                             Field(min_length=2, max_length=MAX_SAMPLES, fail_fast=True)]
 
 

@@ -8,15 +8,15 @@ from pydantic import BaseModel, Field, model_validator
 
 import bifac3_model as bm
 
-from ..quantities import MAX_LENGTH, MIN_LENGTH
 from .actuator import ActuatorIn, GeometryIn, IdentifiedIn, SupplyIn
 from .common import (
     MAX_CAMPAIGN_VALUE,
-    MAX_RECORDED_TIME,
     FloatArray,
     Mode,
+    PlateDistance,
     Pressure,
     PressureArray,
+    RecordedTime,
     Strict,
     check_one_of,
 )
@@ -77,10 +77,9 @@ def _transient(item):
     return Annotated[list[item], Field(min_length=2, max_length=MAX_TRANSIENT_SAMPLES, fail_fast=True)]
 
 
-_Time = Annotated[float, Field(ge=-MAX_RECORDED_TIME, le=MAX_RECORDED_TIME)]
-_Length = Annotated[float, Field(ge=MIN_LENGTH, le=MAX_LENGTH)]
 _Force = Annotated[float, Field(ge=-MAX_CAMPAIGN_VALUE, le=MAX_CAMPAIGN_VALUE)]
-TimeSeries, LengthSeries, PressureSeries, ForceSeries = (_transient(x) for x in (_Time, _Length, Pressure, _Force))
+TimeSeries, LengthSeries, PressureSeries, ForceSeries = (
+    _transient(x) for x in (RecordedTime, PlateDistance, Pressure, _Force))
 
 
 class TransientDataIn(Strict):
