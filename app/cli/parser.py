@@ -13,6 +13,7 @@ import bifac3_model as bm
 from bifac3_model.model.effects import LIBRARY
 from bifac3_model.modes import MODES
 
+from ..quantities import help_text
 from ..units import UNITS, engineering
 from ..version import package_version
 from .common import (
@@ -145,19 +146,20 @@ def build_parser() -> argparse.ArgumentParser:
     p = command("size", size_command, "rapid design: size (r, L_f) for the application's requirements; "
                                "exit code 1 when nothing meets them")
     p.add_argument("--tensile-force", type=number, metavar="N", required=True,
-                   help="smallest tensile force over the stroke [N]")
-    p.add_argument("--stroke", type=number, metavar="MM", required=True, help="working stroke [mm]")
+                   help=help_text("rapid.tensile_force"))
+    p.add_argument("--stroke", type=number, metavar="MM", required=True, help=help_text("rapid.stroke"))
     p.add_argument("--compressive-force", type=number, metavar="N", default=0.0,
-                   help="smallest compressive force [N] (default: %(default)s, none)")
+                   help=help_text("rapid.compressive_force") + " (default: %(default)s, none)")
     p.add_argument("--mode", choices=("a", "b"), default="a", help="compression mode (default: %(default)s)")
-    p.add_argument("--pressure", type=number, metavar="KPA", required=True, help="supply pressure [kPa]")
+    p.add_argument("--pressure", type=number, metavar="KPA", required=True, help=help_text("rapid.supply_pressure"))
     p.add_argument("--max-diameter", type=number, metavar="MM",
-                   help="envelope outer diameter [mm] (default: no limit)")
-    p.add_argument("--max-length", type=number, metavar="MM", help="envelope length [mm] (default: no limit)")
+                   help=help_text("rapid.max_outer_diameter") + " (default: no limit)")
+    p.add_argument("--max-length", type=number, metavar="MM",
+                   help=help_text("rapid.max_length") + " (default: no limit)")
     p.add_argument("--criterion", choices=("smallest_diameter", "shortest", "smallest_volume"),
                    default="smallest_diameter", help="which feasible point to recommend (default: %(default)s)")
     p.add_argument("--safety-factor", type=number, default=1.0,
-                   help="the forces must reach this multiple of the required (default: %(default)s)")
+                   help=help_text("rapid.safety_factor") + " (default: %(default)s)")
 
     p = command("characteristics", characteristics_command, "static characteristics of the three modes")
     actuator(p)
@@ -171,26 +173,26 @@ def build_parser() -> argparse.ArgumentParser:
     p = command("step", step_command, "isometric step response and t99 (Table 1)")
     actuator(p)
     p.add_argument("--mode", choices=tuple(MODES), required=True, help="operating mode (chambers supplied)")
-    p.add_argument("--pressure", type=number, metavar="KPA", required=True, help="supply step [kPa]")
-    p.add_argument("--length", type=number, metavar="MM", required=True, help="plate distance [mm]")
+    p.add_argument("--pressure", type=number, metavar="KPA", required=True, help=help_text("step.supply_pressure"))
+    p.add_argument("--length", type=number, metavar="MM", required=True, help=help_text("step.L"))
 
     p = command("simulate", simulate_command, "the actuator driving a mass-spring-damper")
     actuator(p)
-    p.add_argument("--mass", type=number, metavar="KG", required=True, help="moving mass [kg]")
+    p.add_argument("--mass", type=number, metavar="KG", required=True, help=help_text("load.mass"))
     p.add_argument("--stiffness", type=number, metavar="N/MM", default=0.0,
-                   help="spring rate [N/mm] (default: %(default)s)")
+                   help=help_text("load.stiffness") + " (default: %(default)s)")
     p.add_argument("--spring-length", type=number, metavar="MM", default=0.0,
-                   help="free length of the spring [mm] (default: %(default)s)")
+                   help=help_text("load.spring_length") + " (default: %(default)s)")
     p.add_argument("--damping", type=number, metavar="N*S/M", default=0.0,
-                   help="viscous damping [N s/m] (default: %(default)s)")
+                   help=help_text("load.damping") + " (default: %(default)s)")
     p.add_argument("--force", type=number, metavar="N", default=0.0,
                    help="constant external force, extending [N] (default: %(default)s)")
     p.add_argument("--supply", type=supply_step, action="append", default=[], metavar="PORT=KPA[@TIME]",
                    help="supply step of port c, i or e to KPA [kPa] at TIME [s], e.g. e=75@0.01; repeatable; "
                         "a port not given is exhausted")
     p.add_argument("--duration", type=number, metavar="S", default=0.5,
-                   help="simulated time [s] (default: %(default)s)")
-    p.add_argument("--length", type=number, metavar="MM", required=True, help="initial plate distance [mm]")
+                   help=help_text("simulate.duration") + " (default: %(default)s)")
+    p.add_argument("--length", type=number, metavar="MM", required=True, help=help_text("simulate.L0"))
     p.add_argument("--samples", type=int, default=501, help="output samples (default: %(default)s)")
 
     data_help = "CSV file, header like t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N (other units by suffix)"
@@ -229,15 +231,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--objective", action="append", choices=("outer_diameter", "length", "tensile_force",
                                                             "compressive_force", "t99", "air_per_cycle"),
                    help="pareto: an objective, repeatable (default: outer_diameter and t99)")
-    p.add_argument("--tensile-force", type=number, metavar="N", help="pareto: smallest tension force [N]")
-    p.add_argument("--stroke", type=number, metavar="MM", help="pareto: working stroke [mm]")
+    p.add_argument("--tensile-force", type=number, metavar="N", help="pareto: " + help_text("rapid.tensile_force"))
+    p.add_argument("--stroke", type=number, metavar="MM", help="pareto: " + help_text("rapid.stroke"))
     p.add_argument("--compressive-force", type=number, metavar="N", default=0.0, help="pareto: smallest push [N]")
     p.add_argument("--mode", choices=("a", "b"), default="a", help="pareto: compression mode (default: %(default)s)")
     p.add_argument("--pressure", type=number, metavar="KPA", help="pareto, valves: supply pressure [kPa]")
-    p.add_argument("--max-diameter", type=number, metavar="MM", help="pareto: envelope outer diameter [mm]")
-    p.add_argument("--max-length", type=number, metavar="MM", help="pareto: envelope length [mm]")
+    p.add_argument("--max-diameter", type=number, metavar="MM", help="pareto: " + help_text("rapid.max_outer_diameter"))
+    p.add_argument("--max-length", type=number, metavar="MM", help="pareto: " + help_text("rapid.max_length"))
     p.add_argument("--safety-factor", type=number, default=1.0, help="pareto: on the forces (default: %(default)s)")
-    p.add_argument("--response-time", type=number, metavar="MS", help="pareto: longest acceptable t99 [ms]")
+    p.add_argument("--response-time", type=number, metavar="MS",
+                   help="pareto: " + help_text("rapid.response_time", "ms"))
     p.add_argument("--population", type=integer(4, 1000), default=48, help="pareto (default: %(default)s)")
     p.add_argument("--generations", type=integer(1, 2000), default=60, help="pareto (default: %(default)s)")
     p.add_argument("--target", type=target_option, action="append", metavar="MODE=MS",
