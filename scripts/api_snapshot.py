@@ -70,9 +70,33 @@ REQUESTS = [  # (method, path, JSON body or None)
     ("GET", "/api/v1/designs/none", None),
     ("GET", "/api/v1/jobs/none", None),
     ("POST", "/api/v1/studies", {"kind": "anneal"}),
+    ("GET", "/api/v1/designs/{design}/report", None),
+    ("PUT", "/api/v1/designs/{design}", {"name": "snapshot renamed", "content": {"rapid": RAPID}}),
+    ("POST", "/api/v1/designs/import", {"name": "imported", "content": {"rapid": RAPID}}),
+    ("POST", "/api/v1/datasets", "<csv>"),
+    ("GET", "/api/v1/datasets", None),
+    ("GET", "/api/v1/datasets/{dataset}", None),
+    ("POST", "/api/v1/identified/fit", {"dataset_id": "{dataset}", "geometry": GEOMETRY}),
+    ("POST", "/api/v1/identified/fit", {"dataset_id": "{dataset}", "geometry": GEOMETRY, "sequential": True}),
+    ("POST", "/api/v1/identified/loop", {"dataset_id": "{dataset}", "geometry": GEOMETRY,
+                                         "candidates": ["friction", "viscous_damping"]}),
+    ("POST", "/api/v1/identified/loop", {"dataset_id": "none", "geometry": GEOMETRY}),
+    ("POST", "/api/v1/loops", {"dataset_id": "{dataset}", "geometry": GEOMETRY, "candidates": ["friction"]}),
+    ("POST", "/api/v1/identified/supply-fit", {"preset": "prototype", "response_times": [
+        {"mode": m, "supply_pressure": 75e3, "L": L, "t99": t * L / 0.075} for m, t in
+        (("tension", 0.060), ("compression_a", 0.045), ("compression_b", 0.050)) for L in (0.07, 0.075, 0.08)]}),
+    ("POST", "/api/v1/studies", {"kind": "tolerance", "preset": "prototype", "samples": 64, "seed": 1, "points": [
+        {"mode": "tension", "L": 0.075, "supply_pressure": 75e3, "force_at_least": 500.0, "t99_at_most": 0.1}]}),
+    ("GET", "/api/v1/jobs", None),
+    ("DELETE", "/api/v1/datasets/{dataset}", None),
+    ("DELETE", "/api/v1/designs/{design}", None),
 ]
+JOBS = ("/api/v1/loops", "/api/v1/studies")
+"""POSTs answered 202 with a job: recorded once the job has ended (its final state is deterministic)."""
 VOLATILE = re.compile(r"^(id|design_id|dataset_id|created|updated|created_at|updated_at|version|etag|date|"
                       r"exported_at|stored_at|app_version)$")
+UUID = re.compile(r"[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}")
+DATE = re.compile(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d(\.\d+)?(\+00:00|Z)?")
 FLOAT_RTOL = 1e-9
 
 
@@ -83,7 +107,34 @@ def _normalise(value, key=""):
         return {k: _normalise(v, k) for k, v in value.items()}
     if isinstance(value, list):
         return [_normalise(v) for v in value]
+    if isinstance(value, str):  # an id or a date inside a text (the HTML report)
+        return DATE.sub("<date>", UUID.sub("<id>", value))
     return value
+
+
+def _campaign_csv() -> str:
+    """The prototype's synthetic campaign with friction (598 samples) as a bench file, engineering units."""
+    import bifac3_model as bm
+
+    P = bm.PROTOTYPE
+    friction = bm.Effect("friction", (12.0,))
+    d, _ = bm.synthetic_campaign(P.geometry, P.identified, (friction,), seed=5)
+    rows = zip(d.t, d.L * 1e3, d.p_c / 1e3, d.p_i / 1e3, d.p_e / 1e3, d.F, strict=True)
+    return "t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N\n" + "".join(
+        f"{a:.4f},{b:.5f},{c:.4f},{e:.4f},{f:.4f},{g:.3f}\n" for a, b, c, e, f, g in rows)
+
+
+def _finished(client, location: str, timeout: float = 600.0) -> dict:
+    """The job at ``location`` once it has ended (done, failed, cancelled)."""
+    import time
+
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        job = client.get(location).json()
+        if job.get("status") not in ("queued", "running"):
+            return job
+        time.sleep(0.2)
+    raise SystemExit(f"{location} did not end within {timeout} s")
 
 
 def record(path: Path) -> None:
@@ -97,15 +148,26 @@ def record(path: Path) -> None:
     with tempfile.TemporaryDirectory() as tmp, \
             TestClient(create_app(Settings(database=str(Path(tmp) / "snapshot.sqlite3")))) as client:
         out["openapi"] = client.get("/openapi.json").json()
-        design = None
+        ids = {"{design}": None, "{dataset}": None}
         for method, url, body in REQUESTS:
-            r = client.request(method, url.replace("{design}", str(design)), json=body)
+            resolved = url
+            for key, value in ids.items():
+                resolved = resolved.replace(key, str(value))
+            if body == "<csv>":
+                r = client.request(method, resolved, content=_campaign_csv(), headers={"Content-Type": "text/csv"})
+            else:
+                sent = json.loads(json.dumps(body).replace('"{dataset}"', json.dumps(ids["{dataset}"])))
+                r = client.request(method, resolved, json=sent)
             try:
                 content = r.json()
             except ValueError:
                 content = r.text
             if method == "POST" and url == "/api/v1/designs" and r.status_code == 201:
-                design = content["id"]
+                ids["{design}"] = content["id"]
+            if method == "POST" and url == "/api/v1/datasets" and r.status_code == 201:
+                ids["{dataset}"] = content["id"]
+            if method == "POST" and url in JOBS and r.status_code == 202:
+                content = _finished(client, r.headers["Location"])
             out["answers"].append({"request": f"{method} {url}", "body": body, "status": r.status_code,
                                    "content": _normalise(content)})
     path.write_text(json.dumps(out, indent=1, sort_keys=True))
