@@ -67,7 +67,7 @@ async def authenticate(request: Request) -> Principal:
     ``request.state.principal``; 401 when the mode needs a user and the request names none.
 
     ``async``: in the open and proxy modes it only reads the request, and a plain ``def`` cost every
-    request a round trip through the thread pool (measured: a seventh of a /forces answer); the
+    request a round trip through the thread pool (about a seventh of a /forces answer); the
     token's database lookup goes to the thread pool."""
     settings = app_settings(request.app)
     if settings.auth == "open":

@@ -74,8 +74,8 @@ COMMON_RESPONSES = {
 BUSY_RETRY_AFTER = 10
 """Seconds a client refused for a full job queue (503) is told to wait (``Retry-After``)."""
 MAX_ERRORS = 50
-"""Validation errors listed in one answer; more are counted (a 1.6 MB body of NaN gave 400 000 of them, a
-48 MB answer that took a worker 10 s and 760 MB to write)."""
+"""Validation errors listed in one answer; more are counted (a 1.6 MB body of NaN holds 400 000 of them:
+listed in full, a 48 MB answer that takes a worker about 10 s and 760 MB to write)."""
 
 
 def install_error_handlers(app: FastAPI, security_headers: Mapping[str, str]) -> None:

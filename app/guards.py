@@ -64,7 +64,7 @@ def is_loopback(host: str) -> bool:
 def documented_paths(application) -> dict[str, set[str]]:
     """The paths and methods of the application's OpenAPI document, as FastAPI's get_openapi finds them
     (every APIRoute with include_in_schema, under its routers' prefixes), without building the document:
-    that took 0.3-0.8 s at each worker's first request."""
+    building it takes 0.3-0.8 s, which each worker's first request would wait for."""
     from fastapi import routing
 
     paths: dict[str, set[str]] = {}
@@ -77,7 +77,7 @@ def documented_paths(application) -> dict[str, set[str]]:
 class RequestGuard:
     """ASGI middleware: the Host allow-list, a method the path does not have (405 with the path's
     own ``Allow``: before the cross-site rules, so that a wrong method is called wrong, and not
-    from the static files' catch-all, which said "GET, HEAD" for every API path), then the
+    from the static files' catch-all, which would say "GET, HEAD" for every API path), then the
     cross-site rules above, before any route runs."""
 
     def __init__(self, app, allowed_hosts: list[str] | None = None, application=None, cors: bool = False):

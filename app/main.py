@@ -88,7 +88,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 class SecurityHeaders:
     """ASGI middleware: SECURITY_HEADERS on every answer that does not set its own. Plain ASGI, not
     Starlette's BaseHTTPMiddleware: that one hides a client's disconnect from the application
-    (``request.is_disconnected()`` stayed false), and a loop whose client had gone ran on."""
+    (``request.is_disconnected()`` stays false), so a loop whose client has gone would run on."""
 
     def __init__(self, app):
         self.app = app
@@ -109,7 +109,7 @@ class SecurityHeaders:
 
 class RootPath:
     """Serve under a path prefix set by a reverse proxy (BIFAC3_ROOT_PATH): the ASGI root_path of
-    every request, as FastAPI's own (now deprecated) ``root_path`` argument did; the OpenAPI
+    every request, as FastAPI's own ``root_path`` argument (deprecated) does; the OpenAPI
     document's server URL and the docs pages' asset URLs carry it."""
 
     def __init__(self, app, root_path: str):

@@ -1,6 +1,6 @@
 """Pagination of every list: ``limit`` rows (1-500, 100 by default) after ``cursor``; a full page
 says where the next one starts in ``X-Next-Cursor`` and a ``Link: <...>; rel="next"`` header (the
-body stays the list it always was)."""
+body is the plain list, with no envelope)."""
 
 from __future__ import annotations
 

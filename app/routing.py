@@ -6,8 +6,8 @@ server's time per answer. The values are the same: floats to the last bit (check
 values from 1e-300 to 1e300 and the extremes), integers of any size, the last of duplicate keys,
 NaN and Infinity accepted as ``json.loads`` does (the schemas then refuse them by name). A lone
 surrogate escape (``"\\ud800"``), which ``json.loads`` turns into a string that is not Unicode, is
-refused as invalid JSON. A body nested deeper than jiter goes (200 levels) is read by ``json.loads``,
-as before. A syntax error is raised as ``json.JSONDecodeError``, so FastAPI reports it as before
+refused as invalid JSON. A body nested deeper than jiter goes (200 levels) is read by ``json.loads``.
+A syntax error is raised as ``json.JSONDecodeError``, so FastAPI reports it as it reports any
 (app.errors: 400, with the parser's reason, line and column).
 """
 
@@ -37,7 +37,7 @@ class JSONRequest(Request):
                 if "recursion limit" not in str(exc):
                     raise json.JSONDecodeError(str(exc), body.decode("utf-8", "replace"), 0) from None
                 # nested deeper than jiter goes (200): valid JSON all the same, which the schemas refuse
-                # by name ("nested more than 32"); the standard library reads it as before
+                # by name ("nested more than 32"); the standard library reads it
                 self._json = json.loads(body)
         return self._json
 

@@ -362,8 +362,8 @@ def warnings_out(warnings) -> list[WarningOut]:
 
 # --- forces -------------------------------------------------------------------------------
 #
-# The big arrays stop at their first bad element (fail_fast): 400 000 NaN gave as many errors, which took
-# pydantic and FastAPI seconds and most of a gigabyte to list.
+# The big arrays stop at their first bad element (fail_fast): without it 400 000 NaN give as many errors,
+# which take pydantic and FastAPI seconds and most of a gigabyte to list.
 
 FloatArray = Annotated[list[float], Field(min_length=1, max_length=MAX_POINTS, fail_fast=True)]
 LengthArray = Annotated[list[Annotated[float, Field(ge=MIN_LENGTH, le=MAX_LENGTH)]],
@@ -467,7 +467,7 @@ class ForcesIn(Strict):
 
 
 MAX_POINT_EFFECTS = 500_000
-"""Points times (1 + effects) of one /forces request: 100 000 points with 20 effects took a worker to
+"""Points times (1 + effects) of one /forces request: 100 000 points with 20 effects take a worker to
 1 GB; this bound keeps one request near 100 MB."""
 
 

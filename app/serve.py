@@ -2,7 +2,7 @@
 
 uvicorn's own ``--workers`` shares one listening socket between the workers, and the kernel may
 hand every persistent connection to the same worker: under a load of a few keep-alive connections
-one worker then did all the work and the other none (measured: 827 vs 0 CPU ticks, half the
+one worker can do all the work and the other none (827 vs 0 CPU ticks measured, half the
 throughput). Here every worker binds its own socket with SO_REUSEPORT, so the kernel spreads the
 connections over the workers; a worker that dies is restarted; SIGTERM or SIGINT stops them all.
 """
@@ -69,8 +69,8 @@ each worker: importing it builds the application, with its database connections 
 
 def preload() -> None:
     """Import the application's modules and load the compiled force kernels once, in the parent, so
-    that a forked worker starts with them (measured: two spawned workers answered their first
-    /forces 4-6 s after the start, each importing everything and loading the kernels itself)."""
+    that a forked worker starts with them (two spawned workers, each importing everything and loading
+    the kernels itself, answer their first /forces 4-6 s after the start)."""
     import importlib
     import pkgutil
 

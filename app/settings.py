@@ -63,8 +63,8 @@ class Settings(BaseSettings):
     running are stopped at their next check (app.limits.stop_all) and their requests cancelled."""
     telemetry: bool = False
     """FastAPI's own OpenTelemetry instrumentation (spans, metrics and logs to the providers configured
-    in the process). Off: with no provider configured it still cost every request a check
-    (measured: about 15 us of a /forces answer)."""
+    in the process). Off: with no provider configured it still costs every request a check
+    (about 15 us of a /forces answer)."""
     dask_scheduler: str = ""
     """Address of the Dask distributed scheduler studies run on (``tcp://host:8786``); empty: this
     server's threads."""

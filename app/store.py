@@ -67,7 +67,7 @@ datasets = Table(
     Column("n_samples", Integer, nullable=False),
     Column("data", Text, nullable=False),
     Column("created_at", String(40), nullable=False),
-    # added after the first release (see ADDED_COLUMNS): rows stored before have the default
+    # also in ADDED_COLUMNS, which adds them to a database made without them: its rows get the default
     Column("kind", String(20), nullable=False, server_default="static"),
     Column("summary", Text, nullable=True),
     Column("owner", String(200), nullable=True),

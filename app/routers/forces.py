@@ -35,8 +35,8 @@ router.add_api_route("/forces", forces, methods=["POST"], response_model=ForcesO
 
 def _answer(body: ForcesIn) -> Response:
     F, warnings = compute_forces(body)
-    # serialised here, as ForcesOut's JSON: returned as a model, FastAPI validated it again, in a round trip
-    # through the thread pool; built as models, then serialised by pydantic, it took a seventh of a 200-point
-    # answer (orjson writes the force array and the warnings' objects in a quarter of that time)
+    # serialised here, as ForcesOut's JSON: returned as a model, FastAPI would validate it again, in a round
+    # trip through the thread pool; built as models, then serialised by pydantic, it takes a seventh of a
+    # 200-point answer (orjson writes the force array and the warnings' objects in a quarter of that time)
     return Response(orjson.dumps({"F": np.ascontiguousarray(F, dtype=float), "warnings": warning_objects(warnings)},
                                  option=orjson.OPT_SERIALIZE_NUMPY), media_type="application/json")

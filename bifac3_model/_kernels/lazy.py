@@ -1,8 +1,8 @@
 """SciPy imported at its first use rather than with the package.
 
-``import bifac3_model`` took 0.9 s, most of it SciPy's statistics, integration and optimisation
-modules, which a server's force and step-response answers do not use; every worker of the API paid
-it at start-up. The names below stand for a SciPy module or function and import it when first used.
+Imported with the package, SciPy's statistics, integration and optimisation modules would be most
+of 0.9 s of ``import bifac3_model``, and a server's force and step-response answers do not use them;
+every worker of the API would pay it at start-up. The names below stand for a SciPy module or function and import it when first used.
 """
 
 from __future__ import annotations

@@ -266,7 +266,7 @@ class SweepNeighbours:
     Where a fit takes |dp| of a membrane (eq. (9)), the noise on a sample's pressures enters both that
     kink and the sample's pressure-area term; the kink's slope then follows the noise that the area
     term adds to the residual, and the estimates are biased by an amount proportional to the pressure
-    noise (errors in variables: a p_c transducer offset came out -0.68 sigma_p off, 2.4 standard
+    noise (errors in variables: a p_c transducer offset comes out -0.68 sigma_p off, 2.4 standard
     errors with 150 Pa of noise). Evaluated at the mean of the other samples' dp, the kink no longer
     shares the sample's noise. The regulated pressures of a static campaign are constant along a
     sweep (as :meth:`Dataset.pressure_noise` assumes); a pressure varying along the sweep is averaged

@@ -92,9 +92,9 @@ def _trend_pairs(tests: list[ResponseTime]) -> list[tuple[int, int]]:
 
 
 FIT_METHOD = "LSODA"
-"""Integrator of the step responses the supply fits differentiate (solve_ivp's LSODA, as when the preset
-was identified): with the compiled Dormand-Prince default of step_response, the fit of docs/model.md
-ended elsewhere (largest error on Table 1 39 % instead of < 2.5 %: its finite differences see the
+"""Integrator of the step responses the supply fits differentiate (solve_ivp's LSODA, the one the preset
+was identified with): with the compiled Dormand-Prince default of step_response, the fit of docs/model.md
+ends elsewhere (largest error on Table 1 39 % instead of < 2.5 %: its finite differences see the
 step-size controller's jumps differently)."""
 
 

@@ -55,7 +55,7 @@ MORRIS_TRAJECTORIES = 4
 """The fewest Morris trajectories a study takes."""
 MAX_MORRIS_TRAJECTORIES = 10_000
 """The most: screening needs tens to hundreds of trajectories, and SALib draws them in Python, about
-20 us each here, without a way to report progress or stop (a million took over three minutes, at 0 %)."""
+20 us each here, without a way to report progress or stop (a million take over three minutes, at 0 %)."""
 STILL_SPREAD = 1e-9
 """An output whose spread over the samples is at most this fraction of its magnitude does not vary:
 what is left is rounding (t99 of an isometric step does not depend on k, yet differs by 1e-16

@@ -36,7 +36,7 @@ The neglected term changes the rate by at most beta (1 - beta) / 2 (1 - r_lam)^2
 r_lam = 0.999), so the closed form's pressure is within about 1e-7 (1 - r_lam) P_s of the exact one
 (5e-5 Pa at 500 kPa), far inside the step tolerance; for gamma = 1 it is exact. Laminar chambers move
 by their closed form and take no part in the error control, so a small chamber that reaches its supply
-pressure early no longer holds the step size of the others at the explicit method's stability limit
+pressure early does not hold the step size of the others at the explicit method's stability limit
 (the laminar segment's slope, 1 / (1 - r_lam) times the sonic one, makes it stiff). While a laminar
 chamber's share of the force still counts, a step spans at most one of its time constants 1 / lambda,
 so that the force's entry into its band is not stepped over.

@@ -50,8 +50,8 @@ DROOP_TOLERANCE = 1e-13
 G = G_port(p_s - resistance G), until a step is DROOP_TOLERANCE of the undrooped flow: exact in one
 for a choked port (G linear in the upstream pressure), 3 to 6 when the droop takes the port out of
 choking. (Open secant
-iterations, the first version, left the bracket at resistances of 1e7 Pa s/kg and more, where a
-port's flow is about 1e-2 kg/s, and gave flows of the wrong sign.)"""
+iterations leave the bracket at resistances of 1e7 Pa s/kg and more, where a port's flow is about
+1e-2 kg/s, and give flows of the wrong sign.)"""
 
 
 @dataclass(frozen=True)

@@ -48,7 +48,7 @@ def integrate(rhs, t_span, y0, t_eval, breakpoints=(), events=None, method="Rada
             term = next((float(e[0]), k) for k, e in enumerate(sol.t_events) if e.size)
             break
         # the next segment starts from the state at b: a sample there, else the solver's own dense
-        # output (the first version integrated the whole segment again from its last sample's
-        # state: a supply step between samples gave another trajectory than one on a sample)
+        # output (an integration restarted from the last sample's state gives another trajectory
+        # when a supply step falls between samples than when it falls on one)
         y = sol.y[:, -1] if seg_eval is not None and seg_eval.size and seg_eval[-1] == b else sol.sol(b)
     return np.concatenate(ts), np.concatenate(ys, axis=1), term

@@ -117,8 +117,8 @@ def step_response(geometry: Geometry, params: IdentifiedParameters, supply: Supp
     ``duration`` [s] defaults to 0.3 s, doubled (up to 19.2 s) until the force has settled
     within 1 %. The volumes are constant, so the chambers are three independent scalar ODEs,
     integrated by default (``method=None``) by the compiled Dormand-Prince 5(4) kernel of
-    :mod:`bifac3_model.supply.batch_steps` (the tolerances of LSODA here before: relative 1e-8, 1e-3 Pa;
-    t99 within 0.001 ms of it on the preset), the samples on each step's cubic Hermite interpolant;
+    :mod:`bifac3_model.supply.batch_steps` (the tolerances given to solve_ivp: relative 1e-8, 1e-3 Pa;
+    t99 within 0.001 ms of LSODA's on the preset), the samples on each step's cubic Hermite interpolant;
     ``method`` names a :func:`scipy.integrate.solve_ivp` method instead (``"LSODA"`` switches to its
     implicit BDF branch when the laminar region makes the chambers stiff).
     ``effects`` - physical effects of :mod:`bifac3_model.model.effects` added to the force.

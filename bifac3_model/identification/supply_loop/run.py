@@ -229,9 +229,8 @@ PORT_MULTIPLIERS = (1.0, 1.2, 1.4, 1.7)
 SCREEN_EVALUATIONS = 15
 """Replays of the short fit that screens a candidate."""
 SCREEN_SUBSTEPS = 4
-"""Substeps of the screen's replays, as the loop's fits (it once needed 8: a strong supply droop
-left the finite numbers with 4, which was the droop's flow solved by open secant iterations, not
-the replay)."""
+"""Substeps of the screen's replays, as the loop's fits: 4 keep a strong supply droop finite, its flow
+resolved within its bracket (:data:`bifac3_model.supply.effects.DROOP_TOLERANCE`)."""
 TRIAL_EVALUATIONS = 60
 """Replays of a candidate's full fit, which starts from the screen's."""
 
