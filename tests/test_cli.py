@@ -396,7 +396,7 @@ def test_a_transient_file_is_refused_by_fit_and_loop(capsys, tmp_path, command):
     assert err.count("\n") == 1 and str(path) in err and "3 runs" in err and "static campaign" in err, err
 
 
-# --- the tester's findings: each test below fails without its fix ---------------------------
+# --- edge cases of export, serve, simulate, the arguments, the supply loop and studies --------
 
 
 def _cli(capsys, argv):

@@ -17,8 +17,8 @@ def db_path(tmp_path):
 
 FUNCTIONAL_BUDGET = 900.0
 """The compute budget of the tests of what the API answers [s]: a loop that takes 80 s on a slow machine
-took more than the production default of 120 s there under load, and its test then failed on the
-machine's speed, not on the answer. The budget itself is tested with small budgets (test_bounded_work)."""
+can take more than the production default of 120 s there under load, and its test would then fail on
+the machine's speed, not on the answer. The budget itself is tested with small budgets (test_bounded_work)."""
 
 
 @pytest.fixture

@@ -381,7 +381,7 @@ def test_a_database_of_the_previous_version_serves_its_datasets_with_kind_and_su
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
         from fastapi.testclient import TestClient
-    with sqlite3.connect(db_path) as conn:  # the previous version's table, as it created it
+    with sqlite3.connect(db_path) as conn:  # the table without the columns ADDED_COLUMNS adds
         conn.execute("CREATE TABLE datasets (id VARCHAR(36) NOT NULL, name VARCHAR(200) NOT NULL, "
                      "n_samples INTEGER NOT NULL, data TEXT NOT NULL, created_at VARCHAR(40) NOT NULL, PRIMARY KEY (id))")
         conn.execute("INSERT INTO datasets VALUES (?, ?, ?, ?, ?)",

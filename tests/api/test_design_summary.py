@@ -95,7 +95,7 @@ def test_a_design_without_requirements(client, geometry):
     assert s["forces"] is None
     assert any("no requirements" in n for n in s["notes"])
     assert any("prototype's" in n for n in s["notes"])  # no identified parameters saved
-    # the steps where the dashboard had them: step_pressure, step_x L_f
+    # the steps where the dashboard saves them: step_pressure, step_x L_f
     assert s["steps"]["pressure"] == 100e3
     assert_allclose(s["steps"]["L"], 0.84 * geometry["L_fc"], rtol=1e-12)
     # the envelope over the working range: up to 0.95 L_f

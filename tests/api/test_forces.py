@@ -110,7 +110,7 @@ def test_singular_point_is_a_clear_422(client, geometry):
 def test_bodies_parse_to_the_same_values_as_the_standard_library(client, geometry):
     """The routes parse JSON with pydantic-core (app/routing.py): floats from 1e-300 to 1e300 and the
     extremes, -0.0, big integers and duplicate keys read as json.loads reads them, to the last bit; NaN
-    is read (and refused by name, as before); a lone surrogate escape is invalid JSON."""
+    is read (and refused by name); a lone surrogate escape is invalid JSON."""
     from app.routing import JSONRequest
 
     rng = random.Random(3)
@@ -232,8 +232,8 @@ def test_a_route_that_does_not_qualify_for_the_direct_handler_is_refused_at_star
 
 
 def test_bad_arrays_give_a_short_answer_naming_the_first_bad_element(client, geometry):
-    """400 000 NaN gave as many errors (a 48 MB answer, seconds of a worker and most of a gigabyte): each array
-    now stops at its first bad element, and no answer lists more than MAX_ERRORS errors."""
+    """400 000 NaN would give as many errors (a 48 MB answer, seconds of a worker and most of a gigabyte): each
+    array stops at its first bad element, and no answer lists more than MAX_ERRORS errors."""
     from app.errors import MAX_ERRORS
 
     n = 100_000
@@ -252,8 +252,8 @@ def test_bad_arrays_give_a_short_answer_naming_the_first_bad_element(client, geo
 
 def test_simplified_forces_warn_about_the_actuators_own_geometry(client, geometry):
     """The simplified force puts every membrane at r_e, where a reversed central membrane would touch
-    its neighbour at once; the warnings are those of the real geometry (found by an independent tester:
-    a point the ideal model and the rules call valid was flagged membranes_touching)."""
+    its neighbour at once; the warnings are those of the real geometry (a point the ideal model and the
+    rules call valid is not flagged membranes_touching)."""
     body = {"geometry": geometry, "points": {"L": [0.084], "p_c": [1e5], "p_i": [0.0], "p_e": [0.0]}}
     warned = {m: {w["code"] for w in client.post("/api/v1/forces", json=body | {"model": m}).json()["warnings"]}
               for m in ("simplified", "ideal")}

@@ -125,7 +125,7 @@ def test_free_form_json_and_names_the_store_could_not_keep_are_422(loopback):
 
 
 def test_the_guard_knows_the_paths_of_the_openapi_document(client):
-    """The guard reads the documented paths from the routes (building the document took most of a
+    """The guard reads the documented paths from the routes (building the document takes most of a
     worker's first answer): the same paths and methods as the document."""
     from app.guards import documented_paths
 

@@ -189,8 +189,8 @@ def test_transient_upload_fuzz_imports_all_or_nothing(rows, fault, tmp_path_fact
 
 @pytest.mark.parametrize("value", [True, False, "5e4", "0.07", None])
 def test_a_number_sent_as_a_boolean_or_a_string_is_refused(client, value):
-    """JSON booleans and strings are not numbers: `true` for a fibre length was read as 1 m and a
-    dead volume `false` stored as 0 (found by schemathesis' negative-data check). 422 naming the field."""
+    """JSON booleans and strings are not numbers: read leniently, `true` for a fibre length would be 1 m
+    and a dead volume `false` 0 (schemathesis' negative-data check sends such values). 422 naming the field."""
     g = {"r_e": 0.0658, "r_i": 0.0601, "r_c": 0.0501, "L_fe": 0.0856, "L_fc": value}
     r = client.post("/api/v1/forces", json={"model": "ideal", "geometry": g,
                                             "points": {"L": [0.07], "p_c": [0], "p_i": [5e4], "p_e": [5e4]}})

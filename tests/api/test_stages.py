@@ -378,7 +378,7 @@ def test_the_recommendation_passes_the_detailed_check(client, req):
 def test_the_issues_requirements_were_sized_by_the_simplified_model_alone_and_failed():
     """Without the starting geometry's check the simplified optimum (r = 10.3 mm, L_f = 51.5 mm)
     gives 179 N of the 300 N pull with the ideal model and touches the axis: the point the
-    recommendation moved away from."""
+    recommendation moves away from."""
     from bifac3_model.design.detailed import check_design
     from bifac3_model.design.requirements import RapidRequirements, starting_geometry
 

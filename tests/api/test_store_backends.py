@@ -62,8 +62,8 @@ def test_transient_datasets_keep_their_kind_summary_and_integer_runs(store):
 
 
 def _previous_version_database(setting: str, arrays: dict) -> None:
-    """The datasets table as the version before dataset kinds made it (no `kind`, no `summary`), with
-    one dataset in it."""
+    """The datasets table without the columns of dataset kinds (no `kind`, no `summary`, the columns
+    ADDED_COLUMNS adds), with one dataset in it."""
     old = MetaData()
     table = Table("datasets", old, Column("id", String(36), primary_key=True),
                   Column("name", String(200), nullable=False), Column("n_samples", Integer, nullable=False),

@@ -269,7 +269,8 @@ def test_the_application_starts_without_the_study_libraries():
 
 
 def test_a_missing_or_unknown_kind_is_named_with_the_known_ones(client):
-    """pydantic's own words were "Unable to extract tag using discriminator 'kind'" at the body."""
+    """In the API's words, with the kinds it knows (pydantic's own are "Unable to extract tag using
+    discriminator 'kind'" at the body)."""
     body = {"preset": "prototype", "samples": 100, "tolerances": TOL, "points": POINTS}
     for sent, msg in ((body, "`kind` is required: one of tolerance, sensitivity, pareto, valves"),
                       (body | {"kind": "anneal"}, "`kind` must be one of tolerance, sensitivity, pareto, valves; got "

@@ -152,7 +152,7 @@ def test_the_smallest_envelope_of_an_infeasible_request_does_not_depend_on_the_g
     """300 N pull over 12 mm and 200 N push at 600 kPa in a 40 mm diameter: infeasible. The
     smallest outer diameter that would do (starting geometry, ideal model, no contact with the axis)
     is reported within 0.1 mm of a brute-force search (a 1000 x 1000 grid around the optimum, on a
-    closed form written out here) at every grid size, where the grid's own best was 56.4 mm at 21
+    closed form written out here) at every grid size, where the grid's own best is 56.4 mm at 21
     points, 51.9 at 121 (simplified model)."""
     from bifac3_model.design.rapid import explain, rapid_design
     from bifac3_model.design.requirements import RapidRequirements
@@ -209,8 +209,8 @@ def test_headline_forces_come_from_the_working_range(prototype):
     lengths (closed form, phi by brentq) - to 0.95 L_f. The largest compressive force in it is
     compression A's pi r_i^2 p (compression B pushes less there, as the paper says; below the stroke,
     near phi = pi/2, it would reach towards pi r_e^2 p); the largest tensile force is the tension at
-    0.95 L_f, far from the 12.9 kN the curve reaches next to L_f. Before: 25 710 N and 2 487 N from
-    where the model does not hold."""
+    0.95 L_f, far from the 12.9 kN the curve reaches next to L_f (over the whole curve they would be
+    25 710 N and 2 487 N, from where the model does not hold)."""
     from bifac3_model.design.detailed import detailed_design, model_force
 
     g = prototype.geometry

@@ -258,7 +258,7 @@ def test_what_is_not_numbers_is_refused_not_converted(prototype, value, reason):
 
 
 def test_numbers_of_every_numeric_kind_are_taken():
-    """float32, Decimals in an object array, numpy ints and an unmasked masked array are numbers, as before
+    """float32, Decimals in an object array, numpy ints and an unmasked masked array are numbers
     (values exact in binary, so that float32 changes nothing)."""
     g, k = bm.PROTOTYPE.geometry, bm.PROTOTYPE.identified
     want = bm.identified_force(np.array([0.0625, 0.078125]), 0.0, 1e4, 1e4, g, k)

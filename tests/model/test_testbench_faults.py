@@ -36,7 +36,7 @@ def _pre_fault_campaign(geometry, params, effects=(), *, pressures=(25e3, 50e3, 
                         modes=("tension", "compression_a", "compression_b"), reduced_lengths=(0.75, 0.97),
                         samples_per_sweep=23, exhausted_sweeps=1, speed=1e-3, noise=BENCH_NOISE, seed=0,
                         extra_force=None):
-    """synthetic_campaign as it was before the bench imperfections were added (verbatim copy of its body)."""
+    """synthetic_campaign without the bench imperfections (a verbatim copy of its body without them)."""
     rng = np.random.default_rng(seed)
     x = np.linspace(*reduced_lengths, samples_per_sweep)
     L_up = x * geometry.L_f
@@ -83,8 +83,8 @@ NEUTRAL = {"speeds": None, "force_lag": 0.0, "force_drift": 0.0, "spikes": (0.0,
 
 @pytest.mark.parametrize("effects, kwargs", OLD_CALLS)
 def test_options_off_give_the_campaign_of_before_bit_for_bit(effects, kwargs):
-    """Off (by default, or set explicitly to their neutral values, one speed given as `speeds`), the new
-    options leave every array of the campaign exactly as the code before them made it."""
+    """Off (by default, or set explicitly to their neutral values, one speed given as `speeds`), the
+    imperfection options leave every array of the campaign exactly as the code without them makes it."""
     old_data, old_sweeps = _pre_fault_campaign(G, ID, effects, **kwargs)
     neutral = NEUTRAL | {"speeds": (kwargs.get("speed", 1e-3),)}
     for extra in ({}, NEUTRAL, neutral, {"spikes": (0.0, 50.0)}):

@@ -54,9 +54,9 @@ def test_a_real_reversal_is_reported_with_its_time_ranges(prototype):
 
 def test_a_supply_step_between_samples_gives_the_same_trajectory(prototype):
     """A step at 12.3 ms on a 1 ms sampling (between samples) and on a 0.1 ms sampling (on a
-    sample): the same trajectory at the common times, to solver tolerance (the first version
-    integrated the segment after the step again from the last sample's state: 78.009 mm at 20 ms
-    against 76.823 mm)."""
+    sample): the same trajectory at the common times, to solver tolerance (an integration of the
+    segment after the step restarted from the last sample's state gives 78.009 mm at 20 ms against
+    76.823 mm)."""
     g, k, s = prototype.geometry, prototype.identified, prototype.supply
     load = bm.Load(mass=5.0, damping=2000.0, external_force=Constant(200.0))
     steps = {p: Step(75e3, time=0.0123) for p in ("i", "e")}

@@ -209,7 +209,7 @@ def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, i
     assume the plain loss);
     ``use`` - the samples whose residuals are fitted (default: all); the others are still predicted
     along the series, so that a model with memory (a lagging load cell) runs through them, as it
-    does not across the gap a subset leaves (a fast sweep cut out of a lagging series moved tau by
+    does not across the gap a subset leaves (a fast sweep cut out of a lagging series moves tau by
     10 standard errors). Not with ``multistart``.
     """
     check_lengths(data, geometry)
