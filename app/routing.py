@@ -68,7 +68,7 @@ class DirectJSONRoute(JSONRoute):
     dependencies, FastAPI's own ``request_body_to_args`` for the validation and its errors) without the
     generic machinery around them (a dependency cache key, query, header and cookie parameters, the
     content type parsed by ``email.message``, response models), which cost a 200-point ``/forces``
-    answer a sixth of its time in the application (765 -> 637 us measured in-process).
+    answer a sixth of its time in the application (765 us with them, 637 us without, in-process).
 
     The route must qualify, or building the app fails: an ``async`` endpoint with one body
     parameter and no other, whose dependencies are ``async`` functions of the request alone. With

@@ -17,7 +17,7 @@ router = APIRouter(prefix="/api/v1", tags=["forces"], responses={422: {"model": 
 INLINE_POINTS = 2000
 """Up to this many points the forces are computed on the event loop (a few hundred microseconds, less
 than parsing the request's JSON, which the loop does anyway); more go to the thread pool. The round
-trip through the pool cost a 200-point answer about a sixth of its CPU time (measured under wrk)."""
+trip through the pool costs a 200-point answer about a sixth of its CPU time (measured under wrk)."""
 
 
 async def forces(body: ForcesIn) -> Response:

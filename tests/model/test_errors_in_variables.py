@@ -58,7 +58,7 @@ def test_noise_corrected_abs_takes_one_noise_per_sample():
 def test_a_transducer_offset_under_pressure_noise_is_not_biased():
     """A +4 kPa offset of the central transducer under 600 Pa of pressure noise. Evaluated at each sample's
     own noisy dp, the |dp| of a membrane whose chambers sit at one pressure (compression modes) shares the
-    noise of that sample's pressure-area term, and the offset came out about 0.68 sigma_p (400 Pa) low. With
+    noise of that sample's pressure-area term, and the offset comes out about 0.68 sigma_p (400 Pa) low. With
     |dp| at the mean of the sweep neighbours, five seeds' offsets lie within 3 reported standard errors of the
     truth each, and their mean within 3 standard errors of a mean."""
     template = loop_fit.Template((("pressure_sensor_c", ()),))

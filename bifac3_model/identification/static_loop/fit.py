@@ -30,7 +30,7 @@ JACKKNIFE_GROUPS = 30
 sweep is pooled into one group (the delete-a-group jackknife; an even number keeps each group to
 one direction of motion, as single sweeps are), so its cost is at most 30 refits whatever the
 campaign. Fewer groups make a noisier standard error: with 10 groups the errors of the synthetic
-campaign's 26 sweeps came out 0.75 to 0.95 times those of the delete-one-sweep jackknife."""
+campaign's 26 sweeps come out 0.75 to 0.95 times those of the delete-one-sweep jackknife."""
 
 
 _BASE_SCALE = (1e3, 1e-3, 0.05, 0.05)

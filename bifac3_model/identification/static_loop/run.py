@@ -215,7 +215,7 @@ def run_loop(data: Dataset, geometry: Geometry, *, heldout: Dataset | None = Non
     tell(0.75, "standard errors (one refit per sweep left out)")
     baseline = with_jackknife_errors(baseline, train, geometry, groups)
     if added:
-        # the weights were the baseline's noise model, whose residuals hold the misfit the effects explain:
+        # the weights are the baseline's noise model, whose residuals hold the misfit the effects explain:
         # the final model is refitted with its own (the standard errors assume the weights are right)
         train = train.with_sigma(noise_model(train, geometry, current))
         current = fit(train, geometry, current.template, initial=dict(zip(current.names, current.values, strict=True)),
