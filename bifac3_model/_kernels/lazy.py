@@ -2,7 +2,8 @@
 
 Imported with the package, SciPy's statistics, integration and optimisation modules would be most
 of 0.9 s of ``import bifac3_model``, and a server's force and step-response answers do not use them;
-every worker of the API would pay it at start-up. The names below stand for a SciPy module or function and import it when first used.
+every worker of the API would pay it at start-up. The names below stand for a SciPy module or
+function and import it when first used.
 """
 
 from __future__ import annotations
