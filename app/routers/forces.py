@@ -17,7 +17,7 @@ router = APIRouter(prefix="/api/v1", tags=["forces"], responses={422: {"model": 
 INLINE_POINTS = 2000
 """Up to this many points the forces are computed on the event loop (a few hundred microseconds, less
 than parsing the request's JSON, which the loop does anyway); more go to the thread pool. The round
-trip through the pool cost a 200-point answer about a sixth of its CPU time (measured under wrk)."""
+trip through the pool costs a 200-point answer about a sixth of its CPU time (measured under wrk)."""
 
 
 async def forces(body: ForcesIn) -> Response:
@@ -35,8 +35,8 @@ router.add_api_route("/forces", forces, methods=["POST"], response_model=ForcesO
 
 def _answer(body: ForcesIn) -> Response:
     F, warnings = compute_forces(body)
-    # serialised here, as ForcesOut's JSON: returned as a model, FastAPI validated it again, in a round trip
-    # through the thread pool; built as models, then serialised by pydantic, it took a seventh of a 200-point
-    # answer (orjson writes the force array and the warnings' objects in a quarter of that time)
+    # serialised here, as ForcesOut's JSON: returned as a model, FastAPI would validate it again, in a round
+    # trip through the thread pool; built as models, then serialised by pydantic, it takes a seventh of a
+    # 200-point answer (orjson writes the force array and the warnings' objects in a quarter of that time)
     return Response(orjson.dumps({"F": np.ascontiguousarray(F, dtype=float), "warnings": warning_objects(warnings)},
                                  option=orjson.OPT_SERIALIZE_NUMPY), media_type="application/json")

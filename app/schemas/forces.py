@@ -97,7 +97,7 @@ class ForcesIn(Strict):
 
 
 MAX_POINT_EFFECTS = 500_000
-"""Points times (1 + effects) of one /forces request: 100 000 points with 20 effects took a worker to
+"""Points times (1 + effects) of one /forces request: 100 000 points with 20 effects take a worker to
 1 GB; this bound keeps one request near 100 MB."""
 
 

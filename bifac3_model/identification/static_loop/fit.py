@@ -30,7 +30,7 @@ JACKKNIFE_GROUPS = 30
 sweep is pooled into one group (the delete-a-group jackknife; an even number keeps each group to
 one direction of motion, as single sweeps are), so its cost is at most 30 refits whatever the
 campaign. Fewer groups make a noisier standard error: with 10 groups the errors of the synthetic
-campaign's 26 sweeps came out 0.75 to 0.95 times those of the delete-one-sweep jackknife."""
+campaign's 26 sweeps come out 0.75 to 0.95 times those of the delete-one-sweep jackknife."""
 
 
 _BASE_SCALE = (1e3, 1e-3, 0.05, 0.05)
@@ -209,7 +209,7 @@ def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, i
     assume the plain loss);
     ``use`` - the samples whose residuals are fitted (default: all); the others are still predicted
     along the series, so that a model with memory (a lagging load cell) runs through them, as it
-    does not across the gap a subset leaves (a fast sweep cut out of a lagging series moved tau by
+    does not across the gap a subset leaves (a fast sweep cut out of a lagging series moves tau by
     10 standard errors). Not with ``multistart``.
     """
     check_lengths(data, geometry)
