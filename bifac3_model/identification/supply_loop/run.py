@@ -1,12 +1,16 @@
-"""The supply loop: which named supply effect (:mod:`bifac3_model.supply.effects`) the residual needs.
+"""The supply loop on the loop skeleton (:mod:`..skeleton`): which named supply effect
+(:mod:`bifac3_model.supply.effects`) the residual needs.
 
-A likelihood-ratio screen of every candidate, the best candidates fitted and judged on held-out runs,
-equivalent explanations named, and a labelled data-driven correction for what no named effect explains.
+:class:`SupplyLoop` supplies the pieces - the split by run, the baseline fit of the ports, the noise
+floor, a likelihood-ratio screen of every candidate, the most significant fitted and judged on
+held-out runs (equivalent explanations named there), the polish of the final fit, a labelled
+data-driven correction for what no named effect explains, the report - and :func:`run_supply_loop`
+runs them.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -15,6 +19,7 @@ from ...model.geometry import Geometry
 from ...supply.effects import SUPPLY_LIBRARY, SupplyEffect
 from ...supply.parameters import SupplyParameters
 from ..dataset import TransientDataset
+from ..skeleton import Decision, LoopState, Progress, run_skeleton
 from .fit import (
     MAX_CORRELATION_LAG,
     SUPPLY_NOISE_SAMPLES,
@@ -24,6 +29,15 @@ from .fit import (
     fit_supply_to_runs,
     heldout_rmse,
     screen_runs,
+)
+from .report import (
+    EXPLAINED_BY_NOISE,
+    Correction,
+    RunPrediction,
+    SupplyLoopReport,
+    conclusion,
+    fit_correction,
+    force_rmse,
 )
 
 START_GRID = {
@@ -59,94 +73,6 @@ TRIALS_PER_ROUND = 3
 
 def _kind(name: str) -> str:
     return "heat_exchange" if name == "heat_exchange" else name.split("_")[0]
-
-
-@dataclass(frozen=True)
-class Correction:
-    """A data-driven correction of the chamber pressures: no physical claim, a regression of what
-    the named effects leave on the training runs, per chamber, on the model's own signals.
-
-    terms : the regressors, described.  coefficients : (3, len(terms)) per chamber (c, i, e).
-    heldout_before, heldout_after : held-out RMS pressure error without and with it [Pa].
-    """
-
-    terms: tuple[str, ...]
-    coefficients: np.ndarray
-    heldout_before: float
-    heldout_after: float
-    label: str = ("data-driven correction: a regression of the residual on the model's pressure, its square, "
-                  "its rate and the port's pressure drop; no physical meaning")
-
-    def apply(self, p_model: np.ndarray, p_supply: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """Corrected pressures (3, N) of one run from its model pressures and supply (3, N) [Pa]."""
-        return p_model + np.einsum("knj,kj->kn", _features(p_model, p_supply, t), self.coefficients)
-
-
-CORRECTION_TERMS = ("1 [Pa]", "p [Pa]", "p^2 / 100 kPa [Pa]", "dp/dt x 1 ms [Pa]", "(p_s - p) [Pa]")
-
-
-def _features(p: np.ndarray, ps: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Regressors (3, N, 5) of CORRECTION_TERMS for one run's model pressures p and supply ps (3, N)."""
-    rate = np.gradient(p, t, axis=1) * 1e-3
-    return np.stack([np.ones_like(p), p, p ** 2 / 1e5, rate, ps - p], axis=-1)
-
-
-@dataclass(frozen=True)
-class RunPrediction:
-    """One run, measured and modelled: t [s], pressures (3, N) [Pa], forces [N]."""
-
-    run: int
-    heldout: bool
-    t: np.ndarray
-    measured: np.ndarray
-    baseline: np.ndarray
-    final: np.ndarray
-    F_measured: np.ndarray
-    F_baseline: np.ndarray
-    F_final: np.ndarray
-
-    def rmse(self, model: str) -> float:
-        """RMS chamber-pressure error [Pa] of the ``model`` ('baseline' or 'final') on this run."""
-        return float(np.sqrt(np.mean((getattr(self, model) - self.measured) ** 2)))
-
-
-@dataclass(frozen=True)
-class SupplyLoopReport:
-    """Result of :func:`run_supply_loop`.
-
-    baseline, final : the fits before and after the effects were added.
-    heldout_before, heldout_after : RMS chamber-pressure error on the held-out runs [Pa] (after:
-    with the correction, if one was added).  force_before, force_after : RMS force error on them [N].
-    noise : the pressure readings' noise [Pa].  noise_floor : the held-out error the true model
-    would make [Pa] (:func:`noise_floor`).  effects : names added, in order.  evidence : name -> dict
-    (likelihood-ratio statistic, p-value, held-out RMSE with it [Pa], equivalent explanations).
-    rejected : name -> reason.  correction : the data-driven correction, or None.
-    equivalents : name added -> the effects that explain the data as well.  rounds : per round, the
-    likelihood-ratio screen (statistic, p) of every candidate.  conclusion : text.  train_runs, heldout_runs : the
-    split (by run).  predictions : every run, measured and modelled.
-    """
-
-    baseline: SupplyRunsFit
-    final: SupplyRunsFit
-    heldout_before: float
-    heldout_after: float
-    force_before: float
-    force_after: float
-    noise: float
-    noise_floor: float
-    effects: tuple[str, ...]
-    evidence: dict
-    rejected: dict
-    correction: Correction | None
-    equivalents: dict
-    rounds: tuple
-    conclusion: str
-    train_runs: tuple[int, ...]
-    heldout_runs: tuple[int, ...]
-    predictions: tuple[RunPrediction, ...]
-
-    def stderr(self) -> dict[str, float]:
-        return dict(zip(self.final.names, self.final.stderr, strict=True))
 
 
 def candidate_effects(data: TransientDataset, runs) -> list[str]:
@@ -284,30 +210,6 @@ def _predict(data, geometry, identified, fit: SupplyRunsFit, runs):
     return p, F, pb
 
 
-def _force_rmse(data, runs, F) -> float:
-    err = [F[j, :data.run(r).n] - data.run(r).F for j, r in enumerate(runs)]
-    return float(np.sqrt(np.mean(np.concatenate(err) ** 2)))
-
-
-def _fit_correction(data, train, held, p_train, p_held, pb_train, pb_held) -> tuple[Correction, float]:
-    """The data-driven correction fitted on the training runs' residuals, and its held-out RMSE [Pa]."""
-    def design(pb, p):
-        X = np.stack([_features(p[j], pb.ps[j], pb.t[j]) for j in range(pb.R)])  # (R, 3, N, 5)
-        return X, (pb.measured - p), pb.mask[:, 0, :].astype(bool)
-
-    X, y, m = design(pb_train, p_train)
-    coef = np.empty((3, len(CORRECTION_TERMS)))
-    for k in range(3):
-        A, b = X[:, k][m], y[:, k][m]
-        scale = np.maximum(np.sqrt(np.mean(A ** 2, axis=0)), 1e-12)
-        coef[k] = np.linalg.lstsq(A / scale, b, rcond=None)[0] / scale
-    Xh, yh, mh = design(pb_held, p_held)
-    corrected = np.einsum("rknj,kj->rkn", Xh, coef)
-    before = float(np.sqrt(np.sum((yh * pb_held.mask) ** 2) / pb_held.n_residuals))
-    after = float(np.sqrt(np.sum(((yh - corrected) * pb_held.mask) ** 2) / pb_held.n_residuals))
-    return Correction(CORRECTION_TERMS, coef, before, after), after
-
-
 MIN_RUN_SAMPLES = 3
 
 
@@ -353,6 +255,226 @@ def split_runs(data: TransientDataset, heldout_runs=None, geometry: Geometry | N
     return train, held, supplied
 
 
+
+
+@dataclass
+class SupplyRound:
+    """One round from its screen to its decision: ``scores`` (name -> [likelihood-ratio statistic,
+    p]) and ``screened`` (name -> the screen's fit) of the candidates screened, the ``significant``
+    ones by decreasing statistic, and after the trial, ``trials`` (name -> (fit on every training
+    run, held-out RMSE [Pa]))."""
+
+    scores: dict[str, list]
+    screened: dict[str, SupplyRunsFit]
+    significant: list[str]
+    trials: dict[str, tuple[SupplyRunsFit, float]] = field(default_factory=dict)
+
+
+class SupplyLoop:
+    """The supply loop's pieces (:class:`~bifac3_model.identification.skeleton.LoopPieces`) on one
+    set of runs; the arguments are :func:`run_supply_loop`'s. After the baseline it holds the split
+    (``train``, ``held``), the candidates (``names``), the parameters fitted with every effect
+    (``free``), the noise, the noise floor and inflation and the held-out error of the current
+    model (``current_held``); ``failed`` the candidates that could not be replayed (out of every
+    later round)."""
+
+    def __init__(self, data: TransientDataset, geometry: Geometry, start: SupplyParameters, identified, *,
+                 heldout_runs, candidates, alpha, min_gain, max_effects, substeps, progress):
+        self.data, self.geometry, self.start, self.identified = data, geometry, start, identified
+        self.heldout_runs, self.candidates, self.alpha, self.min_gain = heldout_runs, candidates, alpha, min_gain
+        self.max_effects, self.substeps = max_effects, substeps
+        self.progress = Progress(progress, 0.0, "baseline fit")
+        self.failed: dict[str, str] = {}
+
+    def baseline(self) -> SupplyRunsFit:
+        data, geometry = self.data, self.geometry
+        train, held, supplied = split_runs(data, self.heldout_runs, geometry)
+        self.train, self.held = train, held
+        names = list(self.candidates) if self.candidates is not None else candidate_effects(data, train)
+        unknown = [n for n in names if n not in SUPPLY_LIBRARY]
+        if unknown:
+            raise InvalidInputError("candidates", f"names unknown supply effects {unknown}")
+        self.names = names
+        self.free = free = tuple(f"conductance_{p}" for p in supplied) + ("critical_pressure_ratio",)
+        self.progress.stage(0.0, "baseline fit")
+        baseline = fit_supply_to_runs(data, geometry, self.start, free=free, runs=train, substeps=self.substeps,
+                                      tick=self.progress.tick)
+        self.noise = baseline.noise
+        self.floor, self.inflation = noise_statistics(data, geometry, baseline, train + held, self.noise)
+        self.current_held = self.before = heldout_rmse(data, geometry, baseline.supply, runs=held,
+                                                       substeps=EXACT_SUBSTEPS)
+        self.screen_on = screen_runs(data, train)
+        self.n_screen = _Problem(data, geometry, baseline.supply, (), (), (), self.screen_on, 1).n_residuals
+        return baseline
+
+    def open_names(self, state: LoopState) -> list[str]:
+        # every candidate not added is screened again each round: what an added effect explains changes
+        added = state.added_names()
+        return [n for n in self.names if n not in added and n not in self.failed]
+
+    def another_round(self, state: LoopState, round_no: int) -> bool:
+        return (len(state.added) < self.max_effects and self.current_held > EXPLAINED * self.floor
+                and bool(self.open_names(state)))
+
+    def screen(self, state: LoopState, round_no: int) -> SupplyRound:
+        data, geometry, current, free, tick = self.data, self.geometry, state.current, self.free, self.progress.tick
+        open_names = self.open_names(state)
+        scores, screened = {}, {}
+        null = _fit(data, geometry, current.supply, free[:-1], current.supply_effects, None, self.screen_on,
+                    SCREEN_SUBSTEPS, SCREEN_EVALUATIONS, tick)
+        ssr0 = (null.rmse / null.noise) ** 2 * self.n_screen
+        # the residual variance, inflated for the slow supply noise the chambers carry
+        s2 = ssr0 / max(self.n_screen - len(null.names) - len(current.names), 1) * self.inflation
+        for j, n in enumerate(open_names):
+            self.progress.stage(0.2 + 0.6 * (len(state.added) + 0.5 * j / len(open_names)) / self.max_effects,
+                                f"round {round_no}: screening {n} ({j + 1} of {len(open_names)})")
+            try:
+                *scores[n], screened[n] = _screen(data, geometry, current, n, self.screen_on, SCREEN_SUBSTEPS, ssr0,
+                                                  s2, tick, free=free[:-1])
+            except SolverError as exc:
+                self.failed[n] = f"could not be screened: {exc}"
+        open_names = [n for n in open_names if n in scores]
+        significant = sorted((n for n in open_names if scores[n][1] < self.alpha), key=lambda n: -scores[n][0])
+        for n in open_names:
+            if n not in significant:
+                state.rejected[n] = f"not significant (likelihood-ratio p = {scores[n][1]:.2g})"
+        return SupplyRound(scores, screened, significant)
+
+    def trial(self, state: LoopState, round_no: int, r: SupplyRound) -> SupplyRound:
+        """The TRIALS_PER_ROUND most significant fitted on every training run, each with its held-out error."""
+        data, geometry, free, tick = self.data, self.geometry, self.free, self.progress.tick
+        for n in r.significant[:TRIALS_PER_ROUND]:
+            self.progress.stage(0.2 + 0.6 * (len(state.added) + 0.5 + 0.5 * len(r.trials) / TRIALS_PER_ROUND)
+                                / self.max_effects, f"round {round_no}: fitting {n}")
+            start = r.screened[n]  # the screen's fit: the new effect's values, the conductances with it
+            try:
+                # b again from several starts: an effect the baseline lacked can have pushed its b to a bound
+                try:
+                    trial = fit_supply_to_runs(data, geometry, start.supply, free=free,
+                                               supply_effects=start.supply_effects, runs=self.train,
+                                               substeps=self.substeps, max_evaluations=TRIAL_EVALUATIONS, tick=tick)
+                except SolverError:  # some start of b too stiff to replay on some run: from the screen's own
+                    trial = _fit(data, geometry, start.supply, free, start.supply_effects, None, self.train,
+                                 self.substeps, TRIAL_EVALUATIONS, tick, SUPPLY_NOISE_SAMPLES)
+                r.trials[n] = (trial, heldout_rmse(data, geometry, trial.supply, trial.supply_effects, runs=self.held,
+                                                   substeps=EXACT_SUBSTEPS))
+            except SolverError as exc:
+                self.failed[n] = f"significant (p = {r.scores[n][1]:.2g}) but its fit failed: {exc}"
+        return r
+
+    def judge(self, state: LoopState, r: SupplyRound) -> Decision:
+        """The trial with the lowest held-out error, if it removes ``min_gain`` of the held-out error
+        above the noise floor and MIN_ABSOLUTE_GAIN of the floor; the other trials are refused, those
+        within EQUIVALENT_MARGIN of it as equivalent explanations."""
+        if not r.trials:
+            return Decision(None, "no candidate is significant" if not r.significant else "no trial could be fitted")
+        trials, scores, min_gain, floor, current_held = r.trials, r.scores, self.min_gain, self.floor, self.current_held
+        best = min(trials, key=lambda n: trials[n][1])
+        trial_held = trials[best][1]
+        excess = max(current_held - floor, 1e-9)
+        gain = (current_held - trial_held) / excess
+        if gain < min_gain or current_held - trial_held < MIN_ABSOLUTE_GAIN * floor:
+            for n, (_, h) in trials.items():
+                state.rejected[n] = (f"significant (p = {scores[n][1]:.2g}) but removes "
+                                     f"{(current_held - h) / excess:.0%} of the held-out error above the noise floor "
+                                     f"({current_held:.0f} -> {h:.0f} Pa, floor {floor:.0f} Pa): it needs "
+                                     f"{min_gain:.0%} and {MIN_ABSOLUTE_GAIN * floor:.0f} Pa")
+            return Decision(None, f"{best} does not lower the held-out error enough")
+        same = [n for n, (_, h) in trials.items() if n != best and
+                h - trial_held < EQUIVALENT_MARGIN * max(trial_held - floor, current_held - trial_held)]
+        for n, (_, h) in trials.items():
+            if n != best:
+                state.rejected[n] = (f"explains the data as well as {best} ({h:.0f} against {trial_held:.0f} Pa held "
+                                     "out): the data cannot tell them apart" if n in same else
+                                     f"fitted, but {best} explains the held-out runs better ({trial_held:.0f} against "
+                                     f"{h:.0f} Pa)")
+        return Decision(best, f"{best}: likelihood-ratio p = {scores[best][1]:.2g}, held-out RMS pressure error "
+                        f"{current_held:.0f} -> {trial_held:.0f} Pa",
+                        {"statistic": scores[best][0], "p_value": scores[best][1], "heldout_rmse": trial_held,
+                         "equivalent": same})
+
+    def fallback(self, state: LoopState, r: SupplyRound, decision: Decision) -> Decision:
+        """``decision``: the supply loop tries its correction after the rounds (:meth:`correct`)."""
+        return decision
+
+    def record(self, r: SupplyRound, decision: Decision) -> dict:
+        return {n: tuple(v) for n, v in r.scores.items()}
+
+    def accept(self, state: LoopState, r: SupplyRound, decision: Decision) -> None:
+        state.current, self.current_held = r.trials[decision.name]
+        # what the true model would leave, and how slow it is, now judged with the better model
+        self.floor, self.inflation = noise_statistics(self.data, self.geometry, state.current, self.train + self.held,
+                                                      self.noise)
+
+    def close(self, state: LoopState) -> None:
+        """The candidates that failed join those refused; an effect added is neither."""
+        added = state.added_names()
+        state.rejected = {n: r for n, r in (state.rejected | self.failed).items() if n not in added}
+
+    def polish(self, state: LoopState) -> None:
+        """A model with effects refitted with the replay at EXACT_SUBSTEPS, its held-out error and floor again."""
+        if state.added:
+            data, geometry, current = self.data, self.geometry, state.current
+            self.progress.stage(0.85, "polishing the final fit")
+            state.current = current = _fit(data, geometry, current.supply, self.free, current.supply_effects, None,
+                                           self.train, EXACT_SUBSTEPS, 12, self.progress.tick, SUPPLY_NOISE_SAMPLES)
+            self.current_held = heldout_rmse(data, geometry, current.supply, current.supply_effects, runs=self.held,
+                                             substeps=EXACT_SUBSTEPS)
+            self.floor = noise_floor(data, geometry, current, self.train + self.held, self.noise)
+
+    def judge_heldout(self, state: LoopState) -> None:
+        """Nothing left to judge: every effect was added on its held-out error (:meth:`judge`)."""
+
+    def equivalents(self, state: LoopState) -> None:
+        """Nothing left to find: the equivalent explanations are the trials :meth:`judge` could not
+        tell from the one added."""
+
+    def correct(self, state: LoopState) -> None:
+        """The data-driven correction, when the held-out error is above EXPLAINED_BY_NOISE x the floor,
+        kept if it removes ``min_gain`` of the held-out error above the floor."""
+        data, geometry = self.data, self.geometry
+        self.progress.stage(0.9, "correction and report")
+        self.p_train, self.F_train, self.pb_train = _predict(data, geometry, self.identified, state.current, self.train)
+        self.p_held, self.F_held, self.pb_held = _predict(data, geometry, self.identified, state.current, self.held)
+        self.correction: Correction | None = None
+        current_held, floor = self.current_held, self.floor
+        if current_held > EXPLAINED_BY_NOISE * floor:
+            trial_corr, corr_held = fit_correction(self.p_train, self.p_held, self.pb_train, self.pb_held)
+            if (current_held - corr_held) / max(current_held - floor, 1e-9) >= self.min_gain:
+                self.correction, self.current_held = trial_corr, corr_held
+            else:
+                state.rejected["data-driven correction"] = (
+                    f"removes {(current_held - corr_held) / (current_held - floor):.0%} of the held-out error above "
+                    f"the noise floor, less than {self.min_gain:.0%}")
+
+    def report(self, state: LoopState) -> SupplyLoopReport:
+        data, geometry, train, held, correction = self.data, self.geometry, self.train, self.held, self.correction
+        p0_train, F0_train, _ = _predict(data, geometry, self.identified, state.baseline, train)
+        p0_held, F0_held, _ = _predict(data, geometry, self.identified, state.baseline, held)
+        predictions = []
+        for ids, p0, p1, F0, F1, pb, is_held in (
+                (train, p0_train, self.p_train, F0_train, self.F_train, self.pb_train, False),
+                (held, p0_held, self.p_held, F0_held, self.F_held, self.pb_held, True)):
+            for j, r in enumerate(ids):
+                rec = data.run(r)
+                n = rec.n
+                final = p1[j, :, :n]
+                if correction is not None:
+                    final = correction.apply(final, pb.ps[j, :, :n], rec.t)
+                predictions.append(RunPrediction(r, is_held, rec.t, np.vstack([rec.p_c, rec.p_i, rec.p_e]),
+                                                 p0[j, :, :n], final, rec.F, F0[j, :n], F1[j, :n]))
+        predictions.sort(key=lambda p: p.run)
+        force_before, force_after = force_rmse(data, held, F0_held), force_rmse(data, held, self.F_held)
+        added = tuple(state.added_names())
+        equivalents = {d.name: d.evidence["equivalent"] for d in state.added}
+        text = conclusion(added, equivalents, correction, self.before, self.current_held, self.floor, self.noise)
+        self.progress.stage(1.0, "done")
+        return SupplyLoopReport(state.baseline, state.current, self.before, self.current_held, force_before,
+                                force_after, self.noise, self.floor, added, {d.name: d.evidence for d in state.added},
+                                state.rejected, correction, equivalents, tuple(state.rounds), text, tuple(train),
+                                tuple(held), tuple(predictions))
+
+
 def run_supply_loop(data: TransientDataset, geometry: Geometry, start: SupplyParameters, identified=None, *,
                     heldout_runs=None, candidates=None, alpha: float = 1e-3, min_gain: float = 0.1,
                     max_effects: int = 3, substeps: int = 4, progress=None) -> SupplyLoopReport:
@@ -377,157 +499,6 @@ def run_supply_loop(data: TransientDataset, geometry: Geometry, start: SupplyPar
     from ...presets import PROTOTYPE
 
     identified = PROTOTYPE.identified if identified is None else identified
-    say = progress or (lambda fraction, message: None)
-    train, held, supplied = split_runs(data, heldout_runs, geometry)
-    names = list(candidates) if candidates is not None else candidate_effects(data, train)
-    unknown = [n for n in names if n not in SUPPLY_LIBRARY]
-    if unknown:
-        raise InvalidInputError("candidates", f"names unknown supply effects {unknown}")
-    free = tuple(f"conductance_{p}" for p in supplied) + ("critical_pressure_ratio",)
-    now = {"fraction": 0.0, "message": "baseline fit", "replays": 0}
-
-    def tick():  # before every replay: progress within the current stage, and a chance to cancel
-        now["replays"] += 1
-        say(now["fraction"], f"{now['message']} (replay {now['replays']})")
-
-    def stage(fraction, message):
-        now.update(fraction=fraction, message=message)
-        say(fraction, message)
-
-    stage(0.0, "baseline fit")
-    baseline = fit_supply_to_runs(data, geometry, start, free=free, runs=train, substeps=substeps, tick=tick)
-    noise = baseline.noise
-    floor, inflation = noise_statistics(data, geometry, baseline, train + held, noise)
-    current, current_held = baseline, heldout_rmse(data, geometry, baseline.supply, runs=held,
-                                                   substeps=EXACT_SUBSTEPS)
-    before = current_held
-    screen_on = screen_runs(data, train)
-    n_screen = _Problem(data, geometry, baseline.supply, (), (), (), screen_on, 1).n_residuals
-    added, evidence, rejected, equivalents, rounds = [], {}, {}, {}, []
-    failed: dict[str, str] = {}  # candidates that cannot be replayed: out of every later round
-    while len(added) < max_effects and current_held > EXPLAINED * floor:
-        # every candidate not added is screened again each round: what an added effect explains changes
-        open_names = [n for n in names if n not in added and n not in failed]
-        if not open_names:
-            break
-        round_no = len(rounds) + 1
-        scores, screened = {}, {}
-        null = _fit(data, geometry, current.supply, free[:-1], current.supply_effects, None, screen_on,
-                    SCREEN_SUBSTEPS, SCREEN_EVALUATIONS, tick)
-        ssr0 = (null.rmse / null.noise) ** 2 * n_screen
-        # the residual variance, inflated for the slow supply noise the chambers carry
-        s2 = ssr0 / max(n_screen - len(null.names) - len(current.names), 1) * inflation
-        for j, n in enumerate(open_names):
-            stage(0.2 + 0.6 * (len(added) + 0.5 * j / len(open_names)) / max_effects,
-                  f"round {round_no}: screening {n} ({j + 1} of {len(open_names)})")
-            try:
-                *scores[n], screened[n] = _screen(data, geometry, current, n, screen_on, SCREEN_SUBSTEPS, ssr0, s2,
-                                                  tick, free=free[:-1])
-            except SolverError as exc:
-                failed[n] = f"could not be screened: {exc}"
-        open_names = [n for n in open_names if n in scores]
-        rounds.append({n: tuple(v) for n, v in scores.items()})
-        significant = sorted((n for n in open_names if scores[n][1] < alpha), key=lambda n: -scores[n][0])
-        for n in open_names:
-            if n not in significant:
-                rejected[n] = f"not significant (likelihood-ratio p = {scores[n][1]:.2g})"
-        trials = {}
-        for n in significant[:TRIALS_PER_ROUND]:
-            stage(0.2 + 0.6 * (len(added) + 0.5 + 0.5 * len(trials) / TRIALS_PER_ROUND) / max_effects,
-                  f"round {round_no}: fitting {n}")
-            start = screened[n]  # the screen's fit: the new effect's values, the conductances with it
-            try:
-                # b again from several starts: an effect the baseline lacked can have pushed its b to a bound
-                try:
-                    trial = fit_supply_to_runs(data, geometry, start.supply, free=free,
-                                               supply_effects=start.supply_effects, runs=train, substeps=substeps,
-                                               max_evaluations=TRIAL_EVALUATIONS, tick=tick)
-                except SolverError:  # some start of b too stiff to replay on some run: from the screen's own
-                    trial = _fit(data, geometry, start.supply, free, start.supply_effects, None, train, substeps,
-                                 TRIAL_EVALUATIONS, tick, SUPPLY_NOISE_SAMPLES)
-                trials[n] = (trial, heldout_rmse(data, geometry, trial.supply, trial.supply_effects, runs=held,
-                                                 substeps=EXACT_SUBSTEPS))
-            except SolverError as exc:
-                failed[n] = f"significant (p = {scores[n][1]:.2g}) but its fit failed: {exc}"
-        if not trials:
-            break
-        best = min(trials, key=lambda n: trials[n][1])
-        trial, trial_held = trials[best]
-        excess = max(current_held - floor, 1e-9)
-        gain = (current_held - trial_held) / excess
-        if gain < min_gain or current_held - trial_held < MIN_ABSOLUTE_GAIN * floor:
-            for n, (_, h) in trials.items():
-                rejected[n] = (f"significant (p = {scores[n][1]:.2g}) but removes "
-                               f"{(current_held - h) / excess:.0%} of the held-out error above the noise floor "
-                               f"({current_held:.0f} -> {h:.0f} Pa, floor {floor:.0f} Pa): it needs {min_gain:.0%} "
-                               f"and {MIN_ABSOLUTE_GAIN * floor:.0f} Pa")
-            break
-        same = [n for n, (_, h) in trials.items() if n != best and
-                h - trial_held < EQUIVALENT_MARGIN * max(trial_held - floor, current_held - trial_held)]
-        for n, (_, h) in trials.items():
-            if n != best:
-                rejected[n] = (f"explains the data as well as {best} ({h:.0f} against {trial_held:.0f} Pa held out): "
-                               "the data cannot tell them apart" if n in same else
-                               f"fitted, but {best} explains the held-out runs better ({trial_held:.0f} against "
-                               f"{h:.0f} Pa)")
-        added.append(best)
-        equivalents[best] = same
-        evidence[best] = {"statistic": scores[best][0], "p_value": scores[best][1], "heldout_rmse": trial_held,
-                          "equivalent": same}
-        current, current_held = trial, trial_held
-        # what the true model would leave, and how slow it is, now judged with the better model
-        floor, inflation = noise_statistics(data, geometry, current, train + held, noise)
-    rejected = {n: r for n, r in (rejected | failed).items() if n not in added}
-    if added:
-        stage(0.85, "polishing the final fit")
-        current = _fit(data, geometry, current.supply, free, current.supply_effects, None, train, EXACT_SUBSTEPS,
-                       12, tick, SUPPLY_NOISE_SAMPLES)
-        current_held = heldout_rmse(data, geometry, current.supply, current.supply_effects, runs=held,
-                                    substeps=EXACT_SUBSTEPS)
-        floor = noise_floor(data, geometry, current, train + held, noise)
-    stage(0.9, "correction and report")
-    p_train, F_train, pb_train = _predict(data, geometry, identified, current, train)
-    p_held, F_held, pb_held = _predict(data, geometry, identified, current, held)
-    correction = None
-    if current_held > 1.3 * floor:
-        trial_corr, corr_held = _fit_correction(data, train, held, p_train, p_held, pb_train, pb_held)
-        if (current_held - corr_held) / max(current_held - floor, 1e-9) >= min_gain:
-            correction, current_held = trial_corr, corr_held
-        else:
-            rejected["data-driven correction"] = (f"removes {(current_held - corr_held) / (current_held - floor):.0%} "
-                                                  f"of the held-out error above the noise floor, less than "
-                                                  f"{min_gain:.0%}")
-    p0_train, F0_train, _ = _predict(data, geometry, identified, baseline, train)
-    p0_held, F0_held, _ = _predict(data, geometry, identified, baseline, held)
-    predictions = []
-    for ids, p0, p1, F0, F1, pb, is_held in ((train, p0_train, p_train, F0_train, F_train, pb_train, False),
-                                             (held, p0_held, p_held, F0_held, F_held, pb_held, True)):
-        for j, r in enumerate(ids):
-            rec = data.run(r)
-            n = rec.n
-            final = p1[j, :, :n]
-            if correction is not None:
-                final = correction.apply(final, pb.ps[j, :, :n], rec.t)
-            predictions.append(RunPrediction(r, is_held, rec.t, np.vstack([rec.p_c, rec.p_i, rec.p_e]),
-                                             p0[j, :, :n], final, rec.F, F0[j, :n], F1[j, :n]))
-    predictions.sort(key=lambda p: p.run)
-    force_before, force_after = _force_rmse(data, held, F0_held), _force_rmse(data, held, F_held)
-    parts = []
-    if added:
-        parts.append(f"Added {', '.join(added)}.")
-        for n in added:
-            if equivalents[n]:
-                parts.append(f"The data cannot tell {n} from {', '.join(equivalents[n])}: they explain it equally "
-                             "well; measure differently (other supply pressures, an exhaust phase) to decide.")
-    else:
-        parts.append("No named supply effect is needed." if correction is None and current_held <= 1.3 * floor
-                     else "No named supply effect explains the residual.")
-    if correction is not None:
-        parts.append("A data-driven correction (no physical meaning) was added for what no named effect explains.")
-    parts.append(f"Held-out RMS pressure error {before:.0f} -> {current_held:.0f} Pa (noise floor {floor:.0f} Pa: "
-                 f"{noise:.0f} Pa of pressure noise and the supply readings' noise)"
-                 + ("." if current_held <= 1.3 * floor else "; structure is left in the residual."))
-    say(1.0, "done")
-    return SupplyLoopReport(baseline, current, before, current_held, force_before, force_after, noise, floor,
-                            tuple(added), evidence, rejected, correction, equivalents, tuple(rounds), " ".join(parts),
-                            tuple(train), tuple(held), tuple(predictions))
+    return run_skeleton(SupplyLoop(data, geometry, start, identified, heldout_runs=heldout_runs,
+                                   candidates=candidates, alpha=alpha, min_gain=min_gain, max_effects=max_effects,
+                                   substeps=substeps, progress=progress))
