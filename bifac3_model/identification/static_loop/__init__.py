@@ -18,6 +18,9 @@
    data-driven correction achieves; otherwise that generic correction, clearly labelled, is used
    and the report says that no physical explanation was found.
 
+The rounds run on the loop skeleton (:mod:`bifac3_model.identification.skeleton`), to which
+:class:`~.run.StaticLoop` supplies these pieces.
+
 Modules: :mod:`.fit`, :mod:`.outliers`, :mod:`.diagnostics`, :mod:`.selection`, :mod:`.equivalence`,
 :mod:`.report`, :mod:`.run`.
 """
