@@ -96,7 +96,7 @@ JOBS = ("/api/v1/loops", "/api/v1/studies")
 VOLATILE = re.compile(r"^(id|design_id|dataset_id|created|updated|created_at|updated_at|version|etag|date|"
                       r"exported_at|stored_at|app_version)$")
 UUID = re.compile(r"[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}")
-DATE = re.compile(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d(\.\d+)?(\+00:00|Z)?")
+DATE = re.compile(r"\d{4}-\d\d-\d\d[T ]\d\d:\d\d(:\d\d(\.\d+)?)?(\+00:00|Z| UTC)?")
 FLOAT_RTOL = 1e-9
 
 
