@@ -11,13 +11,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InvalidInputError, as_finite_array
+from ..errors import InvalidInputError, SolverError, as_finite_array
 from ..model.characteristics import tension_characteristic
 from ..model.forces import ideal_force, identified_force, simplified_force
-from ..model.geometry import Geometry, GeometryBatch, SimplifiedGeometry
+from ..model.geometry import Geometry, GeometryBatch, SimplifiedGeometry, one_minus_sinc
 from ..model.parameters import IdentifiedParameters
 from ..model.validity import ValidityWarning, check_validity, covered
 from ..modes import MODES, mode_pressures
+from ..supply.batch_steps import ParameterBatch
+from ..supply.response import step_response
 from .requirements import WORKING_REDUCED_LENGTH, RapidRequirements, outer_diameter
 
 MODELS = ("simplified", "ideal", "identified")
@@ -76,7 +78,6 @@ def working_range(geometry, params: IdentifiedParameters | None = None,
     B would push with up to pi r_e^2 p, more than compression A's pi r_i^2 p, on a shape the paper
     never validated. A geometry with no tensile stroke below the end keeps the pi/2 bound. Points
     inside can still be flagged (contact, collapse): see :func:`force_range`."""
-    from ..model.geometry import one_minus_sinc
 
     c_e = params.c_e if params is not None else 0.0
     c_c = params.c_c if params is not None else 0.0
@@ -152,7 +153,6 @@ def tensile_strokes(geometry: GeometryBatch, pressure: float, params) -> np.ndar
     with ``params`` (IdentifiedParameters, or a ParameterBatch of as many members) at ``pressure`` [Pa];
     NaN for a member with an angle correction <= 0, whose force is singular inside that range (its
     fibres straighten before L_f)."""
-    from ..supply.batch_steps import ParameterBatch
 
     L_f = np.minimum(geometry.L_fe, geometry.L_fc)
     p = mode_pressures("tension", pressure)
@@ -359,8 +359,6 @@ def check_design(geometry: Geometry, req: RapidRequirements, *, model: str = "id
 def _response_time(geometry, req: RapidRequirements, params, supply, ends, notes: list) -> Criterion:
     """The ``response_time`` criterion of :func:`check_design`: the longest t99 of tension and the
     compression mode at the stroke's ends (inf, with a note, for a step that does not settle)."""
-    from ..errors import SolverError
-    from ..supply.response import step_response
 
     worst, where = 0.0, None
     for mode in ("tension", req.compression_mode):

@@ -9,6 +9,7 @@ import numpy as np
 
 from ..budget import check as check_budget
 from ..errors import InvalidInputError, as_finite_array, as_gauge_pressure
+from ..model.effects import direction_from_velocity
 from ..modes import MODES
 
 MODE_NAMES = ("exhausted", "tension", "compression_a", "compression_b", "other")
@@ -153,7 +154,6 @@ class Dataset:
     def _direction_from_series(self) -> np.ndarray:
         """Direction of motion in [-1, 1]: :func:`~bifac3_model.model.effects.direction_from_velocity`
         (the one function of velocity every part of the tool uses) of the smoothed velocity."""
-        from ..model.effects import direction_from_velocity
 
         return direction_from_velocity(self.velocities)
 

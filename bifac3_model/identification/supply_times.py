@@ -16,7 +16,7 @@ import numpy as np
 
 from .._kernels.lazy import lazy_function
 from ..budget import check as check_budget
-from ..errors import InvalidInputError, SolverError
+from ..errors import InvalidInputError, SolverError, as_finite_array
 from ..model.geometry import Geometry
 from ..model.parameters import IdentifiedParameters
 from ..model.volumes import DeadVolumes
@@ -181,7 +181,6 @@ def fit_supply_to_step(geometry: Geometry, params: IdentifiedParameters, *, mode
     pressures (relative to the supply step). The polytropic index, subsonic index and dead volumes
     are held at ``initial``'s values (default: gamma 1.4, m 0.5, no dead volume).
     """
-    from ..errors import as_finite_array
 
     t = as_finite_array("t", t)
     measured = np.vstack([as_finite_array(n, v) for n, v in (("p_c", p_c), ("p_i", p_i), ("p_e", p_e))])

@@ -53,7 +53,7 @@ from ..model.parameters import IdentifiedParameters
 from ..model.volumes import chamber_volumes
 from ..modes import MODES
 from ..supply.batch_steps import isometric_steps
-from ..supply.load import SHORTEST_REDUCED_LENGTH
+from ..supply.integrate import SHORTEST_REDUCED_LENGTH
 from ..supply.parameters import SupplyParameters
 from .engine import LocalEngine
 

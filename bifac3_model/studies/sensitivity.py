@@ -32,7 +32,7 @@ from SALib.sample import sobol as sobol_sample
 from ..errors import InvalidInputError, ModelDomainError, as_finite_array
 from ..model.geometry import Geometry
 from ..model.parameters import IdentifiedParameters
-from ..supply.load import SHORTEST_REDUCED_LENGTH
+from ..supply.integrate import SHORTEST_REDUCED_LENGTH
 from ..supply.parameters import SupplyParameters
 from .engine import LocalEngine
 from .tolerance import (

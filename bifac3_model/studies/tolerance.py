@@ -31,12 +31,13 @@ import numpy as np
 from ..design.detailed import tensile_strokes
 from ..errors import InvalidInputError, ModelDomainError, as_finite_array, as_gauge_pressure
 from ..model.forces import identified_force
-from ..model.geometry import Geometry, GeometryBatch
+from ..model.geometry import Geometry, GeometryBatch, inverse_sinc
 from ..model.parameters import IdentifiedParameters
 from ..model.validity import check_validity
+from ..model.volumes import chamber_volumes
 from ..modes import MODES, mode_pressures
 from ..supply.batch_steps import ParameterBatch, isometric_steps
-from ..supply.load import SHORTEST_REDUCED_LENGTH
+from ..supply.integrate import SHORTEST_REDUCED_LENGTH
 from ..supply.parameters import SupplyParameters
 from ..supply.response import step_response
 from .engine import LocalEngine
@@ -197,8 +198,6 @@ def describable(s: dict[str, np.ndarray], point: WorkingPoint) -> np.ndarray:
     ``point``: radii in order, k >= 0, angle corrections within +-pi/2, the point's L within 0.5 L_f
     to L_f, every loaded membrane's angle phi + c above 0 (at 0 its fibres are straight and eq. (21) is
     singular), and no chamber of zero volume (a central membrane bulging onto the axis)."""
-    from ..model.geometry import inverse_sinc
-    from ..model.volumes import chamber_volumes
 
     L = point.L
     L_f = np.minimum(s["L_fe"], s["L_fc"])

@@ -28,7 +28,7 @@ from ..model.parameters import IdentifiedParameters
 from ..modes import MODES
 from ..supply.batch_steps import isometric_steps
 from ..supply.flow import equivalent_orifice_diameter
-from ..supply.load import SHORTEST_REDUCED_LENGTH
+from ..supply.integrate import SHORTEST_REDUCED_LENGTH
 from ..supply.parameters import SupplyParameters
 from ..supply.response import step_response
 from .engine import LocalEngine

@@ -66,7 +66,7 @@ from ..model.geometry import Geometry, GeometryBatch
 from ..model.parameters import IdentifiedParameters
 from ..model.volumes import chamber_volumes, empty_chamber_error
 from .flow import laminar_gain, laminar_psi, mass_flow
-from .load import SHORTEST_REDUCED_LENGTH
+from .integrate import SHORTEST_REDUCED_LENGTH
 from .parameters import SupplyParameters, mode_supply_pressures
 
 BAND = 0.01

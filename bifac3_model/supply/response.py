@@ -19,10 +19,11 @@ from ..errors import (
 )
 from ..model.effects import actuator_force
 from ..model.geometry import Geometry
-from ..model.parameters import NO_CORRECTION, IdentifiedParameters
-from ..model.stiffness import pressure_gradient
+from ..model.parameters import NO_CORRECTION, IdentifiedParameters, operating_points
+from ..model.stiffness import pressure_gradient, regulated_stiffness
 from ..model.validity import check_validity, on_samples
 from ..model.volumes import chamber_volumes, chamber_volumes_and_derivatives, empty_chamber_error
+from .batch_steps import isometric_samples
 from .effects import SupplySystem
 from .integrate import SHORTEST_REDUCED_LENGTH, integrate
 from .parameters import SupplyParameters, mode_supply_pressures
@@ -155,8 +156,6 @@ def step_response(geometry: Geometry, params: IdentifiedParameters, supply: Supp
 
     def run(t_eval):
         if not supply_effects and method is None:
-            from .batch_steps import isometric_samples
-
             return t_eval, isometric_samples(supply, P_supply, V, t_eval)
         if not supply_effects:
             return integrate(rhs, (0.0, duration), P_0, t_eval, method=method, rtol=1e-8, atol=1e-3)[:2]
@@ -211,9 +210,6 @@ def closed_chamber_stiffness(L, p_c, p_i, p_e, geometry: Geometry, params: Ident
     gamma = 1). This is the rate that, with a supported mass M, sets the natural frequency
     sqrt(k/M)/(2 pi) of small oscillations (see :func:`natural_frequency`).
     """
-    from ..model.parameters import operating_points
-    from ..model.stiffness import regulated_stiffness
-
     supply = supply if supply is not None else SupplyParameters(0.0, 0.0, 0.0)
     op = operating_points(L, p_c, p_i, p_e, geometry)
     k_p = regulated_stiffness(op.L, op.p_c, op.p_i, op.p_e, geometry, params)

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..._kernels.lazy import LazyModule
 from ...budget import check as check_budget
-from ...model.effects import LIBRARY, data_driven_terms
+from ...model.effects import LIBRARY, data_driven_column, data_driven_terms
 from ...model.geometry import Geometry
 from ..dataset import Dataset
 from .fit import FitResult, Template, _predict, fit
@@ -158,6 +158,4 @@ def _select_data_driven(data: Dataset, geometry: Geometry, current: FitResult, g
 
 
 def _column(term, data, geometry, direction):
-    from ...model.effects import data_driven_column
-
     return data_driven_column(term, data.L, data.pressures, direction, geometry.L_f)

@@ -14,9 +14,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...errors import InvalidInputError, SolverError
+from ...errors import InvalidInputError, ModelDomainError, SolverError
+from ...model.effects import actuator_force
 from ...model.geometry import Geometry
+from ...presets import PROTOTYPE
 from ...supply.effects import SUPPLY_LIBRARY, SupplyEffect
+from ...supply.integrate import SHORTEST_REDUCED_LENGTH
 from ...supply.parameters import SupplyParameters
 from ..dataset import TransientDataset
 from ..skeleton import Decision, LoopState, Progress, run_skeleton
@@ -201,7 +204,6 @@ def _screen(data, geometry, current: SupplyRunsFit, name, runs, substeps, ssr0, 
 def _predict(data, geometry, identified, fit: SupplyRunsFit, runs):
     """Model pressures (R, 3, N) and forces (R, N) of ``fit`` on ``runs``, and the problem (for
     its measured pressures and mask), from the batch replay at EXACT_SUBSTEPS."""
-    from ...model.effects import actuator_force
 
     pb = _Problem(data, geometry, fit.supply, (), fit.supply_effects, (), runs, EXACT_SUBSTEPS)
     p = pb.model(pb.v0[None])[0]
@@ -218,8 +220,6 @@ def split_runs(data: TransientDataset, heldout_runs=None, geometry: Geometry | N
     run), and the ports the training runs supply. Raises InvalidInputError naming what makes the
     data unusable: a split without runs on both sides, a run too short or not uniformly sampled,
     a plate distance outside the modelled range of ``geometry``, no port supplied."""
-    from ...errors import ModelDomainError
-    from ...supply.load import SHORTEST_REDUCED_LENGTH
 
     runs = list(data.runs())
     for run in runs:
@@ -495,7 +495,6 @@ def run_supply_loop(data: TransientDataset, geometry: Geometry, start: SupplyPar
     ``identified`` (the force model; the prototype's by default) gives the forces reported beside
     the pressures. ``progress(fraction, message)`` is called as the loop goes (it may raise to cancel).
     """
-    from ...presets import PROTOTYPE
 
     identified = PROTOTYPE.identified if identified is None else identified
     return run_skeleton(SupplyLoop(data, geometry, start, identified, heldout_runs=heldout_runs,
