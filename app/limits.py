@@ -101,7 +101,7 @@ async def _budgeted(request: Request, slot):
     computation would have ended."""
     import asyncio
 
-    from bifac3_model.budget import Budget, _current
+    from bifac3_model.budget import CURRENT, Budget
 
     b = Budget(app_settings(request.app).max_compute_seconds)
     _running.add(b)
@@ -114,7 +114,7 @@ async def _budgeted(request: Request, slot):
             await asyncio.sleep(0.1)
 
     task = asyncio.create_task(watch())
-    token = _current.set(b)
+    token = CURRENT.set(b)
     try:
         yield b
     except asyncio.CancelledError:  # a shutdown past BIFAC3_SHUTDOWN_TIMEOUT cancels the request: its work stops too
@@ -127,7 +127,7 @@ async def _budgeted(request: Request, slot):
         _running.discard(b)
         slot.release()
         try:
-            _current.reset(token)
+            CURRENT.reset(token)
         except ValueError:  # the teardown runs in another context: nothing to reset there
             pass
 

@@ -27,22 +27,24 @@ class Budget:
         self.deadline = time.monotonic() + self.seconds
 
 
-_current: ContextVar[Budget | None] = ContextVar("bifac3_budget", default=None)
+CURRENT: ContextVar[Budget | None] = ContextVar("bifac3_budget", default=None)
+"""The budget the running code is under (None: no budget); :func:`budget` sets it for a block, a caller
+that cannot use a ``with`` block (an async request handler) sets and resets it itself."""
 
 
 @contextlib.contextmanager
 def budget(b: Budget):
     """Run the block under ``b`` (in this thread and what it calls)."""
-    token = _current.set(b)
+    token = CURRENT.set(b)
     try:
         yield b
     finally:
-        _current.reset(token)
+        CURRENT.reset(token)
 
 
 def check() -> None:
     """Raise :class:`ComputeBudgetError` if the current budget is spent or cancelled."""
-    b = _current.get()
+    b = CURRENT.get()
     if b is None:
         return
     if b.cancel.is_set():

@@ -155,6 +155,15 @@ def test_no_private_name_crosses_a_library_subpackage():
     assert not bad, "\n".join(bad)
 
 
+def test_the_application_uses_only_the_library_s_public_names():
+    """The library's private names and its private package ``_kernels`` are its own business."""
+    bad = [f"{path.relative_to(ROOT)}:{line} imports {target} {names}" for name, path in MODULES.items()
+           if name.startswith("app") for target, names, line in _imports(name, path)
+           if target.startswith("bifac3_model") and (
+               any(part.startswith("_") for part in target.split(".")) or any(n.startswith("_") for n in names))]
+    assert not bad, "\n".join(bad)
+
+
 def _sources():
     for pattern in ("app/**/*.py", "bifac3_model/**/*.py", "scripts/**/*.py", "benchmarks/**/*.py",
                     "static/**/*.js", "static/**/*.css", "static/**/*.html"):

@@ -36,14 +36,12 @@ from .common import (
 
 
 def fit_command(args) -> int:
-    from bifac3_model.identification.static_loop import fit
-    from bifac3_model.identification.static_loop.fit import fit_sequential
-
     from ..report import fit_dict
+    from ..services.measured import fit_campaign
 
     g = geometry_in(args).build()
     data = load_data(args.data)
-    f = on_data(args.data, fit_sequential if args.sequential else fit, data, g)
+    f = on_data(args.data, fit_campaign, data, g, args.sequential)
     lines = []
     for n, v, s in zip(f.names, f.values, f.stderr, strict=True):
         unit, factor = engineering(IDENTIFIED_SI_UNITS[n])
@@ -58,15 +56,14 @@ def _effect_units(name: str) -> tuple[str, ...]:
 
 
 def loop_command(args) -> int:
-    from bifac3_model.identification.static_loop.run import run_loop
-
     from ..report import report_dict, report_html
+    from ..services.measured import static_loop
 
     g = geometry_in(args).build()
     data = load_data(args.data)
     heldout = load_data(args.heldout, "--heldout") if args.heldout else None
     bar = progress_bar(args.progress)
-    rep = on_data(args.data, run_loop, data, g, heldout=heldout, progress=bar)
+    rep = on_data(args.data, static_loop, data, g, "job", heldout=heldout, progress=bar)
     bar(1.0, "done")
     if args.progress and sys.stderr.isatty():
         sys.stderr.write("\n")
@@ -121,10 +118,9 @@ def _supply_param_unit(name: str) -> str:
 
 
 def supply_loop_command(args) -> int:
-    from bifac3_model.identification.supply_loop.run import run_supply_loop
-
     from ..csv_import import CsvError, parse_csv
     from ..report import supply_report_dict
+    from ..services.supply import supply_loop
 
     g = geometry_in(args).build()
     preset = bm.PRESETS[preset_name(args)]
@@ -147,7 +143,7 @@ def supply_loop_command(args) -> int:
     if unknown:
         raise CliError("--candidate", f"unknown supply effects {unknown}; known: {', '.join(SUPPLY_LIBRARY)}")
     progress = progress_bar(args.progress)
-    rep = on_data(args.data, run_supply_loop, data, g, preset.supply, identified, heldout_runs=args.heldout_run,
+    rep = on_data(args.data, supply_loop, data, g, preset.supply, identified, heldout_runs=args.heldout_run,
                    candidates=args.candidate, progress=progress)
     d = supply_report_dict(rep, figures=bool(args.figures))
     if args.figures:

@@ -47,18 +47,29 @@ def check_loop_budget(data: bm.Dataset, candidates, where: str) -> None:
                                    f"`candidates`{hint}")
 
 
+def fit_campaign(data: bm.Dataset, geometry: bm.Geometry, sequential: bool = False) -> FitResult:
+    """Bounded nonlinear least squares of (k, c_m, c_e, c_c), or the paper's sequential procedure, on a
+    static campaign (the API's and the command line's fit)."""
+    return fit_sequential(data, geometry) if sequential else fit(data, geometry)
+
+
+def static_loop(data: bm.Dataset, geometry: bm.Geometry, where: str, **options) -> LoopReport:
+    """The measured-data loop on a static campaign within the budget of ``where`` ("request" or "job"),
+    ``options`` those of :func:`bifac3_model.run_loop` (the API's loop, at once or as a job, and the
+    command line's)."""
+    check_loop_budget(data, options.get("candidates"), where)
+    return run_loop(data, geometry, **options)
+
+
 def fit_data(store, body: FitIn) -> FitResult:
-    """Bounded nonlinear least squares of (k, c_m, c_e, c_c), or the paper's sequential procedure, on the
-    campaign of ``body``."""
-    data, g = static_dataset(store, body), body.geometry.build()
-    return fit_sequential(data, g) if body.method == "sequential" else fit(data, g)
+    """:func:`fit_campaign` on the campaign of ``body``."""
+    return fit_campaign(static_dataset(store, body), body.geometry.build(), body.method == "sequential")
 
 
 def loop(store, body: LoopIn) -> LoopReport:
     """The measured-data loop on the campaign of ``body``, within a request's budget."""
     data, heldout, g = loop_inputs(store, body)
-    check_loop_budget(data, body.candidates, "request")
-    return run_loop(data, g, heldout=heldout, candidates=body.candidates, alpha=body.alpha)
+    return static_loop(data, g, "request", heldout=heldout, candidates=body.candidates, alpha=body.alpha)
 
 
 def loop_work(store, body: LoopIn) -> Callable[[Callable], dict]:
@@ -68,8 +79,8 @@ def loop_work(store, body: LoopIn) -> Callable[[Callable], dict]:
     check_loop_budget(data, body.candidates, "job")
 
     def work(progress) -> dict:
-        rep = run_loop(data, geometry, heldout=heldout, candidates=body.candidates, alpha=body.alpha,
-                       progress=progress)
+        rep = static_loop(data, geometry, "job", heldout=heldout, candidates=body.candidates, alpha=body.alpha,
+                          progress=progress)
         return report_dict(rep)
 
     return work

@@ -13,6 +13,14 @@ from ..schemas import SupplyLoopIn
 from .datasets import transient_dataset
 
 
+def supply_loop(data, geometry, supply, identified, **options):
+    """The supply loop on recorded transients (``options`` those of
+    :func:`~bifac3_model.identification.supply_loop.run.run_supply_loop`), its held-out split checked
+    first: the API's loop and the command line's."""
+    split_runs(data, options.get("heldout_runs"), geometry)
+    return run_supply_loop(data, geometry, supply, identified, **options)
+
+
 def supply_loop_work(store, body: SupplyLoopIn) -> Callable[..., dict]:
     """Everything the loop needs, checked now (an unusable split, run or geometry is refused before any
     work); the loop itself, ``work(progress=None) -> report dict``."""
@@ -23,8 +31,8 @@ def supply_loop_work(store, body: SupplyLoopIn) -> Callable[..., dict]:
     supply = body.supply.build() if body.supply else PROTOTYPE.supply
 
     def work(progress=None) -> dict:
-        rep = run_supply_loop(data, g, supply, identified, heldout_runs=body.heldout_runs, candidates=body.candidates,
-                              alpha=body.alpha, progress=progress)
+        rep = supply_loop(data, g, supply, identified, heldout_runs=body.heldout_runs, candidates=body.candidates,
+                          alpha=body.alpha, progress=progress)
         return supply_report_dict(rep)
 
     return work
