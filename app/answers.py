@@ -11,6 +11,8 @@ import numpy as np
 import bifac3_model as bm
 from bifac3_model.design.rapid import RapidDesign, RapidPoint, explain
 from bifac3_model.design.summary import DesignSummary
+from bifac3_model.model.effects import DATA_DRIVEN, LIBRARY, data_driven_terms
+from bifac3_model.supply.effects import SUPPLY_LIBRARY
 
 from .jobs import LOST, public_status
 from .schemas import (
@@ -214,3 +216,21 @@ def study_job_out(row: dict, engine: str, kind: str | None = None) -> StudyJobOu
     kind = kind or row["kind"].partition(":")[2] or "study"  # the job's kind: study:<the study's kind>
     return StudyJobOut(**job_state(row), kind=(result or {}).get("kind", kind),
                        engine=(result or {}).get("engine", engine), result=result)
+
+
+def effects_catalogue() -> dict:
+    """GET /api/v1/effects: every candidate effect of the measured-data loop with its parameters' SI units."""
+    out = {name: {"stage": e.stage, "kind": e.kind, "params": dict(zip(e.params, e.units, strict=True)),
+                  "description": e.description} for name, e in LIBRARY.items()}
+    out[DATA_DRIVEN] = {"stage": "force", "kind": "data-driven", "params": {t: "N" for t in data_driven_terms()},
+                        "description": "Generic correction, sum of selected terms; u = (L/L_f - 0.8)/0.2, "
+                                       "q = p / 100 kPa. Used when no physical effect explains the residual."}
+    return out
+
+
+def supply_effects_catalogue() -> dict:
+    """GET /api/v1/supply/effects: each supply-side effect's parameters with their SI units and plausible
+    ranges, and its physical story."""
+    return {name: {"params": dict(zip(s.params, s.units, strict=True)),
+                   "ranges": {p: list(b) for p, b in zip(s.params, s.bounds, strict=True)},
+                   "description": s.description} for name, s in SUPPLY_LIBRARY.items()}

@@ -8,9 +8,7 @@ from fastapi import Depends, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import HTMLResponse, JSONResponse
 
-from bifac3_model.model.effects import DATA_DRIVEN, LIBRARY, data_driven_terms
-
-from ..answers import supply_fit_out
+from ..answers import effects_catalogue, supply_fit_out
 from ..auth import check_quota
 from ..csv_import import MAX_BYTES, CsvError
 from ..deps import StoreDep
@@ -122,12 +120,7 @@ def supply_fit(body: SupplyFitIn, _slot: None = Depends(heavy_work)) -> SupplyFi
 
 @router.get("/effects", summary="The candidate effects of the measured-data loop")
 async def effects() -> dict:
-    out = {name: {"stage": e.stage, "kind": e.kind, "params": dict(zip(e.params, e.units, strict=True)),
-                  "description": e.description} for name, e in LIBRARY.items()}
-    out[DATA_DRIVEN] = {"stage": "force", "kind": "data-driven", "params": {t: "N" for t in data_driven_terms()},
-                        "description": "Generic correction, sum of selected terms; u = (L/L_f - 0.8)/0.2, "
-                                       "q = p / 100 kPa. Used when no physical effect explains the residual."}
-    return out
+    return effects_catalogue()
 
 
 @router.get("/units", summary="Unit conversion table used by the CSV import, the CLI and the dashboard")

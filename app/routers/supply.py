@@ -4,9 +4,7 @@ from __future__ import annotations
 
 from fastapi import Depends, Request, Response
 
-from bifac3_model.supply.effects import SUPPLY_LIBRARY
-
-from ..answers import job_out
+from ..answers import job_out, supply_effects_catalogue
 from ..deps import PrincipalDep, RunnerDep, StoreDep, located
 from ..limits import heavy_work
 from ..routing import APIRouter
@@ -21,9 +19,7 @@ router = APIRouter(prefix="/api/v1", tags=["measured data"], responses={422: {"m
 async def supply_effects() -> dict:
     """Each effect's parameters with their SI units and plausible ranges, and its physical story;
     `supply_effects` of /identified/step, /simulate and /replay take them by name."""
-    return {name: {"params": dict(zip(s.params, s.units, strict=True)),
-                   "ranges": {p: list(b) for p, b in zip(s.params, s.bounds, strict=True)},
-                   "description": s.description} for name, s in SUPPLY_LIBRARY.items()}
+    return supply_effects_catalogue()
 
 
 @router.post("/supply/loop", response_model=SupplyLoopOut, summary="The supply loop on recorded transients",
