@@ -15,10 +15,9 @@ from ..errors import InvalidInputError, SolverError, as_finite_array
 from ..model.characteristics import tension_characteristic
 from ..model.forces import ideal_force, identified_force, simplified_force
 from ..model.geometry import Geometry, GeometryBatch, SimplifiedGeometry, one_minus_sinc
-from ..model.parameters import IdentifiedParameters
+from ..model.parameters import IdentifiedParameters, ParameterBatch
 from ..model.validity import ValidityWarning, check_validity, covered
 from ..modes import MODES, mode_pressures
-from ..supply.batch_steps import ParameterBatch
 from ..supply.response import step_response
 from .requirements import WORKING_REDUCED_LENGTH, RapidRequirements, outer_diameter
 

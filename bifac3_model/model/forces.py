@@ -55,7 +55,7 @@ def cos_over_angle(angle) -> np.ndarray:
 
 # --- eqs. (9), (10), (18) and (21), written once -------------------------------------------
 #
-# Compiled functions of scalars (numba, see :mod:`._jit`): the fused kernel below evaluates eq. (21)
+# Compiled functions of scalars (numba, see :mod:`bifac3_model._kernels.jit`): the fused kernel below evaluates eq. (21)
 # point by point in one pass over its inputs (no array temporaries; the loop of one design
 # vectorised by LLVM), and the numpy-facing functions run the same code over arrays.
 

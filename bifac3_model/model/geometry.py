@@ -191,7 +191,7 @@ class Stack:
 
 # --- phi(L): inverse of sin(phi)/phi on (0, 1] --------------------------------------------
 #
-# Written once, as compiled functions of scalars (numba, see :mod:`._jit`): the fused force kernel
+# Written once, as compiled functions of scalars (numba, see :mod:`bifac3_model._kernels.jit`): the fused force kernel
 # of :mod:`.forces` inlines them, and the numpy-facing functions below run the same code over arrays.
 
 _SERIES_PHI = 0.5  # below this angle 1 - sin(phi)/phi is summed as a series (no cancellation)

@@ -79,3 +79,25 @@ def operating_points(L, p_c, p_i, p_e, geometry: AnyGeometry) -> OperatingPoints
         raise InvalidInputError("L", f"and the pressures have shapes that do not broadcast: {shapes}") from None
     _check_length_domain(L, geometry.L_f, "L")
     return OperatingPoints(L, pc, pi_, pe)
+
+
+@dataclass(frozen=True)
+class ParameterBatch:
+    """The identified parameters of many designs (arrays broadcast together; rules of
+    :class:`~bifac3_model.model.parameters.IdentifiedParameters` elementwise)."""
+
+    k: np.ndarray
+    c_m: np.ndarray
+    c_e: np.ndarray
+    c_c: np.ndarray
+
+    def __post_init__(self) -> None:
+        names = ("k", "c_m", "c_e", "c_c")
+        arrays = np.broadcast_arrays(*(as_finite_array(n, getattr(self, n)) for n in names))
+        for name, value in zip(names, arrays, strict=True):
+            object.__setattr__(self, name, value)
+        if (self.k < 0).any():
+            raise InvalidInputError("k", "must be >= 0 (a membrane stiffness) for every design")
+        for name in ("c_e", "c_c"):
+            if (np.abs(getattr(self, name)) >= np.pi / 2).any():
+                raise InvalidInputError(name, "must lie within +-pi/2 rad for every design")

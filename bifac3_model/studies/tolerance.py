@@ -32,11 +32,11 @@ from ..design.detailed import tensile_strokes
 from ..errors import InvalidInputError, ModelDomainError, as_finite_array, as_gauge_pressure
 from ..model.forces import identified_force
 from ..model.geometry import Geometry, GeometryBatch, inverse_sinc
-from ..model.parameters import IdentifiedParameters
+from ..model.parameters import IdentifiedParameters, ParameterBatch
 from ..model.validity import check_validity
 from ..model.volumes import chamber_volumes
 from ..modes import MODES, mode_pressures
-from ..supply.batch_steps import ParameterBatch, isometric_steps
+from ..supply.batch_steps import isometric_steps
 from ..supply.integrate import SHORTEST_REDUCED_LENGTH
 from ..supply.parameters import SupplyParameters
 from ..supply.response import step_response

@@ -6,8 +6,8 @@ bends at every sample and costs one solver start per sample interval (about 0.5 
 record). Fitting the supply side to tens of runs needs hundreds of replays. Here every member of a
 batch (a run with its own parameter set) advances on its own sample grid with a fixed number of
 TR-BDF2 substeps per sample interval (L-stable, second order; one Newton matrix per substep, from
-a forward-difference Jacobian of the same state equations, :func:`~.supply_effects.rates_into`,
-that :class:`~.supply_effects.SupplySystem` and the adaptive replay use), in a compiled kernel
+a forward-difference Jacobian of the same state equations, :func:`~bifac3_model.supply.effects.rates_into`,
+that :class:`~bifac3_model.supply.effects.SupplySystem` and the adaptive replay use), in a compiled kernel
 (:mod:`bifac3_model._kernels.jit`): about 1.2 ms per 0.3 s run at 1 kHz with 4 substeps, 1.9 ms with a
 valve and a tube on two ports, on one core (the numpy version it replaces: 36 ms at 24 runs). The
 members are independent (each stage's Newton iteration converges per member), so each one's
@@ -16,7 +16,7 @@ result is what it would be replayed alone, and they are shared among THREADS thr
 The input convention is the replay's: inputs linear between samples, their first value before the
 first sample, chambers at their initial pressures and ambient temperature at the first sample; the
 volumes follow the same cubic Hermite interpolant of V(L(t)) between samples
-(:func:`~.volumes.volumes_between_samples`, compiled).
+(:func:`~bifac3_model.model.volumes.volumes_between_samples`, compiled).
 
 Accuracy: second order in the substep where the flow function is smooth (the laminar segment's
 corner at r_lam, crossed again and again by a chamber following a noisy supply, costs some of

@@ -1,10 +1,10 @@
 """Isometric step responses (Table 1) of many designs at once, in one compiled call.
 
-:func:`~bifac3_model.supply.response.step_response` integrates one design with LSODA from Python: 10-25 ms
-each, too slow for the studies that need thousands (tolerances, sensitivity, valve sizing). Here
-every member of a batch (a design, its identified parameters and supply, a mode, a supply pressure
+The studies need thousands of step responses (tolerances, sensitivity, valve sizing). Here every member of a batch (a design, its identified parameters and supply, a mode, a supply pressure
 and a plate distance) is integrated in a compiled kernel (:mod:`bifac3_model._kernels.jit`), the members
-shared among the batch replay's threads.
+shared among the batch replay's threads. The single
+:func:`~bifac3_model.supply.response.step_response` uses the same integrator on one member
+(:func:`isometric_samples`).
 
 The physics is the single step's: the plate held at L, so the volumes are constant and each chamber
 is a scalar ODE, eq. (5) with the ISO 6358 port flow of :func:`bifac3_model.supply.flow.mass_flow`::
@@ -63,7 +63,7 @@ from ..constants import P_ATM, R_AIR, T_AMBIENT
 from ..errors import InvalidInputError, ModelDomainError, SolverError, as_finite_array, as_gauge_pressure
 from ..model.forces import fibre_angles, membrane_axial_force, plate_pressure_force
 from ..model.geometry import Geometry, GeometryBatch
-from ..model.parameters import IdentifiedParameters
+from ..model.parameters import IdentifiedParameters, ParameterBatch
 from ..model.volumes import chamber_volumes, empty_chamber_error
 from .flow import laminar_gain, laminar_psi, mass_flow
 from .integrate import SHORTEST_REDUCED_LENGTH
@@ -76,28 +76,6 @@ RTOL = 1e-8
 ATOL = 1e-3
 """Absolute tolerance of each step on the pressures [Pa] (as the single step's LSODA)."""
 MAX_STEPS = 2_000_000
-
-
-@dataclass(frozen=True)
-class ParameterBatch:
-    """The identified parameters of many designs (arrays broadcast together; rules of
-    :class:`~bifac3_model.model.parameters.IdentifiedParameters` elementwise)."""
-
-    k: np.ndarray
-    c_m: np.ndarray
-    c_e: np.ndarray
-    c_c: np.ndarray
-
-    def __post_init__(self) -> None:
-        names = ("k", "c_m", "c_e", "c_c")
-        arrays = np.broadcast_arrays(*(as_finite_array(n, getattr(self, n)) for n in names))
-        for name, value in zip(names, arrays, strict=True):
-            object.__setattr__(self, name, value)
-        if (self.k < 0).any():
-            raise InvalidInputError("k", "must be >= 0 (a membrane stiffness) for every design")
-        for name in ("c_e", "c_c"):
-            if (np.abs(getattr(self, name)) >= np.pi / 2).any():
-                raise InvalidInputError(name, "must lie within +-pi/2 rad for every design")
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,8 @@ import bifac3_model as bm
 from bifac3_model.constants import P_ATM, R_AIR, T_AMBIENT
 from bifac3_model.errors import InvalidInputError, ModelDomainError
 from bifac3_model.model.geometry import GeometryBatch
-from bifac3_model.supply.batch_steps import ParameterBatch, isometric_samples, isometric_steps
+from bifac3_model.model.parameters import ParameterBatch
+from bifac3_model.supply.batch_steps import isometric_samples, isometric_steps
 from bifac3_model.supply.parameters import mode_supply_pressures
 from tests.support.designs import random_members
 

@@ -189,7 +189,7 @@ def test_design_batches_give_the_forces_of_their_designs(prototype, rng, shape):
     """A GeometryBatch and a ParameterBatch (scalars, one member, one design per point) give what each
     design gives alone, whatever path the fused kernel takes."""
     from bifac3_model.model.geometry import GeometryBatch
-    from bifac3_model.supply.batch_steps import ParameterBatch
+    from bifac3_model.model.parameters import ParameterBatch
 
     g, k = prototype.geometry, prototype.identified
     L = rng.uniform(0.5, 0.99, 300) * g.L_f

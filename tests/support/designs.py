@@ -4,7 +4,7 @@ import numpy as np
 
 import bifac3_model as bm
 from bifac3_model.model.geometry import GeometryBatch
-from bifac3_model.supply.batch_steps import ParameterBatch
+from bifac3_model.model.parameters import ParameterBatch
 
 P = bm.PROTOTYPE
 MODES = ("tension", "compression_a", "compression_b")
