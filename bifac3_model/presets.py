@@ -39,7 +39,8 @@ PROTOTYPE_IDENTIFIED = IdentifiedParameters(k=7800.0, c_m=0.005, c_e=np.radians(
 
 # Identified once from the nine cells of Table 1 by PROTOTYPE_SUPPLY_FIT below
 # (fit_supply_to_response_times with b = 0.5 and gamma = 1.4 held fixed, trend weight 3);
-# the fitted values are rounded to three significant digits. See docs/model.md, "How the supply parameters were identified".
+# the fitted values are rounded to three significant digits. See docs/model.md, "How the supply
+# parameters were identified".
 PROTOTYPE_SUPPLY_FIT = {"fixed": {"critical_pressure_ratio": 0.5, "polytropic_index": 1.4}, "trend_weight": 3.0}
 PROTOTYPE_SUPPLY = SupplyParameters(
     conductance_c=3.86e-8,

@@ -1,10 +1,10 @@
 """Isometric step responses (Table 1) of many designs at once, in one compiled call.
 
-The studies need thousands of step responses (tolerances, sensitivity, valve sizing). Here every member of a batch (a design, its identified parameters and supply, a mode, a supply pressure
-and a plate distance) is integrated in a compiled kernel (:mod:`bifac3_model._kernels.jit`), the members
-shared among the batch replay's threads. The single
-:func:`~bifac3_model.supply.response.step_response` uses the same integrator on one member
-(:func:`isometric_samples`).
+The studies need thousands of step responses (tolerances, sensitivity, valve sizing). Here every member
+of a batch (a design, its identified parameters and supply, a mode, a supply pressure and a plate
+distance) is integrated in a compiled kernel (:mod:`bifac3_model._kernels.jit`), the members shared
+among the batch replay's threads. The single :func:`~bifac3_model.supply.response.step_response` uses
+the same integrator on one member (:func:`isometric_samples`).
 
 The physics is the single step's: the plate held at L, so the volumes are constant and each chamber
 is a scalar ODE, eq. (5) with the ISO 6358 port flow of :func:`bifac3_model.supply.flow.mass_flow`::
