@@ -171,29 +171,51 @@ class Dataset:
         return labels.astype(str)
 
     def _sweeps_from_series(self) -> np.ndarray:
-        """Sweep index of each sample: runs of equal mode, pressure level and direction of motion.
+        """Sweep index of each sample: runs of equal mode, pressure level and direction of motion,
+        cut also where the record has a time gap (:data:`TIME_GAP`).
 
         Levels are clusters of the largest chamber pressure (split where sorted values leave a gap
         wider than the regulation's spread), not roundings, so that a level near a rounding
-        boundary stays one level; runs shorter than 3 samples (turning points) join the run before
-        them. Cost: linear in the samples (a sort for the levels).
+        boundary stays one level. A run shorter than 3 samples (a turning point, or the first sample
+        of a level, whose smoothed velocity is still that of the level before) joins the run before
+        it when both have the same mode and level and no time gap lies between them, else the run
+        after it on the same terms, else stays a sweep of its own: a sweep never spans two levels, two
+        modes or a pause. Cost: linear in the samples (a sort for the levels).
         """
         level = pressure_levels(np.max(np.abs(np.vstack(self.pressures)), axis=0))
         moving = self.moving()
         mode = np.unique(self.modes(), return_inverse=True)[1]
-        change = np.zeros(self.n, dtype=bool)
-        change[1:] = (mode[1:] != mode[:-1]) | (level[1:] != level[:-1]) | (moving[1:] != moving[:-1])
+        hard = np.zeros(self.n, dtype=bool)
+        hard[1:] = (mode[1:] != mode[:-1]) | (level[1:] != level[:-1]) | time_gaps(self.t)
+        change = hard.copy()
+        change[1:] |= moving[1:] != moving[:-1]
         runs = np.cumsum(change)
         counts = np.bincount(runs)
         long = counts >= 3
         if long.any():
             index = np.arange(counts.size)
+            segment = np.cumsum(hard)[np.searchsorted(runs, index)]  # the stretch between hard cuts of each run
             before = np.maximum.accumulate(np.where(long, index, -1))
-            first_long = int(np.flatnonzero(long)[0])
-            target = np.where(before >= 0, before, first_long)  # short runs at the very start: the first long one
+            after = np.minimum.accumulate(np.where(long, index, counts.size)[::-1])[::-1]
+            ok_before = (before >= 0) & (segment[np.maximum(before, 0)] == segment)
+            ok_after = (after < counts.size) & (segment[np.minimum(after, counts.size - 1)] == segment)
+            target = np.where(long, index, np.where(ok_before, before, np.where(ok_after, after, index)))
             runs = target[runs]
         check_budget()
         return np.unique(runs, return_inverse=True)[1]
+
+
+TIME_GAP = 5.0
+"""A record's time step longer than this many times its median step is a pause (the bench held the
+plate and did not record, e.g. while it changed the pressure level): a sweep ends there."""
+
+
+def time_gaps(t) -> np.ndarray:
+    """For each step of the time series ``t`` [s], whether it is a pause (:data:`TIME_GAP`)."""
+    dt = np.diff(np.asarray(t, dtype=float))
+    if dt.size == 0:
+        return np.zeros(0, dtype=bool)
+    return dt > TIME_GAP * np.median(dt)
 
 
 def noise_from_differences(d, order: int) -> float:
