@@ -42,3 +42,31 @@ def test_the_baseline_fit_reaches_the_bench_s_parameters(situation, seed):
     for name, value, error in zip(f.names, f.values, f.stderr, strict=True):
         assert abs(value - truth["params"][name]) < 4 * error, (name, value, truth["params"][name], error)
     assert f.rmse < 1.3 * truth["noise_floor"], (f.rmse, truth["noise_floor"])
+
+
+def _short(seed):
+    """The bench's short campaign: 60 samples, tension at one pressure, one sweep down and one up."""
+    return _read("short", seed)
+
+
+def test_a_campaign_too_short_to_split_asks_for_a_repeat_and_says_why():
+    d, g, _ = _short(0)
+    assert d.sweeps().max() + 1 == 2
+    with pytest.raises(bm.InvalidInputError) as e:
+        bm.run_loop(d, g)
+    message = str(e.value)
+    assert "has 2 sweeps" in message and "at least 7 sweeps" in message and "`heldout`" in message, message
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_two_short_campaigns_in_a_row_hold_the_second_out_and_claim_nothing(seed):
+    """Recorded twice (a pause between), the file has two pairs of one mode and level: the loop holds
+    the second out, fits the first, and adds nothing to a campaign with nothing injected."""
+    d, g, _ = _short(seed)
+    again = bm.Dataset(t=d.t + d.t[-1] + 30.0, L=d.L, p_c=d.p_c, p_i=d.p_i, p_e=d.p_e, F=d.F)
+    both = bm.Dataset(*(np.concatenate([getattr(d, f), getattr(again, f)]) for f in ("t", "L", "p_c", "p_i", "p_e",
+                                                                                     "F")))
+    rep = bm.run_loop(both, g)
+    assert rep.heldout.n == d.n  # the second recording, whole
+    np.testing.assert_array_equal(rep.heldout.t, again.t)
+    assert not rep.added, rep.added

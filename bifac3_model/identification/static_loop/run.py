@@ -13,7 +13,7 @@ import numpy as np
 from ...errors import InvalidInputError
 from ...model.effects import DATA_DRIVEN, LIBRARY
 from ...model.geometry import Geometry
-from ..dataset import Dataset
+from ..dataset import Dataset, pressure_levels
 from ..skeleton import Decision, LoopState, Progress, run_skeleton
 from .diagnostics import metrics, residual_diagnostics, several_speeds
 from .equivalence import equivalent_explanations
@@ -53,8 +53,19 @@ def implausible(name: str, edge) -> str:
 
 def split_heldout(data: Dataset, every: int = 4) -> np.ndarray:
     """Held-out mask: every ``every``-th pair of consecutive sweeps (an up and a down sweep of one
-    pressure level), never used for fitting or selection."""
-    return (data.sweeps() // 2) % every == every - 1
+    pressure level), never used for fitting or selection. A campaign with fewer than 2 ``every`` - 1
+    sweeps has no such pair: then its last pair whose mode and pressure level another pair also has
+    (the fit keeps both directions of that level); none (an all-False mask) when no pair qualifies."""
+    pair = data.sweeps() // 2
+    mask = pair % every == every - 1
+    if mask.any() and not mask.all():
+        return mask
+    level = pressure_levels(np.max(np.abs(np.vstack(data.pressures)), axis=0))
+    kinds = {}  # (mode, level) -> the pairs that have it
+    for p, m, lv in {(int(p), m, int(lv)) for p, m, lv in zip(pair, data.modes(), level, strict=True)}:
+        kinds.setdefault((m, lv), set()).add(p)
+    repeated = [p for pairs in kinds.values() if len(pairs) > 1 for p in pairs]
+    return pair == max(repeated) if repeated else np.zeros(data.n, dtype=bool)
 
 
 @dataclass
@@ -98,7 +109,13 @@ class StaticLoop:
         if heldout is None:
             mask = split_heldout(data)
             if mask.all() or not mask.any():
-                raise InvalidInputError("data", "needs at least two sweeps to hold one out")
+                n = int(data.sweeps().max()) + 1
+                raise InvalidInputError(
+                    "data", f"has {n} sweep{'s' * (n != 1)} ({(n + 1) // 2} up-and-down pair{'s' * (n > 2)}): the loop "
+                    "judges every model on held-out data, and the default split holds out every 4th pair (it "
+                    "needs at least 7 sweeps); here no pair can be held out while another pair of the same mode "
+                    "and pressure level stays to fit: give a repeat of the campaign as the held-out data "
+                    "(`heldout`)")
             train, heldout = data.subset(~mask), data.subset(mask)
             self.train_index, self.heldout_index = np.flatnonzero(~mask), np.flatnonzero(mask)
         else:
