@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 
 import bifac3_model as bm
 from bifac3_model.identification.dataset import MAX_RUN_ID
@@ -66,12 +67,40 @@ _WHAT = {"t": "the time", "L": "the plate distance", "F": "the force"}
 
 
 class CsvError(ValueError):
-    """A CSV problem, located by line and column."""
+    """A CSV problem, located by line and column; ``problems`` every problem of the file found (itself,
+    or each bad line's, up to :data:`MAX_LISTED`)."""
 
     def __init__(self, message: str, row: int | None = None, column: str | None = None):
         self.row, self.column = row, column
         where = ", ".join(x for x in (f"line {row}" if row else "", f"column {column!r}" if column else "") if x)
         super().__init__(f"{where}: {message}" if where else message)
+        self.problems: list[CsvError] = [self]
+
+
+MAX_LISTED = 20
+"""Bad lines of a file listed in one refusal (the file is read to its end; the count covers them all)."""
+
+
+def _refusal(problems: list[CsvError], bad_lines: int) -> CsvError:
+    """One error for the bad lines of a file: the first's location, every one listed (up to MAX_LISTED)."""
+    if len(problems) == 1:
+        return problems[0]
+    shown = f" (the first {len(problems)} listed)" if bad_lines > len(problems) else ""
+    out = CsvError(f"{bad_lines} lines cannot be read{shown}: " + "; ".join(str(p) for p in problems))
+    out.row, out.column, out.problems = problems[0].row, problems[0].column, problems
+    return out
+
+
+_DECIMAL_COMMA = re.compile(r"^[-+]?\d*,\d+(?:[eE][-+]?\d+)?$")
+
+
+def _not_a_number(cell: str, delimiter: str) -> str:
+    """Why ``cell`` is refused, naming the separator and decimal comma the file seems to use."""
+    if _DECIMAL_COMMA.match(cell):
+        sep = {";": "';'", "\t": "tabs"}.get(delimiter, repr(delimiter))
+        return (f"{cell!r} is not a number: the file separates its fields with {sep} and writes decimal commas; "
+                "export it with decimal points ('0.5', not '0,5')")
+    return f"{cell!r} is not a number"
 
 
 def dataset_csv(data: bm.Dataset | bm.TransientDataset, digits: int | None = None) -> str:
@@ -113,7 +142,7 @@ def parse_csv(content: bytes | str, *, max_bytes: int = MAX_BYTES,
     except csv.Error:
         dialect = csv.excel
     try:
-        return _parse_rows(csv.reader(text.splitlines(), dialect), max_rows)
+        return _parse_rows(csv.reader(text.splitlines(), dialect), max_rows, dialect.delimiter)
     except csv.Error as exc:
         raise CsvError(f"not readable as CSV ({exc})") from None
 
@@ -123,7 +152,7 @@ def is_transient_header(header: list[str]) -> bool:
     return RUN_COLUMN in header or any(split_unit(h, SUPPLY_COLUMNS) is not None for h in header)
 
 
-def _parse_rows(reader, max_rows: int) -> bm.Dataset | bm.TransientDataset:
+def _parse_rows(reader, max_rows: int, delimiter: str = ",") -> bm.Dataset | bm.TransientDataset:
     header = [h.strip() for h in next(reader)]
     transient = is_transient_header(header)
     quantities = TRANSIENT_COLUMNS if transient else COLUMNS
@@ -153,26 +182,27 @@ def _parse_rows(reader, max_rows: int) -> bm.Dataset | bm.TransientDataset:
                        + (TRANSIENT_HEADER if transient else CANONICAL_HEADER), 1, missing[0])
     columns: dict[str, list[float]] = {q: [] for q in quantities}
     runs = _RunChecker(factors["t"][2]) if transient else None
+    problems: list[CsvError] = []
+    bad_lines = 0
     for line, row in enumerate(reader, start=2):
         if not row or all(not c.strip() for c in row):
             continue
-        if len(row) != len(header):
-            raise CsvError(f"has {len(row)} fields; the header has {len(header)}", line)
         if len(columns["t"]) >= max_rows:
             raise CsvError(f"more than {max_rows} samples; the limit is {max_rows}", line)
-        run_id = _run_id(row[seen[RUN_COLUMN]].strip(), line) if transient else None
-        for q, (j, factor, name) in factors.items():
-            cell = row[j].strip()
-            try:
-                value = float(cell)
-            except ValueError:
-                raise CsvError(f"{cell!r} is not a number", line, name) from None
-            if not math.isfinite(value):
-                raise CsvError(f"{cell!r} is not a finite number", line, name)
-            _check_bounds(q, value * factor, cell, factor, name, bounds[q], line)
-            columns[q].append(value * factor)
-        if runs is not None:
-            runs.add(line, run_id, columns["t"][-1], row[factors["t"][0]].strip())
+        try:
+            values = _row_values(row, header, factors, bounds, line, delimiter)
+            run_id = _run_id(row[seen[RUN_COLUMN]].strip(), line) if transient else None
+            if runs is not None and not problems:
+                runs.add(line, run_id, values["t"], row[factors["t"][0]].strip())
+        except CsvError as exc:
+            bad_lines += 1
+            if len(problems) < MAX_LISTED:
+                problems.append(exc)
+            continue
+        for q, v in values.items():
+            columns[q].append(v)
+    if problems:
+        raise _refusal(problems, bad_lines)
     if runs is None:
         if len(columns["t"]) < 10:
             raise CsvError(f"only {len(columns['t'])} samples; at least 10 are needed")
@@ -182,6 +212,24 @@ def _parse_rows(reader, max_rows: int) -> bm.Dataset | bm.TransientDataset:
         return bm.TransientDataset(runs.ids, **columns)
     except bm.InvalidInputError as exc:  # every check above is the library's, by line: not expected
         raise CsvError(str(exc)) from None
+
+
+def _row_values(row, header, factors, bounds, line: int, delimiter: str) -> dict[str, float]:
+    """The SI values of one line, or the CsvError of its first bad cell."""
+    if len(row) != len(header):
+        raise CsvError(f"has {len(row)} fields; the header has {len(header)}", line)
+    values = {}
+    for q, (j, factor, name) in factors.items():
+        cell = row[j].strip()
+        try:
+            value = float(cell)
+        except ValueError:
+            raise CsvError(_not_a_number(cell, delimiter), line, name) from None
+        if not math.isfinite(value):
+            raise CsvError(f"{cell!r} is not a finite number", line, name)
+        _check_bounds(q, value * factor, cell, factor, name, bounds[q], line)
+        values[q] = value * factor
+    return values
 
 
 def _check_bounds(q: str, value: float, cell: str, factor: float, name: str, bound: tuple[float, float],

@@ -58,8 +58,14 @@ async def upload(request: Request, store: StoreDep,
 
 
 def _csv_error(exc: CsvError):
-    loc = ["body"] + ([f"line {exc.row}"] if exc.row else []) + ([exc.column] if exc.column else [])
-    return JSONResponse(status_code=422, content={"detail": [{"loc": loc, "msg": str(exc), "type": "csv_error"}]})
+    """422 with one entry per problem of the file (each bad line, up to csv_import.MAX_LISTED), the whole
+    refusal's message first when it lists several."""
+    def entry(e: CsvError, msg: str) -> dict:
+        loc = ["body"] + ([f"line {e.row}"] if e.row else []) + ([e.column] if e.column else [])
+        return {"loc": loc, "msg": msg, "type": "csv_error"}
+
+    detail = [entry(exc, str(exc))] + ([entry(p, str(p)) for p in exc.problems] if len(exc.problems) > 1 else [])
+    return JSONResponse(status_code=422, content={"detail": detail})
 
 
 @router.get("/datasets", response_model=list[DatasetSummary], summary="Stored datasets")

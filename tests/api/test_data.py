@@ -492,3 +492,16 @@ def test_a_loop_model_with_a_lagging_reading_needs_the_times_and_then_predicts_w
     a = client.post("/api/v1/forces", json=loop["model"] | {"geometry": P.geometry.as_dict(), "points": no_t,
                                                             "measured": False})
     assert a.status_code == 200
+
+
+def test_an_upload_with_several_bad_lines_names_each_and_stores_nothing(client):
+    lines = ["t_s,L_mm,p_c_kPa,p_i_kPa,p_e_kPa,F_N"] + [f"{0.1 * k:.1f},80,0,75,75,{100 + k}" for k in range(20)]
+    lines[4] = "0.3,80,0,75,75,oops"
+    lines[9] = "0.8,80,0,75"
+    lines[15] = "1.4,-5,0,75,75,114"
+    r = upload(client, "\n".join(lines) + "\n")
+    assert r.status_code == 422
+    detail = r.json()["detail"]
+    assert detail[0]["msg"].startswith("3 lines cannot be read: line 5, column 'F_N'"), detail[0]
+    assert [d["loc"][:2] for d in detail[1:]] == [["body", "line 5"], ["body", "line 10"], ["body", "line 16"]]
+    assert client.get("/api/v1/datasets").json() == []

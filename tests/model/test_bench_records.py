@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import bifac3_model as bm
-from app.csv_import import parse_csv
+from app.csv_import import CsvError, parse_csv
 from bifac3_model.identification.static_loop import fit
 from tests.support.bench import campaign, declared_geometry
 
@@ -70,3 +70,25 @@ def test_two_short_campaigns_in_a_row_hold_the_second_out_and_claim_nothing(seed
     assert rep.heldout.n == d.n  # the second recording, whole
     np.testing.assert_array_equal(rep.heldout.t, again.t)
     assert not rep.added, rep.added
+
+
+def test_a_lab_export_with_semicolons_and_decimal_commas_is_refused_naming_both():
+    text, _ = campaign("lab_export", 600, 0)
+    with pytest.raises(CsvError) as e:
+        parse_csv(text.encode())
+    message = str(e.value)
+    assert "';'" in message and "decimal commas" in message, message
+
+
+def test_every_bad_line_is_listed_not_only_the_first():
+    text, _ = campaign("clean", 600, 0)
+    lines = text.splitlines()
+    bad = {3: "x", 10: "", 50: "nan", 51: "1e999", 400: "abc"}  # line numbers of the file (header = 1)
+    for number, cell in bad.items():
+        fields = lines[number - 1].split(",")
+        fields[5] = cell
+        lines[number - 1] = ",".join(fields)
+    with pytest.raises(CsvError) as e:
+        parse_csv("\n".join(lines) + "\n")
+    assert [p.row for p in e.value.problems] == sorted(bad), e.value
+    assert str(e.value).startswith("5 lines cannot be read: line 3, column 'F_N'"), e.value
