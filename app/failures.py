@@ -37,7 +37,11 @@ def failure(exc: BaseException) -> Failure | None:
     msg = str(exc)
     if isinstance(exc, bm.ComputeBudgetError):
         loc = ["body", "duration"] if "simulat" in msg else ["body"]  # the load simulation's own budget
-        return Failure(422, {"loc": loc, "msg": msg, "type": "compute_budget"},
+        spent = "more than its budget" in msg and "simulat" not in msg
+        advice = ("; one request may compute for BIFAC3_MAX_COMPUTE_SECONDS: run a long loop, supply loop or "
+                  "study as a job (POST /api/v1/loops, /api/v1/jobs/supply-loop, /api/v1/studies), whose budget "
+                  "is larger") if spent else ""
+        return Failure(422, {"loc": loc, "msg": msg + advice, "type": "compute_budget"},
                        "over its budget", {"loc": [], "msg": msg, "type": "budget"})
     if isinstance(exc, bm.InvalidInputError):
         # an error that knows its place in the input (a stored design's field) carries it as ``loc``

@@ -50,5 +50,6 @@ def check() -> None:
     if b.cancel.is_set():
         raise ComputeBudgetError(f"the computation was stopped: {b.reason}")
     if time.monotonic() > b.deadline:
-        raise ComputeBudgetError(f"the computation took more than its budget of {b.seconds:g} s: "
-                                 "give fewer samples or fewer candidate effects")
+        raise ComputeBudgetError(f"the computation took more than its budget of {b.seconds:g} s of wall time "
+                                 "(the caller's limit, not a fault of the input: a machine busy with other "
+                                 "work takes longer)")

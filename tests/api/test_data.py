@@ -505,3 +505,20 @@ def test_an_upload_with_several_bad_lines_names_each_and_stores_nothing(client):
     assert detail[0]["msg"].startswith("3 lines cannot be read: line 5, column 'F_N'"), detail[0]
     assert [d["loc"][:2] for d in detail[1:]] == [["body", "line 5"], ["body", "line 10"], ["body", "line 16"]]
     assert client.get("/api/v1/datasets").json() == []
+
+
+def test_a_loop_over_the_request_budget_says_whose_limit_it_is_not_the_data_s(db_path, friction_data):
+    """The budget is the server's limit on one request: the answer says so and points to the job route,
+    instead of asking for fewer samples of an ordinary campaign."""
+    from fastapi.testclient import TestClient
+
+    from app.main import create_app
+    from app.settings import Settings
+
+    with TestClient(create_app(Settings(database=db_path, max_compute_seconds=0.001))) as c:
+        dataset = upload(c, dataset_csv(friction_data)).json()["id"]
+        r = c.post("/api/v1/identified/loop", json={"dataset_id": dataset, "geometry": P.geometry.as_dict()})
+    assert r.status_code == 422
+    msg = r.json()["detail"][0]["msg"]
+    assert "more than its budget of 0.001 s" in msg and "not a fault of the input" in msg, msg
+    assert "POST /api/v1/loops" in msg and "fewer samples" not in msg, msg
