@@ -36,8 +36,9 @@ def failure(exc: BaseException) -> Failure | None:
     """The answers to ``exc``; None for an error the library does not raise on purpose (an internal one)."""
     msg = str(exc)
     if isinstance(exc, bm.ComputeBudgetError):
-        loc = ["body", "duration"] if "simulat" in msg else ["body"]  # the load simulation's own budget
-        spent = "more than its budget" in msg and "simulat" not in msg
+        simulation = "simulat" in msg  # the load simulation's own budget, set by its `duration`
+        loc = ["body", "duration"] if simulation else ["body"]
+        spent = "more than its budget" in msg and not simulation
         advice = ("; one request may compute for BIFAC3_MAX_COMPUTE_SECONDS: run a long loop, supply loop or "
                   "study as a job (POST /api/v1/loops, /api/v1/jobs/supply-loop, /api/v1/studies), whose budget "
                   "is larger") if spent else ""

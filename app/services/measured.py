@@ -78,9 +78,9 @@ def loop_work(store, body: LoopIn) -> Callable[[Callable], dict]:
     data, heldout, geometry = loop_inputs(store, body)
     check_loop_budget(data, body.candidates, "job")
 
-    def work(progress) -> dict:
-        rep = static_loop(data, geometry, "job", heldout=heldout, candidates=body.candidates, alpha=body.alpha,
-                          progress=progress)
+    def work(progress) -> dict:  # the budget was checked above, when the job was submitted
+        rep = run_loop(data, geometry, heldout=heldout, candidates=body.candidates, alpha=body.alpha,
+                       progress=progress)
         return report_dict(rep)
 
     return work

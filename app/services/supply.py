@@ -15,9 +15,8 @@ from .datasets import transient_dataset
 
 def supply_loop(data, geometry, supply, identified, **options):
     """The supply loop on recorded transients (``options`` those of
-    :func:`~bifac3_model.identification.supply_loop.run.run_supply_loop`), its held-out split checked
-    first: the API's loop and the command line's."""
-    split_runs(data, options.get("heldout_runs"), geometry)
+    :func:`~bifac3_model.identification.supply_loop.run.run_supply_loop`, which checks its held-out
+    split before any fit): the API's loop and the command line's."""
     return run_supply_loop(data, geometry, supply, identified, **options)
 
 

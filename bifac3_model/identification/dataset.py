@@ -157,6 +157,11 @@ class Dataset:
 
         return direction_from_velocity(self.velocities)
 
+    def levels(self) -> np.ndarray:
+        """Regulated pressure level of each sample: the cluster of its largest chamber pressure
+        (:func:`pressure_levels`)."""
+        return pressure_levels(np.max(np.abs(np.vstack(self.pressures)), axis=0))
+
     def modes(self) -> np.ndarray:
         """Operating mode of each sample from its pressures (tolerance 3 % of the largest, >= 2 kPa)."""
         p = np.vstack(self.pressures)
@@ -182,7 +187,7 @@ class Dataset:
         after it on the same terms, else stays a sweep of its own: a sweep never spans two levels, two
         modes or a pause. Cost: linear in the samples (a sort for the levels).
         """
-        level = pressure_levels(np.max(np.abs(np.vstack(self.pressures)), axis=0))
+        level = self.levels()
         moving = self.moving()
         mode = np.unique(self.modes(), return_inverse=True)[1]
         hard = np.zeros(self.n, dtype=bool)

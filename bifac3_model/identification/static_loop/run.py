@@ -13,7 +13,7 @@ import numpy as np
 from ...errors import InvalidInputError
 from ...model.effects import DATA_DRIVEN, LIBRARY
 from ...model.geometry import Geometry
-from ..dataset import Dataset, pressure_levels
+from ..dataset import Dataset
 from ..skeleton import Decision, LoopState, Progress, run_skeleton
 from .diagnostics import metrics, residual_diagnostics, several_speeds
 from .equivalence import equivalent_explanations
@@ -60,7 +60,7 @@ def split_heldout(data: Dataset, every: int = 4) -> np.ndarray:
     mask = pair % every == every - 1
     if mask.any() and not mask.all():
         return mask
-    level = pressure_levels(np.max(np.abs(np.vstack(data.pressures)), axis=0))
+    level = data.levels()
     kinds = {}  # (mode, level) -> the pairs that have it
     for p, m, lv in {(int(p), m, int(lv)) for p, m, lv in zip(pair, data.modes(), level, strict=True)}:
         kinds.setdefault((m, lv), set()).add(p)
