@@ -107,6 +107,17 @@ class Dataset:
         same = (sweeps[2:] == sweeps[1:-1]) & (sweeps[1:-1] == sweeps[:-2])
         return noise_from_differences(d2[same], 2)
 
+    def force_noise(self) -> float:
+        """Standard deviation of the noise of the force reading [N], from its second differences
+        within sweeps (robust, as :meth:`length_noise`): the force along a sweep is a smooth function
+        of the true plate distance, so what its second differences keep is the load cell's own noise,
+        whatever the model misses. (Noise on L does not enter the reading; it enters a residual
+        through the model's slope, :func:`~bifac3_model.identification.static_loop.fit.input_variance`.)"""
+        sweeps = self.sweeps()
+        d2 = self.F[2:] - 2 * self.F[1:-1] + self.F[:-2]
+        same = (sweeps[2:] == sweeps[1:-1]) & (sweeps[1:-1] == sweeps[:-2])
+        return noise_from_differences(d2[same], 2)
+
     def as_dict(self) -> dict[str, list[float]]:
         return {n: getattr(self, n).tolist() for n in ("t", "L", "p_c", "p_i", "p_e", "F")}
 

@@ -26,7 +26,7 @@ import numpy as np
 from ...model.effects import DATA_DRIVEN, LIBRARY, Effect
 from ...model.geometry import Geometry
 from ..dataset import Dataset
-from .fit import BASE, FitResult, Template, _predict, fit
+from .fit import BASE, SEARCH_TOL, FitResult, Template, _predict, fit
 from .selection import CV_SAMPLES
 
 PRESSURE_SENSORS = ("pressure_sensor_c", "pressure_sensor_i", "pressure_sensor_e")
@@ -102,7 +102,9 @@ def equivalent_explanations(final: FitResult, train: Dataset, heldout: Dataset, 
     found = []
     for alt in alternatives(names, candidates):
         template = Template(tuple((n, ()) for n in alt))
-        f = fit(train, geometry, template, initial=start, noise=noise)
+        # the effects it shares with the loop's set start where the loop's fit has them
+        shared = {n: v for n, v in zip(final.names, final.values, strict=True) if n.split(".", 1)[0] in alt}
+        f = fit(train, geometry, template, initial=start | shared, noise=noise, tol=SEARCH_TOL, max_nfev=100)
         if f.beyond_edges(train, geometry):
             continue  # it needs an implausible value: no explanation
         e_alt = _predict(template, f.values, h, geometry, direction, f.noise) - h.F

@@ -33,6 +33,20 @@ campaign. Fewer groups make a noisier standard error: with 10 groups the errors 
 campaign's 26 sweeps come out 0.75 to 0.95 times those of the delete-one-sweep jackknife."""
 
 
+FIT_TOL = 1e-8
+"""Relative tolerance of a fit (the solver's xtol, ftol, gtol): a parameter one standard error away
+changes the cost by about 1/n of itself, so the estimates come out within 1e-6 of their standard
+errors (tighter tolerances only polish digits: 1e-10 took 30 % more evaluations)."""
+
+SEARCH_TOL = 1e-6
+"""The tolerance of the fits that search rather than report: a multistart's starts, the
+cross-validation's folds, the jackknife's refits and the alternatives compared on held-out data
+(their differences are of the order of a standard error; 1e-6 leaves them within 1e-4 of one)."""
+
+SEARCH_EVALUATIONS = 15
+"""A multistart's starts run this many evaluations of the model; the best two (the lowest RMSE)
+then run to convergence: a start in the wrong basin of |dp|'s kinks is far worse after 15 already."""
+
 _BASE_SCALE = (1e3, 1e-3, 0.05, 0.05)
 
 
@@ -195,7 +209,8 @@ def check_lengths(data: Dataset, geometry: Geometry, name: str = "data") -> None
 
 def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, initial=None,
         fixed: dict[str, float] | None = None, noise: tuple[float, float] | None = None,
-        multistart: bool = False, loss: str = "linear", f_scale: float = 1.0, use=None) -> FitResult:
+        multistart: bool = False, loss: str = "linear", f_scale: float = 1.0, use=None, tol: float = FIT_TOL,
+        max_nfev: int = 500) -> FitResult:
     """Fit ``template``'s parameters to ``data`` by bounded nonlinear least squares.
 
     ``initial`` - starting values by name (defaults: the prototype's values, effects at zero);
@@ -211,6 +226,8 @@ def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, i
     along the series, so that a model with memory (a lagging load cell) runs through them, as it
     does not across the gap a subset leaves (a fast sweep cut out of a lagging series moves tau by
     10 standard errors). Not with ``multistart``.
+    ``tol`` - the solver's relative tolerance (FIT_TOL; SEARCH_TOL for fits that only compare);
+    ``max_nfev`` - its largest number of model evaluations.
     """
     check_lengths(data, geometry)
     if multistart and use is not None:
@@ -220,10 +237,11 @@ def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, i
         sub = data.subset(np.arange(data.n) % (data.n // MULTISTART_SAMPLES) == 0)
         noise = data.membrane_noise() if noise is None else noise
         best = fit(sub, geometry, template, initial=initial, fixed=fixed, noise=noise, multistart=True, loss=loss,
-                   f_scale=f_scale)
-        local = fit(data, geometry, template, initial=initial, fixed=fixed, noise=noise, loss=loss, f_scale=f_scale)
+                   f_scale=f_scale, tol=SEARCH_TOL)
+        local = fit(data, geometry, template, initial=initial, fixed=fixed, noise=noise, loss=loss, f_scale=f_scale,
+                    tol=tol)
         refined = fit(data, geometry, template, initial=dict(zip(best.names, best.values, strict=True)), fixed=fixed,
-                      noise=noise, loss=loss, f_scale=f_scale)
+                      noise=noise, loss=loss, f_scale=f_scale, tol=tol)
         return min((local, refined), key=lambda f: f.rmse)
     if multistart:
         names = template.names()
@@ -233,8 +251,14 @@ def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, i
         for j, n in enumerate(names[4:], start=4):
             if n not in base_init or base_init[n] == 0:
                 starts += [base_init | {n: m * scales[j]} for m in (-3, -1, 1, 3)]
-        fits = [fit(data, geometry, template, initial=s0, fixed=fixed, noise=noise, loss=loss, f_scale=f_scale)
-                for s0 in starts]
+        if len(starts) <= 2:
+            return min((fit(data, geometry, template, initial=s0, fixed=fixed, noise=noise, loss=loss,
+                            f_scale=f_scale, tol=tol) for s0 in starts), key=lambda f: f.rmse)
+        # every start a few evaluations, the best two to convergence
+        quick = sorted((fit(data, geometry, template, initial=s0, fixed=fixed, noise=noise, loss=loss, f_scale=f_scale,
+                            tol=SEARCH_TOL, max_nfev=SEARCH_EVALUATIONS) for s0 in starts), key=lambda f: f.rmse)
+        fits = [fit(data, geometry, template, initial=dict(zip(q.names, q.values, strict=True)), fixed=fixed,
+                    noise=noise, loss=loss, f_scale=f_scale, tol=tol) for q in quick[:2]]
         return min(fits, key=lambda f: f.rmse)
     noise = data.membrane_noise() if noise is None else noise
     names = template.names()
@@ -271,7 +295,7 @@ def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, i
             return np.full(data.n, 1e9)
 
     sol = least_squares(residuals, x0[free], bounds=(lower[free], upper[free]), x_scale=scales[free],
-                        method="trf", xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=500, loss=loss, f_scale=f_scale)
+                        method="trf", xtol=tol, ftol=tol, gtol=tol, max_nfev=max_nfev, loss=loss, f_scale=f_scale)
     x = full(sol.x)
     J = sol.jac if sol.jac.ndim == 2 else np.atleast_2d(sol.jac)
     used = w > 0
@@ -369,7 +393,7 @@ sweep (:func:`noise_model`)."""
 
 
 def noise_model(data: Dataset, geometry: Geometry, result: FitResult, *, robust: bool = False,
-                residuals=None) -> np.ndarray:
+                residuals=None, force_noise: float | None = None) -> np.ndarray:
     """Standard deviation of each force residual [N] from the sensor noise (effective variance).
 
     sigma_i^2 = sigma_F^2 + (dF/dL sigma_L)^2 + sum_k (dF/dp_k sigma_pk)^2: noise on L and on the
@@ -379,7 +403,9 @@ def noise_model(data: Dataset, geometry: Geometry, result: FitResult, *, robust:
     (1.4826 x the median absolute deviation), which spikes on a few samples do not inflate.
     Weighting by 1/sigma_i makes the least-squares estimates efficient and their standard errors
     honest on such heteroscedastic data. ``residuals`` - of ``result`` on ``data`` when ``data`` is
-    not what it was fitted to (held-out data).
+    not what it was fitted to (held-out data). ``force_noise`` - sigma_F [N] known from elsewhere
+    (:meth:`Dataset.force_noise`, the reading's own noise): the noise alone, without what the model
+    misses (the score tests' variance).
     """
     # the slopes at the noisy inputs follow the noise itself where the characteristic is kinked (|dp| of a
     # membrane whose chambers sit at one pressure): weights that follow the residual's own noise bias the
@@ -387,7 +413,9 @@ def noise_model(data: Dataset, geometry: Geometry, result: FitResult, *, robust:
     # slopes' variance over the INPUT_NEIGHBOURS samples either side in the sweep.
     var_in = sweep_median(input_variance(data, geometry, result), data.sweeps(), INPUT_NEIGHBOURS)
     r = result.residuals if residuals is None else np.asarray(residuals, dtype=float)
-    if robust:
+    if force_noise is not None:
+        var_F = force_noise**2
+    elif robust:
         var_F = robust_scale(r) ** 2 - float(np.median(var_in))
     else:
         var_F = float(np.mean(r**2 - var_in))
@@ -414,8 +442,8 @@ def with_jackknife_errors(result: FitResult, data: Dataset, geometry: Geometry, 
         groups = np.searchsorted(u, groups) % JACKKNIFE_GROUPS
         u = np.unique(groups)
     init = dict(zip(result.names, result.values, strict=True))
-    est = np.array([fit(data, geometry, result.template, initial=init, noise=result.noise, use=groups != g).values
-                    for g in u])
+    est = np.array([fit(data, geometry, result.template, initial=init, noise=result.noise, use=groups != g,
+                        tol=SEARCH_TOL).values for g in u])
     G = u.size
     se_jack = np.sqrt((G - 1) / G * ((est - est.mean(axis=0)) ** 2).sum(axis=0))
     se = np.maximum(result.stderr, se_jack)

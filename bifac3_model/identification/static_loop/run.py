@@ -38,6 +38,16 @@ pressure_friction with beta = 0); at one sweep speed a rate effect counts one pa
 not viscous damping, for a hysteresis seen at one speed)."""
 
 
+SCREENED = 4
+"""At most this many significant candidates are fitted in a round: those with the largest score
+statistics (the first-order reduction of the standardised residual sum of squares each would give).
+A full fit with its multistart and cross-validation costs about thirty plain fits; a candidate whose
+score is far below the best one's does not win the cross-validation."""
+
+SCREEN_FRACTION = 0.05
+"""... nor is one fitted whose score statistic is below this fraction of the round's largest."""
+
+
 def implausible(name: str, edge) -> str:
     """Why an effect whose fit ends on the edge of its plausible range is refused."""
     spec = LIBRARY[name]
@@ -142,6 +152,7 @@ class StaticLoop:
             train = train.subset(~flagged)
             ols = fit(train, geometry, noise=noise, initial=dict(zip(robust.names, robust.values, strict=True)))
         self.groups = train.sweeps()
+        self.force_noise = train.force_noise()
         self.force_range = float(np.ptp(train.F))
         self.train = train = train.with_sigma(noise_model(train, geometry, ols))
         return fit(train, geometry, noise=noise, initial=dict(zip(ols.names, ols.values, strict=True)))
@@ -161,7 +172,11 @@ class StaticLoop:
         # what pushed it past its range); one that cannot be told apart from the model stays out
         for c in [c for c, why in state.rejected.items() if why.startswith("implausible")]:
             self.earlier[c] = state.rejected.pop(c)
-        scores = score_candidates(current, train, geometry, [c for c in self.candidates if c not in state.rejected])
+        # the score tests' variance is the sensors' noise alone (the force reading's from its own second
+        # differences), not the current misfit, which another missing effect inflates
+        sigma = noise_model(train, geometry, current, force_noise=self.force_noise)
+        scores = score_candidates(current, train, geometry, [c for c in self.candidates if c not in state.rejected],
+                                  sigma=sigma)
         init = dict(zip(current.names, current.values, strict=True))
         cv_now = cv_rmse(train, geometry, current.template, groups, initial=init, noise=noise)
         terms = _select_data_driven(train, geometry, current, groups)
@@ -173,13 +188,17 @@ class StaticLoop:
 
     def trial(self, state: LoopState, round_no: int, r: StaticRound) -> StaticRound:
         train, geometry, groups, noise = self.train, self.geometry, self.groups, self.noise
+        promising = sorted((s for s in r.scores if s.distinguishability >= DISTINGUISHABLE and s.p_holm < self.alpha),
+                           key=lambda s: -s.lm_statistic)
+        top = promising[0].lm_statistic if promising else 0.0
+        fitted = {s.name for s in promising[:SCREENED] if s.lm_statistic >= SCREEN_FRACTION * top}
         for s in r.scores:
             if s.distinguishability < DISTINGUISHABLE:
                 state.rejected[s.name] = (f"cannot be told apart from {s.confused_with} with these data (only "
                                           f"{100 * s.distinguishability:.1f} % of its effect is independent of the "
                                           "model's parameters)")
                 r.scored.append(s)
-            elif s.p_holm >= self.alpha:
+            elif s.p_holm >= self.alpha or s.name not in fitted:
                 r.scored.append(s)
             else:
                 self.progress.stage(r.at, f"round {round_no}: fitting {s.name}")
@@ -268,6 +287,11 @@ class StaticLoop:
                 continue
             if s.p_holm >= self.alpha:
                 why = f"not significant (score test p = {s.p_holm:.2g} after Holm correction)"
+            elif s.cv_rmse is None:
+                best = max(x.lm_statistic for x in last.scores)
+                why = (f"significant (p = {s.p_holm:.2g}) but not fitted: it explains less of the residual than the "
+                       f"candidates fitted in the last round (score statistic {s.lm_statistic:.3g} against "
+                       f"{best:.3g})")
             else:
                 why = (f"significant (p = {s.p_holm:.2g}) but not justified: cross-validated RMSE "
                        f"{last.cv_rmse_current:.3g} N now, {s.cv_rmse:.3g} N with it")

@@ -12,7 +12,7 @@ from ...budget import check as check_budget
 from ...model.effects import LIBRARY, data_driven_column, data_driven_terms
 from ...model.geometry import Geometry
 from ..dataset import Dataset
-from .fit import FitResult, Template, _predict, fit
+from .fit import SEARCH_TOL, FitResult, Template, _predict, fit
 
 stats = LazyModule("scipy.stats")
 
@@ -58,17 +58,29 @@ def _candidate_jacobian(name: str, current: FitResult, data: Dataset, geometry: 
     return np.column_stack(cols)
 
 
-def score_candidates(current: FitResult, data: Dataset, geometry: Geometry, names=None) -> list[CandidateScore]:
-    """Score test and distinguishability of each candidate against ``current`` (no refits)."""
+def score_candidates(current: FitResult, data: Dataset, geometry: Geometry, names=None, *,
+                     sigma=None) -> list[CandidateScore]:
+    """Score test and distinguishability of each candidate against ``current`` (no refits).
+
+    ``sigma`` - the standard deviation of each residual that the sensors' noise alone gives [N]
+    (:func:`~.fit.noise_model` with the force noise from the data, ``force_noise``): the score
+    statistic is then the explained sum of squares of the standardised residual, whose variance
+    is 1 under the null whatever else the model misses. Without it the variance is the current
+    misfit's (the mean squared residual), which a second missing effect inflates: a +5 %
+    transducer gain beside undeclared damping scored LM 1.1 (p = 0.57) that way, though a nested
+    fit finds it at 60 standard errors.
+    """
     names = [n for n in (names or LIBRARY) if n not in {e.name for e in current.effects}]
     direction = data.direction()
-    r = current.residuals
-    sigma2 = float(r @ r) / data.n
-    Jb = current.jacobian[:, np.linalg.norm(current.jacobian, axis=0) > 0]
+    w = np.ones(data.n) if sigma is None else 1.0 / np.asarray(sigma, dtype=float)
+    r = current.residuals * w
+    sigma2 = float(r @ r) / data.n if sigma is None else 1.0
+    J = current.jacobian * w[:, None]
+    Jb = J[:, np.linalg.norm(J, axis=0) > 0]
     Q, _ = np.linalg.qr(Jb / np.linalg.norm(Jb, axis=0))
     out = []
     for name in names:
-        Jc = _candidate_jacobian(name, current, data, geometry, direction)
+        Jc = _candidate_jacobian(name, current, data, geometry, direction) * w[:, None]
         norms = np.linalg.norm(Jc, axis=0)
         if np.any(norms == 0):
             out.append(CandidateScore(name, 0.0, 1.0, 1.0, 0.0, "(no effect on these data)"))
@@ -85,8 +97,8 @@ def score_candidates(current: FitResult, data: Dataset, geometry: Geometry, name
         p = float(stats.chi2.sf(lm, dof))
         worst = int(np.argmin(frac))
         col = Jc[:, worst]
-        cos = [abs(col @ current.jacobian[:, j]) / (norms[worst] * max(np.linalg.norm(current.jacobian[:, j]), 1e-300))
-               for j in range(current.jacobian.shape[1])]
+        cos = [abs(col @ J[:, j]) / (norms[worst] * max(np.linalg.norm(J[:, j]), 1e-300))
+               for j in range(J.shape[1])]
         out.append(CandidateScore(name, lm, p, p, float(frac.max()), current.names[int(np.argmax(cos))]))
     # Holm step-down correction
     order = np.argsort([s.p_value for s in out])
@@ -118,7 +130,7 @@ def cv_rmse(data: Dataset, geometry: Geometry, template: Template, groups: np.nd
     noise = data.membrane_noise() if noise is None else noise
     for held in _folds(groups, k):
         check_budget()
-        f = fit(data.subset(~held), geometry, template, initial=initial, noise=noise)
+        f = fit(data.subset(~held), geometry, template, initial=initial, noise=noise, tol=SEARCH_TOL)
         pred = _predict(template, f.values, data.subset(held), geometry, direction[held], noise)
         errs.append(pred - data.F[held])
     e = np.concatenate(errs)
