@@ -8,7 +8,9 @@ the load cell, and a gain on one transducer is, within the noise, opposite gains
 and a load-cell gain. Recalibrating the instruments the report names would then be the wrong repair.
 
 Alternatives tried (:func:`alternatives`): each named effect replaced by another candidate that was
-significant against the baseline, and the pressure transducers' errors traded for those of one or
+significant against the baseline and, in the round that added the named one, scored at least a
+quarter of its score statistic (the loop's RIVAL_SCORE: an effect that explains the same residual
+projects it alike), and the pressure transducers' errors traded for those of one or
 both other transducers with a load-cell gain. Each is fitted to the training data (to every k-th sample,
 about CV_SAMPLES, of a large campaign); it is equivalent when
 its held-out error is not larger than the loop's by more than two standard errors of the difference
@@ -32,13 +34,15 @@ from .selection import CV_SAMPLES
 PRESSURE_SENSORS = ("pressure_sensor_c", "pressure_sensor_i", "pressure_sensor_e")
 
 
-def alternatives(names, candidates) -> list[tuple[str, ...]]:
-    """Sets of effects to compare with ``names`` (see the module notes), each once."""
-    names, candidates = list(names), list(candidates)
+def alternatives(names, candidates, rivals=None) -> list[tuple[str, ...]]:
+    """Sets of effects to compare with ``names`` (see the module notes), each once. ``rivals`` - for a
+    name, the only candidates tried in its place (those that scored near it when it was added)."""
+    names, candidates, rivals = list(names), list(candidates), rivals or {}
     out = []
     for i in range(len(names)):
         out += [tuple(names[:i] + [c] + names[i + 1:]) for c in candidates
-                if c not in names and LIBRARY[c].extends != names[i]]  # a superset explains what it contains
+                if c not in names and LIBRARY[c].extends != names[i]  # a superset explains what it contains
+                and (names[i] not in rivals or c in rivals[names[i]])]
     sensors = [n for n in names if n in PRESSURE_SENSORS]
     other = [n for n in PRESSURE_SENSORS if n not in sensors and n in candidates]
     if sensors and other:  # the named transducers' errors for those of the others, one or all, with the load cell's
@@ -80,7 +84,7 @@ def tell_apart(names_a, names_b) -> tuple[tuple[str, ...], str]:
 
 def equivalent_explanations(final: FitResult, train: Dataset, heldout: Dataset, geometry: Geometry,
                             candidates, inliers: np.ndarray, noise, *, z: float = 2.0,
-                            tolerance: float = 0.05) -> list[Equivalent]:
+                            tolerance: float = 0.05, rivals=None) -> list[Equivalent]:
     """The alternatives to ``final``'s named effects that predict the held-out ``inliers`` as well
     (see the module notes): not worse by more than ``z`` standard errors of the paired difference,
     and within ``tolerance`` of its held-out RMSE (the loop's own margin for a justified term).
@@ -100,7 +104,7 @@ def equivalent_explanations(final: FitResult, train: Dataset, heldout: Dataset, 
     if train.n > 2 * CV_SAMPLES:  # alternatives are compared, not reported to the last digit
         train = train.subset(np.arange(train.n) % (train.n // CV_SAMPLES) == 0)
     found = []
-    for alt in alternatives(names, candidates):
+    for alt in alternatives(names, candidates, rivals):
         template = Template(tuple((n, ()) for n in alt))
         # the effects it shares with the loop's set start where the loop's fit has them
         shared = {n: v for n, v in zip(final.names, final.values, strict=True) if n.split(".", 1)[0] in alt}

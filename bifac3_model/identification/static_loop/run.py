@@ -38,6 +38,18 @@ pressure_friction with beta = 0); at one sweep speed a rate effect counts one pa
 not viscous damping, for a hysteresis seen at one speed)."""
 
 
+RIVAL_SCORE = 0.25
+"""An effect is tried in place of one the loop added when its score statistic in the round that added
+that one was at least this fraction of the added one's: two effects that explain the same residual
+project it alike, so to first order they score alike."""
+
+SELECTION_SAMPLES = 2000
+"""The rounds (score tests, candidate fits, cross-validation) of a campaign with more than twice this
+many training samples work on every k-th of them (about SELECTION_SAMPLES, every sweep kept); the
+baseline and final models are then refitted, and their standard errors found, on every sample. The
+choice between models needs a few thousand samples, not tens of thousands: its cost stops growing
+with the campaign, and the reported fits lose nothing."""
+
 SCREENED = 4
 """At most this many significant candidates are fitted in a round: those with the largest score
 statistics (the first-order reduction of the standardised residual sum of squares each would give).
@@ -45,7 +57,15 @@ A full fit with its multistart and cross-validation costs about thirty plain fit
 score is far below the best one's does not win the cross-validation."""
 
 SCREEN_FRACTION = 0.05
-"""... nor is one fitted whose score statistic is below this fraction of the round's largest."""
+"""... nor is one fitted whose score statistic is below this fraction of the round's largest ...
+
+... nor one whose score statistic is below SCREEN_GAIN of the reduction of the standardised residual
+sum of squares that ``min_gain`` asks of a term (1 - (1 - min_gain)^2 of it): to first order the
+statistic is that reduction, and a factor of 4 leaves room for effects whose force grows faster than
+linearly from zero. On 6 000 samples a transducer offset with LM 27 (p = 1e-6) has 0.6 % to give where
+5 % is asked; its fit cost as much as the round's others together."""
+
+SCREEN_GAIN = 0.25
 
 
 def implausible(name: str, edge) -> str:
@@ -83,7 +103,8 @@ class StaticRound:
     """One round from its screen to its decision: ``at`` its progress fraction, the candidates'
     ``scores`` (score tests), ``init`` the current values, ``cv_now`` the current model's grouped
     cross-validated RMSE [N], the data-driven ``terms`` and ``cv_dd`` the RMSE with them (None when
-    none is tried); after the trial, ``scored`` (with the cross-validated RMSE of those fitted) and
+    none is tried), ``standardised_rss`` the current residual's sum of squares over the sensors'
+    noise variance (the score tests' scale); after the trial, ``scored`` (with the cross-validated RMSE of those fitted) and
     their ``full_fits``."""
 
     at: float
@@ -92,6 +113,7 @@ class StaticRound:
     cv_now: float
     terms: tuple[str, ...]
     cv_dd: float | None
+    standardised_rss: float = 0.0
     scored: list[CandidateScore] = field(default_factory=list)
     full_fits: dict[str, FitResult] = field(default_factory=dict)
 
@@ -151,10 +173,13 @@ class StaticLoop:
         if flagged.any():
             train = train.subset(~flagged)
             ols = fit(train, geometry, noise=noise, initial=dict(zip(robust.names, robust.values, strict=True)))
-        self.groups = train.sweeps()
         self.force_noise = train.force_noise()
         self.force_range = float(np.ptp(train.F))
-        self.train = train = train.with_sigma(noise_model(train, geometry, ols))
+        self.full = train = train.with_sigma(noise_model(train, geometry, ols))
+        self.full_groups = train.sweeps()
+        if train.n > 2 * SELECTION_SAMPLES:  # the rounds choose on every k-th sample; polish refits on all
+            train = train.subset(np.arange(train.n) % (train.n // SELECTION_SAMPLES) == 0)
+        self.train, self.groups = train, train.sweeps()
         return fit(train, geometry, noise=noise, initial=dict(zip(ols.names, ols.values, strict=True)))
 
     def complexity(self, name: str) -> int:
@@ -177,6 +202,7 @@ class StaticLoop:
         sigma = noise_model(train, geometry, current, force_noise=self.force_noise)
         scores = score_candidates(current, train, geometry, [c for c in self.candidates if c not in state.rejected],
                                   sigma=sigma)
+        standardised_rss = float(np.sum((current.residuals / sigma) ** 2))
         init = dict(zip(current.names, current.values, strict=True))
         cv_now = cv_rmse(train, geometry, current.template, groups, initial=init, noise=noise)
         terms = _select_data_driven(train, geometry, current, groups)
@@ -184,14 +210,15 @@ class StaticLoop:
         if terms and DATA_DRIVEN not in {e.name for e in current.effects}:
             cv_dd = cv_rmse(train, geometry, current.template.with_effect(DATA_DRIVEN, terms), groups,
                             initial=init, noise=noise)
-        return StaticRound(at, scores, init, cv_now, terms, cv_dd)
+        return StaticRound(at, scores, init, cv_now, terms, cv_dd, standardised_rss)
 
     def trial(self, state: LoopState, round_no: int, r: StaticRound) -> StaticRound:
         train, geometry, groups, noise = self.train, self.geometry, self.groups, self.noise
         promising = sorted((s for s in r.scores if s.distinguishability >= DISTINGUISHABLE and s.p_holm < self.alpha),
                            key=lambda s: -s.lm_statistic)
         top = promising[0].lm_statistic if promising else 0.0
-        fitted = {s.name for s in promising[:SCREENED] if s.lm_statistic >= SCREEN_FRACTION * top}
+        asked = SCREEN_GAIN * (1 - (1 - self.min_gain) ** 2) * r.standardised_rss
+        fitted = {s.name for s in promising[:SCREENED] if s.lm_statistic >= max(SCREEN_FRACTION * top, asked)}
         for s in r.scores:
             if s.distinguishability < DISTINGUISHABLE:
                 state.rejected[s.name] = (f"cannot be told apart from {s.confused_with} with these data (only "
@@ -289,9 +316,9 @@ class StaticLoop:
                 why = f"not significant (score test p = {s.p_holm:.2g} after Holm correction)"
             elif s.cv_rmse is None:
                 best = max(x.lm_statistic for x in last.scores)
-                why = (f"significant (p = {s.p_holm:.2g}) but not fitted: it explains less of the residual than the "
-                       f"candidates fitted in the last round (score statistic {s.lm_statistic:.3g} against "
-                       f"{best:.3g})")
+                why = (f"significant (p = {s.p_holm:.2g}) but not fitted: to first order it takes {s.lm_statistic:.3g} "
+                       f"noise variances off the residual's sum of squares (the best candidate {best:.3g}), too little "
+                       f"to lower the error by the {100 * self.min_gain:.0g} % a term must")
             else:
                 why = (f"significant (p = {s.p_holm:.2g}) but not justified: cross-validated RMSE "
                        f"{last.cv_rmse_current:.3g} N now, {s.cv_rmse:.3g} N with it")
@@ -304,19 +331,25 @@ class StaticLoop:
     def polish(self, state: LoopState) -> None:
         """Standard errors (jackknife); a model with effects is refitted with its own noise model
         first."""
-        train, geometry, groups = self.train, self.geometry, self.groups
+        train, geometry, groups = self.full, self.geometry, self.full_groups
         self.progress.stage(0.75, "standard errors (one refit per sweep left out)")
-        state.baseline = with_jackknife_errors(state.baseline, train, geometry, groups)
+        baseline = state.baseline
+        if self.train is not train:  # chosen on a subsample: the reported fits use every sample
+            baseline = fit(train, geometry, initial=dict(zip(baseline.names, baseline.values, strict=True)),
+                           noise=self.noise)
+        state.baseline = with_jackknife_errors(baseline, train, geometry, groups)
         if state.added:
             # the weights are the baseline's noise model, whose residuals hold the misfit the effects explain:
             # the final model is refitted with its own (the standard errors assume the weights are right)
             current = state.current
-            self.train = train = train.with_sigma(noise_model(train, geometry, current))
+            r = _predict(current.template, current.values, train, geometry, train.direction(), current.noise) - train.F
+            train = train.with_sigma(noise_model(train, geometry, current, residuals=r))
             current = fit(train, geometry, current.template, initial=dict(zip(current.names, current.values,
                                                                               strict=True)), noise=self.noise)
             state.current = with_jackknife_errors(current, train, geometry, groups)
         else:
             state.current = state.baseline
+        self.train, self.groups = train, groups
 
     def judge_heldout(self, state: LoopState) -> None:
         """Held-out metrics before and after (their outliers: those of the final model); what does
@@ -347,9 +380,15 @@ class StaticLoop:
         in the first round."""
         self.progress.stage(0.85, "looking for equivalent explanations")
         significant = {s.name for s in state.rounds[0].scores if s.p_holm < self.alpha} if state.rounds else set()
+        # a candidate that explains what an added effect explains scored as high, to first order, in its round
+        rivals = {}
+        for d, record in zip(state.added, state.rounds, strict=False):
+            own = next((s.lm_statistic for s in record.scores if s.name == d.name), None)
+            if own is not None:
+                rivals[d.name] = {s.name for s in record.scores if s.lm_statistic >= RIVAL_SCORE * own}
         self.equivalent = equivalent_explanations(state.current, self.train, self.heldout, self.geometry,
                                                   [c for c in self.candidates if c in significant], ~self.out_h,
-                                                  self.noise, tolerance=self.min_gain)
+                                                  self.noise, tolerance=self.min_gain, rivals=rivals)
 
     def correct(self, state: LoopState) -> None:
         """Nothing: the static loop's data-driven correction is a round's :meth:`fallback`."""

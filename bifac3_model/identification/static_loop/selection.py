@@ -16,7 +16,7 @@ from .fit import SEARCH_TOL, FitResult, Template, _predict, fit
 
 stats = LazyModule("scipy.stats")
 
-CV_SAMPLES = 5000
+CV_SAMPLES = 2000
 """Samples the cross-validation works on at most (see :func:`cv_rmse`)."""
 
 DISTINGUISHABLE = 0.03
