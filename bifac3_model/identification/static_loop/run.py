@@ -104,8 +104,8 @@ class StaticRound:
     ``scores`` (score tests), ``init`` the current values, ``cv_now`` the current model's grouped
     cross-validated RMSE [N], the data-driven ``terms`` and ``cv_dd`` the RMSE with them (None when
     none is tried), ``standardised_rss`` the current residual's sum of squares over the sensors'
-    noise variance (the score tests' scale); after the trial, ``scored`` (with the cross-validated RMSE of those fitted) and
-    their ``full_fits``."""
+    noise variance (the score tests' scale); after the trial, ``scored`` (with the cross-validated
+    RMSE of those fitted) and their ``full_fits``."""
 
     at: float
     scores: list[CandidateScore]
