@@ -393,7 +393,7 @@ sweep (:func:`noise_model`)."""
 
 
 def noise_model(data: Dataset, geometry: Geometry, result: FitResult, *, robust: bool = False,
-                residuals=None, force_noise: float | None = None) -> np.ndarray:
+                residuals=None, force_noise: float | None = None, force_only: bool = False):
     """Standard deviation of each force residual [N] from the sensor noise (effective variance).
 
     sigma_i^2 = sigma_F^2 + (dF/dL sigma_L)^2 + sum_k (dF/dp_k sigma_pk)^2: noise on L and on the
@@ -405,7 +405,7 @@ def noise_model(data: Dataset, geometry: Geometry, result: FitResult, *, robust:
     honest on such heteroscedastic data. ``residuals`` - of ``result`` on ``data`` when ``data`` is
     not what it was fitted to (held-out data). ``force_noise`` - sigma_F [N] known from elsewhere
     (:meth:`Dataset.force_noise`, the reading's own noise): the noise alone, without what the model
-    misses (the score tests' variance).
+    misses (the score tests' variance). ``force_only`` - sigma_F alone [N] (a float).
     """
     # the slopes at the noisy inputs follow the noise itself where the characteristic is kinked (|dp| of a
     # membrane whose chambers sit at one pressure): weights that follow the residual's own noise bias the
@@ -420,7 +420,7 @@ def noise_model(data: Dataset, geometry: Geometry, result: FitResult, *, robust:
     else:
         var_F = float(np.mean(r**2 - var_in))
     var_F = max(var_F, (1e-4 * max(np.ptp(data.F), 1.0)) ** 2)
-    return np.sqrt(var_F + var_in)
+    return float(np.sqrt(var_F)) if force_only else np.sqrt(var_F + var_in)
 
 
 def with_jackknife_errors(result: FitResult, data: Dataset, geometry: Geometry, groups: np.ndarray) -> FitResult:

@@ -173,7 +173,11 @@ class StaticLoop:
         if flagged.any():
             train = train.subset(~flagged)
             ols = fit(train, geometry, noise=noise, initial=dict(zip(robust.names, robust.values, strict=True)))
-        self.force_noise = train.force_noise()
+        # the reading's own noise: its second differences along the sweeps overstate it where the force curves
+        # between coarse samples (0.7-1.05 N for 0.5 N on 23-sample sweeps), the robust residual where the
+        # baseline misses something; each is an upper bound, the smaller is kept
+        robust_F = noise_model(train, geometry, ols, robust=True, residuals=ols.residuals, force_only=True)
+        self.force_noise = min(train.force_noise(), robust_F)
         self.force_range = float(np.ptp(train.F))
         self.full = train = train.with_sigma(noise_model(train, geometry, ols))
         self.full_groups = train.sweeps()
