@@ -73,3 +73,25 @@ def test_a_lab_export_is_refused_naming_its_separator_and_decimal_comma(seed):
         parse_csv(text.encode())
     message = str(exc.value)
     assert "';'" in message and "decimal comma" in message, message
+
+
+@pytest.mark.parametrize(("size", "seed"), [(600, 0), (600, 1), (6000, 0), (6000, 1)])
+def test_the_score_test_sees_a_transducer_gain_beside_the_rate_effect_already_in_the_model(size, seed):
+    """The bench injected a +5 % gain on the external transducer and viscous damping. With the damping
+    in the model, the score test of the transducer's error (its variance from the sensors' noise, not
+    from the misfit the gain leaves) is significant at every size and on both actuators."""
+    from bifac3_model.identification.static_loop import fit, score_candidates, split_heldout
+    from bifac3_model.identification.static_loop.fit import Template, noise_model
+
+    text, truth = campaign("gain_damping", size, seed)
+    assert truth["effects"]["pressure_sensor_e_gain"]["gain"] == pytest.approx(0.05)
+    data = parse_csv(text.encode())
+    geometry = bm.Geometry(*declared_geometry(truth))
+    train = data.subset(~split_heldout(data))
+    template = Template().with_effect("viscous_damping")
+    first = fit(train, geometry, template)
+    train = train.with_sigma(noise_model(train, geometry, first))
+    damped = fit(train, geometry, template, initial=dict(zip(first.names, first.values, strict=True)))
+    sigma = noise_model(train, geometry, damped, force_noise=train.force_noise())
+    score = {s.name: s for s in score_candidates(damped, train, geometry, sigma=sigma)}
+    assert score["pressure_sensor_e"].p_holm < 1e-3, score["pressure_sensor_e"]
