@@ -7,7 +7,7 @@ import numpy as np
 
 import bifac3_model as bm
 from bifac3_model.design.detailed import model_force
-from bifac3_model.identification.dataset import series_velocity
+from bifac3_model.identification.dataset import series_direction, series_velocity
 from bifac3_model.model.effects import moving
 
 from ..schemas import MAX_PLATE_VELOCITY, ForcesIn, build_effects
@@ -41,6 +41,8 @@ def _forces(body: ForcesIn) -> tuple[np.ndarray, list]:
         effects = build_effects(body.effects)
         velocity = _velocity(pts, t, L, moving(effects))
         direction = np.asarray(pts.direction, dtype=float) if pts.direction is not None else None
+        if direction is None and pts.dL_dt is None and t is not None and t.size >= 3:
+            direction = series_direction(t, L)  # held at a stop or reversal, as the loop reads a series
         F = bm.augmented_force(L, p_c, p_i, p_e, geometry, params, effects, direction=direction,
                                velocity=velocity, t=t, measured=body.measured, pressure_noise=noise)
         infinite = ~np.isfinite(F)

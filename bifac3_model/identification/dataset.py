@@ -153,9 +153,12 @@ class Dataset:
 
     def _direction_from_series(self) -> np.ndarray:
         """Direction of motion in [-1, 1]: :func:`~bifac3_model.model.effects.direction_from_velocity`
-        (the one function of velocity every part of the tool uses) of the smoothed velocity."""
-
-        return direction_from_velocity(self.velocities)
+        (the one function of velocity every part of the tool uses) of the motion that brought the
+        plate to each sample (the backward difference of :func:`series_velocity`), except where the
+        plate is at rest or turning (that velocity within REST_SPANS noise standard deviations of 0):
+        there it keeps the sign of the last significant motion, as static friction holds the sign of
+        the motion that brought the plate there (the first motion's, before it)."""
+        return series_direction(self.t, self.L)
 
     def levels(self) -> np.ndarray:
         """Regulated pressure level of each sample: the cluster of its largest chamber pressure
@@ -338,20 +341,36 @@ def sweep_median(x, sweeps, half: int) -> np.ndarray:
     return np.median(x[sweep_windows(sweeps, half)], axis=1)
 
 
-def series_velocity(t, L) -> np.ndarray:
-    """Plate velocity dL/dt of each sample of a time series [m/s], robust to the noise on L.
+REST_SPANS = 4.0
+"""A plate whose smoothed velocity is within this many of its noise standard deviations of 0 is at
+rest (or turning) for the direction of friction."""
 
-    A central difference over +-h samples, h the smallest power of two for which the plate
-    travels (75th percentile of |L[j+h] - L[j-h]|) at least MOTION_SPAN standard deviations of the
-    noise on L (estimated from second differences, robustly): on a 23-sample sweep h = 1, on a
-    1 kHz recording with 10 um of noise at 1 mm/s h is about 128 (0.26 s). Ends use the samples
-    there are. Cost: linear in the samples.
-    """
-    t = np.asarray(t, dtype=float)
-    L = np.asarray(L, dtype=float)
+
+def series_direction(t, L) -> np.ndarray:
+    """Direction of motion in [-1, 1] of each sample of a time series: that of the motion that brought
+    the plate there (the backward difference of :func:`series_velocity`, through
+    :func:`~bifac3_model.model.effects.direction_from_velocity`), held at the sign of the last
+    significant motion where the plate is at rest or turning (:func:`held_at_rest`, REST_SPANS)."""
+    back, noise = series_velocity(t, L, backward=True, with_noise=True)
+    return held_at_rest(direction_from_velocity(back), np.abs(back) < REST_SPANS * noise)
+
+
+def held_at_rest(direction, rest) -> np.ndarray:
+    """``direction`` where the plate moves; where ``rest``, the sign of the last sample that moved
+    (of the first one, before any; 0 if none moves)."""
+    direction, rest = np.asarray(direction, dtype=float), np.asarray(rest, dtype=bool)
+    moved = np.flatnonzero(~rest)
+    if moved.size == 0:
+        return np.zeros(direction.size)
+    last = np.maximum.accumulate(np.where(rest, -1, np.arange(direction.size)))
+    last = np.where(last >= 0, last, moved[0])  # before any motion: the first motion's sign
+    return np.where(rest, np.sign(direction[last]), direction)
+
+
+def _velocity_span(L) -> tuple[int, float]:
+    """(h, sigma_L): the half-width of the difference :func:`series_velocity` takes and the noise on L
+    [m] (robust, from second differences)."""
     n = L.size
-    if n < 3:
-        return np.zeros(n)
     d2 = L[2:] - 2 * L[1:-1] + L[:-2]
     sigma = noise_from_differences(d2, 2)
     h, cap = 1, max(1, n // 20)
@@ -360,12 +379,34 @@ def series_velocity(t, L) -> np.ndarray:
         if travel.size == 0 or np.percentile(travel, 75) >= MOTION_SPAN * sigma:
             break
         h *= 2
-    h = min(h, cap)
+    return min(h, cap), sigma
+
+
+def series_velocity(t, L, *, backward: bool = False, with_noise: bool = False):
+    """Plate velocity dL/dt of each sample of a time series [m/s], robust to the noise on L.
+
+    A central difference over +-h samples, h the smallest power of two for which the plate
+    travels (75th percentile of |L[j+h] - L[j-h]|) at least MOTION_SPAN standard deviations of the
+    noise on L (estimated from second differences, robustly): on a 23-sample sweep h = 1, on a
+    1 kHz recording with 10 um of noise at 1 mm/s h is about 128 (0.26 s). Ends use the samples
+    there are. ``backward``: the difference over the h samples before each one instead, the motion
+    that brought the plate to the sample (what friction's sign follows at a stop or a reversal).
+    ``with_noise``: also each velocity's standard deviation from the noise on L [m/s]. Cost: linear
+    in the samples.
+    """
+    t = np.asarray(t, dtype=float)
+    L = np.asarray(L, dtype=float)
+    n = L.size
+    if n < 3:
+        return (np.zeros(n), np.full(n, np.inf)) if with_noise else np.zeros(n)
+    h, sigma = _velocity_span(L)
     j = np.arange(n)
-    hi, lo = np.minimum(j + h, n - 1), np.maximum(j - h, 0)
+    hi, lo = (j, np.maximum(j - 2 * h, 0)) if backward else (np.minimum(j + h, n - 1), np.maximum(j - h, 0))
     dt = t[hi] - t[lo]
     with np.errstate(divide="ignore", invalid="ignore"):
         v = np.where(dt > 0, (L[hi] - L[lo]) / dt, 0.0)
+        if with_noise:
+            return v, np.where(dt > 0, np.sqrt(2.0) * sigma / dt, np.inf)
     return v
 
 

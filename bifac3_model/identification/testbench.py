@@ -157,6 +157,10 @@ def synthetic_campaign_with_truth(geometry: Geometry, params: IdentifiedParamete
                              np.full(path.size, d), np.full(path.size, d * v)))
                 sweep.append(np.full(path.size, len(sweep)))
     t, L, p_c, p_i, p_e, direction, plate_speed = (np.concatenate(c) for c in zip(*rows, strict=True))
+    # a sweep's first sample repeats the turning point the sweep before ended at: the plate is at rest
+    # there, and friction keeps the sign of the motion that brought it (as the loop reads the series)
+    first = np.flatnonzero(np.r_[False, np.diff(np.concatenate(sweep)) != 0])
+    direction[first] = direction[first - 1]
     force_effects = [e for e in effects if LIBRARY.get(e.name) is None or LIBRARY[e.name].stage == "force"]
     F = augmented_force(L, p_c, p_i, p_e, geometry, params, force_effects, direction=direction, velocity=plate_speed,
                         measured=False)

@@ -121,13 +121,17 @@ def test_loop_over_http_and_the_model_it_returns(client, friction_data):
     assert html.status_code == 200 and "Effects added" in html.text and "friction" in html.text
 
 
-def test_fit_endpoint_joint_and_sequential(client, friction_data):
-    data = {k: getattr(friction_data, k).tolist() for k in ("t", "L", "p_c", "p_i", "p_e", "F")}
+def test_fit_endpoint_joint_and_sequential(client):
+    """On a campaign of the prototype with nothing undeclared, both methods find its k within 4 of their
+    standard errors."""
+    clean = bm.synthetic_campaign(P.geometry, P.identified, (), seed=1)[0]
+    data = {k: getattr(clean, k).tolist() for k in ("t", "L", "p_c", "p_i", "p_e", "F")}
     for method in ("joint", "sequential"):
         r = client.post("/api/v1/identified/fit", json={"geometry": P.geometry.as_dict(), "data": data,
                                                         "method": method})
         assert r.status_code == 200, r.text
-        assert abs(r.json()["params"]["k"] - 7800) < 300
+        fit = r.json()
+        assert abs(fit["params"]["k"] - P.identified.k) < 4 * fit["stderr"]["k"], (method, fit["params"], fit["stderr"])
 
 
 @pytest.mark.parametrize("body, field", [
@@ -439,7 +443,7 @@ def test_transient_units_any_order_and_extra_columns(client):
 def test_the_loops_model_through_forces_predicts_what_the_loop_reported(client, effects):
     """The loop's `model`, sent to POST /forces as returned (plus the geometry and the held-out
     series with its times), predicts the held-out readings with the RMSE the loop reported: the
-    same friction direction (from the series' smoothed velocity), the same sensor effects, the
+    same friction direction (from the series, held at the stops and reversals), the same sensor effects, the
     same pressure-noise averaging. At the bench's speed the whole fitted friction is applied."""
     train = bm.synthetic_campaign(P.geometry, P.identified, effects, seed=21)[0]
     hold = bm.synthetic_campaign(P.geometry, P.identified, effects, seed=22)[0]
@@ -459,10 +463,11 @@ def test_the_loops_model_through_forces_predicts_what_the_loop_reported(client, 
                                direction=hold.direction(), measured=True, pressure_noise=hold.membrane_noise())
     floor = float(np.sqrt(np.mean((truth - hold.F) ** 2)))  # the injected model's own held-out error
     assert rmse < 1.3 * floor, (rmse, floor)
-    # the same points with the direction given as the commanded +-1: the same prediction to 0.01 N
-    v = np.gradient(np.asarray(data["L"]), np.asarray(data["t"]))
+    # the same points with the bench's own direction given (+-1, the previous sweep's at each turning
+    # point, where friction holds the sign of the motion that brought the plate there): the same
+    # prediction to 0.01 N
     g = client.post("/api/v1/forces", json=loop["model"] | {"geometry": P.geometry.as_dict(), "points": {
-        k: data[k] for k in ("L", "p_c", "p_i", "p_e")} | {"direction": np.sign(v).tolist()}})
+        k: data[k] for k in ("L", "p_c", "p_i", "p_e")} | {"direction": np.sign(hold.direction()).tolist()}})
     assert np.abs(np.asarray(g.json()["F"]) - np.asarray(f.json()["F"])).max() < 1e-2
 
 
