@@ -31,10 +31,11 @@ class PointsIn(Strict):
     t: list[Annotated[float, Field(ge=-1e9, le=1e9)]] | None = Field(
         None, max_length=MAX_POINTS, fail_fast=True,
         description="Time of each point [s], strictly increasing: the points are a "
-                    "recorded time series, whose smoothed velocity gives the velocity "
-                    "and direction of motion when neither `dL_dt` nor `direction` is "
-                    "given (as the measured-data loop does); needed by the time "
-                    "effects (load_cell_lag, load_cell_drift)")
+                    "recorded time series, whose smoothed slope gives the velocity and "
+                    "whose positions the direction of motion (the sign of the last "
+                    "motion, held while the plate is at rest or turning) when neither "
+                    "`dL_dt` nor `direction` is given (as the measured-data loop does); "
+                    "needed by the time effects (load_cell_lag, load_cell_drift)")
 
     @model_validator(mode="after")
     def _same_length(self):

@@ -7,8 +7,8 @@ import numpy as np
 
 import bifac3_model as bm
 from bifac3_model.design.detailed import model_force
-from bifac3_model.identification.dataset import series_direction, series_velocity
 from bifac3_model.model.effects import moving
+from bifac3_model.model.motion import series_direction, series_velocity
 
 from ..schemas import MAX_PLATE_VELOCITY, ForcesIn, build_effects
 
@@ -42,7 +42,7 @@ def _forces(body: ForcesIn) -> tuple[np.ndarray, list]:
         velocity = _velocity(pts, t, L, moving(effects))
         direction = np.asarray(pts.direction, dtype=float) if pts.direction is not None else None
         if direction is None and pts.dL_dt is None and t is not None and t.size >= 3:
-            direction = series_direction(t, L)  # held at a stop or reversal, as the loop reads a series
+            direction = series_direction(L)  # a recorded series: held at a stop or reversal, as the loop reads it
         F = bm.augmented_force(L, p_c, p_i, p_e, geometry, params, effects, direction=direction,
                                velocity=velocity, t=t, measured=body.measured, pressure_noise=noise)
         infinite = ~np.isfinite(F)
@@ -57,9 +57,10 @@ def _forces(body: ForcesIn) -> tuple[np.ndarray, list]:
 
 def _velocity(pts, t, L, movers: list[str]):
     """The plate velocity of the points [m/s]: given (dL_dt), or the smoothed slope of their time
-    series (the loop's rule); None without either. The direction of motion follows from it by the one
-    rule of the tool (effects.direction_from_velocity) unless it is given explicitly. ``movers``: the
-    effects that act with the motion; a series too short or too fast for them is refused."""
+    series (the loop's rule); None without either. A given velocity also gives the direction of motion
+    (effects.direction_from_velocity); a time series gives it from the positions, held at rest
+    (motion.series_direction), unless it is given explicitly. ``movers``: the effects that act with the
+    motion; a series too short or too fast for them is refused."""
     if pts.dL_dt is not None:
         return np.asarray(pts.dL_dt, dtype=float)
     if t is None:

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..budget import check as check_budget
 from ..errors import InvalidInputError, as_finite_array, as_gauge_pressure
-from ..model.effects import direction_from_velocity
+from ..model.motion import noise_from_differences, series_direction, series_velocity
 from ..modes import MODES
 
 MODE_NAMES = ("exhausted", "tension", "compression_a", "compression_b", "other")
@@ -130,12 +130,13 @@ class Dataset:
         return float(np.hypot(c, i)), e
 
     def direction(self) -> np.ndarray:
-        """-1 shortening, +1 extending, 0 at rest (from the whole series, see _direction_from_series)."""
+        """-1 shortening, +1 extending, the last motion's sign at rest, 0 before the plate first moves
+        (from the whole series, see _direction_from_series, or as given)."""
         return self.directions
 
     def moving(self) -> np.ndarray:
-        """The direction of motion as a label: -1 shortening, +1 extending, 0 at rest or turning
-        (|direction| <= 0.5)."""
+        """The direction of motion as a label: -1 shortening, +1 extending, 0 where |direction| <= 0.5
+        (before the plate first moves, or a small direction given)."""
         d = self.direction()
         return np.where(np.abs(d) > 0.5, np.sign(d), 0.0)
 
@@ -152,13 +153,11 @@ class Dataset:
         return SweepNeighbours.of(self.sweep_ids)
 
     def _direction_from_series(self) -> np.ndarray:
-        """Direction of motion in [-1, 1]: :func:`~bifac3_model.model.effects.direction_from_velocity`
-        (the one function of velocity every part of the tool uses) of the motion that brought the
-        plate to each sample (the backward difference of :func:`series_velocity`), except where the
-        plate is at rest or turning (that velocity within REST_SPANS noise standard deviations of 0):
-        there it keeps the sign of the last significant motion, as static friction holds the sign of
-        the motion that brought the plate there (the first motion's, before it)."""
-        return series_direction(self.t, self.L)
+        """Direction of motion in [-1, 1] friction acts with: the sign of the motion that brought the
+        plate to each sample, held at the sign of the last motion where the plate is at rest or turning
+        (:func:`~bifac3_model.model.motion.series_direction`: the bench holds the plate, and static
+        friction keeps that sign)."""
+        return series_direction(self.L)
 
     def levels(self) -> np.ndarray:
         """Regulated pressure level of each sample: the cluster of its largest chamber pressure
@@ -185,7 +184,7 @@ class Dataset:
         Levels are clusters of the largest chamber pressure (split where sorted values leave a gap
         wider than the regulation's spread), not roundings, so that a level near a rounding
         boundary stays one level. A run shorter than 3 samples (a turning point, or the first sample
-        of a level, whose smoothed velocity is still that of the level before) joins the run before
+        of a level, whose direction is still that of the motion before) joins the run before
         it when both have the same mode and level and no time gap lies between them, else the run
         after it on the same terms, else stays a sweep of its own: a sweep never spans two levels, two
         modes or a pause. Cost: linear in the samples (a sort for the levels).
@@ -226,15 +225,6 @@ def time_gaps(t) -> np.ndarray:
     return dt > TIME_GAP * np.median(dt)
 
 
-def noise_from_differences(d, order: int) -> float:
-    """Standard deviation of white noise on a signal from its first (``order`` 1) or second (2)
-    differences ``d``, robustly: median |d| / (0.6745 sqrt(2) or sqrt(6)) (a ramp's or a constant's
-    differences vanish or are constant and small against the noise; the median ignores the few
-    steps and turning points). 0 without differences."""
-    d = np.asarray(d, dtype=float)
-    return float(np.median(np.abs(d)) / (0.6745 * np.sqrt((2.0, 6.0)[order - 1]))) if d.size else 0.0
-
-
 def robust_scale(r) -> float:
     """Robust standard deviation of ``r``: 1.4826 x its median absolute deviation (equal to the
     standard deviation for Gaussian samples; a few per cent of gross errors barely move it). 0 when
@@ -259,10 +249,6 @@ def pressure_levels(p: np.ndarray) -> np.ndarray:
     out = np.empty(p.size, dtype=int)
     out[order] = cluster_sorted
     return out
-
-
-MOTION_SPAN = 20.0
-"""The smoothed velocity's window spans at least this many standard deviations of the noise on L."""
 
 
 def sweep_bounds(sweeps) -> tuple[np.ndarray, np.ndarray]:
@@ -339,75 +325,6 @@ def sweep_median(x, sweeps, half: int) -> np.ndarray:
     if x.size == 0:
         return x.copy()
     return np.median(x[sweep_windows(sweeps, half)], axis=1)
-
-
-REST_SPANS = 4.0
-"""A plate whose smoothed velocity is within this many of its noise standard deviations of 0 is at
-rest (or turning) for the direction of friction."""
-
-
-def series_direction(t, L) -> np.ndarray:
-    """Direction of motion in [-1, 1] of each sample of a time series: that of the motion that brought
-    the plate there (the backward difference of :func:`series_velocity`, through
-    :func:`~bifac3_model.model.effects.direction_from_velocity`), held at the sign of the last
-    significant motion where the plate is at rest or turning (:func:`held_at_rest`, REST_SPANS)."""
-    back, noise = series_velocity(t, L, backward=True, with_noise=True)
-    return held_at_rest(direction_from_velocity(back), np.abs(back) < REST_SPANS * noise)
-
-
-def held_at_rest(direction, rest) -> np.ndarray:
-    """``direction`` where the plate moves; where ``rest``, the sign of the last sample that moved
-    (of the first one, before any; 0 if none moves)."""
-    direction, rest = np.asarray(direction, dtype=float), np.asarray(rest, dtype=bool)
-    moved = np.flatnonzero(~rest)
-    if moved.size == 0:
-        return np.zeros(direction.size)
-    last = np.maximum.accumulate(np.where(rest, -1, np.arange(direction.size)))
-    last = np.where(last >= 0, last, moved[0])  # before any motion: the first motion's sign
-    return np.where(rest, np.sign(direction[last]), direction)
-
-
-def _velocity_span(L) -> tuple[int, float]:
-    """(h, sigma_L): the half-width of the difference :func:`series_velocity` takes and the noise on L
-    [m] (robust, from second differences)."""
-    n = L.size
-    d2 = L[2:] - 2 * L[1:-1] + L[:-2]
-    sigma = noise_from_differences(d2, 2)
-    h, cap = 1, max(1, n // 20)
-    while h < cap:
-        travel = np.abs(L[2 * h:] - L[:-2 * h])
-        if travel.size == 0 or np.percentile(travel, 75) >= MOTION_SPAN * sigma:
-            break
-        h *= 2
-    return min(h, cap), sigma
-
-
-def series_velocity(t, L, *, backward: bool = False, with_noise: bool = False):
-    """Plate velocity dL/dt of each sample of a time series [m/s], robust to the noise on L.
-
-    A central difference over +-h samples, h the smallest power of two for which the plate
-    travels (75th percentile of |L[j+h] - L[j-h]|) at least MOTION_SPAN standard deviations of the
-    noise on L (estimated from second differences, robustly): on a 23-sample sweep h = 1, on a
-    1 kHz recording with 10 um of noise at 1 mm/s h is about 128 (0.26 s). Ends use the samples
-    there are. ``backward``: the difference over the h samples before each one instead, the motion
-    that brought the plate to the sample (what friction's sign follows at a stop or a reversal).
-    ``with_noise``: also each velocity's standard deviation from the noise on L [m/s]. Cost: linear
-    in the samples.
-    """
-    t = np.asarray(t, dtype=float)
-    L = np.asarray(L, dtype=float)
-    n = L.size
-    if n < 3:
-        return (np.zeros(n), np.full(n, np.inf)) if with_noise else np.zeros(n)
-    h, sigma = _velocity_span(L)
-    j = np.arange(n)
-    hi, lo = (j, np.maximum(j - 2 * h, 0)) if backward else (np.minimum(j + h, n - 1), np.maximum(j - h, 0))
-    dt = t[hi] - t[lo]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        v = np.where(dt > 0, (L[hi] - L[lo]) / dt, 0.0)
-        if with_noise:
-            return v, np.where(dt > 0, np.sqrt(2.0) * sigma / dt, np.inf)
-    return v
 
 
 # --- recorded supply transients ----------------------------------------------------------
