@@ -40,6 +40,9 @@ class CampaignTruth:
     sweeps : sweep index of each sample, consecutive (each direction, each speed a sweep of its own).
     spiked : True on the samples whose force reading took a spike (``spikes``).
     speed : commanded plate speed of each sample [m/s], signed: + extending, - shortening.
+    direction : the direction friction acts with at each sample [-]: the sweep's (+1 extending, -1
+        shortening); at a sweep's first sample, the turning point repeated, the sweep before's (the
+        plate is at rest there); 0 at the campaign's first sample, before any motion.
     F_true : force the actuator exerts [N] (physical effects, ``extra_force`` and ``fibre_compliance``
         included), before any sensor effect (load-cell lag, gain, offset, drift, spikes) and noise.
     """
@@ -49,6 +52,7 @@ class CampaignTruth:
     spiked: np.ndarray
     speed: np.ndarray
     F_true: np.ndarray
+    direction: np.ndarray
 
 
 def synthetic_campaign(geometry: Geometry, params: IdentifiedParameters, effects=(), *,
@@ -158,9 +162,11 @@ def synthetic_campaign_with_truth(geometry: Geometry, params: IdentifiedParamete
                 sweep.append(np.full(path.size, len(sweep)))
     t, L, p_c, p_i, p_e, direction, plate_speed = (np.concatenate(c) for c in zip(*rows, strict=True))
     # a sweep's first sample repeats the turning point the sweep before ended at: the plate is at rest
-    # there, and friction keeps the sign of the motion that brought it (as the loop reads the series)
+    # there, and friction keeps the sign of the motion that brought it; the campaign's first sample is
+    # at rest before any motion, friction in the middle of its band (as the loop reads the series)
     first = np.flatnonzero(np.r_[False, np.diff(np.concatenate(sweep)) != 0])
     direction[first] = direction[first - 1]
+    direction[0] = 0.0
     force_effects = [e for e in effects if LIBRARY.get(e.name) is None or LIBRARY[e.name].stage == "force"]
     F = augmented_force(L, p_c, p_i, p_e, geometry, params, force_effects, direction=direction, velocity=plate_speed,
                         measured=False)
@@ -200,7 +206,7 @@ def synthetic_campaign_with_truth(geometry: Geometry, params: IdentifiedParamete
         p_e=p_meas[2] + rng.normal(0, noise.p, L.size),
         F=F + rng.normal(0, noise.F, L.size),
     )
-    return CampaignTruth(data, np.concatenate(sweep), spiked, plate_speed, F_true)
+    return CampaignTruth(data, np.concatenate(sweep), spiked, plate_speed, F_true, direction)
 
 
 def _first_order_lag(t, u, tau: float) -> np.ndarray:

@@ -52,6 +52,9 @@ def _pre_fault_campaign(geometry, params, effects=(), *, pressures=(25e3, 50e3, 
                          np.full(path.size, d)))
             sweep.append(np.full(path.size, 2 * k + (d < 0)))
     t, L, p_c, p_i, p_e, direction = (np.concatenate(c) for c in zip(*rows, strict=True))
+    first = np.flatnonzero(np.r_[False, np.diff(np.concatenate(sweep)) != 0])
+    direction[first] = direction[first - 1]
+    direction[0] = 0.0
     F = augmented_force(L, p_c, p_i, p_e, geometry, params, [e for e in effects if LIBRARY.get(e.name) is None
                                                              or LIBRARY[e.name].stage == "force"],
                         direction=direction, measured=False)
