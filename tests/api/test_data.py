@@ -6,6 +6,7 @@ import bifac3_model as bm
 from bifac3_model.model.effects import Effect
 
 from ..helpers import CANONICAL_HEADER, TRANSIENT_HEADER, dataset_csv
+from ..support import bench
 from .conftest import assert_error_names
 
 P = bm.PROTOTYPE
@@ -444,10 +445,12 @@ def test_the_loops_model_through_forces_predicts_what_the_loop_reported(client, 
     """The loop's `model`, sent to POST /forces as returned (plus the geometry and the held-out
     series with its times), predicts the held-out readings with the RMSE the loop reported: the
     same friction direction (from the series, held at the stops and reversals), the same sensor effects, the
-    same pressure-noise averaging. At the bench's speed the whole fitted friction is applied."""
+    same pressure-noise averaging. At the bench's speed the whole fitted friction is applied; the RMSE is
+    within 1.3 x that of the injected model with the bench's own direction of each sample (its sweep's,
+    the sweep before's at a turning point, where the plate is at rest)."""
     train = bm.synthetic_campaign(P.geometry, P.identified, effects, seed=21)[0]
-    hold = bm.synthetic_campaign(P.geometry, P.identified, effects, seed=22)[0]
-    ids = [upload(client, dataset_csv(d), name=n).json()["id"] for d, n in ((train, "train"), (hold, "hold"))]
+    hold = bm.identification.testbench.synthetic_campaign_with_truth(P.geometry, P.identified, effects, seed=22)
+    ids = [upload(client, dataset_csv(d), name=n).json()["id"] for d, n in ((train, "train"), (hold.data, "hold"))]
     r = client.post("/api/v1/identified/loop", json={"geometry": P.geometry.as_dict(), "dataset_id": ids[0],
                                                      "heldout_dataset_id": ids[1]})
     assert r.status_code == 200, r.text
@@ -459,16 +462,59 @@ def test_the_loops_model_through_forces_predicts_what_the_loop_reported(client, 
     assert f.status_code == 200, f.text
     rmse = float(np.sqrt(np.mean((np.asarray(f.json()["F"]) - np.asarray(data["F"])) ** 2)))
     assert rmse == pytest.approx(loop["heldout"]["after"]["rmse"], rel=1e-9), (rmse, loop["heldout"])
-    truth = bm.augmented_force(hold.L, hold.p_c, hold.p_i, hold.p_e, P.geometry, P.identified, effects,
-                               direction=hold.direction(), measured=True, pressure_noise=hold.membrane_noise())
-    floor = float(np.sqrt(np.mean((truth - hold.F) ** 2)))  # the injected model's own held-out error
+    d = hold.data
+    truth = bm.augmented_force(d.L, d.p_c, d.p_i, d.p_e, P.geometry, P.identified, effects, direction=hold.direction,
+                               measured=True, pressure_noise=d.membrane_noise())
+    floor = float(np.sqrt(np.mean((truth - d.F) ** 2)))  # the injected model's own held-out error
     assert rmse < 1.3 * floor, (rmse, floor)
-    # the same points with the bench's own direction given (+-1, the previous sweep's at each turning
-    # point, where friction holds the sign of the motion that brought the plate there): the same
-    # prediction to 0.01 N
-    g = client.post("/api/v1/forces", json=loop["model"] | {"geometry": P.geometry.as_dict(), "points": {
-        k: data[k] for k in ("L", "p_c", "p_i", "p_e")} | {"direction": np.sign(hold.direction()).tolist()}})
-    assert np.abs(np.asarray(g.json()["F"]) - np.asarray(f.json()["F"])).max() < 1e-2
+
+
+def bench_points(client, situation: str, size: int, seed: int):
+    """A campaign of the independent bench (tests/support/bench.py) uploaded as its CSV file, read back:
+    (the points of POST /forces with their times, the bench's truth)."""
+    text, truth = bench.campaign(situation, size, seed)
+    i = upload(client, text, name=f"{situation}-{size}-{seed}").json()["id"]
+    data = client.get(f"/api/v1/datasets/{i}").json()["data"]
+    return {k: data[k] for k in ("L", "p_c", "p_i", "p_e", "t")}, truth
+
+
+def bench_model(truth: dict, effects: list) -> dict:
+    g, q = truth["geometry_declared"], truth["params"]
+    return {"model": "identified", "geometry": g, "identified": q, "effects": effects}
+
+
+@pytest.mark.parametrize("situation", ["static_friction", "clean", "pauses"])
+@pytest.mark.parametrize("size, seed", [(600, 0), (600, 1), (6000, 0)])
+def test_forces_with_t_holds_friction_as_the_independent_bench_does(client, situation, size, seed):
+    """POST /forces with a recorded series' times gives friction the direction the independent bench
+    (tests/support/bench.py, its own protocol code) knows for each sample: the sign of the plate's last
+    motion, kept through its dwells at the sweep ends (static_friction), the instants of its reversals
+    (clean) and the pauses between levels (pauses), 0 before its first motion. Only where the plate has
+    just started moving (less than 20 sigma_L = 0.1 mm, or under two sample periods, since it was last at
+    rest) may the series not show it yet: there the endpoint still applies the whole friction, of either
+    sign (0 before the first motion it shows). On static_friction, whose readings carry a 6 N friction held at rest, the endpoint's force is the
+    bench's own true model at the recorded inputs."""
+    points, truth = bench_points(client, situation, size, seed)
+    a = truth["arrays"]
+    F_fr = 6.0
+    with_friction = client.post("/api/v1/forces", json=bench_model(truth, [{"name": "friction", "params": {
+        "F_fr": F_fr}}]) | {"points": points})
+    without = client.post("/api/v1/forces", json=bench_model(truth, []) | {"points": points})
+    assert with_friction.status_code == without.status_code == 200, (with_friction.text, without.text)
+    direction = (np.asarray(with_friction.json()["F"]) - np.asarray(without.json()["F"])) / F_fr
+    starting = (a["v"] != 0) & (a["travel"] < np.maximum(20 * bench.NOISE["L_m"],
+                                                          2 * np.abs(a["v"]) * truth["protocol"]["sample_period_s"]))
+    assert starting.sum() <= 4 * truth["protocol"]["sweeps"]
+    assert_allclose(direction[~starting], a["last_sign"][~starting], rtol=0, atol=1e-9)
+    seen = np.flatnonzero(~starting & (a["last_sign"] != 0))[0]  # the first motion the series shows
+    assert_allclose(np.abs(direction[starting & (np.arange(direction.size) > seen)]), 1.0, rtol=0, atol=1e-9)
+    assert np.all(np.isin(direction[:seen], (0.0, 1.0, -1.0)))
+    at_rest = a["v"] == 0
+    assert at_rest.sum() > (2 * truth["protocol"]["sweeps"] if situation == "static_friction" else 0)
+    if situation == "static_friction":
+        F_true = a["F_model_at_recorded"]
+        assert truth["effects"]["static_friction"]["F_fr_N"] == F_fr
+        assert_allclose(np.asarray(with_friction.json()["F"])[~starting], F_true[~starting], rtol=1e-6, atol=1e-6)
 
 
 @pytest.mark.slow  # a loop of several seconds

@@ -25,7 +25,10 @@ The seed picks the design: even seeds the r_e = 45 mm actuator, odd seeds the r_
 Each situation is one thing a real bench does (issue 31), on top of the same protocol; the truth
 says what was injected and its values, the true and declared geometry, the true parameters, the
 noise levels and the noise floor: the RMSE of the true model (every injected effect included,
-evaluated at the recorded, noisy and rounded inputs) against the recorded force.
+evaluated at the recorded, noisy and rounded inputs) against the recorded force. Its arrays hold, at
+each sample, the true L and v, the sign of the last motion ``last_sign`` (+1 extending, -1
+shortening, kept at rest; 0 before the first motion: the direction friction acts with in the
+situations that inject it) and ``travel``, how far the plate has moved since it was last at rest [m].
 """
 
 from __future__ import annotations
@@ -209,8 +212,10 @@ def _sample(segments: list[dict], n: int) -> dict:
     idx = np.where(moving, np.arange(n), -1)
     idx = np.maximum.accumulate(idx)
     last = np.where(idx >= 0, np.sign(v_seg)[np.maximum(idx, 0)], 0.0)
+    # how far the plate has moved since it was last at rest (a move starts at rest): 0 at rest
+    travel = np.where(moving, np.abs(v_seg) * tau, 0.0)
     t = t_rec + gap_before[seg]
-    return {"t": t, "L": L, "v": v, "last_sign": last, "segment": seg, "dt": dt,
+    return {"t": t, "L": L, "v": v, "last_sign": last, "travel": travel, "segment": seg, "dt": dt,
             "mode": [rec[i]["mode"] for i in seg], "p": np.array([s["p"] for s in rec])[seg],
             "level": np.array([s["level"] for s in rec])[seg], "kind": np.array([s["kind"] for s in rec])[seg]}
 
@@ -350,7 +355,8 @@ def _truth(situation, size, seed, name, design, declared, true_geometry, params,
             "gaps": gaps, "dwell_samples": int(dwell_idx.size), "dwell_index": dwell_idx,
             "reference_sweeps": ref,
         },
-        "arrays": {"t": t, "L": s["L"], "v": s["v"], "last_sign": s["last_sign"], "p_true": p_true,
+        "arrays": {"t": t, "L": s["L"], "v": s["v"], "last_sign": s["last_sign"], "travel": s["travel"],
+                   "p_true": p_true,
                    "level": level, "kind": s["kind"], "F_clean": F_clean, "F_model_at_recorded": F_model_rec},
     }
 
