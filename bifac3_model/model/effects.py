@@ -10,11 +10,34 @@ Each effect is a documented extension of eq. (21) with its own parameters. Three
 Measurement effects (``input``, ``output``) describe the test bench, not the actuator: they are
 used when fitting measured data and left out when the actuator is simulated in an application.
 
-Direction of motion: ``direction`` in [-1, 1] is -1 shortening, 0 at rest, +1 extending. Every
-part of the tool (the loop on measured data, /forces, the step response, the load simulation, the
-dashboard) gets it from a velocity by the one function :func:`direction_from_velocity`,
-tanh(dL/dt / FRICTION_VELOCITY), or takes it given explicitly; measured series get their velocity
-from :func:`bifac3_model.identification.dataset.series_velocity`.
+Direction of motion: ``direction`` in [-1, 1] is -1 shortening, +1 extending, 0 friction in the
+middle of its band [-F_fr, F_fr]; friction adds F_fr direction (pressure_friction (F_0 + beta p_max)
+direction). One rule, Coulomb friction against the motion, that holds the plate at rest; which form
+it takes depends on who holds the plate:
+
+* In a simulation the plate's velocity is an ODE state and friction is part of its dynamics (the
+  load simulation, :func:`bifac3_model.supply.load.simulate`; a velocity given, /forces' ``dL_dt``):
+  regularised Coulomb friction, direction = tanh(v / FRICTION_VELOCITY)
+  (:func:`direction_from_velocity`), the standard approximation of stick. At rest friction is a
+  reaction: it takes whatever value up to F_fr balances the other forces, and a full F_fr held at
+  rest would push a plate that nothing else pushes. Under a net force dF < F_fr the plate creeps at
+  v = FRICTION_VELOCITY artanh(dF / F_fr) (55 um/s at dF = F_fr / 2), and over long holds it drifts
+  to where the other forces balance, with time constant F_fr / (FRICTION_VELOCITY K), K the
+  stiffness holding it (26 s for F_fr = 20 N on k = 7800 N/m): a hold much longer than that needs a
+  friction model with a state of its own (Dahl, LuGre), which the library does not have.
+* In a displacement-controlled series the bench moves the plate and holds it, and reads the force it
+  takes: a campaign (:class:`~bifac3_model.identification.dataset.Dataset`), /forces with ``t``, a
+  replay of a recorded run (:func:`bifac3_model.supply.replay.replay`). Only the positions are known;
+  :func:`bifac3_model.model.motion.series_direction` gives the sign of the last visible motion, held
+  while the plate is at rest or turning (static friction keeps the stress the motion left, and the
+  bench balances it), 0 before the plate first moves.
+* A plate held still throughout (the isometric step response, Table 1) gets 0, what both forms give
+  without motion (tanh(0); a series that never moves). The friction it holds is a stress locked in
+  by the motion that brought it there, which a pressure step at fixed L does not change (the pressure
+  raises friction's capacity F_0 + beta p, not the stress): an offset of F_initial and F_final alike
+  that leaves t99 as it is.
+
+``direction`` given explicitly overrides both.
 """
 
 from __future__ import annotations
@@ -37,9 +60,10 @@ from .parameters import IdentifiedParameters, OperatingPoints
 from .signals import first_order_lag
 
 FRICTION_VELOCITY = 1e-4
-"""Velocity below which friction fades out smoothly, tanh(v / v_s) [m/s]: 0.1 mm/s, so that at a
-bench's sweep speeds (0.5 mm/s and up: tanh(5) = 0.9999) friction is the full Coulomb force the
-loop fits, and /forces applies the same at the same speed."""
+"""Velocity v_s of regularised Coulomb friction, tanh(v / v_s) [m/s], where the velocity is known (a
+simulation's state, a given dL/dt): 0.1 mm/s, so that at a bench's sweep speeds (0.5 mm/s and up:
+tanh(5) = 0.9999) friction is the full Coulomb force the loop fits on the series, and a plate at
+rest under less than F_fr creeps at under 0.1 mm/s (up to 0.76 F_fr)."""
 
 
 @dataclass(frozen=True)
@@ -330,12 +354,15 @@ def augmented_force(L, p_c, p_i, p_e, geometry, params: IdentifiedParameters, ef
     return F
 
 
-def actuator_force(L, p_c, p_i, p_e, geometry, params, effects=(), v=0.0) -> np.ndarray:
+def actuator_force(L, p_c, p_i, p_e, geometry, params, effects=(), v=0.0, direction=None) -> np.ndarray:
     """Force the actuator exerts [N]: eq. (21), plus the physical ``effects`` (measurement effects
-    describe a test bench and are left out); ``v`` the plate's velocity [m/s]."""
+    describe a test bench and are left out); ``v`` the plate's velocity [m/s], a simulation's state
+    (friction's direction tanh(v / FRICTION_VELOCITY)); ``direction`` [-] instead of that, for a
+    series of positions the plate was held at (:func:`~bifac3_model.model.motion.series_direction`).
+    See the module's "Direction of motion"."""
     if not effects:
         return _force(OperatingPoints(*np.broadcast_arrays(L, p_c, p_i, p_e)), geometry, params)
-    return augmented_force(L, p_c, p_i, p_e, geometry, params, effects, measured=False,
+    return augmented_force(L, p_c, p_i, p_e, geometry, params, effects, measured=False, direction=direction,
                            velocity=np.broadcast_to(np.asarray(v, dtype=float), np.shape(L)))
 
 

@@ -106,7 +106,11 @@ def simulate(geometry: Geometry, params: IdentifiedParameters, supply: SupplyPar
     duration : simulated time [s].  L0, v0 : initial plate distance [m] and velocity [m/s].
     initial_pressures : gauge chamber pressures at t = 0 [Pa]; default ambient.
     max_wall_time : computing-time budget [s]; :class:`ComputeBudgetError` past it.
-    effects : physical effects added to the force (friction uses the plate velocity).
+    effects : physical effects added to the force. Friction acts with the plate's velocity, a state
+        of the integration: regularised Coulomb friction tanh(v / FRICTION_VELOCITY), the stick
+        approximation (at rest it balances a net force up to F_fr; under one of dF < F_fr the plate
+        creeps at FRICTION_VELOCITY artanh(dF / F_fr)): see "Direction of motion" in
+        :mod:`bifac3_model.model.effects`.
     supply_effects : supply-side effects (:mod:`bifac3_model.supply.effects`), their states at
         rest at t = 0 (valves passing the supply pressure of t = 0, tubes at their chamber's
         pressure, gas at ambient temperature); a valve's dead time reads the history earlier.

@@ -20,6 +20,7 @@ from ..errors import (
 )
 from ..model.effects import actuator_force
 from ..model.geometry import Geometry
+from ..model.motion import series_direction
 from ..model.parameters import IdentifiedParameters
 from ..model.validity import ValidityWarning, check_validity
 from ..model.volumes import chamber_volumes_and_derivatives, volumes_between_samples
@@ -86,7 +87,10 @@ def replay(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParam
     ----------
     t : sample times, strictly increasing [s].  L : plate distance at each sample [m].
     p_supply : gauge supply pressures (p_sc, p_si, p_se), shape (3, len(t)) [Pa].
-    effects : physical effects added to the force (friction takes dL/dt).
+    effects : physical effects added to the force. The recorded plate was moved and held by the
+        bench: friction's direction is the sign of its last motion, held at rest
+        (:func:`~bifac3_model.model.motion.series_direction`); viscous damping takes at each sample the
+        slope dL/dt of the segment after it (the last sample the last segment's).
     supply_effects : supply-side effects (:mod:`bifac3_model.supply.effects`); their states start
         at rest at ``t[0]``: tubes at their chamber's pressure, valves passing ``p_supply[:, 0]``.
         A valve's dead time reads the supply pressure dead_time earlier, so before ``t[0]`` it
@@ -183,7 +187,8 @@ def replay(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParam
         P[:, inside] = sol.y[:3, :inside.size]
         y = sol.y[:, -1]
     p = P - P_ATM
-    F = actuator_force(L, p[0], p[1], p[2], geometry, params, effects, np.append(velocity, velocity[-1]))
+    F = actuator_force(L, p[0], p[1], p[2], geometry, params, effects, np.append(velocity, velocity[-1]),
+                       direction=series_direction(L))
     warnings = tuple(check_validity(L, p[0], p[1], p[2], geometry, params, along=t, axis="t",
                                     pressure_scale=float(np.abs(ps).max())))
     return Replay(t, L, p[0], p[1], p[2], F, warnings)

@@ -122,7 +122,10 @@ def step_response(geometry: Geometry, params: IdentifiedParameters, supply: Supp
     t99 within 0.001 ms of LSODA's on the preset), the samples on each step's cubic Hermite interpolant;
     ``method`` names a :func:`scipy.integrate.solve_ivp` method instead (``"LSODA"`` switches to its
     implicit BDF branch when the laminar region makes the chambers stiff).
-    ``effects`` - physical effects of :mod:`bifac3_model.model.effects` added to the force.
+    ``effects`` - physical effects of :mod:`bifac3_model.model.effects` added to the force; the plate
+    never moves, so friction's direction is 0 throughout (the stress a motion before the test would
+    have locked in is an offset of the initial and final force alike: "Direction of motion" in
+    :mod:`bifac3_model.model.effects`).
     ``supply_effects`` - supply-side effects (:mod:`bifac3_model.supply.effects`): the response is
     then a :func:`replay` of the step, the supply pressure rising in STEP_RISE_TIME from 0 (the
     valves' state at rest is closed) so that a valve's dead time delays it, and the final force is

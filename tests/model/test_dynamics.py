@@ -2,11 +2,12 @@ import math
 
 import numpy as np
 import pytest
-from numpy.testing import assert_allclose
+from numpy.testing import assert_allclose, assert_array_equal
 from scipy.integrate import quad
 
 import bifac3_model as bm
 from bifac3_model.constants import P_ATM, R_AIR, T_AMBIENT
+from bifac3_model.model.effects import FRICTION_VELOCITY
 from bifac3_model.supply.integrate import integrate
 from bifac3_model.supply.parameters import chamber_mass, pressure_rates
 
@@ -62,6 +63,18 @@ def test_step_response_final_force_and_shapes(prototype):
     assert np.all(r.p_e == 0)
     t, F = r
     assert t is r.t and F is r.F
+
+
+def test_the_isometric_step_holds_friction_at_0(prototype):
+    """The plate never moves in the step response (L held fixed): friction, with or without a pressure
+    dependence, adds nothing to the force, and t99 is the one without it (what a stress locked in before
+    the test would add is an offset of the initial and final force alike)."""
+    g, k, s = prototype.geometry, prototype.identified, prototype.supply
+    plain = bm.step_response(g, k, s, mode="tension", supply_pressure=75e3, L=0.075)
+    rubbing = bm.step_response(g, k, s, mode="tension", supply_pressure=75e3, L=0.075,
+                               effects=[bm.Effect("friction", (20.0,)), bm.Effect("pressure_friction", (5.0, 1e-4))])
+    assert_array_equal(rubbing.F, plain.F)
+    assert rubbing.t99 == plain.t99 and rubbing.F_final == plain.F_final
 
 
 @pytest.mark.parametrize("kwargs, field", [
@@ -239,6 +252,25 @@ def test_replay_with_the_plate_moving_as_given(prototype):
     assert_allclose([r.p_c[0], r.p_i[0], r.p_e[0]], p0, atol=1e-9)
 
 
+def test_a_replayed_recording_holds_friction_at_rest_as_the_bench_held_the_plate(prototype):
+    """A recorded run (1 kHz, 5 um of noise on L): up 12 mm, held 50 ms, down 6 mm, held again. The bench
+    moved and held the plate, so friction is the sign of its last motion, kept at rest: +1 up and
+    through the first hold, -1 down and through the second, 0 at the first sample (no motion before
+    it). The replay's friction is that times F_fr, not tanh of each noisy 1 ms slope (which flips with
+    the noise at rest: 5 um / 1 ms is 50 v_s)."""
+    g, s = prototype.geometry, prototype.supply
+    up, down = np.linspace(0.070, 0.082, 61), np.linspace(0.082, 0.076, 31)[1:]
+    clean = np.concatenate([up, np.full(50, 0.082), down, np.full(50, 0.076)])
+    L = clean + np.random.default_rng(8).normal(0.0, 5e-6, clean.size)
+    t = 1e-3 * np.arange(L.size)
+    supply = np.outer([0.0, 1.0, 1.0], np.full(t.size, 50e3))  # tension at 50 kPa throughout
+    F_fr = 10.0
+    bare = bm.replay(g, prototype.identified, s, t=t, L=L, p_supply=supply)
+    rubbing = bm.replay(g, prototype.identified, s, t=t, L=L, p_supply=supply, effects=[bm.Effect("friction", (F_fr,))])
+    expected = np.concatenate([[0.0], np.ones(up.size - 1 + 50), -np.ones(down.size + 50)])
+    assert_allclose((rubbing.F - bare.F) / F_fr, expected, rtol=0, atol=1e-9)
+
+
 def test_replay_of_closed_chambers_follows_the_polytrope(prototype):
     """No flow (conductances 0): each chamber keeps its gas, P V^gamma = P_0 V_0^gamma, whatever the
     plate does - a closed form for dV/dt, the initial state and the start at t[0] != 0."""
@@ -364,3 +396,30 @@ def test_a_motion_into_an_empty_chamber_stops_there_with_a_warning(prototype):
                      0.9 * THIN_CORE.L_f)
     assert run.t[-1] < 0.3 and L_empty < run.L[-1] < L_empty + 0.5e-3
     assert (bm.chamber_volumes(run.L, THIN_CORE, s.dead_volumes) > 0).all()
+
+
+@pytest.mark.parametrize("push", [0.0, 0.5, 2.0])
+def test_friction_holds_a_plate_at_rest_under_less_than_its_force(prototype, push):
+    """A 1 kg plate at rest with every chamber at ambient (ports to the exhaust), pushed to extend by
+    push x F_fr beyond the elastic force k (L0 - L_f + c_m) of eq. (18) that holds it at p = 0, with
+    F_fr = 20 N of friction. The simulation's friction is F_fr tanh(v / v_s): at rest it balances any
+    net force below F_fr, so with no push the plate stays where it is, and at half of F_fr it only
+    creeps, at v_s artanh(1/2) = 55 um/s (the imbalance falls as it moves, so at most that). At twice
+    F_fr it breaks away and slides, Coulomb friction taking F_fr of the push: it travels over 50 times
+    as far in the same 0.2 s (to where it stops and sticks, 2 (dF - F_fr) / K: 5 mm on the elastic
+    k = 7800 N/m alone, less with the gas its chambers compress as they vent)."""
+    g, k = prototype.geometry, prototype.identified
+    F_fr, L0, T = 20.0, 0.075, 0.2
+    F_hold = k.k * (L0 - g.L_f + k.c_m)  # eq. (18) at p = 0: the membranes carry no pressure difference
+    load = bm.Load(mass=1.0, external_force=bm.Constant(F_hold + push * F_fr))
+    sim = bm.simulate(g, k, prototype.supply, load, supply_pressures={}, duration=T, L0=L0, n_samples=201,
+                      effects=[bm.Effect("friction", (F_fr,))])
+    travel = sim.L[-1] - L0
+    creep = FRICTION_VELOCITY * math.atanh(0.5) * T  # 11 um
+    if push == 0.0:
+        assert abs(travel) < 1e-9
+    elif push < 1.0:
+        assert 0.9 * creep < travel <= 1.001 * creep, (travel, creep)
+        assert_allclose(sim.v[len(sim.v) // 2], FRICTION_VELOCITY * math.atanh(0.5), rtol=0.1)
+    else:
+        assert travel > 50 * creep, (travel, creep)
