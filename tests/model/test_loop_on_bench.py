@@ -18,7 +18,7 @@ from tests.support.bench import campaign, declared_geometry
 FLOOR_RATIO = 1.3
 """The final held-out RMSE over the noise floor where the injected effect is named (issue 31)."""
 
-LIBRARY_CASES = [(situation, size, seed) for situation in ("clean", "pauses", "gain_damping")
+LIBRARY_CASES = [(situation, size, seed) for situation in ("clean", "pauses", "static_friction", "gain_damping")
                  for size in (600, 6000) for seed in (0, 1)]
 
 
