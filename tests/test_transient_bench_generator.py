@@ -17,6 +17,7 @@ from scipy.integrate import quad
 
 import bifac3_model as bm
 from app.csv_import import parse_csv
+from bifac3_model.identification.supply_loop.fit import heldout_rmse
 from bifac3_model.model.volumes import DeadVolumes
 from bifac3_model.supply.effects import SUPPLY_LIBRARY, SupplyEffect
 from bifac3_model.supply.replay import replay
@@ -406,3 +407,46 @@ def test_the_librarys_valve_is_the_dead_time_once_its_opening_time_goes_to_zero(
         assert np.max(np.abs(e1)) < 100.0
         limit = float(np.max(np.abs(2 * e1 - e2)))
         assert limit < (MOVING_TOLERANCE * truth["noise"]["p_Pa"] if spec["moving"] else 2.0), (spec["run"], limit)
+
+
+def _loop_replay_rmse(truth: dict, data, runs) -> float:
+    geometry, _, supply = library_inputs(truth)
+    return heldout_rmse(data, geometry, supply, runs=runs, substeps=16)
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_the_supply_loops_replay_of_the_true_model_on_fill_runs_is_near_the_noise(seed):
+    """The loop's own replay (driven by the recorded, noisy readings) of the true parameters: above the
+    bench's floor by the supply readings' noise it carries into the chambers (measured 1.09-1.17 x)."""
+    text, truth = made("nothing", SIZE, seed)
+    data = parse_csv(text.encode())
+    fills = [s["run"] for s in truth["runs"] if s["kind"] == "fill"]
+    assert _loop_replay_rmse(truth, data, fills) < 1.25 * truth["noise_floor"]["overall"]
+
+
+@pytest.mark.xfail(strict=True, reason="the supply loop replays every run from ambient (fit._Problem.model calls "
+                   "replay_batch without initial_pressures, so P_0 = P_ATM): a run that starts pressurised is "
+                   "11-18 kPa RMS off with the true parameters")
+def test_the_supply_loop_replays_an_exhaust_run_from_its_pressurised_start():
+    text, truth = made("nothing", SIZE, 0)
+    data = parse_csv(text.encode())
+    exhausts = [s["run"] for s in truth["runs"] if s["kind"] == "exhaust"]
+    assert _loop_replay_rmse(truth, data, exhausts) < 1.25 * truth["noise_floor"]["overall"]
+
+
+@pytest.mark.xfail(strict=True, reason="the library's energy balance (supply/effects.py rates_into) nets the port's "
+                   "inflow with the leak's outflow before splitting G_in / G_out, so while a port fills a leaking "
+                   "chamber the leaking gas leaves at T_0 instead of the chamber's T: 146 Pa off for a leak of 0.1 x "
+                   "the port's conductance, 508 Pa for 0.5 x (its docstring's balance takes inflow at T_0 and outflow at T)")
+def test_the_librarys_energy_balance_counts_a_leak_and_the_inflow_apart():
+    _, truth = made("heat_exchange", SIZE, 0)
+    name, supply_set, _ = tb.choice(0)
+    rig_, _ = tb._rig("heat_exchange", tb.DESIGNS[name], supply_set)
+    C_l = 0.1 * rig_.conductance[1]
+    spec = truth["runs"][0]  # a fill, plate held
+    out = tb._simulate_run(replace(rig_, leak=(0.0, C_l, 0.0)), spec, spec["t"])
+    geometry, params, supply = library_inputs(truth)
+    rep = replay(geometry, params, supply, t=spec["t"], L=out["L"], p_supply=out["ps"],
+                 initial_pressures=out["initial_pressures_Pa"],
+                 supply_effects=(SupplyEffect("heat_exchange", (tb.HEAT_TIME_CONSTANT,)), SupplyEffect("leak_i", (C_l,))))
+    assert np.max(np.abs(rep.p_i - out["p"][1])) < HELD_TOLERANCE

@@ -35,7 +35,9 @@ Conventions:
 API: ``campaign(situation, size=36, seed=0, duration=0.3) -> (csv_text, truth)`` for every name in
 SITUATIONS; ``size`` is the number of training runs. The campaign has size + size // 3 runs, ids 0, 1,
 ...; the supply loop holds out every 4th (``runs[3::4]``, ``truth["heldout_runs"]``) and those runs
-are drawn from the same protocol, so they are this bench's held-out runs. The seed picks the actuator
+are drawn from the same protocol, so they are this bench's held-out runs (each block of 12 runs holds the
+12 kinds of run, COMBOS; over 4 blocks the held-out ones go through all 12). The importer takes at most
+100 000 rows: about 125 training runs at 2 kHz, 0.3 s each. The seed picks the actuator
 (DESIGNS, by seed % 2), the valves and plumbing (SUPPLIES, by seed % 3) and the sampling rate
 (SAMPLE_RATES, by seed % 4); the pressure noise, the runs' order, levels, positions, step times and
 motions follow from (seed, size, situation).
