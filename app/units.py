@@ -28,6 +28,8 @@ UNITS: dict[str, dict[str, float]] = {
     "force_per_pressure": {"N/Pa": 1.0, "N/kPa": 1e-3},
     "compliance": {"1/Pa": 1.0, "1/MPa": 1e-6},
     "force_rate": {"N/s": 1.0},
+    "velocity": {"m/s": 1.0, "mm/s": 1e-3},
+    "relative_rate": {"1/s": 1.0, "1/h": 1.0 / 3600.0},
     "ratio": {"-": 1.0},
 }
 """quantity -> unit -> factor to SI (value_SI = value * factor). Pressures are gauge."""
@@ -49,6 +51,8 @@ ENGINEERING_UNITS: dict[str, str] = {
     "force_per_pressure": "N/kPa",
     "compliance": "1/MPa",
     "force_rate": "N/s",
+    "velocity": "m/s",
+    "relative_rate": "1/h",
     "ratio": "-",
 }
 """quantity -> the unit of :data:`UNITS` a mechanical engineer types and reads."""

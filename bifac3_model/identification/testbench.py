@@ -159,7 +159,7 @@ def synthetic_campaign_with_truth(geometry: Geometry, params: IdentifiedParamete
     t, L, p_c, p_i, p_e, direction, plate_speed = (np.concatenate(c) for c in zip(*rows, strict=True))
     force_effects = [e for e in effects if LIBRARY.get(e.name) is None or LIBRARY[e.name].stage == "force"]
     F = augmented_force(L, p_c, p_i, p_e, geometry, params, force_effects, direction=direction, velocity=plate_speed,
-                        measured=False)
+                        t=t, measured=False)  # t: a stiffness drift acts along the campaign's time
     if fibre_compliance:
         # eq. (21) on the lengthened fibres, the force effects' part as on the nominal geometry
         F = (_stretched_fibre_force(L, p_c, p_i, p_e, geometry, params, fibre_compliance)

@@ -36,6 +36,13 @@ from .geometry import inverse_sinc, membrane_sag
 from .parameters import IdentifiedParameters, OperatingPoints
 from .signals import first_order_lag
 
+STRIBECK_SPEED = 1e-3
+"""Typical Stribeck speed of a rubber membrane on its fibres [m/s] (1 mm/s): where the loop screens and
+starts the Stribeck friction (``EffectSpec.null``)."""
+
+MAX_STIFFNESS_DRIFT = 1e-3
+"""Largest plausible relative rate of change of the membranes' stiffness [1/s] (6 % a minute)."""
+
 FRICTION_VELOCITY = 1e-4
 """Velocity below which friction fades out smoothly, tanh(v / v_s) [m/s]: 0.1 mm/s, so that at a
 bench's sweep speeds (0.5 mm/s and up: tanh(5) = 0.9999) friction is the full Coulomb force the
@@ -62,6 +69,14 @@ class EffectSpec:
     extends: str = ""
     """The effect this one contains as a special case (pressure_friction with beta = 0 is friction):
     never an other explanation of what that one explains."""
+    null: tuple[float, ...] = ()
+    """The parameter values at which the effect adds nothing, from which the loop screens and fits it
+    (zeros when empty). A shape parameter that acts only through the others' size (the Stribeck speed)
+    has a typical value here instead: its size parameters are score-tested with it held there."""
+
+    def null_values(self) -> tuple[float, ...]:
+        """:attr:`null`, or zeros."""
+        return self.null or (0.0,) * len(self.params)
 
 
 _LIBRARY = [
@@ -139,12 +154,36 @@ _LIBRARY = [
                "Needs the points' times t.",
                "a load cell in use drifts by well under 1 N/s; more is a fault to repair, not to fit",
                separated_by="readings of the unloaded load cell at the start and at the end of the campaign"),
+    EffectSpec("stribeck_friction", "force", "physical", ("F_c", "dF_s", "v_s"), ("N", "N", "m/s"),
+               (10.0, 10.0, STRIBECK_SPEED), ((0.0, 1e4), (0.0, 1e4), (1e-5, 0.1)),
+               "Friction that falls from its static level F_s = F_c + dF_s at rest to the Coulomb level F_c as "
+               "the plate speeds up (the Stribeck curve of the rubber sliding on its fibres and clamps): "
+               "dF = (F_c + dF_s exp(-(|dL/dt| / v_s)^2)) * direction. Needs the velocity (dL_dt, or the points' "
+               "times t). Identifiable from sweeps at speeds on either side of v_s (or samples decelerating to "
+               "rest); at one speed it is friction of the level of that speed.",
+               "friction opposes the motion and is largest at rest (F_c >= 0, dF_s = F_s - F_c >= 0: a friction "
+               "that rises with the speed is damping, not a Stribeck curve); a Stribeck speed lies between 0.01 "
+               "and 100 mm/s",
+               separated_by="sweeps at more speeds, from well below to well above v_s (viscous damping grows with "
+                            "the speed, a Stribeck friction falls)",
+               extends="friction", null=(0.0, 0.0, STRIBECK_SPEED)),
+    EffectSpec("stiffness_drift", "force", "physical", ("rate",), ("1/s",), (1e-5,),
+               ((-MAX_STIFFNESS_DRIFT, MAX_STIFFNESS_DRIFT),),
+               "The membranes' stiffness changing linearly in time over the campaign (the rubber warming up, "
+               "softening in its first cycles, ageing): eq. (18) with k (1 + rate t), dF = k rate t (L - L_f + "
+               "c_m), t the time of the series from its zero (k is the stiffness at t = 0). Needs the points' times "
+               "t on the bench; the force the actuator exerts in an application (no t) has the stiffness k. "
+               "Identifiable when sweeps repeat over the campaign (a reference sweep at its start, middle and "
+               "end); without repeats a drift in time is the order of the campaign's levels.",
+               "a membrane's stiffness changes by at most a few per cent a minute (rate within +-1e-3 1/s, "
+               "6 %/min: rubber warming or softening); faster is a fault (a tear, a clamp slipping)",
+               separated_by="a reference sweep repeated at the start, the middle and the end of the campaign"),
 ]
-TIME_EFFECTS = frozenset({"load_cell_lag", "load_cell_drift"})
-"""Effects that act along the time series: they need each point's time t."""
-VELOCITY_EFFECTS = frozenset({"viscous_damping"})
+TIME_EFFECTS = frozenset({"load_cell_lag", "load_cell_drift", "stiffness_drift"})
+"""Effects that act along the time series: they need each point's time t on the bench (``measured``)."""
+VELOCITY_EFFECTS = frozenset({"viscous_damping", "stribeck_friction"})
 """Effects that need the plate velocity (dL_dt, or the times t of the series)."""
-DIRECTION_EFFECTS = frozenset({"friction", "pressure_friction"})
+DIRECTION_EFFECTS = frozenset({"friction", "pressure_friction", "stribeck_friction"})
 """Effects that act with the direction of motion (given, or from the plate velocity)."""
 LIBRARY: dict[str, EffectSpec] = {e.name: e for e in _LIBRARY}
 """The named candidate effects, by name."""
@@ -240,7 +279,8 @@ def _stage(effects, stage):
 
 def needs(effects, *, measured: bool = True) -> dict[str, list[str]]:
     """What the ``effects`` need besides the operating points: {"t": [names], "velocity": [names]}
-    (time effects are measurement effects: only what the bench reads, ``measured``, needs t)."""
+    (only what the bench reads, ``measured``, needs t: the load cell's lag and drift are measurement
+    effects, and the force the actuator exerts has the stiffness k of a stiffness drift)."""
     names = [e.name for e in effects]
     return {"t": [n for n in names if n in TIME_EFFECTS and measured],
             "velocity": [n for n in names if n in VELOCITY_EFFECTS]}
@@ -261,9 +301,11 @@ def augmented_force(L, p_c, p_i, p_e, geometry, params: IdentifiedParameters, ef
     ``measured=True`` gives what the test bench reads (measurement effects included);
     ``measured=False`` the force the actuator exerts (physical effects only).
     ``direction`` - of motion in [-1, 1]; by default direction_from_velocity(``velocity``), or at
-    rest without a velocity. ``velocity`` - dL/dt [m/s], needed by viscous damping.
+    rest without a velocity. ``velocity`` - dL/dt [m/s], needed by viscous damping and the
+    Stribeck friction.
     ``t`` - time of each point [s], strictly increasing (a series in order), needed by the time
-    effects (load-cell lag and drift) when ``measured``.
+    effects (load-cell lag and drift, stiffness drift) when ``measured``; without it a stiffness
+    drift adds nothing (the actuator at its stiffness k).
     ``pressure_noise``, ``neighbours`` - see :func:`bifac3_model.model.forces.identified_force`.
     """
     L = as_finite_array("L", L)
@@ -311,6 +353,10 @@ def augmented_force(L, p_c, p_i, p_e, geometry, params: IdentifiedParameters, ef
             F = F + (e.values[0] + e.values[1] * p_max) * direction
         elif e.name == "viscous_damping":
             F = F + e.values[0] * velocity
+        elif e.name == "stribeck_friction":
+            F = F + stribeck_level(velocity, *e.values) * direction
+        elif e.name == "stiffness_drift" and t is not None:  # no t: the actuator at its stiffness k
+            F = F + params.k * e.values[0] * np.asarray(t, dtype=float) * dL
         elif e.name == "nonlinear_stiffness":
             F = F + e.values[0] * dL**3
         elif e.name == "intermediate_axial_stiffness":
@@ -328,6 +374,13 @@ def augmented_force(L, p_c, p_i, p_e, geometry, params: IdentifiedParameters, ef
         if "load_cell_drift" in output:
             F = F + output["load_cell_drift"][0] * np.asarray(t, dtype=float)
     return F
+
+
+def stribeck_level(velocity, F_c: float, dF_s: float, v_s: float) -> np.ndarray:
+    """Size of the Stribeck friction at the plate velocity ``velocity`` [m/s]: F_c + dF_s
+    exp(-(|v| / v_s)^2) [N] (F_c the Coulomb level [N], F_c + dF_s the static level [N], v_s the
+    Stribeck speed [m/s]); it acts with the direction of motion."""
+    return F_c + dF_s * np.exp(-np.square(np.asarray(velocity, dtype=float) / v_s))
 
 
 def actuator_force(L, p_c, p_i, p_e, geometry, params, effects=(), v=0.0) -> np.ndarray:

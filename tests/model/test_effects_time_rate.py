@@ -9,7 +9,7 @@ from scipy import signal
 
 import bifac3_model as bm
 from bifac3_model.errors import InvalidInputError
-from bifac3_model.model.effects import LIBRARY, Effect, augmented_force, needs
+from bifac3_model.model.effects import LIBRARY, Effect, actuator_force, augmented_force, needs
 from bifac3_model.model.signals import first_order_lag
 
 P = bm.PROTOTYPE
@@ -116,3 +116,95 @@ def test_the_bench_takes_the_library_time_effects_as_its_own_lag_and_drift():
     with pytest.raises(InvalidInputError) as e:
         synthetic_campaign(G, ID, [Effect("load_cell_lag", (0.3,))], force_lag=0.3)
     assert e.value.argument == "force_lag"
+
+
+# --- the Stribeck friction and the stiffness drift (issue 31) ---------------------------------------
+
+@pytest.mark.parametrize("v, expected", [
+    # (F_c + (F_s - F_c) exp(-(v / v_s)^2)) with F_c = 5 N, F_s = 14 N, v_s = 1 mm/s, by hand
+    (0.0, 14.0),                          # at rest: the static level
+    (0.5e-3, 5.0 + 9.0 * 0.7788007830714049),   # exp(-0.25)
+    (1e-3, 5.0 + 9.0 * 0.36787944117144233),    # exp(-1)
+    (-2e-3, 5.0 + 9.0 * 0.01831563888873418),   # exp(-4), either way of motion
+    (4e-3, 5.0 + 9.0 * 1.1253517471925912e-07),  # exp(-16)
+    (0.1, 5.0),                           # far above v_s: Coulomb
+])
+def test_stribeck_friction_against_the_curve_by_hand(v, expected):
+    L = np.full(3, 0.85 * G.L_f)
+    p_c, p_i, p_e = np.zeros(3), np.full(3, 5e4), np.full(3, 5e4)
+    direction = np.array([1.0, -1.0, 0.5])
+    F0 = bm.identified_force(L, p_c, p_i, p_e, G, ID)
+    got = augmented_force(L, p_c, p_i, p_e, G, ID, [Effect("stribeck_friction", (5.0, 9.0, 1e-3))],
+                          velocity=np.full(3, v), direction=direction)
+    assert_allclose(got - F0, expected * direction, rtol=1e-12, atol=1e-12)
+
+
+def test_stribeck_friction_takes_its_direction_from_the_velocity_and_needs_it():
+    v = np.array([-3e-3, -2e-4, 0.0, 1e-3])
+    L = np.full(4, 0.8 * G.L_f)
+    zero = np.zeros(4)
+    F0 = bm.identified_force(L, zero, zero, zero, G, ID)
+    got = augmented_force(L, zero, zero, zero, G, ID, [Effect("stribeck_friction", (4.0, 6.0, 5e-4))], velocity=v)
+    assert_allclose(got - F0, (4.0 + 6.0 * np.exp(-(v / 5e-4) ** 2)) * np.tanh(v / 1e-4), rtol=1e-12, atol=1e-12)
+    with pytest.raises(InvalidInputError) as e:
+        augmented_force(L, zero, zero, zero, G, ID, [Effect("stribeck_friction", (4.0, 6.0, 5e-4))], direction=1.0)
+    assert e.value.argument == "dL_dt" and "stribeck_friction" in str(e.value)
+
+
+@pytest.mark.parametrize("values, field", [((5.0, -1.0, 1e-3), "dF_s"), ((-1.0, 9.0, 1e-3), "F_c"),
+                                           ((5.0, 9.0, 0.0), "v_s"), ((5.0, 9.0, 1.0), "v_s")])
+def test_stribeck_friction_outside_its_plausible_range_is_refused(values, field):
+    with pytest.raises(InvalidInputError) as e:
+        Effect("stribeck_friction", values)
+    assert e.value.argument == field and "stribeck_friction" in str(e.value)
+
+
+def test_stiffness_drift_is_the_bench_eq_21_with_a_stiffness_rising_in_time():
+    """dF = k rate t (L - L_f + c_m): the independent bench's own eq. (21) with k (1 + rate t)."""
+    from tests.support import bench
+
+    t = np.linspace(0.0, 600.0, 50)
+    L = np.linspace(0.76, 0.96, 50) * G.L_f
+    p_c, p_i, p_e = np.zeros(50), np.full(50, 8e4), np.full(50, 8e4)
+    rate = 2e-4  # 1/s: 12 % over the ten minutes
+    geometry = {"r_e": G.r_e, "r_i": G.r_i, "r_c": G.r_c, "L_fe": G.L_fe, "L_fc": G.L_fc}
+    params = {"k": ID.k, "c_m": ID.c_m, "c_e": ID.c_e, "c_c": ID.c_c}
+    expected = bench.identified_force(L, p_c, p_i, p_e, geometry, params, k=ID.k * (1 + rate * t))
+    got = augmented_force(L, p_c, p_i, p_e, G, ID, [Effect("stiffness_drift", (rate,))], t=t)
+    assert_allclose(got, expected, rtol=1e-11, atol=1e-9)
+    # one point by hand: k = 7800 N/m, t = 100 s, L = 0.8 L_f: 7800 x 1e-4 x 100 x (0.8 L_f - L_f + 5 mm)
+    one = augmented_force(0.8 * G.L_f, 0.0, 0.0, 0.0, G, ID, [Effect("stiffness_drift", (1e-4,))], t=[100.0])
+    assert_allclose(one - bm.identified_force(0.8 * G.L_f, 0.0, 0.0, 0.0, G, ID),
+                    7800.0 * 1e-4 * 100.0 * (0.005 - 0.2 * 0.0856), rtol=1e-12)
+
+
+def test_stiffness_drift_needs_t_on_the_bench_and_leaves_the_actuator_at_k():
+    t, L, p_c, p_i, p_e = _series(60)
+    drift = Effect("stiffness_drift", (5e-4,))
+    with pytest.raises(InvalidInputError) as e:
+        augmented_force(L, p_c, p_i, p_e, G, ID, [drift], measured=True)
+    assert e.value.argument == "t" and "stiffness_drift" in str(e.value)
+    assert needs([drift], measured=False) == {"t": [], "velocity": []}
+    assert_allclose(actuator_force(L, p_c, p_i, p_e, G, ID, [drift]), bm.identified_force(L, p_c, p_i, p_e, G, ID),
+                    rtol=1e-12)
+    for rate in (1.1e-3, -1.1e-3):
+        with pytest.raises(InvalidInputError) as e:
+            Effect("stiffness_drift", (rate,))
+        assert e.value.argument == "rate" and "per cent a minute" in str(e.value)
+
+
+def test_the_loop_screens_and_starts_a_stribeck_friction_at_its_typical_speed():
+    """The score test holds the Stribeck speed at its null (1 mm/s) and tests the two levels; a fit
+    starts it there (with v_s at the bound, the levels' columns would vanish at a bench's speeds)."""
+    from bifac3_model.identification.static_loop.fit import Template
+    from bifac3_model.identification.static_loop.selection import _candidate_jacobian
+    from bifac3_model.identification.testbench import synthetic_campaign
+
+    assert Template((("stribeck_friction", ()),)).nulls() == {
+        "stribeck_friction.F_c": 0.0, "stribeck_friction.dF_s": 0.0, "stribeck_friction.v_s": 1e-3}
+    data, _ = synthetic_campaign(G, ID, seed=2, speeds=(0.5e-3, 2e-3))
+    base = bm.identification.static_loop.fit(data, G)
+    J = _candidate_jacobian("stribeck_friction", base, data, G, data.direction())
+    assert J.shape == (data.n, 2)
+    assert_allclose(J[:, 0], data.direction(), atol=1e-6)  # F_c: Coulomb
+    assert_allclose(J[:, 1], data.direction() * np.exp(-(data.velocity() / 1e-3) ** 2), atol=1e-6)

@@ -23,8 +23,10 @@ INJECTED = {
     "intermediate_axial_stiffness": (0.05,),
     "circumferential_stretch": (1.5e4,),
 }
-FROM_BENCH_PHYSICS = {"pressure_friction", "viscous_damping", "fibre_extensibility", "load_cell_lag", "load_cell_drift"}
-"""Found by the loop on campaigns whose imperfection the bench simulates itself (tests/model/test_loop_unseen.py)."""
+FROM_BENCH_PHYSICS = {"pressure_friction", "viscous_damping", "fibre_extensibility", "load_cell_lag", "load_cell_drift",
+                      "stribeck_friction", "stiffness_drift"}
+"""Found by the loop on campaigns whose imperfection the bench simulates itself (tests/model/test_loop_unseen.py;
+the Stribeck friction and the stiffness drift on the independent bench's, tests/model/test_loop_bench_effects.py)."""
 
 
 def campaign(effects=(), seed=1, extra=None):

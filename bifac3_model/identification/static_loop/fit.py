@@ -53,6 +53,12 @@ class Template:
             out += [f"{name}.{p}" for p in pnames]
         return out
 
+    def nulls(self) -> dict[str, float]:
+        """The named effects' parameters at which they add nothing (``EffectSpec.null``): where a fit
+        starts them."""
+        return {f"{name}.{p}": v for name, terms in self.effects if name != DATA_DRIVEN
+                for p, v in zip(LIBRARY[name].params, LIBRARY[name].null_values(), strict=True)}
+
     def with_effect(self, name: str, terms: tuple[str, ...] = ()) -> Template:
         return Template(self.effects + ((name, terms),))
 
@@ -239,7 +245,7 @@ def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, i
     noise = data.membrane_noise() if noise is None else noise
     names = template.names()
     scales, (lower, upper) = template.scales_bounds(geometry)
-    start = {"k": 7800.0, "c_m": 0.005, "c_e": np.radians(6.5), "c_c": np.radians(13.0)}
+    start = {"k": 7800.0, "c_m": 0.005, "c_e": np.radians(6.5), "c_c": np.radians(13.0)} | template.nulls()
     x0 = np.array([start.get(n, 0.0) for n in names])
     for n, v in (initial or {}).items():
         if n in names:

@@ -120,8 +120,9 @@ def _with_conclusion(report: LoopReport) -> LoopReport:
     return replace(report, conclusion=text)
 
 
-RATE_EFFECTS = ("load_cell_lag", "viscous_damping")
-"""Effects whose size grows with the sweep speed: identifiable from two or more speeds."""
+RATE_EFFECTS = ("load_cell_lag", "viscous_damping", "stribeck_friction")
+"""Effects whose size changes with the sweep speed (grows, or falls as a Stribeck friction's does):
+identifiable from two or more speeds (at one speed, a hysteresis of the same shape as friction)."""
 
 LEFT_NAMES = {"sample_order": "sample order", "runs_in_order": "runs in sample order",
               "fitted_force": "the fitted force", "time": "time", "speed": "the sweep speed",

@@ -46,12 +46,17 @@ class CandidateScore:
 
 
 def _candidate_jacobian(name: str, current: FitResult, data: Dataset, geometry: Geometry, direction) -> np.ndarray:
+    """The candidate's Jacobian columns at its null (``EffectSpec.null``), one per size parameter: a
+    shape parameter (one whose null is not zero, the Stribeck speed) is held at its null value."""
     template = current.template.with_effect(name)
     spec = LIBRARY[name]
-    x0 = np.concatenate([current.values, np.zeros(len(spec.params))])
+    null = spec.null_values()
+    x0 = np.concatenate([current.values, null])
     base = _predict(template, x0, data, geometry, direction, current.noise)
     cols = []
     for j, s in enumerate(spec.scales):
+        if null[j] != 0:
+            continue
         x = x0.copy()
         x[len(current.values) + j] = s * 1e-3
         cols.append((_predict(template, x, data, geometry, direction, current.noise) - base) / (s * 1e-3))
