@@ -57,7 +57,8 @@ def residual_structure(rep: LoopReport) -> go.Figure:
     """Mean residual against every diagnostic variable (binned), before and after."""
     names = [n for n in rep.diagnostics_before.tests if rep.diagnostics_before.tests[n]["x"]]
     units = {"L": "L [m]", "fitted_force": "fitted force [N]", "sample_order": "sample", "p_c": "p_c [Pa]",
-             "p_i": "p_i [Pa]", "p_e": "p_e [Pa]", "mode": "mode", "direction": "direction"}
+             "p_i": "p_i [Pa]", "p_e": "p_e [Pa]", "mode": "mode", "direction": "direction",
+             "time_between_repeats": "repeated sweeps: t [s]", "direction_x_speed": "direction x residual: speed [m/s]"}
     cols = 4
     rows = -(-len(names) // cols)
     fig = make_subplots(rows=rows, cols=cols, subplot_titles=[units.get(n, n) for n in names],

@@ -65,7 +65,9 @@ def _grouped_test(r: np.ndarray, x: np.ndarray, group: np.ndarray) -> dict:
 
 def residual_diagnostics(data: Dataset, residuals, fitted, *, alpha: float = 1e-3, bins: int = 8) -> Diagnostics:
     """Residual against L, p_c, p_i, p_e, fitted force, sample order, time, sweep speed, mode and
-    direction of motion."""
+    direction of motion; against time between repeats of the same sweep (:func:`time_between_repeats`,
+    when sweeps repeat) and the interaction of direction and speed (:func:`direction_by_speed`, when
+    the campaign has several speeds)."""
     r = np.asarray(residuals, dtype=float)
     tests: dict[str, dict] = {}
     continuous = {"L": data.L, "fitted_force": np.asarray(fitted), "sample_order": np.arange(data.n, dtype=float),
@@ -93,9 +95,113 @@ def residual_diagnostics(data: Dataset, residuals, fitted, *, alpha: float = 1e-
                        "count": [int((labels == v).sum()) for v in u]}
     z, p = _runs_test(r)
     tests["runs_in_order"] = {"statistic": z, "p_value": p, "x": [], "mean": [], "count": []}
+    for name, test in (("time_between_repeats", time_between_repeats), ("direction_x_speed", direction_by_speed)):
+        found = test(data, r, bins=bins)
+        if found is not None:
+            tests[name] = found
     p_min = min(t["p_value"] for t in tests.values())
     p_adj = min(1.0, p_min * len(tests))
     return Diagnostics(tests, p_adj, p_adj < alpha, alpha)
+
+
+def _conditions(data: Dataset, bins: int, *, direction: bool) -> np.ndarray:
+    """Index of each sample's condition: its mode, pressure level, place along the stroke (``bins``
+    quantile bins of L) and, with ``direction``, its sweep's direction of motion (the sign of the
+    sweep's summed direction: a turning sample stays with its sweep). Samples of one condition differ
+    only by when (and, without ``direction``, which way) they were taken."""
+    edges = np.unique(np.quantile(data.L, np.linspace(0, 1, bins + 1)))
+    place = np.clip(np.searchsorted(edges, data.L, side="right") - 1, 0, max(len(edges) - 2, 0))
+    keys = [np.unique(data.modes(), return_inverse=True)[1].reshape(-1), data.levels(), place]
+    if direction:
+        _, at = np.unique(data.sweeps(), return_inverse=True)
+        at = at.reshape(-1)
+        keys.append(np.sign(np.bincount(at, data.moving()))[at].astype(int))
+    return np.unique(np.column_stack(keys), axis=0, return_inverse=True)[1].reshape(-1)
+
+
+def _within(x: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """``x`` less its mean over each sample's cell."""
+    return x - (np.bincount(cells, x) / np.bincount(cells))[cells]
+
+
+def _f_test(extra: float, df1: int, rss: float, df2: int) -> tuple[float, float]:
+    if df1 <= 0 or df2 <= 0 or rss <= 0:
+        return 0.0, 1.0
+    F = (extra / df1) / (rss / df2)
+    return float(F), float(stats.f.sf(F, df1, df2))
+
+
+def time_between_repeats(data: Dataset, residuals, *, bins: int = 8) -> dict | None:
+    """Whether the residual follows time between repeats of the same sweep: an F test of one slope
+    against the sweep's mean time in each condition (mode, pressure level, direction, place along the
+    stroke) that was swept more than once, the condition's mean removed. The residual's trend over the
+    campaign's time then cannot be its trend with the conditions (levels swept in order), as it can be
+    in the binned test against time. None when no condition repeats. ``x``: each repeated sweep's mean
+    time [s]; ``mean``: its mean residual less its conditions' means [N]."""
+    r = np.asarray(residuals, dtype=float)
+    cells = _conditions(data, bins, direction=True)
+    sweeps = data.sweeps()
+    ids, at = np.unique(sweeps, return_inverse=True)
+    at = at.reshape(-1)
+    t_sweep = (np.bincount(at, data.t) / np.bincount(at))[at]
+    x = _within(t_sweep, cells)
+    n_cells = int(cells.max()) + 1
+    pairs, size = np.unique(np.column_stack([cells, at]), axis=0, return_counts=True)  # (condition, sweep)
+    sweeps_in = np.bincount(pairs[size >= 2, 0], minlength=n_cells)  # a sweep with 2 samples or more there
+    sxx = np.bincount(cells, x * x, minlength=n_cells)
+    slope_cells = (sweeps_in > 1) & (sxx > 1e-12 * max(float(np.ptp(data.t)), 1.0) ** 2)
+    repeated = slope_cells[cells]
+    if not repeated.any():
+        return None
+    r_w = _within(r, cells)
+    sxy = np.bincount(cells, x * r_w, minlength=n_cells)
+    explained = float(np.sum(sxy[slope_cells] ** 2 / sxx[slope_cells]))
+    q = int(slope_cells.sum())
+    F, p = _f_test(explained, q, float(r_w @ r_w) - explained, data.n - n_cells - q)
+    shown = np.unique(sweeps[repeated])
+    return {"statistic": F, "p_value": p,
+            "x": [float(t_sweep[sweeps == s][0]) for s in shown],
+            "mean": [float(r_w[(sweeps == s) & repeated].mean()) for s in shown],
+            "count": [int(((sweeps == s) & repeated).sum()) for s in shown]}
+
+
+def direction_by_speed(data: Dataset, residuals, *, bins: int = 8) -> dict | None:
+    """Whether the residual's direction-dependent part (the hysteresis between extending and
+    shortening) changes with the sweep speed: on the moving samples, within each condition (mode,
+    pressure level, place along the stroke; its mean removed), an F test of direction x log(speed)
+    over direction and log(speed) alone - the signature of a speed-dependent friction (Stribeck) or a
+    rate effect (damping, a lagging reading), which a test of each variable alone does not isolate.
+    None at one sweep speed. ``x``: the sweep speeds [m/s]; ``mean``: the mean of direction x residual
+    at each [N] (minus half the hysteresis there, the conditions' means not removed: within a condition
+    swept one way at one speed and back at another, only the sum of the two is seen)."""
+    if not several_speeds(data):
+        return None
+    r = np.asarray(residuals, dtype=float)
+    moving = data.moving()
+    speed = sweep_speed(data)
+    use = (moving != 0) & (speed > 0)
+    if use.sum() < 10:
+        return None
+    d, log_v = moving[use], np.log(speed[use])
+    log_v = log_v - log_v.mean()
+    cells = _conditions(data.subset(use), bins, direction=False)
+    y = _within(r[use], cells)
+    alone = np.column_stack([_within(d, cells), _within(log_v, cells)])
+    both = np.column_stack([alone, _within(d * log_v, cells)])
+
+    def rss(X):
+        beta, *_ = np.linalg.lstsq(X, y, rcond=None)
+        e = y - X @ beta
+        return float(e @ e), int(np.linalg.matrix_rank(X))
+
+    rss0, rank0 = rss(alone)
+    rss1, rank1 = rss(both)
+    F, p = _f_test(rss0 - rss1, rank1 - rank0, rss1, y.size - np.unique(cells).size - rank1)
+    group = np.round(np.log(speed[use]) / 0.05).astype(int)  # speeds within 5 % are one speed
+    u = np.unique(group)
+    return {"statistic": F, "p_value": p, "x": [float(np.median(speed[use][group == g])) for g in u],
+            "mean": [float(np.mean((d * r[use])[group == g])) for g in u],
+            "count": [int((group == g).sum()) for g in u]}
 
 
 def sweep_speed(data: Dataset) -> np.ndarray:

@@ -115,9 +115,30 @@ def _with_conclusion(report: LoopReport) -> LoopReport:
         text += (" Structure is left in the residual against " +
                  ", ".join(f"{LEFT_NAMES.get(n, n)} (p = {p:.2g})" for n, p in left) +
                  ": the model still misses something that depends on " + ("it" if len(left) == 1 else "these") + ".")
+        text += _left_in_words(dict(left), names)
     from dataclasses import replace
 
     return replace(report, conclusion=text)
+
+
+def _left_in_words(left: dict[str, float], names: list[str]) -> str:
+    """What the structure left against time and against direction x speed says."""
+    text = ""
+    if "time_between_repeats" in left:
+        text += (" The residual follows time: repeats of the same sweep differ in proportion to the time between "
+                 f"them (p = {left['time_between_repeats']:.2g}), so the actuator or the bench changed over the "
+                 "campaign (a stiffness drifting, the load cell's zero drifting).")
+    elif "time" in left:
+        text += (f" The residual follows time (p = {left['time']:.2g}); no sweep of these data repeats, so a drift "
+                 "cannot be told from the order in which the levels were swept: repeat a reference sweep at the "
+                 "start, the middle and the end of the campaign.")
+    if "direction_x_speed" in left:
+        rate = [n for n in names if n in RATE_EFFECTS or n == "friction"]
+        text += (" The hysteresis between extending and shortening sweeps changes with the sweep speed "
+                 f"(p = {left['direction_x_speed']:.2g}): a speed-dependent hysteresis is left "
+                 f"({'the fitted ' + ', '.join(rate) + ' does not follow it' if rate else 'none is in the model'}"
+                 "; a Stribeck friction falls with the speed, viscous damping and a lagging reading grow with it).")
+    return text
 
 
 RATE_EFFECTS = ("load_cell_lag", "viscous_damping", "stribeck_friction")
@@ -126,4 +147,5 @@ identifiable from two or more speeds (at one speed, a hysteresis of the same sha
 
 LEFT_NAMES = {"sample_order": "sample order", "runs_in_order": "runs in sample order",
               "fitted_force": "the fitted force", "time": "time", "speed": "the sweep speed",
-              "direction": "the direction of motion"}
+              "direction": "the direction of motion", "time_between_repeats": "time between repeats of a sweep",
+              "direction_x_speed": "direction x sweep speed"}
