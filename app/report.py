@@ -46,6 +46,17 @@ def model_dict(f) -> dict:
             "measured": True, "pressure_noise": [float(s) for s in f.noise]}
 
 
+def geometry_check_dict(g) -> dict | None:
+    """The fit with the fibre length free (the schema GeometryCheckOut), None when not made."""
+    if g is None:
+        return None
+    return {"suspected": g.suspected, "explains": g.explains, "unphysical": list(g.unphysical),
+            "declared": {"L_fe": g.declared[0], "L_fc": g.declared[1]},
+            "fitted": {"L_fe": g.fitted[0], "L_fc": g.fitted[1]}, "scale": g.scale, "scale_stderr": g.scale_stderr,
+            "identified": g.params.as_dict(), "heldout_rmse": g.heldout_rmse,
+            "heldout_rmse_final": g.heldout_rmse_final}
+
+
 def report_dict(rep: LoopReport, *, figures: bool = True) -> dict:
     final_params = dict(zip(rep.final.names, rep.final.values, strict=True))
     final_se = dict(zip(rep.final.names, rep.final.stderr, strict=True))
@@ -87,6 +98,7 @@ def report_dict(rep: LoopReport, *, figures: bool = True) -> dict:
              "differs": list(q.differs), "tell_apart": q.tell_apart} for q in rep.equivalents],
         "outliers": {"threshold": rep.outliers.threshold, "count": rep.outliers.count,
                      "train_indices": rep.outliers.train.tolist(), "heldout_indices": rep.outliers.heldout.tolist()},
+        "geometry_check": geometry_check_dict(rep.geometry_check),
         "conclusion": rep.conclusion,
         "model": model_dict(rep.final),
     }
@@ -143,11 +155,23 @@ def report_html(rep: LoopReport) -> str:
 {_table(rejected_rows, ["effect", "reason"])}
 <h2>How the identified parameters moved</h2>
 {_table(move_rows, ["parameter [SI]", "baseline", "final"])}
+{_geometry_text(d['geometry_check'])}
 <p>95 % prediction band from the parameter uncertainty on the held-out data: mean half-width
 {d['prediction_band_95']['after_mean']:.3g} N (baseline {d['prediction_band_95']['before_mean']:.3g} N).</p>
 <h2>Warnings</h2><ul>{''.join(f'<li>{html.escape(w)}</li>' for w in d['final']['warnings']) or '<li>none</li>'}</ul>
 <h2>Plots</h2>{plots}
 </body></html>"""
+
+
+def _geometry_text(g: dict | None) -> str:
+    if g is None:
+        return ""
+    verdict = "the geometry may be mis-declared" if g["suspected"] else "no sign of a mis-declared fibre length"
+    return (f"<p>Fibre length freed (one fit): {1e3 * g['fitted']['L_fe']:.2f} / {1e3 * g['fitted']['L_fc']:.2f} mm "
+            f"(L_fe / L_fc) against the declared {1e3 * g['declared']['L_fe']:.2f} / {1e3 * g['declared']['L_fc']:.2f} "
+            f"mm ({100 * (g['scale'] - 1):+.2f} % ± {100 * g['scale_stderr']:.2g} %), held-out RMSE "
+            f"{g['heldout_rmse']:.3g} N against the final model's {g['heldout_rmse_final']:.3g} N: "
+            f"{html.escape(verdict)}.</p>")
 
 
 def _outlier_text(o: dict) -> str:

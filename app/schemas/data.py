@@ -171,6 +171,26 @@ class ModelOut(BaseModel):
                                                     "(p_i - p_c, p_e) the fit averaged over [Pa]")
 
 
+class FibreLengthsOut(BaseModel):
+    L_fe: float = Field(description="External membrane's fibre length [m]")
+    L_fc: float = Field(description="Central membrane's fibre length [m]")
+
+
+class GeometryCheckOut(BaseModel):
+    suspected: bool = Field(description="The conclusion says the geometry may be mis-declared")
+    explains: bool = Field(description="The fit with the fibre length free predicts the held-out data better than "
+                                       "the final model, by the loop's margin, and its length differs from the "
+                                       "declared one beyond 3 standard errors")
+    unphysical: list[str] = Field(description="The final base parameters far from physical values, in words")
+    declared: FibreLengthsOut
+    fitted: FibreLengthsOut = Field(description="Both fibre lengths times the fitted scale")
+    scale: float = Field(description="Fitted over declared fibre length [-]")
+    scale_stderr: float = Field(description="Its standard error [-]")
+    identified: dict[str, float] = Field(description="k [N/m], c_m [m], c_e, c_c [rad] fitted with it")
+    heldout_rmse: float = Field(description="Its held-out RMSE, on the samples not flagged as outliers [N]")
+    heldout_rmse_final: float = Field(description="The final model's on the same samples [N]")
+
+
 class LoopOut(BaseModel):
     baseline: FitOut
     final: FitOut
@@ -187,6 +207,9 @@ class LoopOut(BaseModel):
     equivalent_explanations: list[EquivalentOut] = Field(
         description="Other sets of effects that predict the held-out data as well as the loop's (the data cannot tell "
                     "them apart), the fewest effects first")
+    geometry_check: GeometryCheckOut | None = Field(
+        None, description="The fit with both fibre lengths scaled free (one extra fit after the loop): whether the "
+                          "declared geometry may be wrong, and by how much")
     conclusion: str
     model: ModelOut = Field(description="Ready for POST /api/v1/forces (model 'identified')")
     figures: dict[str, Any] | None = Field(None, description="Plotly figures of the report")

@@ -12,6 +12,7 @@ from ..dataset import Dataset
 from .diagnostics import Diagnostics, Metrics, several_speeds
 from .equivalence import Equivalent
 from .fit import BASE, FitResult, _predict
+from .geometry_check import GeometryCheck
 from .outliers import Outliers, criterion
 from .selection import CandidateScore
 
@@ -60,6 +61,9 @@ class LoopReport:
     equivalents: tuple[Equivalent, ...] = ()
     """Other sets of effects that predict the held-out data as well
     (bifac3_model.identification.static_loop.equivalence)."""
+    geometry_check: GeometryCheck | None = None
+    """The fit with the fibre length free, and whether the geometry may be mis-declared
+    (bifac3_model.identification.static_loop.geometry_check)."""
     conclusion: str = field(default="")
 
     def predict(self, which: str, data: Dataset) -> np.ndarray:
@@ -116,6 +120,8 @@ def _with_conclusion(report: LoopReport) -> LoopReport:
                  ", ".join(f"{LEFT_NAMES.get(n, n)} (p = {p:.2g})" for n, p in left) +
                  ": the model still misses something that depends on " + ("it" if len(left) == 1 else "these") + ".")
         text += _left_in_words(dict(left), names)
+    if report.geometry_check is not None:
+        text += report.geometry_check.sentence()
     from dataclasses import replace
 
     return replace(report, conclusion=text)

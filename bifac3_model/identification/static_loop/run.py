@@ -27,6 +27,7 @@ from .fit import (
     prediction_band,
     with_jackknife_errors,
 )
+from .geometry_check import fibre_length_check
 from .outliers import HUBER_SCALE, Outliers, deviation, flag, threshold
 from .report import RATE_EFFECTS, LoopReport, StepRecord, _with_conclusion
 from .selection import DISTINGUISHABLE, CandidateScore, _select_data_driven, cv_rmse, score_candidates
@@ -353,6 +354,7 @@ class StaticLoop:
             physical_explanation=DATA_DRIVEN not in state.added_names(),
             outliers=self.outliers,
             equivalents=tuple(self.equivalent),
+            geometry_check=fibre_length_check(final, train, heldout, geometry, ~self.out_h, min_gain=self.min_gain),
         ))
 
     def confirmed_outliers(self, final: FitResult) -> np.ndarray:
