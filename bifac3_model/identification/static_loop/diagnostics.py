@@ -131,38 +131,74 @@ def _f_test(extra: float, df1: int, rss: float, df2: int) -> tuple[float, float]
     return float(F), float(stats.f.sf(F, df1, df2))
 
 
-def time_between_repeats(data: Dataset, residuals, *, bins: int = 8) -> dict | None:
-    """Whether the residual follows time between repeats of the same sweep: an F test of one slope
-    against the sweep's mean time in each condition (mode, pressure level, direction, place along the
-    stroke) that was swept more than once, the condition's mean removed. The residual's trend over the
-    campaign's time then cannot be its trend with the conditions (levels swept in order), as it can be
-    in the binned test against time. None when no condition repeats. ``x``: each repeated sweep's mean
-    time [s]; ``mean``: its mean residual less its conditions' means [N]."""
-    r = np.asarray(residuals, dtype=float)
-    cells = _conditions(data, bins, direction=True)
+REPEAT_DEGREE = 3
+"""Degree of the polynomial in L that a sweep's residual shares with its repeats (the model's misfit
+along the stroke) in :func:`time_between_repeats`."""
+
+
+def _repeats(data: Dataset) -> list[np.ndarray]:
+    """The samples of each condition (mode, pressure level, the sweep's direction) swept more than once,
+    by sweeps of REPEAT_DEGREE + 2 samples or more."""
+    groups = _conditions(data, 1, direction=True)
     sweeps = data.sweeps()
-    ids, at = np.unique(sweeps, return_inverse=True)
-    at = at.reshape(-1)
-    t_sweep = (np.bincount(at, data.t) / np.bincount(at))[at]
-    x = _within(t_sweep, cells)
-    n_cells = int(cells.max()) + 1
-    pairs, size = np.unique(np.column_stack([cells, at]), axis=0, return_counts=True)  # (condition, sweep)
-    sweeps_in = np.bincount(pairs[size >= 2, 0], minlength=n_cells)  # a sweep with 2 samples or more there
-    sxx = np.bincount(cells, x * x, minlength=n_cells)
-    slope_cells = (sweeps_in > 1) & (sxx > 1e-12 * max(float(np.ptp(data.t)), 1.0) ** 2)
-    repeated = slope_cells[cells]
-    if not repeated.any():
+    out = []
+    for g in np.unique(groups):
+        idx = np.flatnonzero(groups == g)
+        ids, counts = np.unique(sweeps[idx], return_counts=True)
+        full = ids[counts >= REPEAT_DEGREE + 2]
+        if full.size > 1:
+            out.append(idx[np.isin(sweeps[idx], full)])
+    return out
+
+
+def repeated_sweeps(data: Dataset) -> bool:
+    """Whether some condition (mode, pressure level, direction) is swept more than once: a change in
+    time is then identifiable apart from the order of the levels (:func:`time_between_repeats`)."""
+    return bool(_repeats(data))
+
+
+def time_between_repeats(data: Dataset, residuals, *, bins: int = 8) -> dict | None:
+    """Whether the residual follows time between repeats of the same sweep: in each condition (mode,
+    pressure level, direction) swept more than once, the residual against a polynomial in L shared by
+    its sweeps (degree REPEAT_DEGREE: the model's misfit along the stroke), and an F test of that plus a
+    slope of its level and of its slope in L against the sweep's mean time - a load cell's zero or a
+    stiffness drifting. The residual's trend over the campaign's time then cannot be its trend with the
+    conditions (levels swept in order), as it can be in the binned test against time. None when no
+    condition repeats. ``x``: each repeated sweep's mean time [s]; ``mean``: its mean residual less
+    the shared polynomial [N]. (``bins`` is unused: the polynomial takes the place along the stroke.)"""
+    r = np.asarray(residuals, dtype=float)
+    repeats = _repeats(data)
+    if not repeats:
         return None
-    r_w = _within(r, cells)
-    sxy = np.bincount(cells, x * r_w, minlength=n_cells)
-    explained = float(np.sum(sxy[slope_cells] ** 2 / sxx[slope_cells]))
-    q = int(slope_cells.sum())
-    F, p = _f_test(explained, q, float(r_w @ r_w) - explained, data.n - n_cells - q)
-    shown = np.unique(sweeps[repeated])
-    return {"statistic": F, "p_value": p,
-            "x": [float(t_sweep[sweeps == s][0]) for s in shown],
-            "mean": [float(r_w[(sweeps == s) & repeated].mean()) for s in shown],
-            "count": [int(((sweeps == s) & repeated).sum()) for s in shown]}
+    sweeps = data.sweeps()
+    rss0 = rss1 = 0.0
+    df1 = df2 = 0
+    shown = []
+    for idx in repeats:
+        u = data.L[idx] - data.L[idx].mean()
+        u = u / max(float(np.ptp(u)), 1e-12)
+        ids, at = np.unique(sweeps[idx], return_inverse=True)
+        at = at.reshape(-1)
+        t_sweep = (np.bincount(at, data.t[idx]) / np.bincount(at))[at]
+        x = (t_sweep - t_sweep.mean()) / max(float(np.ptp(t_sweep)), 1e-12)
+        shared = np.vander(u, REPEAT_DEGREE + 1)
+        e0, a, rank0 = _least_squares(shared, r[idx])
+        e1, _, rank1 = _least_squares(np.column_stack([shared, x, x * u]), r[idx])
+        rss0, rss1 = rss0 + a, rss1 + float(e1 @ e1)
+        df1, df2 = df1 + rank1 - rank0, df2 + idx.size - rank1
+        for j in range(ids.size):
+            shown.append((float(t_sweep[at == j][0]), float(e0[at == j].mean()), int((at == j).sum())))
+    F, p = _f_test(rss0 - rss1, df1, rss1, df2)
+    shown.sort()
+    return {"statistic": F, "p_value": p, "x": [a for a, _, _ in shown], "mean": [b for _, b, _ in shown],
+            "count": [c for _, _, c in shown]}
+
+
+def _least_squares(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, float, int]:
+    """Residual of ``y`` on the columns of ``X``, its sum of squares and the rank of ``X``."""
+    beta, *_ = np.linalg.lstsq(X, y, rcond=None)
+    e = y - X @ beta
+    return e, float(e @ e), int(np.linalg.matrix_rank(X))
 
 
 def direction_by_speed(data: Dataset, residuals, *, bins: int = 8) -> dict | None:
@@ -189,13 +225,8 @@ def direction_by_speed(data: Dataset, residuals, *, bins: int = 8) -> dict | Non
     alone = np.column_stack([_within(d, cells), _within(log_v, cells)])
     both = np.column_stack([alone, _within(d * log_v, cells)])
 
-    def rss(X):
-        beta, *_ = np.linalg.lstsq(X, y, rcond=None)
-        e = y - X @ beta
-        return float(e @ e), int(np.linalg.matrix_rank(X))
-
-    rss0, rank0 = rss(alone)
-    rss1, rank1 = rss(both)
+    _, rss0, rank0 = _least_squares(alone, y)
+    _, rss1, rank1 = _least_squares(both, y)
     F, p = _f_test(rss0 - rss1, rank1 - rank0, rss1, y.size - np.unique(cells).size - rank1)
     group = np.round(np.log(speed[use]) / 0.05).astype(int)  # speeds within 5 % are one speed
     u = np.unique(group)

@@ -151,6 +151,10 @@ RATE_EFFECTS = ("load_cell_lag", "viscous_damping", "stribeck_friction")
 """Effects whose size changes with the sweep speed (grows, or falls as a Stribeck friction's does):
 identifiable from two or more speeds (at one speed, a hysteresis of the same shape as friction)."""
 
+REPEAT_EFFECTS = ("stiffness_drift",)
+"""Effects identifiable only from sweeps repeated over the campaign (a change of the actuator in time:
+without repeats, the order in which the levels were swept). The loop does not add them otherwise."""
+
 LEFT_NAMES = {"sample_order": "sample order", "runs_in_order": "runs in sample order",
               "fitted_force": "the fitted force", "time": "time", "speed": "the sweep speed",
               "direction": "the direction of motion", "time_between_repeats": "time between repeats of a sweep",

@@ -15,7 +15,7 @@ from ...model.effects import DATA_DRIVEN, LIBRARY
 from ...model.geometry import Geometry
 from ..dataset import Dataset
 from ..skeleton import Decision, LoopState, Progress, run_skeleton
-from .diagnostics import metrics, residual_diagnostics, several_speeds
+from .diagnostics import metrics, repeated_sweeps, residual_diagnostics, several_speeds
 from .equivalence import equivalent_explanations
 from .fit import (
     FitResult,
@@ -29,7 +29,7 @@ from .fit import (
 )
 from .geometry_check import fibre_length_check
 from .outliers import HUBER_SCALE, Outliers, deviation, flag, threshold
-from .report import RATE_EFFECTS, LoopReport, StepRecord, _with_conclusion
+from .report import RATE_EFFECTS, REPEAT_EFFECTS, LoopReport, StepRecord, _with_conclusion
 from .selection import DISTINGUISHABLE, CandidateScore, _select_data_driven, cv_rmse, score_candidates
 
 PARSIMONY = 0.01
@@ -124,6 +124,7 @@ class StaticLoop:
             self.train_index, self.heldout_index = np.arange(data.n), np.arange(heldout.n)
         self.heldout = heldout
         self.one_speed = not several_speeds(train)
+        self.repeated = repeated_sweeps(train)
         self.candidates = list(self.candidates or LIBRARY)
         self.noise = noise = train.membrane_noise()
         self.progress.stage(0.02, "fitting the baseline (from the default start and over the plausible box)")
@@ -181,6 +182,11 @@ class StaticLoop:
                                           "model's parameters)")
                 r.scored.append(s)
             elif s.p_holm >= self.alpha:
+                r.scored.append(s)
+            elif s.name in REPEAT_EFFECTS and not self.repeated:
+                state.rejected[s.name] = (f"significant (p = {s.p_holm:.2g}) but no sweep of these data repeats: a "
+                                          "change in time cannot be told apart from the order in which the levels "
+                                          "were swept (repeat a reference sweep at the start, the middle and the end)")
                 r.scored.append(s)
             else:
                 self.progress.stage(r.at, f"round {round_no}: fitting {s.name}")
