@@ -230,11 +230,11 @@ def _effects(situation: str) -> dict:
 EXPECTED = {
     "clean": (), "pauses": (), "short": (), "lab_export": (),
     "static_friction": ("friction",), "gain_damping": ("pressure_sensor_e", "viscous_damping"),
-    "drift": (), "stribeck": ("friction",), "fibre_length": (),
+    "drift": ("stiffness_drift",), "stribeck": ("stribeck_friction",), "fibre_length": (),
 }
 """The library effect(s) that name what was injected, where the library has one (issue 31: "the right
-effect named"); () where nothing was injected or the effect is outside today's library (a stiffness
-drift, a Stribeck curve - the issue asks for them; friction is its Coulomb part - a mis-declared geometry)."""
+effect named"); () where nothing was injected or what was injected is no effect of the actuator (a
+mis-declared geometry: the loop's report says so, tests/model/test_loop_bench_effects.py)."""
 
 
 def _true_force(s: dict, L, p_c, p_i, p_e, t, geometry: dict, params: dict, effects: dict, t_end: float) -> np.ndarray:
