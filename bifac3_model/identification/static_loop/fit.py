@@ -234,7 +234,7 @@ def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, i
     if multistart:
         names = template.names()
         scales, _ = template.scales_bounds(geometry)
-        base_init = dict(initial or {})
+        base_init = template.nulls() | dict(initial or {})  # a shape parameter starts at its null only
         starts = [base_init]
         for j, n in enumerate(names[4:], start=4):
             if n not in base_init or base_init[n] == 0:
