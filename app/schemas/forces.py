@@ -23,7 +23,7 @@ class PointsIn(Strict):
     dL_dt: list[Annotated[float, Field(ge=-MAX_PLATE_VELOCITY, le=MAX_PLATE_VELOCITY)]] | None = Field(
         None, max_length=MAX_POINTS, fail_fast=True,
         description="Plate velocity for rate-dependent effects (friction, viscous "
-                    "damping) [m/s]; the direction of motion is tanh(dL_dt / 0.1 mm/s)")
+                    "damping, Stribeck friction) [m/s]; the direction of motion is tanh(dL_dt / 0.1 mm/s)")
     direction: list[Annotated[float, Field(ge=-1, le=1)]] | None = Field(
         None, max_length=MAX_POINTS, fail_fast=True,
         description="Direction of motion given explicitly (-1 shortening, 0 at rest, "
@@ -34,7 +34,7 @@ class PointsIn(Strict):
                     "recorded time series, whose smoothed velocity gives the velocity "
                     "and direction of motion when neither `dL_dt` nor `direction` is "
                     "given (as the measured-data loop does); needed by the time "
-                    "effects (load_cell_lag, load_cell_drift)")
+                    "effects (load_cell_lag, load_cell_drift, stiffness_drift)")
 
     @model_validator(mode="after")
     def _same_length(self):

@@ -7,6 +7,8 @@ model at the recorded inputs), never from the library. "/ floor" is benchmarks/l
 the loop's final held-out RMSE over the RMSE of the bench's true model on the same held-out samples.
 Seeds 0 and 1 are the two actuators; the 6 000-sample campaigns are the slow tier."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -112,7 +114,8 @@ def test_fibres_longer_than_declared_are_reported_as_a_mis_declared_geometry(loo
     assert check.heldout_rmse < 0.5 * check.heldout_rmse_final
     declared_mm = 1e3 * truth["geometry_declared"]["L_fe"]
     assert "The geometry may be mis-declared" in rep.conclusion and f"declared {declared_mm:.2f}" in rep.conclusion
-    assert "+2.0" in rep.conclusion
+    said = re.search(r"\(([+-]\d+\.\d+) % \+- ", rep.conclusion)  # "(+2.00 % +- 0.006 %)"
+    assert said and abs(float(said.group(1)) - 100 * (true_scale - 1)) < 0.1, rep.conclusion
     # a geometry is no effect of the actuator: nothing physical is claimed for it
     assert all(a["name"] == "data_driven" for a in rep.added)
 
