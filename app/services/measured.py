@@ -23,7 +23,7 @@ from ..schemas import FitIn, LoopIn, SupplyFitIn
 from .datasets import loop_inputs, static_dataset
 
 LOOP_BUDGET = {"request": 300_000, "job": 4_000_000}
-"""Samples x (candidate effects + 1) one loop may take: a request answered at once (about 20 000 samples
+"""Samples x (candidate effects + 1) one loop may take: a request answered at once (about 17 600 samples
 with the whole library, a few tens of seconds), a job (about 250 000 samples). The loop's cost grows
 linearly with both (benchmarks/loop_scaling.py)."""
 FEW_RESPONSE_TIMES = 7
