@@ -10,7 +10,7 @@ from bifac3_model.identification.static_loop.diagnostics import residual_diagnos
 from bifac3_model.identification.static_loop.fit import fit_sequential
 from bifac3_model.identification.static_loop.run import run_loop
 from bifac3_model.identification.testbench import Noise, synthetic_campaign
-from bifac3_model.model.effects import LIBRARY, Effect, augmented_force
+from bifac3_model.model.effects import LIBRARY, Effect, augmented_force, stribeck_level
 
 P = bm.PROTOTYPE
 INJECTED = {
@@ -26,7 +26,8 @@ INJECTED = {
 FROM_BENCH_PHYSICS = {"pressure_friction", "viscous_damping", "fibre_extensibility", "load_cell_lag", "load_cell_drift",
                       "stribeck_friction", "stiffness_drift"}
 """Found by the loop on campaigns whose imperfection the bench simulates itself (tests/model/test_loop_unseen.py;
-the Stribeck friction and the stiffness drift on the independent bench's, tests/model/test_loop_bench_effects.py)."""
+the Stribeck friction and the stiffness drift on the independent bench's, tests/model/test_loop_bench_effects.py,
+and at the end of this file on the synthetic bench swept as they need: levels repeated, several speeds)."""
 
 
 def campaign(effects=(), seed=1, extra=None):
@@ -144,3 +145,48 @@ def test_report_metrics_and_band():
     for m in (report.train_before, report.train_after, report.heldout_before, report.heldout_after):
         assert m.rmse <= m.max_error and m.mae <= m.rmse and m.rmse_percent > 0
     assert report.band_after.shape == (report.heldout.n,) and np.all(report.band_after >= 0)
+
+
+def _protocol_pair(effects, **protocol):
+    train, _ = synthetic_campaign(P.geometry, P.identified, effects, seed=1, **protocol)
+    hold, _ = synthetic_campaign(P.geometry, P.identified, effects, seed=2, **protocol)
+    return run_loop(train, P.geometry, heldout=hold), hold
+
+
+def _lib_floor(hold, effects):
+    """noise_floor with the loop's velocity (the smoothed one of the series), as the rate effects take it."""
+    truth = augmented_force(hold.L, hold.p_c, hold.p_i, hold.p_e, P.geometry, P.identified, effects,
+                            velocity=hold.velocity(), t=hold.t, measured=True, pressure_noise=hold.membrane_noise())
+    return float(np.sqrt(np.mean((truth - hold.F) ** 2)))
+
+
+@pytest.mark.slow  # a campaign of 1 200 samples
+def test_loop_finds_a_stiffness_drift_where_every_level_is_swept_twice():
+    effects = [Effect("stiffness_drift", (1e-4,))]  # 1e-4 1/s: k 11 % stiffer at the end of the campaign
+    report, hold = _protocol_pair(effects, speeds=(1e-3, 1e-3))
+    assert [a["name"] for a in report.added] == ["stiffness_drift"], report.rejected
+    assert abs(report.final.value("stiffness_drift.rate") - 1e-4) <= 3 * report.final.error("stiffness_drift.rate")
+    assert abs(report.final.value("k") - 7800.0) <= 3 * report.final.error("k")
+    assert report.heldout_after.rmse <= 1.3 * _lib_floor(hold, effects)
+
+
+@pytest.mark.slow  # a campaign of 2 400 samples
+def test_loop_finds_a_stribeck_curve_from_sweeps_around_its_speed():
+    """F_c = 4 N, F_s = 12 N, v_s = 1 mm/s swept at 0.5 to 4 mm/s. On 23-sample sweeps the smoothed
+    velocity of the sample at each end spans the reversal, so the friction fitted there is low by up to
+    1 N at the slowest speed (15 % of dF_s: 4 standard errors); the curve is within 1 N at every speed."""
+    effects = [Effect("stribeck_friction", (4.0, 8.0, 1e-3))]
+    speeds = (0.5e-3, 1e-3, 2e-3, 4e-3)
+    report, hold = _protocol_pair(effects, speeds=speeds)
+    assert [a["name"] for a in report.added] == ["stribeck_friction"], report.rejected
+    fitted = next(e for e in report.final.effects if e.name == "stribeck_friction").values
+    for v in speeds:
+        assert abs(stribeck_level(v, *fitted) - (4.0 + 8.0 * np.exp(-(v / 1e-3) ** 2))) < 1.0, (v, fitted)
+    assert report.heldout_after.rmse <= 1.3 * _lib_floor(hold, effects)
+
+
+def test_a_stiffness_drift_is_not_claimed_when_no_sweep_repeats():
+    effects = [Effect("stiffness_drift", (1e-4,))]
+    report = run_loop(campaign(effects, 1), P.geometry, heldout=campaign(effects, 2))
+    assert "stiffness_drift" not in [a["name"] for a in report.added]
+    assert "no sweep of these data repeats" in report.rejected["stiffness_drift"]

@@ -95,8 +95,8 @@ def residual_diagnostics(data: Dataset, residuals, fitted, *, alpha: float = 1e-
                        "count": [int((labels == v).sum()) for v in u]}
     z, p = _runs_test(r)
     tests["runs_in_order"] = {"statistic": z, "p_value": p, "x": [], "mean": [], "count": []}
-    for name, test in (("time_between_repeats", time_between_repeats), ("direction_x_speed", direction_by_speed)):
-        found = test(data, r, bins=bins)
+    for name, found in (("time_between_repeats", time_between_repeats(data, r)),
+                        ("direction_x_speed", direction_by_speed(data, r, bins=bins))):
         if found is not None:
             tests[name] = found
     p_min = min(t["p_value"] for t in tests.values())
@@ -157,7 +157,7 @@ def repeated_sweeps(data: Dataset) -> bool:
     return bool(_repeats(data))
 
 
-def time_between_repeats(data: Dataset, residuals, *, bins: int = 8) -> dict | None:
+def time_between_repeats(data: Dataset, residuals) -> dict | None:
     """Whether the residual follows time between repeats of the same sweep: in each condition (mode,
     pressure level, direction) swept more than once, the residual against a polynomial in L shared by
     its sweeps (degree REPEAT_DEGREE: the model's misfit along the stroke), and an F test of that plus a
@@ -165,7 +165,7 @@ def time_between_repeats(data: Dataset, residuals, *, bins: int = 8) -> dict | N
     stiffness drifting. The residual's trend over the campaign's time then cannot be its trend with the
     conditions (levels swept in order), as it can be in the binned test against time. None when no
     condition repeats. ``x``: each repeated sweep's mean time [s]; ``mean``: its mean residual less
-    the shared polynomial [N]. (``bins`` is unused: the polynomial takes the place along the stroke.)"""
+    the shared polynomial [N]."""
     r = np.asarray(residuals, dtype=float)
     repeats = _repeats(data)
     if not repeats:
@@ -224,7 +224,6 @@ def direction_by_speed(data: Dataset, residuals, *, bins: int = 8) -> dict | Non
     y = _within(r[use], cells)
     alone = np.column_stack([_within(d, cells), _within(log_v, cells)])
     both = np.column_stack([alone, _within(d * log_v, cells)])
-
     _, rss0, rank0 = _least_squares(alone, y)
     _, rss1, rank1 = _least_squares(both, y)
     F, p = _f_test(rss0 - rss1, rank1 - rank0, rss1, y.size - np.unique(cells).size - rank1)

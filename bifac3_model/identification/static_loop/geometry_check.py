@@ -152,7 +152,8 @@ def fibre_length_check(final: FitResult, train: Dataset, heldout: Dataset, geome
     cov, _ = _covariance(sol.jac, sol.fun, sol.x.size)
     scale, scale_se = float(sol.x[-1]), float(np.sqrt(max(cov[-1, -1], 0.0)))
     fitted = scaled_fibres(geometry, scale)
-    h = heldout.subset(np.asarray(inliers, dtype=bool))
+    inliers = np.asarray(inliers, dtype=bool)
+    h = heldout.subset(inliers) if inliers.sum() >= 10 else heldout  # a Dataset has 10 samples or more
     e_free = _predict(template, sol.x[:-1], h, fitted, h.direction(), final.noise) - h.F
     e_final = _predict(final.template, final.values, h, geometry, h.direction(), final.noise) - h.F
     rmse_free, rmse_final = (float(np.sqrt(np.mean(e**2))) for e in (e_free, e_final))
