@@ -42,7 +42,9 @@ def timed_loop(client, key, geometry) -> tuple[int, float, str]:
     t0 = time.perf_counter()
     r = client.post("/api/v1/identified/loop", json={"geometry": geometry, "dataset_id": key})
     seconds = time.perf_counter() - t0
-    named = (", ".join(e["name"] for e in r.json()["effects"]) or "nothing named") if r.status_code == 200 else r.text[:120]
+    if r.status_code != 200:
+        return r.status_code, seconds, r.text[:120]
+    named = ", ".join(e["name"] for e in r.json()["effects"]) or "nothing named"
     return r.status_code, seconds, named
 
 

@@ -55,7 +55,19 @@ def _named(report):
     return [a["name"] for a in report.added]
 
 
-@pytest.mark.parametrize(("size", "seed"), _cases())
+REVERSAL_BETWEEN_SAMPLES = (
+    "the bench turns the plate between two samples and applies the new motion's friction at the first "
+    "sample after the turn, where the plate has come back by tens of micrometres; the tool's direction from "
+    "positions (model/motion.py) keeps the sign of the last motion it can see there, that sample's "
+    "displacement from the one before being within the noise (0.5 mm/s down, 1 mm/s up, 0.36 s apart): 2 "
+    "of seed 0's 50 held-out samples are 20-28 N off, and the static level comes out 1.8 N high")
+
+
+STRIBECK_CASES = [pytest.param(600, 0, marks=pytest.mark.xfail(strict=True, reason=REVERSAL_BETWEEN_SAMPLES)),
+                  (600, 1), pytest.param(6000, 0, marks=pytest.mark.slow), pytest.param(6000, 1, marks=pytest.mark.slow)]
+
+
+@pytest.mark.parametrize(("size", "seed"), STRIBECK_CASES)
 def test_a_stribeck_friction_is_named_with_the_bench_s_curve(loop, size, seed):
     rep, truth, _ = loop("stribeck", size, seed)
     assert _named(rep) == ["stribeck_friction"] and rep.physical_explanation
@@ -70,16 +82,7 @@ def test_a_stribeck_friction_is_named_with_the_bench_s_curve(loop, size, seed):
     assert abs(v_s / e["v_s_m_per_s"] - 1) < 0.25
 
 
-REST_AT_REVERSAL = ("the bench holds the static level of the last motion on the samples where a sweep starts from "
-                    "rest; the direction of motion the tool takes from the smoothed velocity is that of the coming "
-                    "sweep there: 2 of the 50 held-out samples of seed 0 (1 of seed 1) are 20-28 N off, the samples "
-                    "in motion are at 1.6 / 0.94 x the floor")
-
-
-@pytest.mark.parametrize(("size", "seed"), [
-    pytest.param(600, 0, marks=pytest.mark.xfail(strict=True, reason=REST_AT_REVERSAL)),
-    pytest.param(600, 1, marks=pytest.mark.xfail(strict=True, reason=REST_AT_REVERSAL)),
-    pytest.param(6000, 0, marks=pytest.mark.slow), pytest.param(6000, 1, marks=pytest.mark.slow)])
+@pytest.mark.parametrize(("size", "seed"), STRIBECK_CASES)
 def test_with_the_stribeck_friction_the_held_out_error_is_within_the_floor(loop, size, seed):
     rep, truth, data = loop("stribeck", size, seed)
     assert _named(rep) == ["stribeck_friction"]

@@ -206,7 +206,8 @@ def _sample(segments: list[dict], n: int) -> dict:
     L0 = np.array([s["L0"] for s in rec])[seg]
     v_seg = np.array([s.get("v", 0.0) for s in rec])[seg]
     L = L0 + v_seg * tau
-    moving = np.array([s["kind"] == "move" for s in rec])[seg] & (tau > 0.0)  # a move's first instant is at rest
+    # a move's first instant is at rest: a sample that falls on it lands a rounding error (1e-13 s) after it
+    moving = np.array([s["kind"] == "move" for s in rec])[seg] & (tau > 1e-9 * dt)
     v = np.where(moving, v_seg, 0.0)
     # the sign of the last motion, kept at rest (a dwell, the instant of a reversal): a forward fill
     idx = np.where(moving, np.arange(n), -1)

@@ -52,9 +52,9 @@ choice between models needs a few thousand samples, not tens of thousands: its c
 with the campaign, and the reported fits lose nothing."""
 
 SCREENED = 4
-"""At most this many significant candidates are fitted in a round: those with the largest score
-statistics (the first-order reduction of the standardised residual sum of squares each would give).
-A full fit with its multistart and cross-validation costs about thirty plain fits; a candidate whose
+"""At most this many families of significant candidates (an effect and those that extend it) are fitted
+in a round: those with the largest score statistics (the first-order reduction of the standardised
+residual sum of squares each would give). A full fit with its multistart and cross-validation costs about thirty plain fits; a candidate whose
 score is far below the best one's does not win the cross-validation."""
 
 SCREEN_FRACTION = 0.05
@@ -224,7 +224,11 @@ class StaticLoop:
                            key=lambda s: -s.lm_statistic)
         top = promising[0].lm_statistic if promising else 0.0
         asked = SCREEN_GAIN * (1 - (1 - self.min_gain) ** 2) * r.standardised_rss
-        fitted = {s.name for s in promising[:SCREENED] if s.lm_statistic >= max(SCREEN_FRACTION * top, asked)}
+        # an effect and those that extend it (friction, pressure_friction, stribeck_friction) are one family: the
+        # SCREENED best families are fitted whole, so that parsimony can prefer the simplest member
+        families = list(dict.fromkeys(LIBRARY[s.name].extends or s.name for s in promising))[:SCREENED]
+        fitted = {s.name for s in promising if (LIBRARY[s.name].extends or s.name) in families
+                  and s.lm_statistic >= max(SCREEN_FRACTION * top, asked)}
         for s in r.scores:
             if s.distinguishability < DISTINGUISHABLE:
                 state.rejected[s.name] = (f"cannot be told apart from {s.confused_with} with these data (only "
