@@ -54,8 +54,9 @@ with the campaign, and the reported fits lose nothing."""
 SCREENED = 4
 """At most this many families of significant candidates (an effect and those that extend it) are fitted
 in a round: those with the largest score statistics (the first-order reduction of the standardised
-residual sum of squares each would give). A full fit with its multistart and cross-validation costs about thirty plain fits; a candidate whose
-score is far below the best one's does not win the cross-validation."""
+residual sum of squares each would give). A full fit with its multistart and cross-validation costs
+about thirty plain fits; a candidate whose score is far below the best one's does not win the
+cross-validation."""
 
 SCREEN_FRACTION = 0.05
 """... nor is one fitted whose score statistic is below this fraction of the round's largest ...
