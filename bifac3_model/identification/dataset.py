@@ -86,6 +86,11 @@ class Dataset:
                        None if self.F_sigma is None else self.F_sigma[mask], self.sweep_ids[mask],
                        self.directions[mask], self.velocities[mask])
 
+    def thinned(self, about: int) -> Dataset:
+        """Every k-th sample (:func:`every_kth`): about ``about`` of them when there are more than twice
+        as many, every sweep kept; ``self`` otherwise."""
+        return self if self.n <= 2 * about else self.subset(every_kth(self.n, about))
+
     def with_sigma(self, sigma) -> Dataset:
         return Dataset(self.t, self.L, self.p_c, self.p_i, self.p_e, self.F, sigma, self.sweep_ids, self.directions,
                        self.velocities)
@@ -102,10 +107,7 @@ class Dataset:
         The bench drives L along ramps, whose second difference vanishes: what is left is noise
         (variance 6 sigma^2); robust estimate from the median absolute value.
         """
-        sweeps = self.sweeps()
-        d2 = self.L[2:] - 2 * self.L[1:-1] + self.L[:-2]
-        same = (sweeps[2:] == sweeps[1:-1]) & (sweeps[1:-1] == sweeps[:-2])
-        return noise_from_differences(d2[same], 2)
+        return self._noise_within_sweeps(self.L)
 
     def force_noise(self) -> float:
         """Standard deviation of the noise of the force reading [N], from its second differences
@@ -113,8 +115,12 @@ class Dataset:
         of the true plate distance, so what its second differences keep is the load cell's own noise,
         whatever the model misses. (Noise on L does not enter the reading; it enters a residual
         through the model's slope, :func:`~bifac3_model.identification.static_loop.fit.input_variance`.)"""
+        return self._noise_within_sweeps(self.F)
+
+    def _noise_within_sweeps(self, x: np.ndarray) -> float:
+        """White noise on ``x`` from its second differences within sweeps (robust)."""
         sweeps = self.sweeps()
-        d2 = self.F[2:] - 2 * self.F[1:-1] + self.F[:-2]
+        d2 = x[2:] - 2 * x[1:-1] + x[:-2]
         same = (sweeps[2:] == sweeps[1:-1]) & (sweeps[1:-1] == sweeps[:-2])
         return noise_from_differences(d2[same], 2)
 
@@ -221,6 +227,13 @@ class Dataset:
             runs = target[runs]
         check_budget()
         return np.unique(runs, return_inverse=True)[1]
+
+
+def every_kth(n: int, about: int) -> np.ndarray:
+    """Mask of every k-th of ``n`` samples, k = n // ``about``: about ``about`` of them (between
+    ``about`` and twice as many) when n > 2 ``about``, all of them otherwise. Consecutive samples of a
+    sweep are k apart in the mask, so every sweep longer than k keeps samples."""
+    return np.arange(n) % max(n // about, 1) == 0 if n > 2 * about else np.ones(n, dtype=bool)
 
 
 TIME_GAP = 5.0

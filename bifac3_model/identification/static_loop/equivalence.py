@@ -101,8 +101,7 @@ def equivalent_explanations(final: FitResult, train: Dataset, heldout: Dataset, 
     groups = np.unique(h.sweeps(), return_inverse=True)[1].reshape(-1)
     counts = np.bincount(groups)
     start = {n: final.value(n) for n in BASE}
-    if train.n > 2 * CV_SAMPLES:  # alternatives are compared, not reported to the last digit
-        train = train.subset(np.arange(train.n) % (train.n // CV_SAMPLES) == 0)
+    train = train.thinned(CV_SAMPLES)  # alternatives are compared, not reported to the last digit
     found = []
     for alt in alternatives(names, candidates, rivals):
         template = Template(tuple((n, ()) for n in alt))

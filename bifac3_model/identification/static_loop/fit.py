@@ -240,7 +240,7 @@ def fit(data: Dataset, geometry: Geometry, template: Template = Template(), *, i
         raise ValueError("fit: a multistart fit takes every sample (use=None)")
     if multistart and data.n > 2 * MULTISTART_SAMPLES:
         # the starts find the basin on every k-th sample; the best is refined on all of them
-        sub = data.subset(np.arange(data.n) % (data.n // MULTISTART_SAMPLES) == 0)
+        sub = data.thinned(MULTISTART_SAMPLES)
         noise = data.membrane_noise() if noise is None else noise
         best = fit(sub, geometry, template, initial=initial, fixed=fixed, noise=noise, multistart=True, loss=loss,
                    f_scale=f_scale, tol=SEARCH_TOL)
@@ -341,8 +341,7 @@ def global_fit(data: Dataset, geometry: Geometry, *, noise=None, starts: int = B
 
     noise = data.membrane_noise() if noise is None else noise
     local = fit(data, geometry, noise=noise)
-    sub = data if data.n <= 2 * MULTISTART_SAMPLES else data.subset(
-        np.arange(data.n) % (data.n // MULTISTART_SAMPLES) == 0)
+    sub = data.thinned(MULTISTART_SAMPLES)
     u = qmc.Sobol(4, scramble=True, seed=0).random(starts)
     box = [{"k": 10 ** (1 + 4 * a), "c_m": (b - 0.5) * geometry.L_f / 2, "c_e": 1e-3 + 0.8 * c, "c_c": 1e-3 + 0.8 * d}
            for a, b, c, d in u]

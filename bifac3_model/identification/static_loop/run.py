@@ -59,15 +59,14 @@ about thirty plain fits; a candidate whose score is far below the best one's doe
 cross-validation."""
 
 SCREEN_FRACTION = 0.05
-"""... nor is one fitted whose score statistic is below this fraction of the round's largest ...
+"""Nor is a candidate fitted whose score statistic is below this fraction of the round's largest."""
 
-... nor one whose score statistic is below SCREEN_GAIN of the reduction of the standardised residual
+SCREEN_GAIN = 0.25
+"""Nor one whose score statistic is below this fraction of the reduction of the standardised residual
 sum of squares that ``min_gain`` asks of a term (1 - (1 - min_gain)^2 of it): to first order the
 statistic is that reduction, and a factor of 4 leaves room for effects whose force grows faster than
 linearly from zero. On 6 000 samples a transducer offset with LM 27 (p = 1e-6) has 0.6 % to give where
 5 % is asked; its fit cost as much as the round's others together."""
-
-SCREEN_GAIN = 0.25
 
 
 def implausible(name: str, edge) -> str:
@@ -184,8 +183,7 @@ class StaticLoop:
         self.force_range = float(np.ptp(train.F))
         self.full = train = train.with_sigma(noise_model(train, geometry, ols))
         self.full_groups = train.sweeps()
-        if train.n > 2 * SELECTION_SAMPLES:  # the rounds choose on every k-th sample; polish refits on all
-            train = train.subset(np.arange(train.n) % (train.n // SELECTION_SAMPLES) == 0)
+        train = train.thinned(SELECTION_SAMPLES)  # the rounds choose on every k-th sample; polish refits on all
         self.train, self.groups = train, train.sweeps()
         return fit(train, geometry, noise=noise, initial=dict(zip(ols.names, ols.values, strict=True)))
 

@@ -11,7 +11,7 @@ from ..._kernels.lazy import LazyModule
 from ...budget import check as check_budget
 from ...model.effects import LIBRARY, data_driven_column, data_driven_terms
 from ...model.geometry import Geometry
-from ..dataset import Dataset
+from ..dataset import Dataset, every_kth
 from .fit import SEARCH_TOL, FitResult, Template, _predict, fit
 
 stats = LazyModule("scipy.stats")
@@ -71,9 +71,9 @@ def score_candidates(current: FitResult, data: Dataset, geometry: Geometry, name
     (:func:`~.fit.noise_model` with the force noise from the data, ``force_noise``): the score
     statistic is then the explained sum of squares of the standardised residual, whose variance
     is 1 under the null whatever else the model misses. Without it the variance is the current
-    misfit's (the mean squared residual), which a second missing effect inflates: a +5 %
-    transducer gain beside undeclared damping scored LM 1.1 (p = 0.57) that way, though a nested
-    fit finds it at 60 standard errors.
+    misfit's (the mean squared residual), which a second missing effect inflates: on the campaign
+    issue 31 reports, a +5 % transducer gain beside undeclared damping scored LM 1.1 (p = 0.57) that
+    way, though a nested fit finds it at 60 standard errors.
     """
     names = [n for n in (names or LIBRARY) if n not in {e.name for e in current.effects}]
     direction = data.direction()
@@ -127,9 +127,8 @@ def cv_rmse(data: Dataset, geometry: Geometry, template: Template, groups: np.nd
     """Grouped cross-validated RMSE [N]: whole groups (sweeps) are held out in turn. Above twice
     CV_SAMPLES samples it is computed on every k-th sample (about CV_SAMPLES of them): it compares
     models, which that many samples do as well, at a cost that stops growing with the data."""
-    if data.n > 2 * CV_SAMPLES:
-        keep = np.arange(data.n) % (data.n // CV_SAMPLES) == 0
-        data, groups = data.subset(keep), np.asarray(groups)[keep]
+    keep = every_kth(data.n, CV_SAMPLES)
+    data, groups = data.subset(keep), np.asarray(groups)[keep]
     errs = []
     direction = data.direction()
     noise = data.membrane_noise() if noise is None else noise
