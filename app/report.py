@@ -99,6 +99,7 @@ def report_dict(rep: LoopReport, *, figures: bool = True) -> dict:
         "outliers": {"threshold": rep.outliers.threshold, "count": rep.outliers.count,
                      "train_indices": rep.outliers.train.tolist(), "heldout_indices": rep.outliers.heldout.tolist()},
         "geometry_check": geometry_check_dict(rep.geometry_check),
+        "turns": {"reading": rep.turns, "samples": rep.turn_samples},
         "conclusion": rep.conclusion,
         "model": model_dict(rep.final),
     }

@@ -191,6 +191,16 @@ class GeometryCheckOut(BaseModel):
     heldout_rmse_final: float = Field(description="The final model's on the same samples [N]")
 
 
+class TurnsOut(BaseModel):
+    reading: Literal["rest", "turn"] = Field(
+        description="'rest': a sample that repeats a turning point within the noise is the plate held there (the "
+                    "old direction, no velocity), as POST /api/v1/forces reads a `t` series; 'turn': the plate turned "
+                    "between that sample and the one before (the new direction and speed), chosen because the final "
+                    "model's friction or damping fits the training data better so (send `points.direction` and "
+                    "`points.dL_dt` to /forces to read a series so)")
+    samples: int = Field(description="How many training and held-out samples repeat a turning point")
+
+
 class LoopOut(BaseModel):
     baseline: FitOut
     final: FitOut
@@ -210,6 +220,7 @@ class LoopOut(BaseModel):
     geometry_check: GeometryCheckOut | None = Field(
         None, description="The fit with both fibre lengths scaled free (one extra fit after the loop): whether the "
                           "declared geometry may be wrong, and by how much")
+    turns: TurnsOut = Field(description="How the samples that repeat a turning point within the noise on L were read")
     conclusion: str
     model: ModelOut = Field(description="Ready for POST /api/v1/forces (model 'identified')")
     figures: dict[str, Any] | None = Field(None, description="Plotly figures of the report")

@@ -8,7 +8,7 @@ import numpy as np
 import bifac3_model as bm
 from bifac3_model.design.detailed import model_force
 from bifac3_model.model.effects import moving
-from bifac3_model.model.motion import series_direction, series_velocity
+from bifac3_model.model.motion import series_motion, series_velocity
 
 from ..schemas import MAX_PLATE_VELOCITY, ForcesIn, build_effects
 
@@ -39,10 +39,7 @@ def _forces(body: ForcesIn) -> tuple[np.ndarray, list]:
     if body.effects or (body.model == "identified" and any(noise)):
         t = None if pts.t is None else np.asarray(pts.t, dtype=float)
         effects = build_effects(body.effects)
-        velocity = _velocity(pts, t, L, moving(effects))
-        direction = np.asarray(pts.direction, dtype=float) if pts.direction is not None else None
-        if direction is None and pts.dL_dt is None and t is not None and t.size >= 3:
-            direction = series_direction(L)  # a recorded series: held at a stop or reversal, as the loop reads it
+        velocity, direction = _motion(pts, t, L, moving(effects))
         F = bm.augmented_force(L, p_c, p_i, p_e, geometry, params, effects, direction=direction,
                                velocity=velocity, t=t, measured=body.measured, pressure_noise=noise)
         infinite = ~np.isfinite(F)
@@ -55,21 +52,27 @@ def _forces(body: ForcesIn) -> tuple[np.ndarray, list]:
     return F, warnings
 
 
-def _velocity(pts, t, L, movers: list[str]):
-    """The plate velocity of the points [m/s]: given (dL_dt), or the smoothed slope of their time
-    series (the loop's rule); None without either. A given velocity also gives the direction of motion
-    (effects.direction_from_velocity); a time series gives it from the positions, held at rest
-    (motion.series_direction), unless it is given explicitly. ``movers``: the effects that act with the
-    motion; a series too short or too fast for them is refused."""
+def _motion(pts, t, L, movers: list[str]):
+    """(velocity [m/s] or None, direction or None) of the points. A given velocity (dL_dt) also gives
+    the direction of motion (effects.direction_from_velocity: None here); a time series is read as
+    the loop reads a recorded one (motion.series_motion: the direction held at a stop or reversal,
+    the slope inside each run of one direction), a given `direction` replacing the series' own.
+    ``movers``: the effects that act with the motion; a series too short or too fast for them is
+    refused."""
+    given = np.asarray(pts.direction, dtype=float) if pts.direction is not None else None
     if pts.dL_dt is not None:
-        return np.asarray(pts.dL_dt, dtype=float)
+        return np.asarray(pts.dL_dt, dtype=float), given
     if t is None:
-        return None
-    if movers and pts.direction is None and t.size < 3:
-        raise bm.InvalidInputError("points.t", f"has {t.size} time(s): the plate velocity that {', '.join(movers)} "
-                                               "act with is the slope of a series of 3 points or more; for fewer, "
-                                               "send `points.dL_dt` (or `points.direction`)")
-    velocity = series_velocity(t, L)
+        return None, given
+    if t.size < 3:
+        if movers and given is None:
+            raise bm.InvalidInputError("points.t", f"has {t.size} time(s): the plate velocity that {', '.join(movers)} "
+                                                   "act with is the slope of a series of 3 points or more; for fewer, "
+                                                   "send `points.dL_dt` (or `points.direction`)")
+        return series_velocity(t, L, given), given
+    velocity, direction = series_motion(t, L)
+    if given is not None:
+        velocity, direction = series_velocity(t, L, given), given
     if movers:
         fast = ~(np.abs(velocity) <= MAX_PLATE_VELOCITY)
         if fast.any():
@@ -77,4 +80,4 @@ def _velocity(pts, t, L, movers: list[str]):
             raise bm.InvalidInputError(
                 "points.t", f"gives the plate a velocity of {velocity[j]:.3g} m/s at point {j}, beyond the "
                             f"+-{MAX_PLATE_VELOCITY:g} m/s of `points.dL_dt`: are the times in s and the lengths in m?")
-    return velocity
+    return velocity, direction

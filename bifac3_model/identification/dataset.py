@@ -9,7 +9,7 @@ import numpy as np
 
 from ..budget import check as check_budget
 from ..errors import InvalidInputError, as_finite_array, as_gauge_pressure
-from ..model.motion import noise_from_differences, series_direction, series_velocity
+from ..model.motion import noise_from_differences, series_motion, series_velocity
 from ..modes import MODES
 
 MODE_NAMES = ("exhausted", "tension", "compression_a", "compression_b", "other")
@@ -38,6 +38,11 @@ class Dataset:
     """Direction of motion of each sample; computed from the time series when not given."""
     velocities: np.ndarray | None = None
     """Plate velocity dL/dt of each sample [m/s]; computed from the time series when not given."""
+    turn_reading: tuple[np.ndarray, np.ndarray] | None = None
+    """(directions, velocities) with the samples that repeat a turning point read as a turn
+    (:func:`~bifac3_model.model.motion.series_motion` ``repeat="turn"``; directions and velocities
+    read them at rest): computed with them when neither is given, None where the record has no such
+    sample (kept by subsets)."""
 
     def __post_init__(self) -> None:
         arrays = {}
@@ -59,14 +64,23 @@ class Dataset:
                 raise InvalidInputError("F_sigma", "must hold one positive standard deviation per sample")
             object.__setattr__(self, "F_sigma", sigma[order])
         # velocity, direction and sweeps come from the whole time series, before any subset is taken
-        if self.velocities is None:
-            object.__setattr__(self, "velocities", series_velocity(self.t, self.L))
-        else:
-            object.__setattr__(self, "velocities", np.asarray(self.velocities, dtype=float)[order])
+        if self.turn_reading is not None:
+            turn = tuple(np.asarray(a, dtype=float)[order] for a in self.turn_reading)
+            object.__setattr__(self, "turn_reading", turn)
         if self.directions is None:
-            object.__setattr__(self, "directions", self._direction_from_series())
+            velocity, direction = series_motion(self.t, self.L)  # the one reading of a series (model.motion)
+            object.__setattr__(self, "directions", direction)
+            if self.velocities is None and self.turn_reading is None:
+                turn_v, turn_d = series_motion(self.t, self.L, repeat="turn")
+                if (turn_d != direction).any():
+                    object.__setattr__(self, "turn_reading", (turn_d, turn_v))
         else:
             object.__setattr__(self, "directions", np.asarray(self.directions, dtype=float)[order])
+            velocity = None if self.velocities is not None else series_velocity(self.t, self.L, self.directions)
+        if self.velocities is None:
+            object.__setattr__(self, "velocities", velocity)
+        else:
+            object.__setattr__(self, "velocities", np.asarray(self.velocities, dtype=float)[order])
         if self.sweep_ids is None:
             object.__setattr__(self, "sweep_ids", self._sweeps_from_series())
         else:
@@ -82,9 +96,10 @@ class Dataset:
 
     def subset(self, mask) -> Dataset:
         mask = np.asarray(mask)
+        turn = None if self.turn_reading is None else tuple(a[mask] for a in self.turn_reading)
         return Dataset(self.t[mask], self.L[mask], self.p_c[mask], self.p_i[mask], self.p_e[mask], self.F[mask],
                        None if self.F_sigma is None else self.F_sigma[mask], self.sweep_ids[mask],
-                       self.directions[mask], self.velocities[mask])
+                       self.directions[mask], self.velocities[mask], turn)
 
     def thinned(self, about: int) -> Dataset:
         """Every k-th sample (:func:`every_kth`): about ``about`` of them when there are more than twice
@@ -93,13 +108,22 @@ class Dataset:
 
     def with_sigma(self, sigma) -> Dataset:
         return Dataset(self.t, self.L, self.p_c, self.p_i, self.p_e, self.F, sigma, self.sweep_ids, self.directions,
-                       self.velocities)
+                       self.velocities, self.turn_reading)
+
+    def read_as_turns(self) -> Dataset:
+        """The same samples with those that repeat a turning point read as a turn (:attr:`turn_reading`);
+        ``self`` where there are none."""
+        if self.turn_reading is None:
+            return self
+        direction, velocity = self.turn_reading
+        return Dataset(self.t, self.L, self.p_c, self.p_i, self.p_e, self.F, self.F_sigma, self.sweep_ids,
+                       direction, velocity, None)
 
     def replace_arrays(self, **arrays) -> Dataset:
         """The same samples (sweeps, directions, velocities, weights kept) with some arrays replaced."""
         d = {k: getattr(self, k) for k in ("t", "L", "p_c", "p_i", "p_e", "F")} | arrays
         return Dataset(**d, F_sigma=self.F_sigma, sweep_ids=self.sweep_ids, directions=self.directions,
-                       velocities=self.velocities)
+                       velocities=self.velocities, turn_reading=self.turn_reading)
 
     def length_noise(self) -> float:
         """Standard deviation of the noise on L [m], from second differences within sweeps.
@@ -148,7 +172,8 @@ class Dataset:
 
     def direction(self) -> np.ndarray:
         """-1 shortening, +1 extending, the last motion's sign at rest, 0 before the plate first moves
-        (from the whole series, see _direction_from_series, or as given)."""
+        (from the whole series, see :func:`~bifac3_model.model.motion.series_direction`: the bench
+        holds the plate, and static friction keeps that sign; or as given)."""
         return self.directions
 
     def moving(self) -> np.ndarray:
@@ -158,7 +183,8 @@ class Dataset:
         return np.where(np.abs(d) > 0.5, np.sign(d), 0.0)
 
     def velocity(self) -> np.ndarray:
-        """Plate velocity dL/dt [m/s] (the smoothed slope of the whole series, see series_velocity)."""
+        """Plate velocity dL/dt [m/s] (the smoothed slope of the whole series inside each run of one
+        direction, see series_velocity)."""
         return self.velocities
 
     def sweeps(self) -> np.ndarray:
@@ -168,13 +194,6 @@ class Dataset:
     def neighbours(self) -> SweepNeighbours:
         """Each sample's neighbours in its sweep (:class:`SweepNeighbours`)."""
         return SweepNeighbours.of(self.sweep_ids)
-
-    def _direction_from_series(self) -> np.ndarray:
-        """Direction of motion in [-1, 1] friction acts with: the sign of the motion that brought the
-        plate to each sample, held at the sign of the last motion where the plate is at rest or turning
-        (:func:`~bifac3_model.model.motion.series_direction`: the bench holds the plate, and static
-        friction keeps that sign)."""
-        return series_direction(self.L)
 
     def levels(self) -> np.ndarray:
         """Regulated pressure level of each sample: the cluster of its largest chamber pressure

@@ -39,7 +39,9 @@ class CampaignTruth:
     data : the measured :class:`~bifac3_model.identification.dataset.Dataset` (every sensor effect and noise in it).
     sweeps : sweep index of each sample, consecutive (each direction, each speed a sweep of its own).
     spiked : True on the samples whose force reading took a spike (``spikes``).
-    speed : commanded plate speed of each sample [m/s], signed: + extending, - shortening.
+    speed : commanded plate speed of each sample [m/s], signed: + extending, - shortening (the rate
+        effects act with 0 at a sweep's first sample, the turning point repeated, where the plate is
+        at rest, and at the campaign's first).
     direction : the direction friction acts with at each sample [-]: the sweep's (+1 extending, -1
         shortening); at a sweep's first sample, the turning point repeated, the sweep before's (the
         plate is at rest there); 0 at the campaign's first sample, before any motion.
@@ -162,13 +164,16 @@ def synthetic_campaign_with_truth(geometry: Geometry, params: IdentifiedParamete
                 sweep.append(np.full(path.size, len(sweep)))
     t, L, p_c, p_i, p_e, direction, plate_speed = (np.concatenate(c) for c in zip(*rows, strict=True))
     # a sweep's first sample repeats the turning point the sweep before ended at: the plate is at rest
-    # there, and friction keeps the sign of the motion that brought it; the campaign's first sample is
-    # at rest before any motion, friction in the middle of its band (as the loop reads the series)
+    # there (no velocity), and friction keeps the sign of the motion that brought it; the campaign's
+    # first sample is at rest before any motion, friction in the middle of its band (as the loop reads
+    # the series)
     first = np.flatnonzero(np.r_[False, np.diff(np.concatenate(sweep)) != 0])
     direction[first] = direction[first - 1]
     direction[0] = 0.0
+    velocity = plate_speed.copy()  # what rate effects act with: the commanded speed, 0 where the plate is at rest
+    velocity[first], velocity[0] = 0.0, 0.0
     force_effects = [e for e in effects if LIBRARY.get(e.name) is None or LIBRARY[e.name].stage == "force"]
-    F = augmented_force(L, p_c, p_i, p_e, geometry, params, force_effects, direction=direction, velocity=plate_speed,
+    F = augmented_force(L, p_c, p_i, p_e, geometry, params, force_effects, direction=direction, velocity=velocity,
                         t=t, measured=False)  # t: a stiffness drift acts along the campaign's time
     if fibre_compliance:
         # eq. (21) on the lengthened fibres, the force effects' part as on the nominal geometry

@@ -24,6 +24,11 @@ over at most log2(len / 20) + 1 windows (13 for 100 000 samples), so about one s
 130 000 passes for a motion, and half of those flip the sign friction holds."""
 
 
+GAP_FACTOR = 1.5
+"""A sample interval longer than this many times the intervals around it is a pause in the record: the
+plate's motion through it is unknown (:func:`sparse_turns`)."""
+
+
 def noise_from_differences(d, order: int) -> float:
     """Standard deviation of white noise on a signal from its first (``order`` 1) or second (2)
     differences ``d``, robustly: median |d| / (0.6745 sqrt(2) or sqrt(6)) (a ramp's or a constant's
@@ -40,14 +45,18 @@ def length_noise(L) -> float:
     return noise_from_differences(L[2:] - 2 * L[1:-1] + L[:-2], 2)
 
 
-def series_velocity(t, L) -> np.ndarray:
+def series_velocity(t, L, direction=None) -> np.ndarray:
     """Plate velocity dL/dt of each sample of a time series [m/s], robust to the noise on L.
 
     A central difference over +-h samples, h the smallest power of two for which the plate
     travels (75th percentile of |L[j+h] - L[j-h]|) at least MOTION_SPAN standard deviations of the
     noise on L (:func:`length_noise`): on a 23-sample sweep h = 1, on a 1 kHz recording with 10 um
-    of noise at 1 mm/s h is about 128 (0.26 s). Ends use the samples there are. Cost: linear in the
-    samples.
+    of noise at 1 mm/s h is about 128 (0.26 s). Ends use the samples there are. With ``direction``
+    (:func:`series_direction`) the window also stays inside the sample's run of one direction: a
+    difference across a reversal averages the two motions (at the first sample after a turn between
+    two samples, half the new speed or less), so the samples next to a reversal take the one-sided
+    difference of their own motion; a run of one sample keeps the central difference. Cost: linear
+    in the samples.
     """
     t = np.asarray(t, dtype=float)
     L = np.asarray(L, dtype=float)
@@ -64,14 +73,21 @@ def series_velocity(t, L) -> np.ndarray:
     h = min(h, cap)
     j = np.arange(n)
     hi, lo = np.minimum(j + h, n - 1), np.maximum(j - h, 0)
+    if direction is not None:
+        run = np.concatenate([[0], np.cumsum(np.diff(np.asarray(direction, dtype=float)) != 0)])
+        first = np.searchsorted(run, run, side="left")
+        last = np.searchsorted(run, run, side="right") - 1
+        wide = last > first
+        hi, lo = np.where(wide, np.minimum(hi, last), hi), np.where(wide, np.maximum(lo, first), lo)
     dt = t[hi] - t[lo]
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(dt > 0, (L[hi] - L[lo]) / dt, 0.0)
 
 
-def series_direction(L) -> np.ndarray:
+def series_direction(L, t=None) -> np.ndarray:
     """Direction of motion friction acts with at each sample of a displacement-controlled series of
-    plate distances ``L`` [m] in time order: -1, +1, or 0 before the plate is first seen to move.
+    plate distances ``L`` [m] in time order (at times ``t`` [s], or evenly spaced when None): -1, +1,
+    or 0 before the plate is first seen to move.
 
     The motion that brought the plate to sample j is its displacement from where it was a few samples
     before, L[j] - L[j - h], over the shortest window h of 1, 2, 4, ... samples (up to len(L) // 20;
@@ -81,24 +97,59 @@ def series_direction(L) -> np.ndarray:
     plate is at rest (a dwell longer than the windows), and static friction keeps the sign of the
     last motion (:func:`held_at_rest`). The sign does not depend on the time the displacement took:
     a pause in the record (the plate held, or moved, while nothing was recorded) needs no special
-    case, and a slow sweep is seen over a longer window than a fast one.
+    case, and a slow sweep is seen over a longer window than a fast one. In a sparse record (the
+    plate travels more than the threshold between two samples) a turn between two samples is found
+    from the motions on either side (:func:`sparse_turns`), and the sample after it takes the new sign.
 
     Notes
     -----
     The threshold is 5 sqrt(2) sigma_L, 35 um at 5 um of noise on L. A plate that starts from rest is
     seen to move once it has travelled that far; after a reversal, where the longer windows reach back
     past the turning point to the motion before it, once it has come back by between one and two
-    thresholds; and a reversal between two samples leaves their difference the sign of the longer of
-    its two motions, so the sample after it may keep the old sign. A series without
-    noise (sigma_L = 0) is at rest exactly where L repeats; so is a reading quantised so coarsely
-    that most of its second differences are 0, and a one-step flicker of it at rest then counts as a
-    motion. With fewer than 3 samples the noise is unknown and every sample gets 0. Cost: about
-    log2(len(L) / 20) passes over the samples.
+    thresholds. A reversal between two samples leaves their difference the sign of the longer of its
+    two motions, or within the noise when they are alike, which is why the sparse record's turns are
+    looked for apart. A series without noise (sigma_L = 0) is at rest exactly where L repeats; so is
+    a reading quantised so coarsely that most of its second differences are 0, and a one-step flicker
+    of it at rest then counts as a motion. With fewer than 3 samples the noise is unknown and every
+    sample gets 0. Cost: about log2(len(L) / 20) passes over the samples.
     """
+    return _direction_and_turns(L, t)[0]
+
+
+TURN_READINGS = ("rest", "turn")
+"""How :func:`series_motion` reads a sparse record's sample that repeats its turning point within the
+noise (:func:`sparse_turns`): at rest there ("rest": the old sign, no velocity), or already on its
+way back ("turn": the new sign, the new motion's speed)."""
+
+
+def series_motion(t, L, repeat: str = "rest") -> tuple[np.ndarray, np.ndarray]:
+    """(velocity [m/s], direction [-]) of each sample of a series of plate distances ``L`` [m] at
+    times ``t`` [s]: the one rule the loop, ``/forces`` and the replays read a recorded series with.
+
+    The direction is :func:`series_direction`'s; the velocity :func:`series_velocity`'s inside each
+    run of one direction, and 0 at a sample a sparse record takes at its turning point
+    (:func:`sparse_turns`): the plate is at rest there for an instant, whatever speed it had on
+    either side. ``repeat`` (one of TURN_READINGS) reads the samples that repeat a turning point
+    within the noise, which the positions leave open: "rest" (the default, :func:`series_direction`'s)
+    or "turn"; the loop chooses between them on the data when a friction or damping is in its model."""
+    if repeat not in TURN_READINGS:
+        raise ValueError(f"repeat must be one of {TURN_READINGS}; got {repeat!r}")
+    direction, at_turn, repeats, new_sign = _direction_and_turns(L, t)
+    if repeat == "turn":
+        direction = np.where(repeats, new_sign, direction)
+        at_turn = at_turn & ~repeats
+    velocity = series_velocity(t, L, direction)
+    velocity[at_turn] = 0.0
+    return velocity, direction
+
+
+def _direction_and_turns(L, t) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(series_direction, samples at a sparse record's turning point, those of them that repeat it,
+    the sign of the motion after each turn) of a series (:func:`sparse_turns`)."""
     L = np.asarray(L, dtype=float)
     n = L.size
     if n < 3:
-        return np.zeros(n)
+        return np.zeros(n), np.zeros(n, dtype=bool), np.zeros(n, dtype=bool), np.zeros(n)
     threshold = REST_SPANS * np.sqrt(2.0) * length_noise(L)
     j = np.arange(n)
     direction, moved = np.zeros(n), np.zeros(n, dtype=bool)
@@ -111,7 +162,61 @@ def series_direction(L) -> np.ndarray:
         if h >= cap or moved.all():
             break
         h = min(2 * h, cap)
-    return held_at_rest(direction, ~moved)
+    new_sign, after_turn, at_turn, repeats = sparse_turns(L, t, threshold)
+    direction = np.where(after_turn, new_sign, held_at_rest(direction, ~moved))
+    return direction, at_turn | repeats, repeats, new_sign
+
+
+def sparse_turns(L, t, threshold) -> tuple[np.ndarray, np.ndarray]:
+    """Where a sparse record turns, from the lines the motions on either side draw: (the sign of the
+    motion after the turn at each sample next to one, 0 elsewhere; three masks: the samples past a
+    turn, those at a turning point, those that repeat a turning point).
+
+    Sample j is next to a turn when the plate moves one way from j-2 to j-1 and the other way from j
+    to j+1 and from j+1 to j+2 (each difference beyond ``threshold``) at regular sample intervals.
+    The turning point is then where the line through (t[j-2], L[j-2]) and (t[j-1], L[j-1]) crosses
+    the line through j+1 and j+2 (sample numbers for ``t`` None): the record of a plate that kept
+    each side's speed up to the turn. Within ``threshold`` of the crossing along either line, sample j
+    is at the turning point (at rest for an instant, with the sign of the motion that brought it
+    there); farther from it, after the crossing and before t[j], the plate has already come back, and
+    j is past the turn (:func:`series_direction` gives it the new sign) if it moved from j - 1 (their
+    difference beyond the threshold); a crossing after t[j] leaves the first new sign to j + 1, as
+    the differences already give it.
+
+    A sample past the crossing that has not moved from j - 1 repeats the turning point: a plate that
+    stopped there for about one sample period (friction holding the old sign, a step-and-hold bench)
+    makes that record within the noise, and so does one that kept its speeds and turned between the
+    two samples, their travels on either side of the turn alike (the new sign, a bench sampling a
+    triangle wave on a clock of its own). Nothing in the positions tells the two apart: these samples
+    are at a turning point for :func:`series_direction`, and :func:`series_motion` reads them either
+    way. A stop of two samples or more is rest (no difference beyond the threshold on one side).
+    Across a pause in the record next to j (an interval more than GAP_FACTOR times the sampling period
+    around it) nothing says how the plate moved meanwhile, and nothing is found."""
+    L = np.asarray(L, dtype=float)
+    n = L.size
+    new_sign = np.zeros(n)
+    after_turn, at_turn, repeats = (np.zeros(n, dtype=bool) for _ in range(3))
+    if n < 5:
+        return new_sign, after_turn, at_turn, repeats
+    x = np.arange(n, dtype=float) if t is None else np.asarray(t, dtype=float)
+    d, dx = np.diff(L), np.diff(x)
+    j = np.arange(2, n - 2)
+    s = np.sign(d[j - 2])  # L[j-1] - L[j-2]; then L[j+1] - L[j] and L[j+2] - L[j+1] the other way
+    regular = ((np.minimum(dx[j - 2], dx[j + 1]) > 0)
+               & (np.maximum(dx[j - 1], dx[j]) <= GAP_FACTOR * np.minimum(dx[j - 2], dx[j + 1])))
+    turn = (regular & (np.abs(d[j - 2]) > threshold) & (np.abs(d[j]) > threshold) & (np.abs(d[j + 1]) > threshold)
+            & (np.sign(d[j]) == -s) & (np.sign(d[j + 1]) == -s))
+    j = j[turn]
+    v_before, v_after = d[j - 2] / dx[j - 2], d[j + 1] / dx[j + 1]
+    crossing = (L[j + 1] - L[j - 1] + v_before * x[j - 1] - v_after * x[j + 1]) / (v_before - v_after)
+    back = np.abs(v_after) * (x[j] - crossing)  # how far the plate has come back at t[j] (< 0: not yet turned)
+    ahead = np.abs(v_before) * (crossing - x[j])  # how far it has still to go
+    at = np.where(crossing <= x[j], back <= threshold, ahead <= threshold)
+    past = ~at & (crossing > x[j - 1]) & (crossing < x[j])
+    moved = np.abs(d[j - 1]) > threshold  # L[j] - L[j-1]
+    new_sign[j] = -s[turn]
+    at_turn[j[at]], after_turn[j[past & moved]], repeats[j[past & ~moved]] = True, True, True
+    return new_sign, after_turn, at_turn, repeats
 
 
 def held_at_rest(direction, rest) -> np.ndarray:

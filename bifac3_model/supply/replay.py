@@ -188,7 +188,7 @@ def replay(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParam
         y = sol.y[:, -1]
     p = P - P_ATM
     F = actuator_force(L, p[0], p[1], p[2], geometry, params, effects, np.append(velocity, velocity[-1]),
-                       direction=series_direction(L))
+                       direction=series_direction(L, t))
     warnings = tuple(check_validity(L, p[0], p[1], p[2], geometry, params, along=t, axis="t",
                                     pressure_scale=float(np.abs(ps).max())))
     return Replay(t, L, p[0], p[1], p[2], F, warnings)

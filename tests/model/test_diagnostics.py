@@ -29,7 +29,7 @@ def _stribeck(v):
     (lambda d, v, t: d * _stribeck(v), True),          # a friction falling with the speed
     (lambda d, v, t: 1500.0 * d * v, True),            # viscous damping: growing with it
     (lambda d, v, t: 6.0 * d, False),                  # Coulomb friction: the same at every speed
-    (lambda d, v, t: 3.0 * np.log(v / 1e-3), False),   # a speed effect without the direction
+    (lambda d, v, t: 3.0 * np.log1p(v / 1e-3), False),  # a speed effect without the direction (0 at rest)
     (lambda d, v, t: 0.0 * v, False),                  # noise alone
 ])
 def test_direction_x_speed_sees_a_hysteresis_that_changes_with_the_speed_only(structure, significant):

@@ -55,16 +55,7 @@ def _named(report):
     return [a["name"] for a in report.added]
 
 
-REVERSAL_BETWEEN_SAMPLES = (
-    "the bench turns the plate between two samples and applies the new motion's friction at the first "
-    "sample after the turn, where the plate has come back by 0.1-0.5 mm; the tool's direction from "
-    "positions (model/motion.py) keeps the sign of the last motion it can see there, that sample's "
-    "displacement from the one before being within the noise (samples 0.36 s apart, sweeps at 0.5-4 mm/s): 2 "
-    "of seed 0's 50 held-out samples are 20-28 N off, and the static level comes out 1.8 N high")
-
-
-STRIBECK_CASES = [pytest.param(600, 0, marks=pytest.mark.xfail(strict=True, reason=REVERSAL_BETWEEN_SAMPLES)),
-                  (600, 1), pytest.param(6000, 0, marks=pytest.mark.slow), pytest.param(6000, 1, marks=pytest.mark.slow)]
+STRIBECK_CASES = _cases()
 
 
 @pytest.mark.parametrize(("size", "seed"), STRIBECK_CASES)

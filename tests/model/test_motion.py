@@ -8,7 +8,14 @@ import pytest
 from numpy.testing import assert_array_equal
 
 import bifac3_model as bm
-from bifac3_model.model.motion import REST_SPANS, held_at_rest, length_noise, series_direction, series_velocity
+from bifac3_model.model.motion import (
+    REST_SPANS,
+    held_at_rest,
+    length_noise,
+    series_direction,
+    series_motion,
+    series_velocity,
+)
 
 SIGMA_L = 5e-6
 """Noise on L of these series [m] (a bench's LVDT)."""
@@ -33,16 +40,95 @@ def test_a_stop_holds_the_sign_of_the_motion_that_brought_the_plate_there():
     assert_array_equal(series_direction(L), expected)
 
 
-@pytest.mark.parametrize("repeated", [False, True])
-def test_a_reversal_turns_the_direction_at_the_first_sample_after_the_turning_point(repeated):
-    """A triangle wave: the turning point is reached by the motion up (+1), and so is its repeat when the
-    bench samples it twice (the plate at rest there); the first sample on the way down is -1."""
+def test_a_reversal_turns_the_direction_at_the_first_sample_after_the_turning_point():
+    """A triangle wave sampled at its turning point: the turning point is reached by the motion up
+    (+1); the first sample on the way down is -1."""
     up, down = ramp(0.070, 0.080), ramp(0.080, 0.070)[1:]
-    apex = [0.080] if repeated else []
-    L = noisy(np.concatenate([up, apex, down, ramp(0.070, 0.076)[1:]]))
-    up_to_apex = up.size - 1 + len(apex)
-    expected = np.concatenate([[0.0], np.ones(up_to_apex), -np.ones(down.size), np.ones(30)])
+    L = noisy(np.concatenate([up, down, ramp(0.070, 0.076)[1:]]))
+    expected = np.concatenate([[0.0], np.ones(up.size - 1), -np.ones(down.size), np.ones(30)])
     assert_array_equal(series_direction(L), expected)
+
+
+def test_a_stop_of_two_samples_at_the_turning_point_holds_the_motion_that_reached_it():
+    """The turning point sampled three times (the plate at rest there for two sample periods): +1 at
+    all three, -1 from the first sample on the way down."""
+    up, down = ramp(0.070, 0.080), ramp(0.080, 0.070)[1:]
+    L = noisy(np.concatenate([up, [0.080, 0.080], down]))
+    expected = np.concatenate([[0.0], np.ones(up.size - 1 + 2), -np.ones(down.size)])
+    assert_array_equal(series_direction(L), expected)
+
+
+def test_a_one_sample_repeat_of_the_turning_point_is_read_at_rest_or_as_a_turn_as_asked():
+    """The turning point sampled twice is, within the noise, also the record of a plate that kept its
+    speed and turned half a sample period after the first: the lines of the motions on either side
+    cross there, STEP / 2 beyond both samples. Nothing in the positions tells the two apart: read at
+    rest (the default) the repeat keeps +1 with no velocity; read as a turn it is the first sample of
+    the way down, at the way down's speed."""
+    up, down = ramp(0.070, 0.080), ramp(0.080, 0.070)[1:]
+    L = noisy(np.concatenate([up, [0.080], down]))
+    t = np.arange(L.size, dtype=float)  # one sample per second: STEP per second
+    j = up.size  # the repeat
+    rest = np.concatenate([[0.0], np.ones(up.size), -np.ones(down.size)])
+    assert_array_equal(series_direction(L), rest)
+    velocity, direction = series_motion(t, L)
+    assert_array_equal(direction, rest)
+    assert velocity[j] == 0.0
+    velocity, direction = series_motion(t, L, repeat="turn")
+    assert_array_equal(direction, np.concatenate([[0.0], np.ones(up.size - 1), -np.ones(1 + down.size)]))
+    assert abs(velocity[j] + STEP) < 4 * SIGMA_L
+
+
+def _triangle(t, L0: float, L1: float, v_up: float, v_down: float, t_turn: float) -> np.ndarray:
+    """Up from L0 at v_up until t_turn, then down at v_down (closed form)."""
+    top = L0 + v_up * t_turn
+    return np.where(t <= t_turn, L0 + v_up * t, top - v_down * (t - t_turn))
+
+
+@pytest.mark.parametrize(("fraction", "v_down", "repeat"), [(0.3, 2e-3, "rest"), (0.6, 2e-3, "rest"),
+                                                           (0.5, 1e-3, "turn"), (0.45, 1e-3, "turn")])
+def test_a_turn_between_two_samples_gives_the_sample_after_it_the_new_sign_and_each_side_its_speed(fraction, v_down,
+                                                                                                 repeat):
+    """A sparse triangle wave (0.25 s between samples, up at 1 mm/s, down at v_down) that turns at a
+    ``fraction`` of a sample period after sample 20: at sample 21 the plate has come back
+    v_down (1 - fraction) 0.25 s (125-350 um, beyond the 35 um threshold) though its difference from
+    sample 20 may still be up (0.3, 0.6: read so whatever ``repeat``), or within the noise (0.5 and 0.45
+    at 1 mm/s both ways: 0 and 12.5 um, a repeat of the turning point read as a turn). Sample 21 is
+    -1; the velocity of samples 20 and 21 is the speed of their own side (the central difference
+    across the turn would average the two), within what the noise on three samples gives."""
+    dt, v_up = 0.25, 1e-3
+    t = dt * np.arange(40)
+    t_turn = (20 + fraction) * dt
+    L = noisy(_triangle(t, 0.070, 0.080, v_up, v_down, t_turn), seed=7)
+    velocity, direction = series_motion(t, L, repeat)
+    assert_array_equal(direction, np.concatenate([[0.0], np.ones(20), -np.ones(19)]))
+    if repeat == "rest":
+        assert_array_equal(series_direction(L, t), direction)
+    tolerance = 4 * SIGMA_L / dt  # two samples' noise over one interval, 4 sigma
+    assert abs(velocity[20] - v_up) < tolerance and abs(velocity[21] + v_down) < tolerance
+
+
+def test_a_sample_at_the_turning_point_has_no_velocity_and_the_sign_that_brought_it_there():
+    """Sampled exactly at its turning point (up at 1 mm/s, down at 2 mm/s), the plate is at rest there
+    for an instant: velocity 0, direction +1; its neighbours have their own side's speed."""
+    dt = 0.25
+    t = dt * np.arange(40)
+    L = noisy(_triangle(t, 0.070, 0.080, 1e-3, 2e-3, 20 * dt), seed=8)
+    velocity, direction = series_motion(t, L)
+    assert velocity[20] == 0.0 and direction[20] == 1.0 and direction[21] == -1.0
+    assert abs(velocity[19] - 1e-3) < 4 * SIGMA_L / dt and abs(velocity[21] + 2e-3) < 4 * SIGMA_L / dt
+
+
+def test_a_pause_next_to_a_turn_leaves_the_samples_their_own_differences():
+    """The record stops for 30 s after sample 20 while the plate goes on up and turns; nothing says how
+    it moved meanwhile, so sample 21 (on its way down at 1 mm/s, 0.1 mm above sample 20) keeps the
+    sign of its difference from sample 20 (+1), as a record without a turn finder reads it."""
+    dt = 0.25
+    t = dt * np.arange(40)
+    t[21:] += 30.0
+    L = np.where(t <= 5.0, 0.070 + 1e-3 * t, 0.0751 + 1e-3 * 30.0 / 2 - 1e-3 * (t - t[21]) - 1e-3 * 30.0 / 2)
+    L = noisy(L, seed=9)
+    assert L[21] - L[20] > 5e-5
+    assert series_direction(L, t)[21] == 1.0 and series_direction(L, t)[22] == -1.0
 
 
 def test_motion_before_the_first_stop_is_the_sign_the_stop_holds():

@@ -64,10 +64,20 @@ class LoopReport:
     geometry_check: GeometryCheck | None = None
     """The fit with the fibre length free, and whether the geometry may be mis-declared
     (bifac3_model.identification.static_loop.geometry_check)."""
+    turns: str = "rest"
+    """How the samples that repeat a turning point within the noise are read (one of
+    model.motion.TURN_READINGS): at rest, or as a turn between two samples, whichever fits the final
+    model's friction or damping better on the training data (StaticLoop.read_turns)."""
+    turn_samples: int = 0
+    """How many samples of the training and held-out data that reading concerns."""
     conclusion: str = field(default="")
 
     def predict(self, which: str, data: Dataset) -> np.ndarray:
+        """The baseline's or the final model's force at ``data``'s samples, their turns read as the
+        loop read its own (:attr:`turns`)."""
         f = self.final if which == "final" else self.baseline
+        if self.turns == "turn":
+            data = data.read_as_turns()
         return _predict(f.template, f.values, data, self.geometry, data.direction(), f.noise)
 
 
@@ -122,6 +132,11 @@ def _with_conclusion(report: LoopReport) -> LoopReport:
         text += _left_in_words(dict(left), names)
     if report.geometry_check is not None:
         text += report.geometry_check.sentence()
+    if report.turns == "turn":
+        text += (f" {report.turn_samples} samples repeat a turning point within the noise on L; the positions "
+                 "cannot tell a plate held there for a sample period from one that turned between the two samples, "
+                 "and the model's friction fits these data better read as turns between samples (the new sign, "
+                 "the new motion's speed), as a bench sampling continuous sweeps on its own clock records them.")
     from dataclasses import replace
 
     return replace(report, conclusion=text)

@@ -133,6 +133,8 @@ class StaticLoop:
                                                                                  support_fraction)
         self.max_effects, self.exclude, self.progress = max_effects, exclude, Progress(progress)
         self.earlier: dict[str, str] = {}  # why a candidate was refused as implausible before others were added
+        self.turns = "rest"  # how the samples that repeat a turning point are read (read_turns)
+        self.turn_samples = 0
 
     def baseline(self) -> FitResult:
         data, geometry, heldout = self.data, self.geometry, self.heldout_given
@@ -360,10 +362,32 @@ class StaticLoop:
             train = train.with_sigma(noise_model(train, geometry, current, residuals=r))
             current = fit(train, geometry, current.template, initial=dict(zip(current.names, current.values,
                                                                               strict=True)), noise=self.noise)
+            train, current = self.read_turns(train, current)
             state.current = with_jackknife_errors(current, train, geometry, groups)
         else:
             state.current = state.baseline
         self.train, self.groups = train, groups
+
+    def read_turns(self, train: Dataset, current: FitResult) -> tuple[Dataset, FitResult]:
+        """The reading of the samples that repeat a turning point (model.motion.series_motion) that
+        fits ``current``'s effects better: read at rest (the default) or as a turn between the two
+        samples. The positions cannot tell (a step-and-hold bench and a bench sampling a triangle wave
+        on its own clock make the same record), the force can when friction or damping is in the
+        model: one choice for the bench, made on the training data, and the held-out data read alike.
+        (train, fit) under the reading chosen; :attr:`turns` says which."""
+        if train.turn_reading is None:
+            return train, current
+        turned = train.read_as_turns()
+        alternative = fit(turned, self.geometry, current.template, noise=self.noise,
+                          initial=dict(zip(current.names, current.values, strict=True)))
+        if (np.sum((alternative.residuals / turned.F_sigma) ** 2)
+                >= np.sum((current.residuals / train.F_sigma) ** 2)):
+            return train, current
+        self.turns = "turn"
+        self.turn_samples = sum(int(np.sum(d.turn_reading[0] != d.direction()))
+                                for d in (self.train_all, self.heldout) if d.turn_reading is not None)
+        self.heldout, self.train_all = self.heldout.read_as_turns(), self.train_all.read_as_turns()
+        return turned, alternative
 
     def judge_heldout(self, state: LoopState) -> None:
         """Held-out metrics before and after (their outliers: those of the final model); what does
@@ -431,6 +455,7 @@ class StaticLoop:
             outliers=self.outliers,
             equivalents=tuple(self.equivalent),
             geometry_check=fibre_length_check(final, train, heldout, geometry, ~self.out_h, min_gain=self.min_gain),
+            turns=self.turns, turn_samples=self.turn_samples,
         ))
 
     def confirmed_outliers(self, final: FitResult) -> np.ndarray:
