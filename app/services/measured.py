@@ -26,8 +26,8 @@ LOOP_BUDGET = {"request": 300_000, "job": 4_000_000}
 """Samples x (candidate effects + 1) one loop may take: a request answered at once (about 17 600 samples
 with the whole library), a job (about 235 000 samples). The rounds choose on at most about 2 000 of
 them (SELECTION_SAMPLES), the final fits and standard errors use all: a 10 000-sample campaign with two
-effects to find took 12.0 s alone and 15.7 s beside a running loop job on 2 cores
-(benchmarks/loop_request_busy.py), 60 000 samples 21.5 s (benchmarks/loop_bench_cases.py)."""
+effects to find took 15.9 s alone and 25.1 s beside a running loop job on 2 cores
+(benchmarks/loop_request_busy.py), 60 000 samples 21.0 s (benchmarks/loop_bench_cases.py)."""
 FEW_RESPONSE_TIMES = 7
 """Below this many measured response times the supply fit holds b, n and the subsonic index at their
 textbook values (FIXED_WITH_FEW) and fits the conductances only."""
