@@ -424,25 +424,26 @@ def test_the_supply_loops_replay_of_the_true_model_on_fill_runs_is_near_the_nois
     assert _loop_replay_rmse(truth, data, fills) < 1.25 * truth["noise_floor"]["overall"]
 
 
-@pytest.mark.xfail(strict=True, reason="the supply loop replays every run from ambient (fit._Problem.model calls "
-                   "replay_batch without initial_pressures, so P_0 = P_ATM): a run that starts pressurised is "
-                   "11-18 kPa RMS off with the true parameters")
-def test_the_supply_loop_replays_an_exhaust_run_from_its_pressurised_start():
-    text, truth = made("nothing", SIZE, 0)
+@pytest.mark.parametrize("seed", SEEDS)
+def test_the_supply_loop_replays_an_exhaust_run_from_its_pressurised_start(seed):
+    """An exhaust run starts with its chambers filled: replayed from ambient (as the loop did) it was
+    11-18 kPa RMS off with the true parameters; from the pressures recorded before its supply moves,
+    within the bound of the fill runs."""
+    text, truth = made("nothing", SIZE, seed)
     data = parse_csv(text.encode())
     exhausts = [s["run"] for s in truth["runs"] if s["kind"] == "exhaust"]
     assert _loop_replay_rmse(truth, data, exhausts) < 1.25 * truth["noise_floor"]["overall"]
 
 
-@pytest.mark.xfail(strict=True, reason="the library's energy balance (supply/effects.py rates_into) nets the port's "
-                   "inflow with the leak's outflow before splitting G_in / G_out, so while a port fills a leaking "
-                   "chamber the leaking gas leaves at T_0 instead of the chamber's T: 146 Pa off for a leak of 0.1 x "
-                   "the port's conductance, 508 Pa for 0.5 x (its docstring's balance takes inflow at T_0 and outflow at T)")
-def test_the_librarys_energy_balance_counts_a_leak_and_the_inflow_apart():
+@pytest.mark.parametrize("leak_over_port", [0.1, 0.5])
+def test_the_librarys_energy_balance_counts_a_leak_and_the_inflow_apart(leak_over_port):
+    """While a port fills a leaking chamber, the gas it brings enters at T_0 and the leak takes gas out at
+    the chamber's T. Netted before the split (as the library did), the leaking gas left at T_0: 146 Pa off
+    for a leak of 0.1 x the port's conductance, 508 Pa for 0.5 x."""
     _, truth = made("heat_exchange", SIZE, 0)
     name, supply_set, _ = tb.choice(0)
     rig_, _ = tb._rig("heat_exchange", tb.DESIGNS[name], supply_set)
-    C_l = 0.1 * rig_.conductance[1]
+    C_l = leak_over_port * rig_.conductance[1]
     spec = truth["runs"][0]  # a fill, plate held
     out = tb._simulate_run(replace(rig_, leak=(0.0, C_l, 0.0)), spec, spec["t"])
     geometry, params, supply = library_inputs(truth)

@@ -26,6 +26,9 @@ Energy balance with heat exchange (T_0 ambient, inflow at T_0, outflow at the ch
     dP/dt = gamma R (T_0 G_in - T G_out) / V - gamma P dV/dt / V + P (T_0 - T) / (T tau)
     dT/dt = T (dP/dt / P + dV/dt / V - (G_in - G_out) R T / (P V))
 
+G_in and G_out [kg/s] sum every flow into and out of the chamber apart (its port or tube, a leak, the
+clamps): a port filling a leaking chamber brings gas at T_0 while the leak takes it out at T.
+
 Initial state at rest (the replay's convention): chamber gas at ambient temperature, a tube at its
 chamber's pressure, a valve passing the supply pressure it is given at the first sample.
 """
@@ -213,21 +216,22 @@ def rates_into(dy, y, P_supply, V, dV_dt, P_0, params, layout) -> None:
             dy[tube] = R_AIR * T_AMBIENT / params[TUBE_VOLUME + k] * (G_port - G_in)
         if valve >= 0:
             dy[valve] = (P_supply[k] - upstream) / params[OPENING_TIME + k]
+        # each flow in or out on its own: gas that enters comes at T_0, gas that leaves at the chamber's T
+        g_in, g_out = _positive_part(G_in), _positive_part(-G_in)
         if params[LEAK + k] != 0.0:
-            G_in = G_in - mass_flow(P, P_ATM, params[LEAK + k], b, m, r_lam, psi_lam)
-        if k == 0:
-            G_in = G_in - g_ci
-        elif k == 1:
-            G_in = G_in + (g_ci - g_ie)
-        else:
-            G_in = G_in + g_ie
+            G_leak = mass_flow(P, P_ATM, params[LEAK + k], b, m, r_lam, psi_lam)
+            G_in = G_in - G_leak
+            g_in, g_out = g_in + _positive_part(-G_leak), g_out + _positive_part(G_leak)
+        G_clamps = -g_ci if k == 0 else ((g_ci - g_ie) if k == 1 else g_ie)
+        if G_clamps != 0.0:
+            G_in = G_in + G_clamps
+            g_in, g_out = g_in + _positive_part(G_clamps), g_out + _positive_part(-G_clamps)
         if first_T < 0:  # eq. (5)
             gamma = params[POLYTROPIC_INDEX]
             temperature_factor = 1.0 if gamma == 1.0 else (P / P_0[k]) ** ((gamma - 1.0) / gamma)
             dy[k] = gamma * R_AIR * T_AMBIENT / V[k] * temperature_factor * G_in - gamma * P / V[k] * dV_dt[k]
         else:  # the energy balance of the module notes
             gamma, tau, T = ADIABATIC_INDEX, params[HEAT_TIME_CONSTANT], y[first_T + k]
-            g_in, g_out = _positive_part(G_in), _positive_part(-G_in)
             dP = (gamma * R_AIR * (T_AMBIENT * g_in - T * g_out) / V[k] - gamma * P * dV_dt[k] / V[k]
                   + P * (T_AMBIENT - T) / (T * tau))
             dy[k] = dP

@@ -80,6 +80,24 @@ def replayed_length(run) -> np.ndarray:
     return run.L
 
 
+START_SAMPLES = 20
+"""At most this many samples, before the run's supply first moves, give its initial chamber pressures."""
+START_SUPPLY_CHANGE = 2e3
+"""A supply reading this far [Pa] from its first value has moved (the steps are tens of kPa; the
+readings' noise a few hundred Pa)."""
+
+
+def initial_pressures(run) -> np.ndarray:
+    """The gauge chamber pressures (c, i, e) [Pa] a recorded run is replayed from: the mean of each
+    chamber's readings over its first samples before any supply reading moves (at most START_SAMPLES,
+    at least the first). A fill run starts at ambient, an exhaust run from its filled state; replayed
+    from ambient, an exhaust run is off by its whole initial pressure until its valves have let it
+    go."""
+    moved = np.flatnonzero(np.any(np.abs(run.p_supply - run.p_supply[:, :1]) > START_SUPPLY_CHANGE, axis=0))
+    k = max(1, min(START_SAMPLES, int(moved[0]) if moved.size else run.n))
+    return np.array([run.p_c[:k].mean(), run.p_i[:k].mean(), run.p_e[:k].mean()])
+
+
 def _median_noise(rows) -> float:
     """Standard deviation of white noise on smooth signals: the median absolute second difference /
     (0.6745 sqrt 6) (a smooth signal's second differences nearly cancel; the median ignores the few
@@ -189,6 +207,7 @@ class _Problem:
         N = max(r.n for r in recs)
         self.mask = np.zeros((len(recs), 1, N))
         t, L, ps, measured = [], [], [], []
+        self.P0 = np.array([initial_pressures(r) for r in recs])  # (R, 3) gauge
         for j, r in enumerate(recs):
             extra = N - r.n
             dt = (r.t[-1] - r.t[0]) / (r.n - 1)
@@ -232,7 +251,8 @@ class _Problem:
         M = len(vs)
         ps = np.reshape(ps, (M * self.R, *self.ps.shape[1:])) if np.ndim(ps) == 4 else np.tile(ps, (M, 1, 1))
         p = replay_batch(self.geometry, SupplySystem.stack(systems), np.array(dead), t=np.tile(self.t, (M, 1)),
-                         L=np.tile(self.L, (M, 1)), p_supply=ps, substeps=self.substeps)
+                         L=np.tile(self.L, (M, 1)), p_supply=ps, initial_pressures=np.tile(self.P0, (M, 1)),
+                         substeps=self.substeps)
         return p.reshape(M, self.R, 3, -1)
 
     def supply_noise(self) -> np.ndarray:
