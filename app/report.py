@@ -12,6 +12,7 @@ import plotly.io as pio
 from bifac3_model.identification.static_loop.fit import BASE
 from bifac3_model.identification.static_loop.outliers import criterion
 from bifac3_model.identification.static_loop.report import LoopReport
+from bifac3_model.identification.supply_loop.report import REPLAY_NOTE
 
 from .plots import loop_figures, supply_loop_figures
 
@@ -225,8 +226,9 @@ def supply_report_dict(rep, *, figures: bool = True) -> dict:
         "heldout": {"before_rmse": rep.heldout_before, "after_rmse": rep.heldout_after, "noise": rep.noise,
                     "noise_floor": rep.noise_floor,
                     "force_before_rmse": rep.force_before, "force_after_rmse": rep.force_after,
-                    "runs": list(rep.heldout_runs)},
+                    "runs": list(rep.heldout_runs), "replayed": REPLAY_NOTE},
         "train_runs": list(rep.train_runs),
+        "held_parameters": dict(rep.held_parameters),
         "effects": effects,
         "rejected": dict(rep.rejected),
         "correction": correction,

@@ -108,8 +108,10 @@ class SupplyLoopIn(Strict):
     geometry: GeometryIn
     identified: IdentifiedIn | None = Field(None, description="The force model, for the forces reported beside the "
                                                               "pressures; the prototype's if absent")
-    supply: SupplyIn | None = Field(None, description="Starting values of the supply parameters; the prototype's "
-                                                      "if absent")
+    supply: SupplyIn | None = Field(None, description="Starting values of the supply parameters (the baseline "
+                                                      "identifies the conductances, b, m, gamma and the dead "
+                                                      "volumes from there); if absent, a start read off the "
+                                                      "records (the fills' initial slopes, ISO 6358's defaults)")
     dataset_id: str | None = Field(None, max_length=64, description="A stored transient dataset")
     data: TransientDataIn | None = Field(None, description="Or the runs inline, SI")
     heldout_runs: list[Annotated[int, Field(ge=0)]] | None = Field(
@@ -154,6 +156,8 @@ class SupplyHeldoutOut(BaseModel):
     force_before_rmse: float = Field(description="RMS force error of the baseline on the held-out runs [N]")
     force_after_rmse: float = Field(description="... of the final model [N]")
     runs: list[int]
+    replayed: str = Field(description="How each run is replayed for these errors (its initial pressures, its inputs): "
+                                      "what to give /identified/replay to get the same figure")
 
 
 class SupplyModelOut(BaseModel):
@@ -166,6 +170,8 @@ class SupplyLoopOut(BaseModel):
     final: SupplyFitPart
     heldout: SupplyHeldoutOut
     train_runs: list[int]
+    held_parameters: dict[str, str] = Field(
+        description="The supply parameters the baseline did not identify (held at their start), each with why")
     effects: list[SupplyEffectOut]
     rejected: dict[str, str]
     correction: dict[str, Any] | None = Field(description="The data-driven correction (no physical claim), or null")

@@ -27,7 +27,7 @@ def supply_loop_work(store, body: SupplyLoopIn) -> Callable[..., dict]:
     g = body.geometry.build()
     split_runs(data, body.heldout_runs, g)
     identified = body.identified.build() if body.identified else PROTOTYPE.identified
-    supply = body.supply.build() if body.supply else PROTOTYPE.supply
+    supply = body.supply.build() if body.supply else None  # the loop's start: read off the records when absent
 
     def work(progress=None) -> dict:
         rep = supply_loop(data, g, supply, identified, heldout_runs=body.heldout_runs, candidates=body.candidates,

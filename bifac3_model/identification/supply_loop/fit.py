@@ -40,7 +40,7 @@ moves spans far more than its readings' noise."""
 
 _BASE_BOUNDS = {
     "conductance_c": (1e-10, 1e-6), "conductance_i": (1e-10, 1e-6), "conductance_e": (1e-10, 1e-6),
-    "critical_pressure_ratio": (0.05, 0.95), "polytropic_index": (1.0, 1.4),
+    "critical_pressure_ratio": (0.05, 0.95), "polytropic_index": (1.0, 1.4), "subsonic_index": (0.1, 1.0),
     "dead_volume_c": (1e-8, 1e-2), "dead_volume_i": (1e-8, 1e-2), "dead_volume_e": (1e-8, 1e-2),
 }
 _LOG = {"conductance_c", "conductance_i", "conductance_e", "dead_volume_c", "dead_volume_i", "dead_volume_e"}
@@ -116,6 +116,66 @@ def _supply_from(values: dict[str, float]) -> SupplyParameters:
     v = dict(values)
     dead = DeadVolumes(v.pop("dead_volume_c"), v.pop("dead_volume_i"), v.pop("dead_volume_e"))
     return SupplyParameters(**v, dead_volumes=dead)
+
+
+BASELINE_PARAMETERS = ("conductance_c", "conductance_i", "conductance_e", "critical_pressure_ratio",
+                       "subsonic_index", "polytropic_index", "dead_volume_c", "dead_volume_i", "dead_volume_e")
+"""What the supply loop's baseline identifies from the records (issue 32: the bench's own valves,
+plumbing and gas, not the prototype's): each port's conductance, b and m of ISO 6358 (shared by the
+valves), eq. (5)'s gamma and each chamber's dead volume, tubing included
+(run.baseline_parameters leaves out what no training run excites)."""
+START_DEAD_VOLUME = 1e-5
+"""The dead volume of each chamber [m^3] a baseline fit starts from (10 cm^3 of tubing and fittings):
+the records fix its value, not its start (the fit moves it in log space over decades)."""
+START_POLYTROPIC_INDEX = 1.3
+"""gamma of eq. (5) a baseline fit starts from: between isothermal (1) and adiabatic (1.4)."""
+SLOPE_RISE = 0.2
+"""A fill's initial slope is read over the samples after its supply ramp until the chamber has risen
+this fraction of the way to its supply (the flow there is near its initial value)."""
+
+
+def start_from_data(data: TransientDataset, geometry: Geometry, runs) -> SupplyParameters:
+    """A baseline fit's starting point from the records themselves, not from another bench's valves.
+
+    Each port's conductance C from the initial slope of its fill runs: just after the supply steps
+    up, the chamber's gas follows eq. (5) at its start, dP/dt = gamma R T_0 G / V, with G = rho_N C
+    P_up psi(P / P_up) (eqs. (1)-(4)) at the start's pressure ratio, the chamber's volume V at the
+    run's plate distance plus START_DEAD_VOLUME, gamma START_POLYTROPIC_INDEX and ISO 6358's default
+    b = 0.5, m = 0.5 for psi: C = V dP/dt / (gamma R T_0 rho_N P_up psi), the median over the runs. A
+    port no fill run supplies gets the median of the others (1e-8 m^3/(s Pa) when none has one).
+    b, m, gamma and the dead volumes start at their defaults: the fit identifies them
+    (:data:`BASELINE_FREE`)."""
+    from ...constants import P_ATM, R_AIR, RHO_N, T_AMBIENT
+    from ...model.volumes import chamber_volumes
+    from ...supply.flow import flow_function
+
+    estimates: list[list[float]] = [[], [], []]
+    for run in runs:
+        r = data.run(run)
+        V = chamber_volumes(replayed_length(r)[:1], geometry)[:, 0] + START_DEAD_VOLUME
+        chambers = (r.p_c, r.p_i, r.p_e)
+        for k in range(3):
+            ps, p = r.p_supply[k], chambers[k]
+            top = float(ps.max())
+            if top < START_SUPPLY_CHANGE or ps[0] > 0.5 * top:
+                continue  # not a fill of this port
+            j0 = int(np.argmax(ps > 0.95 * top))  # the ramp's end
+            gap = top - p[j0]
+            rising = np.flatnonzero(p[j0:] - p[j0] > SLOPE_RISE * gap)
+            j1 = j0 + (int(rising[0]) if rising.size else 0)
+            if gap <= 0 or j1 - j0 < 3:
+                continue
+            slope = float(np.polyfit(r.t[j0:j1 + 1], p[j0:j1 + 1], 1)[0])
+            P_up, P = top + P_ATM, p[j0] + P_ATM
+            psi0 = float(flow_function(min(P / P_up, 1.0), 0.5, 0.5))
+            if slope > 0 and psi0 > 0:
+                estimates[k].append(V[k] * slope / (START_POLYTROPIC_INDEX * R_AIR * T_AMBIENT * RHO_N * P_up * psi0))
+    found = [float(np.median(e)) for e in estimates if e]
+    fallback = float(np.median(found)) if found else 1e-8
+    C = [float(np.clip(np.median(e), *_BASE_BOUNDS["conductance_c"])) if e else fallback for e in estimates]
+    return SupplyParameters(*C, critical_pressure_ratio=0.5, polytropic_index=START_POLYTROPIC_INDEX,
+                            dead_volumes=DeadVolumes(START_DEAD_VOLUME, START_DEAD_VOLUME, START_DEAD_VOLUME),
+                            subsonic_index=0.5)
 
 
 CRITICAL_RATIO_STARTS = (0.2, 0.35, 0.5, 0.65)
@@ -400,15 +460,15 @@ SCREEN_RUNS = 6
 """Training runs (spread over the modes) on which every candidate is screened."""
 
 
-def screen_runs(data: TransientDataset, train) -> list[int]:
-    """Up to SCREEN_RUNS training runs, taken in turn from each mode's runs."""
+def screen_runs(data: TransientDataset, train, count: int = SCREEN_RUNS) -> list[int]:
+    """Up to ``count`` training runs, taken in turn from each mode's runs."""
     by_mode: dict[str, list[int]] = {}
     for r in train:
         by_mode.setdefault(data.run(r).mode, []).append(r)
     queues = [list(v) for v in by_mode.values()]
     picked: list[int] = []
-    while len(picked) < min(SCREEN_RUNS, len(train)):
+    while len(picked) < min(count, len(train)):
         for q in queues:
-            if q and len(picked) < SCREEN_RUNS:
+            if q and len(picked) < count:
                 picked.append(q.pop(0))
     return sorted(picked)

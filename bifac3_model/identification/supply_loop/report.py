@@ -3,7 +3,7 @@ correction (its regressors and its fit) and the conclusion in words."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -99,7 +99,13 @@ class SupplyLoopReport:
     rejected : name -> reason.  correction : the data-driven correction, or None.
     equivalents : name added -> the effects that explain the data as well.  rounds : per round, the
     likelihood-ratio screen (statistic, p) of every candidate.  conclusion : text.  train_runs, heldout_runs : the
-    split (by run).  predictions : every run, measured and modelled.
+    split (by run).  predictions : every run, measured and modelled.  held_parameters : the supply
+    parameters the baseline did not identify, each with why (no training run excites it).
+
+    Every run, training or held out, is replayed from the chamber pressures recorded before its
+    supply moves (:func:`~bifac3_model.identification.supply_loop.fit.initial_pressures`), with the
+    batch replay at EXACT_SUBSTEPS: ``POST /api/v1/identified/replay`` gives the same error on a run
+    given those pressures as its ``initial_pressures`` (REPLAY_NOTE).
     """
 
     baseline: SupplyRunsFit
@@ -120,10 +126,16 @@ class SupplyLoopReport:
     train_runs: tuple[int, ...]
     heldout_runs: tuple[int, ...]
     predictions: tuple[RunPrediction, ...]
+    held_parameters: dict = field(default_factory=dict)
 
     def stderr(self) -> dict[str, float]:
         return dict(zip(self.final.names, self.final.stderr, strict=True))
 
+
+REPLAY_NOTE = ("each run replayed from the chamber pressures recorded before its supply moves (the mean of its "
+               "first samples, at most 20), driven by its recorded supply pressures and plate distance; "
+               "/identified/replay gives the same error on a run given those pressures as initial_pressures")
+"""How the report's errors are computed, in its words."""
 
 EXPLAINED_BY_NOISE = 1.3
 """A held-out error within this factor of the noise floor is what the noise explains: no correction
@@ -131,7 +143,7 @@ is tried, and the conclusion says no structure is left."""
 
 
 def conclusion(added, equivalents, correction: Correction | None, before: float, after: float, floor: float,
-               noise: float) -> str:
+               noise: float, held_parameters=None) -> str:
     """The report's conclusion: the effects ``added`` (with their ``equivalents``), the correction,
     the held-out error ``before`` and ``after`` against the noise ``floor`` [Pa]."""
     parts = []
@@ -149,4 +161,6 @@ def conclusion(added, equivalents, correction: Correction | None, before: float,
     parts.append(f"Held-out RMS pressure error {before:.0f} -> {after:.0f} Pa (noise floor {floor:.0f} Pa: "
                  f"{noise:.0f} Pa of pressure noise and the supply readings' noise)"
                  + ("." if after <= EXPLAINED_BY_NOISE * floor else "; structure is left in the residual."))
+    if held_parameters:
+        parts.append("Not identified: " + "; ".join(f"{n} ({why})" for n, why in held_parameters.items()) + ".")
     return " ".join(parts)

@@ -24,6 +24,7 @@ from ...supply.parameters import SupplyParameters
 from ..dataset import TransientDataset
 from ..skeleton import Decision, LoopState, Progress, run_skeleton
 from .fit import (
+    BASELINE_PARAMETERS,
     MAX_CORRELATION_LAG,
     SUPPLY_NOISE_SAMPLES,
     SupplyRunsFit,
@@ -32,6 +33,7 @@ from .fit import (
     fit_supply_to_runs,
     heldout_rmse,
     screen_runs,
+    start_from_data,
 )
 from .report import (
     EXPLAINED_BY_NOISE,
@@ -71,7 +73,19 @@ MIN_ABSOLUTE_GAIN = 0.03
 that, a held-out gain is the noise of the split, or a tube or valve smoothing the supply readings'
 noise: 4 Pa on a 244 Pa floor for a tube that is not there; a tube that is, 30 Pa)."""
 TRIALS_PER_ROUND = 3
-"""The most significant candidates of a round that are fitted and compared on held-out runs."""
+"""The most significant candidates of a round that are fitted and compared on held-out runs..."""
+RIVAL_STATISTIC = 0.25
+"""...of those whose likelihood-ratio statistic is at least this fraction of the round's largest (a
+candidate that takes a quarter as much off the residual to first order does not explain what the
+best one does)."""
+
+
+def free_with(free, effects) -> tuple[str, ...]:
+    """The supply parameters ``free`` that still act with ``effects``: with heat exchange the gas is
+    adiabatic and exchanges heat (its own energy balance), and eq. (5)'s gamma drops out."""
+    if any(e.name == "heat_exchange" for e in effects):
+        return tuple(n for n in free if n != "polytropic_index")
+    return tuple(free)
 
 
 def _kind(name: str) -> str:
@@ -155,6 +169,8 @@ SERIES_KINDS = ("tubing", "droop")
 """Effects in series with their port: the baseline's conductance of that port has absorbed part of
 them, so their starts are tried with it raised by each of PORT_MULTIPLIERS."""
 PORT_MULTIPLIERS = (1.0, 1.2, 1.4, 1.7)
+DEAD_VOLUME_LEFT = 0.05
+"""A tube's start takes its volume out of its chamber's dead volume, leaving at least this fraction."""
 SCREEN_EVALUATIONS = 15
 """Replays of the short fit that screens a candidate."""
 SCREEN_SUBSTEPS = 4
@@ -162,6 +178,11 @@ SCREEN_SUBSTEPS = 4
 resolved within its bracket (:data:`bifac3_model.supply.effects.DROOP_TOLERANCE`)."""
 TRIAL_EVALUATIONS = 60
 """Replays of a candidate's full fit, which starts from the screen's."""
+POLISH_EVALUATIONS = 8
+"""Replays of the final fit with the exact replay (EXACT_SUBSTEPS), from its fit at the loop's substeps."""
+TRIAL_RUNS = 12
+"""Training runs (spread over the modes) a candidate's full fit uses: its held-out error decides, and
+the final model is refitted on every training run (:meth:`SupplyLoop.polish`)."""
 
 
 def _screen(data, geometry, current: SupplyRunsFit, name, runs, substeps, ssr0, s2, tick, free=()):
@@ -171,14 +192,20 @@ def _screen(data, geometry, current: SupplyRunsFit, name, runs, substeps, ssr0, 
     squared scaled residuals with the same fit without the new effect, on the same runs) over
     ``s2``, the residual variance; with its chi-square p-value and the fit. (The rest is freed
     with it: a tube in series with a port is partly a smaller conductance, which the baseline
-    absorbed, and partly a slower valve, which an earlier round may have added.)"""
+    absorbed, partly its chamber's dead volume, which the baseline identified with the tube's
+    volume in it, and partly a slower valve, which an earlier round may have added. ``free``: the
+    ports' conductances, and the dead volumes a tube may take its volume from.)"""
     from scipy.stats import chi2
 
     kind = _kind(name)
     port = f"conductance_{name[-1]}" if kind in SERIES_KINDS and f"conductance_{name[-1]}" in free else None
+    # a tube's volume is in the chamber's dead volume the baseline identified: each start takes it out
+    dead = f"dead_volume_{name[-1]}" if kind == "tubing" and f"dead_volume_{name[-1]}" in free else None
     trial = (*current.supply_effects, SupplyEffect(name, START_GRID[kind][0]))
-    pb = _Problem(data, geometry, current.supply, (port,) if port else (), trial, (name,), runs, substeps)
-    rows = np.array([([getattr(current.supply, port) * m] if port else []) + list(start)
+    pb = _Problem(data, geometry, current.supply, tuple(x for x in (port, dead) if x), trial, (name,), runs, substeps)
+    dead_now = getattr(current.supply.dead_volumes, name[-1]) if dead else 0.0
+    rows = np.array([([getattr(current.supply, port) * m] if port else [])
+                     + ([max(dead_now - start[0], DEAD_VOLUME_LEFT * dead_now)] if dead else []) + list(start)
                      for start in START_GRID[kind] for m in (PORT_MULTIPLIERS if port else (1.0,))])
     rows = np.clip(rows, pb.lower, pb.upper)
     if tick is not None:
@@ -195,7 +222,8 @@ def _screen(data, geometry, current: SupplyRunsFit, name, runs, substeps, ssr0, 
     if not np.isfinite(min(ssr)):
         raise SolverError(f"no starting value of {name} can be replayed")
     best_supply, best = pb.parts(rows[int(np.argmin(ssr))])
-    f = _fit(data, geometry, best_supply, tuple(free), best, None, runs, substeps, SCREEN_EVALUATIONS, tick)
+    refit = tuple(x for x in free if not x.startswith("dead_volume_")) + ((dead,) if dead else ())
+    f = _fit(data, geometry, best_supply, refit, best, None, runs, substeps, SCREEN_EVALUATIONS, tick)
     ssr1 = (f.rmse / f.noise) ** 2 * pb.n_residuals
     stat = max(ssr0 - ssr1, 0.0) / s2
     return stat, float(chi2.sf(stat, len(SUPPLY_LIBRARY[name].params))), f
@@ -212,6 +240,31 @@ def _predict(data, geometry, identified, fit: SupplyRunsFit, runs):
 
 
 MIN_RUN_SAMPLES = 3
+
+
+def baseline_parameters(data: TransientDataset, train, supplied) -> tuple[tuple[str, ...], dict[str, str]]:
+    """(the supply parameters a baseline identifies, {parameter: why it is held at its start}).
+
+    Every parameter of :data:`~.fit.BASELINE_PARAMETERS` the training runs excite: each supplied
+    port's conductance, b, m and gamma, and the dead volume of each chamber a training run
+    pressurises (its supply, or its gas, reaching 2 kPa). A port no training run supplies, a chamber
+    none pressurises, has nothing in the records that fixes it: it is held, and the report says so."""
+    pressurised = set(supplied)
+    for run in train:
+        r = data.run(run)
+        for k, port in enumerate("cie"):
+            if np.abs((r.p_c, r.p_i, r.p_e)[k]).max() > 2e3:
+                pressurised.add(port)
+    free, held = [], {}
+    for name in BASELINE_PARAMETERS:
+        port = name[-1] if name.startswith(("conductance_", "dead_volume_")) else None
+        if port is None or (port in supplied if name.startswith("conductance_") else port in pressurised):
+            free.append(name)
+        elif name.startswith("conductance_"):
+            held[name] = f"no training run supplies port {port}: held at its start"
+        else:
+            held[name] = f"no training run pressurises chamber {port}: held at its start"
+    return tuple(free), held
 
 
 def split_runs(data: TransientDataset, heldout_runs=None, geometry: Geometry | None = None
@@ -294,15 +347,19 @@ class SupplyLoop:
         if unknown:
             raise InvalidInputError("candidates", f"names unknown supply effects {unknown}")
         self.names = names
-        self.free = free = tuple(f"conductance_{p}" for p in supplied) + ("critical_pressure_ratio",)
+        self.free, self.held_parameters = baseline_parameters(data, train, supplied)
+        self.ports = tuple(f"conductance_{p}" for p in supplied)  # what a screen fits with the new effect
+        self.dead_volumes = tuple(n for n in self.free if n.startswith("dead_volume_"))  # and a tube's chamber's
+        start = self.start if self.start is not None else start_from_data(data, geometry, train)
         self.progress.stage(0.0, "baseline fit")
-        baseline = fit_supply_to_runs(data, geometry, self.start, free=free, runs=train, substeps=self.substeps,
+        baseline = fit_supply_to_runs(data, geometry, start, free=self.free, runs=train, substeps=self.substeps,
                                       tick=self.progress.tick)
         self.noise = baseline.noise
         self.floor, self.inflation = noise_statistics(data, geometry, baseline, train + held, self.noise)
         self.current_held = self.before = heldout_rmse(data, geometry, baseline.supply, runs=held,
                                                        substeps=EXACT_SUBSTEPS)
         self.screen_on = screen_runs(data, train)
+        self.trial_on = screen_runs(data, train, TRIAL_RUNS)
         self.n_screen = _Problem(data, geometry, baseline.supply, (), (), (), self.screen_on, 1).n_residuals
         return baseline
 
@@ -316,10 +373,10 @@ class SupplyLoop:
                 and bool(self.open_names(state)))
 
     def screen(self, state: LoopState, round_no: int) -> SupplyRound:
-        data, geometry, current, free, tick = self.data, self.geometry, state.current, self.free, self.progress.tick
+        data, geometry, current, tick = self.data, self.geometry, state.current, self.progress.tick
         open_names = self.open_names(state)
         scores, screened = {}, {}
-        null = _fit(data, geometry, current.supply, free[:-1], current.supply_effects, None, self.screen_on,
+        null = _fit(data, geometry, current.supply, self.ports, current.supply_effects, None, self.screen_on,
                     SCREEN_SUBSTEPS, SCREEN_EVALUATIONS, tick)
         ssr0 = (null.rmse / null.noise) ** 2 * self.n_screen
         # the residual variance, inflated for the slow supply noise the chambers carry
@@ -329,11 +386,19 @@ class SupplyLoop:
                                 f"round {round_no}: screening {n} ({j + 1} of {len(open_names)})")
             try:
                 *scores[n], screened[n] = _screen(data, geometry, current, n, self.screen_on, SCREEN_SUBSTEPS, ssr0,
-                                                  s2, tick, free=free[:-1])
+                                                  s2, tick, free=self.ports + self.dead_volumes)
             except SolverError as exc:
                 self.failed[n] = f"could not be screened: {exc}"
         open_names = [n for n in open_names if n in scores]
         significant = sorted((n for n in open_names if scores[n][1] < self.alpha), key=lambda n: -scores[n][0])
+        if significant:  # rivals only: what scores far lower explains far less of what the best one explains
+            best = scores[significant[0]][0]
+            for n in significant[1:]:
+                if scores[n][0] < RIVAL_STATISTIC * best:
+                    state.rejected[n] = (f"significant (likelihood-ratio p = {scores[n][1]:.2g}) but not fitted: its "
+                                         f"statistic {scores[n][0]:.3g} is under {RIVAL_STATISTIC:g} of the best "
+                                         f"candidate's ({significant[0]}, {best:.3g})")
+            significant = [n for n in significant if scores[n][0] >= RIVAL_STATISTIC * best]
         for n in open_names:
             if n not in significant:
                 state.rejected[n] = f"not significant (likelihood-ratio p = {scores[n][1]:.2g})"
@@ -347,14 +412,10 @@ class SupplyLoop:
                                 / self.max_effects, f"round {round_no}: fitting {n}")
             start = r.screened[n]  # the screen's fit: the new effect's values, the conductances with it
             try:
-                # b again from several starts: an effect the baseline lacked can have pushed its b to a bound
-                try:
-                    trial = fit_supply_to_runs(data, geometry, start.supply, free=free,
-                                               supply_effects=start.supply_effects, runs=self.train,
-                                               substeps=self.substeps, max_evaluations=TRIAL_EVALUATIONS, tick=tick)
-                except SolverError:  # some start of b too stiff to replay on some run: from the screen's own
-                    trial = _fit(data, geometry, start.supply, free, start.supply_effects, None, self.train,
-                                 self.substeps, TRIAL_EVALUATIONS, tick, SUPPLY_NOISE_SAMPLES)
+                # from the screen's fit, everything free (b, m, gamma and the dead volumes were identified
+                # by the baseline, with no bound to escape from)
+                trial = _fit(data, geometry, start.supply, free_with(free, start.supply_effects), start.supply_effects,
+                             None, self.trial_on, self.substeps, TRIAL_EVALUATIONS, tick)
                 r.trials[n] = (trial, heldout_rmse(data, geometry, trial.supply, trial.supply_effects, runs=self.held,
                                                    substeps=EXACT_SUBSTEPS))
             except SolverError as exc:
@@ -411,12 +472,18 @@ class SupplyLoop:
         state.rejected = {n: r for n, r in (state.rejected | self.failed).items() if n not in added}
 
     def polish(self, state: LoopState) -> None:
-        """A model with effects refitted with the replay at EXACT_SUBSTEPS, its held-out error and floor again."""
+        """A model with effects refitted on every training run, then with the replay at EXACT_SUBSTEPS; its
+        held-out error and floor again."""
         if state.added:
             data, geometry, current = self.data, self.geometry, state.current
             self.progress.stage(0.85, "polishing the final fit")
-            state.current = current = _fit(data, geometry, current.supply, self.free, current.supply_effects, None,
-                                           self.train, EXACT_SUBSTEPS, 12, self.progress.tick, SUPPLY_NOISE_SAMPLES)
+            free = free_with(self.free, current.supply_effects)
+            # on every training run (the trials fitted TRIAL_RUNS), then with the exact replay
+            current = _fit(data, geometry, current.supply, free, current.supply_effects, None, self.train,
+                           self.substeps, TRIAL_EVALUATIONS, self.progress.tick)
+            state.current = current = _fit(data, geometry, current.supply, free, current.supply_effects, None,
+                                           self.train, EXACT_SUBSTEPS, POLISH_EVALUATIONS, self.progress.tick,
+                                           SUPPLY_NOISE_SAMPLES)
             self.current_held = heldout_rmse(data, geometry, current.supply, current.supply_effects, runs=self.held,
                                              substeps=EXACT_SUBSTEPS)
             self.floor = noise_floor(data, geometry, current, self.train + self.held, self.noise)
@@ -466,22 +533,27 @@ class SupplyLoop:
         force_before, force_after = force_rmse(data, held, F0_held), force_rmse(data, held, self.F_held)
         added = tuple(state.added_names())
         equivalents = {d.name: d.evidence["equivalent"] for d in state.added}
-        text = conclusion(added, equivalents, correction, self.before, self.current_held, self.floor, self.noise)
+        text = conclusion(added, equivalents, correction, self.before, self.current_held, self.floor, self.noise,
+                          self.held_parameters)
         self.progress.stage(1.0, "done")
         return SupplyLoopReport(state.baseline, state.current, self.before, self.current_held, force_before,
                                 force_after, self.noise, self.floor, added, {d.name: d.evidence for d in state.added},
                                 state.rejected, correction, equivalents, tuple(state.rounds), text, tuple(train),
-                                tuple(held), tuple(predictions))
+                                tuple(held), tuple(predictions), dict(self.held_parameters))
 
 
-def run_supply_loop(data: TransientDataset, geometry: Geometry, start: SupplyParameters, identified=None, *,
+def run_supply_loop(data: TransientDataset, geometry: Geometry, start: SupplyParameters | None = None,
+                    identified=None, *,
                     heldout_runs=None, candidates=None, alpha: float = 1e-3, min_gain: float = 0.1,
                     max_effects: int = 3, substeps: int = 4, progress=None) -> SupplyLoopReport:
     """Fit the supply side to recorded runs, find which named supply effect the residual needs, add
     it, repeat (the static loop's discipline, on transients).
 
     The runs are split by run: ``heldout_runs`` (default every 4th) are never fitted. The baseline
-    fits the conductances of the ports the training runs supply and b. Each round screens every
+    identifies the bench (:func:`baseline_parameters`: the conductances of the ports the training runs
+    supply, b, m, gamma and the dead volumes), from ``start`` or, when None, from a start read off
+    the records (:func:`~.fit.start_from_data`); what no training run excites is held at the start
+    and listed in the report. Each round screens every
     candidate (:func:`candidate_effects`) with a likelihood-ratio test (:func:`_screen`: its own
     parameters fitted on a few training runs); the TRIALS_PER_ROUND most significant (p <
     ``alpha``) are fitted on every training run with everything else free, and the one with the
