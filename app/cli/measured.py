@@ -143,7 +143,7 @@ def supply_loop_command(args) -> int:
     if unknown:
         raise CliError("--candidate", f"unknown supply effects {unknown}; known: {', '.join(SUPPLY_LIBRARY)}")
     progress = progress_bar(args.progress)
-    rep = on_data(args.data, supply_loop, data, g, preset.supply, identified, heldout_runs=args.heldout_run,
+    rep = on_data(args.data, supply_loop, data, g, None, identified, heldout_runs=args.heldout_run,
                    candidates=args.candidate, progress=progress)
     d = supply_report_dict(rep, figures=bool(args.figures))
     if args.figures:
