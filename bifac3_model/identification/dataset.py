@@ -9,7 +9,7 @@ import numpy as np
 
 from ..budget import check as check_budget
 from ..errors import InvalidInputError, as_finite_array, as_gauge_pressure
-from ..model.motion import noise_from_differences, series_motion, series_velocity
+from ..model.motion import noise_from_differences, series_readings, series_velocity
 from ..modes import MODES
 
 MODE_NAMES = ("exhausted", "tension", "compression_a", "compression_b", "other")
@@ -68,12 +68,10 @@ class Dataset:
             turn = tuple(np.asarray(a, dtype=float)[order] for a in self.turn_reading)
             object.__setattr__(self, "turn_reading", turn)
         if self.directions is None:
-            velocity, direction = series_motion(self.t, self.L)  # the one reading of a series (model.motion)
+            (velocity, direction), turn = series_readings(self.t, self.L)  # the one reading of a series
             object.__setattr__(self, "directions", direction)
-            if self.velocities is None and self.turn_reading is None:
-                turn_v, turn_d = series_motion(self.t, self.L, repeat="turn")
-                if (turn_d != direction).any():
-                    object.__setattr__(self, "turn_reading", (turn_d, turn_v))
+            if self.velocities is None and self.turn_reading is None and turn is not None:
+                object.__setattr__(self, "turn_reading", (turn[1], turn[0]))
         else:
             object.__setattr__(self, "directions", np.asarray(self.directions, dtype=float)[order])
             velocity = None if self.velocities is not None else series_velocity(self.t, self.L, self.directions)

@@ -134,10 +134,23 @@ def series_motion(t, L, repeat: str = "rest") -> tuple[np.ndarray, np.ndarray]:
     or "turn"; the loop chooses between them on the data when a friction or damping is in its model."""
     if repeat not in TURN_READINGS:
         raise ValueError(f"repeat must be one of {TURN_READINGS}; got {repeat!r}")
+    rest, turn = series_readings(t, L)
+    return turn if repeat == "turn" and turn is not None else rest
+
+
+def series_readings(t, L) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray] | None]:
+    """:func:`series_motion`'s (velocity, direction) of a series read "rest", and read "turn" (None
+    when no sample repeats a turning point, the two readings then being the same), from one pass
+    over the series."""
     direction, at_turn, repeats, new_sign = _direction_and_turns(L, t)
-    if repeat == "turn":
-        direction = np.where(repeats, new_sign, direction)
-        at_turn = at_turn & ~repeats
+    rest = _with_velocity(t, L, direction, at_turn)
+    if not repeats.any():
+        return rest, None
+    return rest, _with_velocity(t, L, np.where(repeats, new_sign, direction), at_turn & ~repeats)
+
+
+def _with_velocity(t, L, direction, at_turn) -> tuple[np.ndarray, np.ndarray]:
+    """(velocity inside each run of ``direction``, 0 ``at_turn``; direction)."""
     velocity = series_velocity(t, L, direction)
     velocity[at_turn] = 0.0
     return velocity, direction

@@ -144,7 +144,7 @@ def start_from_data(data: TransientDataset, geometry: Geometry, runs) -> SupplyP
     b = 0.5, m = 0.5 for psi: C = V dP/dt / (gamma R T_0 rho_N P_up psi), the median over the runs. A
     port no fill run supplies gets the median of the others (1e-8 m^3/(s Pa) when none has one).
     b, m, gamma and the dead volumes start at their defaults: the fit identifies them
-    (:data:`BASELINE_FREE`)."""
+    (:data:`BASELINE_PARAMETERS`)."""
     from ...constants import P_ATM, R_AIR, RHO_N, T_AMBIENT
     from ...model.volumes import chamber_volumes
     from ...supply.flow import flow_function

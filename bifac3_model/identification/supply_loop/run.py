@@ -556,11 +556,12 @@ def run_supply_loop(data: TransientDataset, geometry: Geometry, start: SupplyPar
     and listed in the report. Each round screens every
     candidate (:func:`candidate_effects`) with a likelihood-ratio test (:func:`_screen`: its own
     parameters fitted on a few training runs); the TRIALS_PER_ROUND most significant (p <
-    ``alpha``) are fitted on every training run with everything else free, and the one with the
+    ``alpha``, and within RIVAL_STATISTIC of the best) are fitted on TRIAL_RUNS training runs with
+    everything else free, from their screen's fit, and the one with the
     lowest held-out error is kept if it removes at least ``min_gain`` of the held-out error in
     excess of the noise floor (:func:`noise_floor`); others within EQUIVALENT_MARGIN of it are
-    reported as equivalent explanations. The final fit is polished with the replay at
-    EXACT_SUBSTEPS (its parameters and standard errors free of the fitting replay's integration
+    reported as equivalent explanations. The final fit is refitted on every training run, then
+    polished with the replay at EXACT_SUBSTEPS (its parameters and standard errors free of the fitting replay's integration
     error). When no named effect is left to add and the held-out error is still above 1.3 x the
     floor, a data-driven :class:`Correction` is tried, kept on the same held-out rule, labelled.
 
