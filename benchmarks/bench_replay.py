@@ -8,13 +8,19 @@ A 0.3 s compression-A step recorded at 1 kHz (prototype, 75 kPa, L/L_f = 0.84, 2
 2. the synthetic bench's noisy records (200 Pa on every pressure, the supply side included: the
    inputs bend at every sample, one integration per sample interval);
 3. the same noisy run with a valve and a tube on each supplied port (more states, dead-time cuts);
-4. B = 1, 24 and 96 noisy runs (Table 1's nine cells, repeated) replayed together by
+4. the noisy run at 1 kHz and 2 kHz without a supply effect, with a dead time (valves on the
+   supplied ports), with tubes, with heat exchange: bm.replay (the compiled RODAS4 of
+   bifac3_model.supply.adaptive_replay) against the replay as it was before it, solve_ivp's LSODA
+   on a Python right-hand side (tests/support/scipy_replay.py: its integration alone, without the
+   force and validity checks that both do), measured in the same run;
+5. B = 1, 24 and 96 noisy runs (Table 1's nine cells, repeated) replayed together by
    batch_replay.replay_batch (compiled TR-BDF2, 4 substeps per sample), per run, without and
    with the valves and tubes (7 states), and the time to compile the kernel (a process with an
    empty cache) or to load it from the cache (a second process), each including the import.
 Baseline in the same run: bm.step_response of the same test (one integration, no sampled input).
-Targets (supply-loop issue): a 0.3 s run at 1 kHz replayed in <= 20 ms; batch replay <= 3 ms per
-run at B >= 24.
+Targets: a 0.3 s run at 1 kHz replayed in <= 20 ms (supply-loop issue), and at 1 and 2 kHz with
+any supply effect in <= 50 ms (issue 32, /identified/replay's 5 s budget on a busy machine); batch
+replay <= 3 ms per run at B >= 24.
 """
 
 from __future__ import annotations
@@ -27,6 +33,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -36,7 +43,12 @@ from bifac3_model.identification.testbench import Noise, synthetic_transient
 from bifac3_model.supply.batch_replay import replay_batch
 from bifac3_model.supply.effects import SupplyEffect, SupplySystem
 
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from tests.support.scipy_replay import LSODA_AS_IT_WAS, scipy_replay  # noqa: E402  (the replay before RODAS4)
+
 TARGET = 0.020
+SPEED_TARGET = 0.050
 BATCH_TARGET = 0.003
 
 _FIRST_CALL = """
@@ -75,6 +87,24 @@ def _first_call_times() -> list[tuple[float, float]]:
         return out
 
 
+def _against_the_old_replay(g, k, s, L, repeat: int) -> None:
+    """bm.replay against the solve_ivp replay it replaced, on the noisy run at 1 and 2 kHz."""
+    cases = {"no effect": (),
+             "dead time": tuple(SupplyEffect(f"valve_{p}", (0.003, 0.002)) for p in "ci"),
+             "tube": tuple(SupplyEffect(f"tubing_{p}", (2e-5, 3e-8)) for p in "ci"),
+             "heat exchange": (SupplyEffect("heat_exchange", (0.05,)),)}
+    for rate in (1000.0, 2000.0):
+        rec = synthetic_transient(g, k, s, mode="compression_a", supply_pressure=75e3, L=L, seed=1, sample_rate=rate)
+        inputs = dict(t=rec.t, L=rec.L, p_supply=rec.p_supply)
+        for label, fx in cases.items():
+            bm.replay(g, k, s, **inputs, supply_effects=fx)
+            new = _median(lambda fx=fx, inputs=inputs: bm.replay(g, k, s, **inputs, supply_effects=fx), repeat)
+            old = _median(lambda fx=fx, inputs=inputs: scipy_replay(g, s, **inputs, supply_effects=fx,
+                                                                    **LSODA_AS_IT_WAS), max(1, repeat // 3))
+            print(f"replay at {rate / 1e3:.0f} kHz, {label}: {new * 1e3:5.1f} ms, {new / SPEED_TARGET:.2f} x the "
+                  f"{SPEED_TARGET * 1e3:.0f} ms target; the solve_ivp replay: {old * 1e3:6.0f} ms ({old / new:.0f} x)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
@@ -100,6 +130,7 @@ def main() -> None:
         m = _median(f, args.repeat)
         print(f"replay, {label}: {m * 1e3:.1f} ms = {m / base:.1f} x the baseline, {m / TARGET:.1f} x the "
               f"{TARGET * 1e3:.0f} ms target")
+    _against_the_old_replay(g, k, s, L, args.repeat)
     (cold_import, cold), (warm_import, warm) = _first_call_times()
     print(f"batch replay, first call of a process: {cold:.1f} s compiling (empty cache), {warm * 1e3:.0f} ms "
           f"loading from the cache (import of bifac3_model: {cold_import:.2f} s, {warm_import:.2f} s)")

@@ -9,9 +9,10 @@ from ._kernels.jit import cache_dir
 
 def warm() -> float:
     """Compile (or load from the cache) the package's kernels by running each once on the prototype: the
-    forces and their checks, the single and batched step responses, a replay, the design stage's
-    bound, the loops' replays and effects. A fresh install compiles them in 25-30 s on a 2-core
-    machine; its first request would otherwise wait that long (a client's timeout may expire first).
+    forces and their checks, the single and batched step responses, a replay (its compiled adaptive
+    integrator, :mod:`bifac3_model.supply.adaptive_replay`), the design stage's bound, the loops' replays
+    and effects. A fresh install compiles them in 30-35 s on a 2-core machine (the replay's integrator
+    about 4 s of it); its first request would otherwise wait that long (a client's timeout may expire first).
     The install scripts and the Dockerfile run it (``python -m bifac3_model.warm``). Seconds taken."""
     import numpy as np
 

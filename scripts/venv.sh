@@ -22,5 +22,5 @@ if [ "${2:-}" = editable ]; then
 else
     python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation .
 fi
-# the compiled kernels, once: a fresh install's first request (or test) would otherwise wait for them (25-30 s for all of them)
+# the compiled kernels, once: a fresh install's first request (or test) would otherwise wait for them (30-35 s for all of them)
 python -m bifac3_model.warm

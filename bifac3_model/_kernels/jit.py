@@ -38,7 +38,7 @@ PACKAGE_DIR = Path(__file__).resolve().parent.parent
 """The package's root, ``bifac3_model/``."""
 COMPILED_SOURCES = ("_kernels/jit.py", "constants.py", "model/geometry.py", "model/forces.py", "model/signals.py",
                     "model/volumes.py", "model/validity.py", "supply/flow.py", "supply/effects.py",
-                    "supply/batch_replay.py", "supply/batch_steps.py")
+                    "supply/batch_replay.py", "supply/batch_steps.py", "supply/adaptive_replay.py")
 """The package's modules whose code or constants end up in compiled functions (a test checks that
 every module defining a compiled function is listed)."""
 COMPILE_OPTIONS = {"error_model": "numpy", "nogil": True}

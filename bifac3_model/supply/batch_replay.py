@@ -1,9 +1,9 @@
 """Many recorded runs, or one run under many parameter sets, replayed at once.
 
-:func:`~bifac3_model.supply.replay.replay` integrates one run with an adaptive implicit solver,
-split at every sample where an input bends: exact to its tolerance, but a noisy 1 kHz recording
-bends at every sample and costs one solver start per sample interval (about 0.5 s for 0.3 s of
-record). Fitting the supply side to tens of runs needs hundreds of replays. Here every member of a
+:func:`~bifac3_model.supply.replay.replay` integrates one run with an adaptive method (a compiled
+Rosenbrock method, :mod:`~bifac3_model.supply.adaptive_replay`, its step size chosen afresh at every
+sample where an input bends): exact to its tolerance, 7-9 ms for 0.3 s of a noisy 1 kHz
+record. Fitting the supply side to tens of runs needs hundreds of replays. Here every member of a
 batch (a run with its own parameter set) advances on its own sample grid with a fixed number of
 TR-BDF2 substeps per sample interval (L-stable, second order; one Newton matrix per substep, from
 a forward-difference Jacobian of the same state equations, :func:`~bifac3_model.supply.effects.rates_into`,

@@ -42,7 +42,7 @@ import numpy as np
 from .._kernels.jit import jit
 from ..constants import P_ATM, R_AIR, T_AMBIENT
 from ..errors import InvalidInputError, as_finite_array
-from .flow import laminar_psi, mass_flow, mass_flow_slope
+from .flow import laminar_gain, laminar_psi, mass_flow, mass_flow_slope
 
 PORTS = ("c", "i", "e")
 ADIABATIC_INDEX = 1.4
@@ -52,7 +52,8 @@ DROOP_TOLERANCE = 1e-13
 """At most DROOP_ITERATIONS Newton iterations, safeguarded by bisection in the root's bracket, resolve
 G = G_port(p_s - resistance G), until a step is DROOP_TOLERANCE of the undrooped flow: exact in one
 for a choked port (G linear in the upstream pressure), 3 to 6 when the droop takes the port out of
-choking. (Open secant
+choking; a root on the laminar segment (G linear in the pressure difference: most roots, a drooping
+supply giving up most of the port's pressure difference) is solved directly, without iterating. (Open secant
 iterations leave the bracket at resistances of 1e7 Pa s/kg and more, where a port's flow is about
 1e-2 kg/s, and give flows of the wrong sign.)"""
 
@@ -159,6 +160,12 @@ def port_flow(P_upstream: float, P_node: float, conductance: float, exhaust_rati
     G0 = mass_flow(P_upstream, P_node, C, b, m, r_lam, psi_lam)
     if droop == 0.0 or not G0 > 0.0:
         return G0  # the droop acts on filling flow only: an exhausting port does not draw on the supply
+    # where the port sees its node's pressure within the laminar segment (the usual case: a drooping
+    # supply gives up most of the pressure difference), G = gain (p - P_node) is linear and the root direct
+    gain = laminar_gain(C, r_lam, psi_lam)
+    G = gain * (P_upstream - P_node) / (1.0 + droop * gain)
+    if P_node > r_lam * (P_upstream - droop * G):
+        return G
     # h(G) = G_port(P_upstream - droop G) - G falls strictly from h(0) = G0 > 0 to h(G0) <= 0: its one
     # root lies in [0, G0]: Newton from the linearised root, bisection instead of any Newton step
     # that leaves the bracket or does not halve the previous step (rtsafe)

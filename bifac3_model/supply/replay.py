@@ -8,7 +8,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._kernels.lazy import lazy_function
 from ..constants import P_ATM
 from ..errors import (
     ComputeBudgetError,
@@ -23,12 +22,12 @@ from ..model.geometry import Geometry
 from ..model.motion import series_direction
 from ..model.parameters import IdentifiedParameters
 from ..model.validity import ValidityWarning, check_validity
-from ..model.volumes import chamber_volumes_and_derivatives, volumes_between_samples
+from ..model.volumes import chamber_volumes_and_derivatives
+from .adaptive_replay import FAILED_STEPS, MAX_STEPS_PER_INTERVAL, SHORTEST_STEP, replay_intervals
 from .effects import SupplySystem
 from .integrate import SHORTEST_REDUCED_LENGTH
 from .parameters import SupplyParameters
 
-solve_ivp = lazy_function("scipy.integrate", "solve_ivp")
 
 @dataclass(frozen=True)
 class Replay:
@@ -50,14 +49,16 @@ class Replay:
     warnings: tuple[ValidityWarning, ...]
 
 
-REPLAY_METHOD = "LSODA"
-"""Integrator of the replay: LSODA, measured 5x faster than Radau on a noisy 1 kHz recording (one
-integration per sample interval), at a global error of at most 1e-5 of the absolute pressure
-(Radau: 1e-10)."""
+REPLAY_METHOD = "RODAS4"
+"""Integrator of the replay: the Rosenbrock method RODAS4, adaptive, compiled
+(:mod:`bifac3_model.supply.adaptive_replay`)."""
 REPLAY_RTOL = 1e-8
 """Relative tolerance of the replay's integrator [-] (its absolute tolerance is REPLAY_ATOL)."""
 REPLAY_ATOL = 1e-3
 """Absolute tolerance of the replay's integrator on the chamber pressures [Pa]."""
+STEPS_PER_CALL = 2000
+"""Steps of the compiled integrator between two looks at the clock (``max_wall_time``), at least: a
+few milliseconds [-]."""
 
 
 def _slope_changes(t: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -102,13 +103,24 @@ def replay(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParam
     Between two samples the chamber volumes follow the cubic Hermite interpolant of V(L(t)) through
     the exact V and dV/dt at both samples (L is linear there, so its error is of order
     (Delta L)^4 d^4V/dL^4 / 384: measured 7e-10 relative for 0.26 mm between samples), which keeps
-    the membrane geometry out of the integrator's inner loop; at the samples V is exact. The
-    integration (REPLAY_METHOD, tolerances REPLAY_RTOL and REPLAY_ATOL; global error measured at
-    0.03 Pa on a 0.3 s step at 1 kHz and below 1e-5 of the absolute pressure over 250 one-sample
-    segments of a moving closed chamber) is split at every sample where an
-    input bends, so that no step straddles a kink (for a noisy recording that is every sample: one
-    short integration per sample interval, measured faster than one long integration taking the
-    kinks by step rejection).
+    the membrane geometry out of the integrator's inner loop; at the samples V is exact.
+
+    The integrator (REPLAY_METHOD) is RODAS4, a Rosenbrock method of order 4, L-stable, with an
+    embedded solution of order 3 for its step-size control, compiled
+    (:mod:`~bifac3_model.supply.adaptive_replay`), with the tolerances REPLAY_RTOL and REPLAY_ATOL
+    on every state. Its steps stay within a sample interval, the last one landing on the next
+    sample, and none straddles a cut: a sample where an input bends, or the time a valve's dead
+    time after a bend of its supply (between samples, or on one); at a cut the step size is chosen
+    afresh (a noisy recording bends at every sample). Global error, measured against Radau at rtol
+    1e-10 on the same equations (``tests/model/test_adaptive_replay.py``): 6e-4 Pa on a noise-free
+    0.3 s step at 1 kHz; 0.001 to 0.07 Pa on the synthetic bench's noisy records with any one
+    supply effect, at 1 and 2 kHz, the largest where a chamber following the noisy supply meets a
+    corner of the rates (the flow function's laminar segment); 5e-11 of the absolute pressure
+    over 250 one-sample intervals of a moving closed chamber. (The solve_ivp LSODA replay it
+    replaced: 0.03 Pa, up to 0.13 Pa, 5e-6.) Computing time on one core, the kernel cached
+    (``benchmarks/bench_replay.py``, two runs): 7-9 ms for a noisy 0.3 s run at 1 kHz, 9-18 ms with
+    heat exchange, valves or tubes, 14-33 ms at 2 kHz (the LSODA replay: 0.46-1.6 s and 0.94-3.3 s).
+    ``max_wall_time`` is looked at between sample intervals, every STEPS_PER_CALL steps.
     Returns the pressures and force at exactly the given times.
     """
     t = as_finite_array("t", t)
@@ -139,53 +151,53 @@ def replay(geometry: Geometry, params: IdentifiedParameters, supply: SupplyParam
     velocity = np.diff(L) / np.diff(t)
     deadline = None if max_wall_time is None else time.perf_counter() + max_wall_time
 
-    def rhs(time_now, y, first, last):
-        if deadline is not None and time.perf_counter() > deadline:
-            raise ComputeBudgetError(
-                f"the replay needs more than {max_wall_time:g} s of computing time (stopped at t = {time_now:.4g} s); "
-                "replay a shorter part of the run")
-        # the sample interval [t_k, t_k+1] that holds the time, within the segment being integrated
-        # (at a cut the inputs' slopes jump: the segment's own slope applies up to its end)
-        k = min(max(int(np.searchsorted(t, time_now, side="right")) - 1, first), last)
-        h = t[k + 1] - t[k]
-        s = (time_now - t[k]) / h
-        V, dV_dt = volumes_between_samples(V_s[:, k], V_s[:, k + 1], dV_s[:, k], dV_s[:, k + 1], velocity[k] * h, s, h)
-        supply_now = P_s[:, k] + s * (P_s[:, k + 1] - P_s[:, k])
-        for j in delayed:  # linear between samples, the first sample's value before t[0]
-            supply_now[j] = np.interp(time_now - system.dead_times[j], t, P_s[j])
-        return system.rates(y, supply_now, V, dV_dt, P_0)
-
-    bends = set(_slope_changes(t, L).tolist())
+    restart = np.zeros(t.size, dtype=np.int64)  # samples where an input bends: the step size starts afresh
+    restart[0] = 1
+    restart[_slope_changes(t, L)] = 1
     for row in ps:
-        bends.update(_slope_changes(t, row).tolist())
-    cut_times = {t[0], t[-1], *t[sorted(bends)]}
-    for j in delayed:  # where a delayed input bends
-        bent = [0, *sorted(set(_slope_changes(t, ps[j]).tolist()))]
-        cut_times.update(x for x in t[bent] + system.dead_times[j] if t[0] < x < t[-1])
-    # a dead-time cut that falls (to rounding) on a sample or another cut would make a segment of
-    # almost no length, which LSODA refuses: merge cuts closer than a millionth of a sample interval
+        restart[_slope_changes(t, row)] = 1
+    # where a delayed input bends (and where it starts to move, t[0] + dead_time): cuts between samples,
+    # except those that fall (to rounding) on a sample, which restart there; a millionth of a sample
+    # interval apart counts as the same time
     close = 1e-6 * float(np.diff(t).min())
-    cuts = []
-    for x in sorted(cut_times):
-        if not cuts or x - cuts[-1] > close:
-            cuts.append(x)
-    cuts[-1] = t[-1]
-    y = system.initial_state(P_0, P_s[:, 0])
+    inner = []
+    for j in delayed:
+        bent = [0, *_slope_changes(t, ps[j]).tolist()]
+        for x in t[bent] + system.dead_times[j]:
+            if not t[0] < x < t[-1]:
+                continue
+            k = int(np.searchsorted(t, x))  # t[k - 1] < x <= t[k]
+            nearest = k if t[k] - x < x - t[k - 1] else k - 1
+            if abs(t[nearest] - x) <= close:
+                restart[nearest] = 1
+            else:
+                inner.append(x)
+    inner_cuts = []
+    for x in sorted(inner):
+        if not inner_cuts or x - inner_cuts[-1] > close:
+            inner_cuts.append(x)
+    y = np.ascontiguousarray(system.initial_state(P_0, P_s[:, 0]))
     P = np.empty((3, t.size))
     P[:, 0] = P_0
-    for a, b in zip(cuts[:-1], cuts[1:], strict=True):
-        first = int(np.searchsorted(t, a, side="right")) - 1
-        last = max(int(np.searchsorted(t, b, side="left")) - 1, first)
-        inside = np.flatnonzero((t > a) & (t <= b))
-        # output at the samples inside, and at b itself to carry the state on (b may be a dead-time cut)
-        t_out = t[inside] if inside.size and t[inside[-1]] == b else np.append(t[inside], b)
-        sol = solve_ivp(rhs, (a, b), y, method=REPLAY_METHOD, t_eval=t_out, args=(first, last),
-                        rtol=REPLAY_RTOL, atol=REPLAY_ATOL)
-        if sol.status < 0:
-            raise SolverError(f"the {REPLAY_METHOD} integrator failed between t = {a:.6g} s and {b:.6g} s: "
-                              f"{sol.message}")
-        P[:, inside] = sol.y[:3, :inside.size]
-        y = sol.y[:, -1]
+    control = np.zeros(2)
+    cursor = np.zeros(4, dtype=np.int64)
+    # C order throughout: the kernel is compiled for it (one signature, cached)
+    arrays = tuple(np.ascontiguousarray(a) for a in (t, V_s, dV_s, velocity, P_s, P_0, system.params, system.layout,
+                                                       restart, np.array(inner_cuts, dtype=float)))
+    while cursor[0] < t.size - 1:  # the compiled integrator, looking at the clock every STEPS_PER_CALL steps
+        reached = replay_intervals(P, y, control, cursor, *arrays, REPLAY_RTOL, REPLAY_ATOL, STEPS_PER_CALL)
+        if reached < 0:
+            at = float(control[1])
+            j = min(max(int(np.searchsorted(t, at, side="right")) - 1, 0), t.size - 2)
+            why = (f"more than {MAX_STEPS_PER_INTERVAL} steps in one sample interval" if reached == FAILED_STEPS else
+                   f"the step size fell below {SHORTEST_STEP:g} of the sample interval at t = {at:.6g} s (the "
+                   "state left the finite numbers, or its error would not come within the tolerance)")
+            raise SolverError(f"the {REPLAY_METHOD} integrator failed between t = {t[j]:.6g} s and {t[j + 1]:.6g} s: "
+                              f"{why}")
+        if deadline is not None and reached < t.size - 1 and time.perf_counter() > deadline:
+            raise ComputeBudgetError(
+                f"the replay needs more than {max_wall_time:g} s of computing time (stopped at t = "
+                f"{t[reached]:.4g} s); replay a shorter part of the run")
     p = P - P_ATM
     F = actuator_force(L, p[0], p[1], p[2], geometry, params, effects, np.append(velocity, velocity[-1]),
                        direction=series_direction(L, t))
