@@ -561,9 +561,10 @@ def run_supply_loop(data: TransientDataset, geometry: Geometry, start: SupplyPar
     lowest held-out error is kept if it removes at least ``min_gain`` of the held-out error in
     excess of the noise floor (:func:`noise_floor`); others within EQUIVALENT_MARGIN of it are
     reported as equivalent explanations. The final fit is refitted on every training run, then
-    polished with the replay at EXACT_SUBSTEPS (its parameters and standard errors free of the fitting replay's integration
-    error). When no named effect is left to add and the held-out error is still above 1.3 x the
-    floor, a data-driven :class:`Correction` is tried, kept on the same held-out rule, labelled.
+    polished with the replay at EXACT_SUBSTEPS (its parameters and standard errors free of the
+    fitting replay's integration error). When no named effect is left to add and the held-out
+    error is still above 1.3 x the floor, a data-driven :class:`Correction` is tried, kept on the
+    same held-out rule, labelled.
 
     ``identified`` (the force model; the prototype's by default) gives the forces reported beside
     the pressures. ``progress(fraction, message)`` is called as the loop goes (it may raise to cancel).
