@@ -41,14 +41,23 @@ from ..errors import InvalidInputError, SolverError
 from ..model.geometry import Geometry
 from ..model.volumes import chamber_volumes_and_derivatives, volumes_between_samples
 from .effects import (
+    CONDUCTANCE,
     DEAD_TIME,
+    DROOP,
+    EXHAUST_RATIO,
     LAYOUT_TEMPERATURE,
     LAYOUT_TUBE,
     LAYOUT_VALVE,
+    LEAK,
     LEAK_CI,
     LEAK_IE,
     N_PARAMS,
+    OPENING_TIME,
+    TUBE_CONDUCTANCE,
+    TUBE_VOLUME,
     SupplySystem,
+    clamp_flows,
+    port_rates_into,
     rates_into,
 )
 
@@ -225,24 +234,125 @@ def _stage(z, W, pivots, inverse_diagonal, first, y0, yg, f0, dh, c1, c2, supply
 
 
 @jit
+def _direction_inputs(supply_x, V_x, supply, V, k, s, t, steps, dt, P_s, delays, dparams, dvolumes) -> None:
+    """The inputs one direction of the derivatives sees at t_k + s h_k: its chamber volumes shifted by
+    its dead volumes' change ``dvolumes`` (3,), its supply delayed by its own dead times (from its
+    parameter vector ``dparams``), the base member's ``supply`` where the dead times agree."""
+    h = steps[k]
+    N = t.shape[0]
+    for c in range(3):
+        V_x[c] = V[c] + dvolumes[c]
+        delay = dparams[DEAD_TIME + c]
+        if delay == delays[c]:
+            supply_x[c] = supply[c]
+        elif delay > 0.0:
+            f = (t[k] + s * h - delay - t[0]) / dt
+            j = min(max(int(np.floor(f)), 0), N - 2)
+            w = min(max(f - j, 0.0), 1.0)
+            supply_x[c] = P_s[c, j] + w * (P_s[c, j + 1] - P_s[c, j])
+        else:
+            supply_x[c] = P_s[c, k] + s * (P_s[c, k + 1] - P_s[c, k])
+
+
+PORT_SLOTS = (CONDUCTANCE, TUBE_VOLUME, TUBE_CONDUCTANCE, OPENING_TIME, LEAK, EXHAUST_RATIO, DROOP, DEAD_TIME)
+"""The first of the three per-port slots (c, i, e) of each per-port parameter in a parameter vector;
+the other slots hold what all ports share (b, m, r_lam, gamma, the heat exchange, the clamp leaks)."""
+
+
+@jit
+def _slot_port(slot: int) -> int:
+    """The port (0, 1, 2) of a per-port slot of a parameter vector; -1 for a shared one."""
+    for first in PORT_SLOTS:
+        if first <= slot < first + 3:
+            return slot - first
+    return -1
+
+
+@jit
+def _direction_ports(params, dparams, dvolumes, ports) -> None:
+    """ports[d] = the one port (0, 1, 2) whose parameters or dead volume direction d changes, or -1
+    when it changes a shared parameter or more than one port (then every row of the rates moves)."""
+    for d in range(dparams.shape[0]):
+        port = -2  # none yet
+        for slot in range(params.shape[0]):
+            if dparams[d, slot] != params[slot]:
+                c = _slot_port(slot)
+                port = c if c >= 0 and port in (-2, c) else -1
+            if port == -1:
+                break
+        for c in range(3):
+            if port != -1 and dvolumes[d, c] != 0.0:
+                port = c if port in (-2, c) else -1
+        ports[d] = max(port, -1)
+
+
+@jit
+def _parameter_rates(F, y, f, supply, V, dV_dt, k, s, t, steps, dt, P_s, P_0, delays, dparams, dvolumes, inverse_step,
+                     ports, port_of, params, layout, supply_x, V_x, fx) -> None:
+    """F[d] = (rates under direction d's parameters - f) / its step, at state y: the derivative of
+    the state equations along each direction (forward differences, the step of the fit's). A
+    direction of one port's parameters (``ports``, :func:`_direction_ports`) moves that port's rows
+    only: only those are evaluated."""
+    n = y.shape[0]
+    g_ci, g_ie = clamp_flows(y, params)  # a direction of one port's parameters leaves the clamps' flows
+    for d in range(F.shape[0]):
+        _direction_inputs(supply_x, V_x, supply, V, k, s, t, steps, dt, P_s, delays, dparams[d], dvolumes[d])
+        port = ports[d]
+        if port < 0:
+            rates_into(fx, y, supply_x, V_x, dV_dt, P_0, dparams[d], layout)
+            for q in range(n):
+                F[d, q] = (fx[q] - f[q]) * inverse_step[d]
+        else:
+            port_rates_into(fx, port, g_ci, g_ie, y, supply_x, V_x, dV_dt, P_0, dparams[d], layout)
+            for q in range(n):
+                F[d, q] = (fx[q] - f[q]) * inverse_step[d] if port_of[q] == port else 0.0
+
+
+@jit
 def _replay_member(out, y, t, steps, dt, V_s, dV_s, velocity, P_s, P_0, params, layout, substeps, iterations,
-                   port_of, groups, vectors, W, pivots, inputs):
+                   port_of, groups, vectors, matrices, pivots, inputs, dparams, dvolumes, inverse_step, derivatives,
+                   S, S_g, F_0, F_g, ports):
     """The TR-BDF2 replay of one member from its state y: absolute chamber pressures into out (3, N).
-    Returns -1, or the sample interval after which the state was not finite. ``vectors`` (8, n),
-    ``W`` (n, n), ``pivots`` (n,) and ``inputs`` (9, 3) are room to work in."""
+    Returns -1, or the sample interval after which the state (or a derivative) was not finite.
+    ``vectors`` (12, n), ``matrices`` (3, n, n), ``pivots`` (2, n) and ``inputs`` (11, 3) are room
+    to work in.
+
+    With D > 0 directions (``dparams`` (D, N_PARAMS) perturbed parameter vectors, ``dvolumes``
+    (D, 3) their dead volumes' changes, ``inverse_step`` (D,) one over each perturbation's step in
+    the fit's variable), the derivatives of the chamber pressures along each go into
+    ``derivatives`` (D, 3, N): the forward sensitivities of the same TR-BDF2 steps (the derivative
+    of the discrete solution, S' = J S + df/dx per stage, each stage's linear equation with the
+    Jacobian J at its own solution; ``S``, ``S_g``, ``F_0``, ``F_g`` (D, n) are room). The
+    Jacobian at a substep's end is the next substep's Newton matrix (within a sample interval: at a
+    sample dV/dt jumps with the plate's velocity), so a direction costs two
+    evaluations of the state equations and two solves per substep, and the stage's own Jacobian
+    one more matrix per substep in all; a replay under perturbed parameters costs the whole
+    substep (about ten evaluations). The pressures are those of the replay without directions."""
     n = y.shape[0]
     N = t.shape[0]
+    D = dparams.shape[0]
     g = TRBDF2_GAMMA
     d = g / 2.0  # = (1 - g) / (2 - g): both stages share one Newton matrix
     c1, c2 = 1.0 / (g * (2.0 - g)), (1.0 - g) ** 2 / (g * (2.0 - g))
-    y0, yg, yp, f0, f, fp, dz, inverse_diagonal = (vectors[0], vectors[1], vectors[2], vectors[3], vectors[4],
-                                                   vectors[5], vectors[6], vectors[7])
-    supply0, V0, dV0, supply_g, V_g, dV_g, supply1, V1, dV1 = (inputs[0], inputs[1], inputs[2], inputs[3], inputs[4],
-                                                                inputs[5], inputs[6], inputs[7], inputs[8])
+    y0, yg, yp, f0, f, fp, dz, inverse_diagonal, fg, fx, rhs, inverse_diagonal_g = (
+        vectors[0], vectors[1], vectors[2], vectors[3], vectors[4], vectors[5], vectors[6], vectors[7], vectors[8],
+        vectors[9], vectors[10], vectors[11])
+    W, W_g, J = matrices[0], matrices[1], matrices[2]
+    pivot, pivot_g = pivots[0], pivots[1]
+    supply0, V0, dV0, supply_g, V_g, dV_g, supply1, V1, dV1, supply_x, V_x = (
+        inputs[0], inputs[1], inputs[2], inputs[3], inputs[4], inputs[5], inputs[6], inputs[7], inputs[8], inputs[9],
+        inputs[10])
     delays = params[DEAD_TIME:DEAD_TIME + 3]
     coupled = params[LEAK_CI] != 0.0 or params[LEAK_IE] != 0.0
     for c in range(3):
         out[c, 0] = y[c]
+    for e in range(D):  # the initial state does not depend on the parameters
+        for q in range(n):
+            S[e, q] = 0.0
+        for c in range(3):
+            derivatives[e, c, 0] = 0.0
+    ready = False  # f0, J, W (factored) and F_0 already hold their values at (y, the substep's start)
+    ready_dh = 0.0
     for k in range(N - 1):
         h = steps[k] / substeps
         dh = d * h
@@ -250,48 +360,106 @@ def _replay_member(out, y, t, steps, dt, V_s, dV_s, velocity, P_s, P_0, params, 
         for j in range(substeps):
             _inputs(supply_g, V_g, dV_g, k, (j + g) / substeps, t, steps, dt, V_s, dV_s, velocity, P_s, delays)
             _inputs(supply1, V1, dV1, k, (j + 1) / substeps, t, steps, dt, V_s, dV_s, velocity, P_s, delays)
-            rates_into(f0, y, supply0, V0, dV0, P_0, params, layout)
-            _newton_matrix(W, y, f0, dh, supply0, V0, dV0, P_0, params, layout, groups, coupled, port_of, yp, fp)
-            _lu_factor(W, pivots, inverse_diagonal)
+            if not (ready and ready_dh == dh and j > 0):  # (at a sample the volumes' rates jump: afresh)
+                rates_into(f0, y, supply0, V0, dV0, P_0, params, layout)
+                _newton_matrix(W, y, f0, dh, supply0, V0, dV0, P_0, params, layout, groups, coupled, port_of, yp, fp)
+                if D > 0:
+                    _jacobian_of(J, W, dh)
+                    _parameter_rates(F_0, y, f0, supply0, V0, dV0, k, j / substeps, t, steps, dt, P_s, P_0, delays,
+                                     dparams, dvolumes, inverse_step, ports, port_of, params, layout, supply_x, V_x, fx)
+                _lu_factor(W, pivot, inverse_diagonal)
+            ready = False
             _copy(y0, y)
             for q in range(n):
                 yg[q] = y0[q] + g * h * f0[q]
-            _stage(yg, W, pivots, inverse_diagonal, True, y0, yg, f0, dh, c1, c2, supply_g, V_g, dV_g, P_0, params,
+            _stage(yg, W, pivot, inverse_diagonal, True, y0, yg, f0, dh, c1, c2, supply_g, V_g, dV_g, P_0, params,
                    layout, iterations, f, dz)
+            if D > 0:  # the trapezoidal stage: (I - dh J_g) S_g = S + dh (J S + F_0 + F_g)
+                rates_into(fg, yg, supply_g, V_g, dV_g, P_0, params, layout)
+                _parameter_rates(F_g, yg, fg, supply_g, V_g, dV_g, k, (j + g) / substeps, t, steps, dt, P_s, P_0,
+                                 delays, dparams, dvolumes, inverse_step, ports, port_of, params, layout, supply_x,
+                                 V_x, fx)
+                _newton_matrix(W_g, yg, fg, dh, supply_g, V_g, dV_g, P_0, params, layout, groups, coupled, port_of,
+                               yp, fp)
+                _lu_factor(W_g, pivot_g, inverse_diagonal_g)
+                for e in range(D):
+                    for q in range(n):
+                        acc = 0.0
+                        for col in range(n):
+                            acc += J[q, col] * S[e, col]
+                        rhs[q] = S[e, q] + dh * (acc + F_0[e, q] + F_g[e, q])
+                    _lu_solve(W_g, pivot_g, inverse_diagonal_g, rhs)
+                    for q in range(n):
+                        S_g[e, q] = rhs[q]
             for q in range(n):
                 y[q] = yg[q] + (yg[q] - y0[q]) * (1.0 - g) / g
-            _stage(y, W, pivots, inverse_diagonal, False, y0, yg, f0, dh, c1, c2, supply1, V1, dV1, P_0, params,
+            _stage(y, W, pivot, inverse_diagonal, False, y0, yg, f0, dh, c1, c2, supply1, V1, dV1, P_0, params,
                    layout, iterations, f, dz)
             _copy(supply0, supply1)  # the next substep starts where this one ended
             _copy(V0, V1)
             _copy(dV0, dV1)
+            if D > 0:  # the BDF2 stage: (I - dh J_1) S_1 = c1 S_g - c2 S + dh F_1, with the next substep's matrix
+                rates_into(f0, y, supply0, V0, dV0, P_0, params, layout)
+                _newton_matrix(W, y, f0, dh, supply0, V0, dV0, P_0, params, layout, groups, coupled, port_of, yp, fp)
+                _jacobian_of(J, W, dh)
+                _parameter_rates(F_0, y, f0, supply0, V0, dV0, k, (j + 1) / substeps, t, steps, dt, P_s, P_0, delays,
+                                 dparams, dvolumes, inverse_step, ports, port_of, params, layout, supply_x, V_x, fx)
+                _lu_factor(W, pivot, inverse_diagonal)
+                ready, ready_dh = True, dh
+                for e in range(D):
+                    for q in range(n):
+                        rhs[q] = c1 * S_g[e, q] - c2 * S[e, q] + dh * F_0[e, q]
+                    _lu_solve(W, pivot, inverse_diagonal, rhs)
+                    for q in range(n):
+                        S[e, q] = rhs[q]
         for q in range(n):
             if not np.isfinite(y[q]):
                 return k
+        for e in range(D):
+            for q in range(n):
+                if not np.isfinite(S[e, q]):
+                    return k
         for c in range(3):
             out[c, k + 1] = y[c]
+            for e in range(D):
+                derivatives[e, c, k + 1] = S[e, c]
     return -1
 
 
+@jit
+def _jacobian_of(J, W, dh) -> None:
+    """J = (I - W) / dh: the Jacobian of the rates from a Newton matrix W = I - dh J (not factored)."""
+    n = W.shape[0]
+    for q in range(n):
+        for col in range(n):
+            J[q, col] = ((1.0 if q == col else 0.0) - W[q, col]) / dh
+
+
 @jit(allocates=True)
-def _replay_members(out, failed, y, t, steps, dt, V_s, dV_s, velocity, P_s, P_0, params, layout, substeps,
-                    iterations) -> None:
+def _replay_members(out, failed, y, t, steps, dt, V_s, dV_s, velocity, P_s, P_0, params, dparams, dvolumes,
+                    inverse_step, derivatives, layout, substeps, iterations) -> None:
     """:func:`_replay_member` of every member (the first axis of every argument but ``layout``):
     out (B, 3, N); failed[b] = the sample interval after which member b's state was not finite, or -1.
-    y holds the initial states and is overwritten."""
+    y holds the initial states and is overwritten. dparams (B, D, N_PARAMS), dvolumes (B, D, 3),
+    inverse_step (B, D) and derivatives (B, D, 3, N): the directions of each member (D may be 0)."""
     n = y.shape[1]
+    D = dparams.shape[1]
     port_of = _ports_of_states(layout, n)
-    vectors, W, pivots, inputs = np.empty((8, n)), np.empty((n, n)), np.empty(n, dtype=np.int64), np.empty((9, 3))
+    vectors, matrices, inputs = np.empty((12, n)), np.empty((3, n, n)), np.empty((11, 3))
+    pivots = np.empty((2, n), dtype=np.int64)
+    S, S_g, F_0, F_g = np.empty((D, n)), np.empty((D, n)), np.empty((D, n)), np.empty((D, n))
+    ports = np.empty(D, dtype=np.int64)
     for b in range(y.shape[0]):
         groups = _column_groups(port_of, params[b, LEAK_CI] != 0.0 or params[b, LEAK_IE] != 0.0)
+        _direction_ports(params[b], dparams[b], dvolumes[b], ports)
         failed[b] = _replay_member(out[b], y[b], t[b], steps[b], dt[b], V_s[b], dV_s[b], velocity[b], P_s[b],
-                                   P_0[b], params[b], layout, substeps, iterations, port_of, groups, vectors, W,
-                                   pivots, inputs)
-
+                                   P_0[b], params[b], layout, substeps, iterations, port_of, groups, vectors,
+                                   matrices, pivots, inputs, dparams[b], dvolumes[b], inverse_step[b], derivatives[b],
+                                   S, S_g, F_0, F_g, ports)
 
 
 def replay_batch(geometry: Geometry, system: SupplySystem, dead_volumes, *, t, L, p_supply, initial_pressures=None,
-                 substeps: int = 4, newton_iterations: int = 2) -> np.ndarray:
+                 substeps: int = 4, newton_iterations: int = 2, directions=None):
     """Gauge chamber pressures (B, 3, N) [Pa] of B members replayed together.
 
     Parameters
@@ -302,6 +470,12 @@ def replay_batch(geometry: Geometry, system: SupplySystem, dead_volumes, *, t, L
     L : (B, N) plate distances [m].  p_supply : (B, 3, N) gauge supply pressures [Pa].
     initial_pressures : (B, 3) gauge chamber pressures at the first sample [Pa]; ambient if None.
     substeps : TR-BDF2 steps per sample interval.  newton_iterations : per stage.
+    directions : None, or (params, dead_volumes, steps): each member's D perturbed parameter sets
+        (B, D, N_PARAMS) (rows of :attr:`SupplySystem.params`, the same effects), their dead volumes
+        (B, D, 3) [m^3] and the step of each perturbation in the caller's variable (B, D). Then
+        the answer is (pressures, derivatives (B, D, 3, N)): the derivative of each member's
+        chamber pressures along each direction per unit of its step, by forward sensitivities of
+        the same TR-BDF2 steps (:func:`_replay_member`), at a fraction of D perturbed replays.
 
     The members are independent: each one's result is what it would be replayed alone. The time
     stepping runs compiled: the first call of a process loads it from the cache of
@@ -334,7 +508,22 @@ def replay_batch(geometry: Geometry, system: SupplySystem, dead_volumes, *, t, L
     y = np.ascontiguousarray(system.initial_state(P_0, P_s[:, :, 0]))
     out = np.empty((B, 3, N))
     failed = np.full(B, -1, dtype=np.int64)
-    members = (out, failed, y, t, steps, dt, V_s, dV_s, velocity, P_s, P_0, params)
+    if directions is None:
+        dparams, dvolumes, inverse_step = np.empty((B, 0, N_PARAMS)), np.empty((B, 0, 3)), np.empty((B, 0))
+    else:
+        dparams = np.ascontiguousarray(directions[0], dtype=float)
+        D = dparams.shape[1] if dparams.ndim == 3 else -1
+        dvolumes = np.ascontiguousarray(np.asarray(directions[1], dtype=float) - dead[:, None, :])
+        step = np.asarray(directions[2], dtype=float)
+        if dparams.shape != (B, D, N_PARAMS) or dvolumes.shape != (B, D, 3) or step.shape != (B, D):
+            raise InvalidInputError("directions", f"must be (B, D, {N_PARAMS}), (B, D, 3) and (B, D) arrays with "
+                                    f"B = {B}; got {dparams.shape}, {dvolumes.shape}, {step.shape}")
+        if not (np.isfinite(step).all() and (step != 0).all()):
+            raise InvalidInputError("directions", "steps must be finite and non-zero")
+        inverse_step = np.ascontiguousarray(1.0 / step)
+    derivatives = np.empty((B, dparams.shape[1], 3, N))
+    members = (out, failed, y, t, steps, dt, V_s, dV_s, velocity, P_s, P_0, params, dparams, dvolumes, inverse_step,
+               derivatives)
     in_threads(lambda *part: _replay_members(*part, system.layout, int(substeps), int(newton_iterations)), members)
     if (failed >= 0).any():
         k = int(failed[failed >= 0].min())
@@ -342,4 +531,4 @@ def replay_batch(geometry: Geometry, system: SupplySystem, dead_volumes, *, t, L
         raise SolverError(f"the batch replay left the finite numbers at t = {t[bad[0], k + 1]:.6g} s "
                           f"for members {bad[:10].tolist()}: a state too stiff for {substeps} substeps per "
                           "sample (a tube or valve far faster than the sampling); use the adaptive replay")
-    return out - P_ATM
+    return out - P_ATM if directions is None else (out - P_ATM, derivatives)

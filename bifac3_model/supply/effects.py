@@ -205,44 +205,60 @@ def rates_into(dy, y, P_supply, V, dV_dt, P_0, params, layout) -> None:
     """dy/dt of one member into ``dy`` (see :meth:`SupplySystem.rates`): state ``y`` (n,), the
     supply pressures its valves receive, chamber volumes, their rates and reference pressures (3,)
     each, its flat parameter vector (N_PARAMS,) and state layout (7,) integers."""
+    g_ci, g_ie = clamp_flows(y, params)
+    for k in range(3):
+        port_rates_into(dy, k, g_ci, g_ie, y, P_supply, V, dV_dt, P_0, params, layout)
+
+
+@jit
+def clamp_flows(y, params) -> tuple[float, float]:
+    """Gas crossing the membranes' clamps [kg/s]: from c into i, from i into e (negative: the
+    other way); 0 without the clamp leaks."""
     b, m, r_lam, psi_lam = params[CRITICAL_RATIO], params[SUBSONIC_INDEX], params[LAMINAR_RATIO], params[LAMINAR_PSI]
-    first_T = layout[LAYOUT_TEMPERATURE]
-    # gas crossing the membranes' clamps: from c into i, from i into e (negative: the other way)
     g_ci = mass_flow(y[0], y[1], params[LEAK_CI], b, m, r_lam, psi_lam) if params[LEAK_CI] != 0.0 else 0.0
     g_ie = mass_flow(y[1], y[2], params[LEAK_IE], b, m, r_lam, psi_lam) if params[LEAK_IE] != 0.0 else 0.0
-    for k in range(3):
-        P = y[k]
-        tube, valve = layout[LAYOUT_TUBE + k], layout[LAYOUT_VALVE + k]
-        node = y[tube] if tube >= 0 else P  # what the port feeds: its tube, or the chamber itself
-        upstream = y[valve] if valve >= 0 else P_supply[k]
-        G_port = port_flow(upstream, node, params[CONDUCTANCE + k], params[EXHAUST_RATIO + k], params[DROOP + k],
-                           b, m, r_lam, psi_lam)
-        G_in = G_port
-        if tube >= 0:
-            G_in = mass_flow(node, P, params[TUBE_CONDUCTANCE + k], b, m, r_lam, psi_lam)
-            dy[tube] = R_AIR * T_AMBIENT / params[TUBE_VOLUME + k] * (G_port - G_in)
-        if valve >= 0:
-            dy[valve] = (P_supply[k] - upstream) / params[OPENING_TIME + k]
-        # each flow in or out on its own: gas that enters comes at T_0, gas that leaves at the chamber's T
-        g_in, g_out = _positive_part(G_in), _positive_part(-G_in)
-        if params[LEAK + k] != 0.0:
-            G_leak = mass_flow(P, P_ATM, params[LEAK + k], b, m, r_lam, psi_lam)
-            G_in = G_in - G_leak
-            g_in, g_out = g_in + _positive_part(-G_leak), g_out + _positive_part(G_leak)
-        G_clamps = -g_ci if k == 0 else ((g_ci - g_ie) if k == 1 else g_ie)
-        if G_clamps != 0.0:
-            G_in = G_in + G_clamps
-            g_in, g_out = g_in + _positive_part(G_clamps), g_out + _positive_part(-G_clamps)
-        if first_T < 0:  # eq. (5)
-            gamma = params[POLYTROPIC_INDEX]
-            temperature_factor = 1.0 if gamma == 1.0 else (P / P_0[k]) ** ((gamma - 1.0) / gamma)
-            dy[k] = gamma * R_AIR * T_AMBIENT / V[k] * temperature_factor * G_in - gamma * P / V[k] * dV_dt[k]
-        else:  # the energy balance of the module notes
-            gamma, tau, T = ADIABATIC_INDEX, params[HEAT_TIME_CONSTANT], y[first_T + k]
-            dP = (gamma * R_AIR * (T_AMBIENT * g_in - T * g_out) / V[k] - gamma * P * dV_dt[k] / V[k]
-                  + P * (T_AMBIENT - T) / (T * tau))
-            dy[k] = dP
-            dy[first_T + k] = T * (dP / P + dV_dt[k] / V[k] - G_in * R_AIR * T / (P * V[k]))
+    return g_ci, g_ie
+
+
+@jit
+def port_rates_into(dy, k, g_ci, g_ie, y, P_supply, V, dV_dt, P_0, params, layout) -> None:
+    """The rows of :func:`rates_into` of port k (its chamber's pressure and temperature, its tube,
+    its valve), with the clamps' flows ``g_ci``, ``g_ie`` (:func:`clamp_flows`): a port's rows read
+    the states of that port and the clamps' flows only."""
+    b, m, r_lam, psi_lam = params[CRITICAL_RATIO], params[SUBSONIC_INDEX], params[LAMINAR_RATIO], params[LAMINAR_PSI]
+    first_T = layout[LAYOUT_TEMPERATURE]
+    P = y[k]
+    tube, valve = layout[LAYOUT_TUBE + k], layout[LAYOUT_VALVE + k]
+    node = y[tube] if tube >= 0 else P  # what the port feeds: its tube, or the chamber itself
+    upstream = y[valve] if valve >= 0 else P_supply[k]
+    G_port = port_flow(upstream, node, params[CONDUCTANCE + k], params[EXHAUST_RATIO + k], params[DROOP + k],
+                       b, m, r_lam, psi_lam)
+    G_in = G_port
+    if tube >= 0:
+        G_in = mass_flow(node, P, params[TUBE_CONDUCTANCE + k], b, m, r_lam, psi_lam)
+        dy[tube] = R_AIR * T_AMBIENT / params[TUBE_VOLUME + k] * (G_port - G_in)
+    if valve >= 0:
+        dy[valve] = (P_supply[k] - upstream) / params[OPENING_TIME + k]
+    # each flow in or out on its own: gas that enters comes at T_0, gas that leaves at the chamber's T
+    g_in, g_out = _positive_part(G_in), _positive_part(-G_in)
+    if params[LEAK + k] != 0.0:
+        G_leak = mass_flow(P, P_ATM, params[LEAK + k], b, m, r_lam, psi_lam)
+        G_in = G_in - G_leak
+        g_in, g_out = g_in + _positive_part(-G_leak), g_out + _positive_part(G_leak)
+    G_clamps = -g_ci if k == 0 else ((g_ci - g_ie) if k == 1 else g_ie)
+    if G_clamps != 0.0:
+        G_in = G_in + G_clamps
+        g_in, g_out = g_in + _positive_part(G_clamps), g_out + _positive_part(-G_clamps)
+    if first_T < 0:  # eq. (5)
+        gamma = params[POLYTROPIC_INDEX]
+        temperature_factor = 1.0 if gamma == 1.0 else (P / P_0[k]) ** ((gamma - 1.0) / gamma)
+        dy[k] = gamma * R_AIR * T_AMBIENT / V[k] * temperature_factor * G_in - gamma * P / V[k] * dV_dt[k]
+    else:  # the energy balance of the module notes
+        gamma, tau, T = ADIABATIC_INDEX, params[HEAT_TIME_CONSTANT], y[first_T + k]
+        dP = (gamma * R_AIR * (T_AMBIENT * g_in - T * g_out) / V[k] - gamma * P * dV_dt[k] / V[k]
+              + P * (T_AMBIENT - T) / (T * tau))
+        dy[k] = dP
+        dy[first_T + k] = T * (dP / P + dV_dt[k] / V[k] - G_in * R_AIR * T / (P * V[k]))
 
 
 @jit

@@ -7,8 +7,10 @@ least squares (``scipy.optimize.least_squares``, trust-region reflective) on the
 three chamber pressures over every sample, scaled by the pressure noise.
 
 Every evaluation replays all runs together (:func:`~bifac3_model.supply.batch_replay.replay_batch`), and
-the Jacobian by forward differences replays the runs under every perturbed parameter set in the
-same batch. Conductances, dead volumes and the effects' volumes, conductances and times are
+the Jacobian is the replay's own derivatives (its forward sensitivities, along the same perturbations
+a forward difference would take; measured within 0.3 % of forward differences of whole replays and
+about 4 x cheaper), or, where those fail, forward differences of replays under every perturbed
+parameter set in one batch. Conductances, dead volumes and the effects' volumes, conductances and times are
 fitted in log space (positive, over decades); b, gamma and ratios linearly.
 """
 
@@ -315,6 +317,28 @@ class _Problem:
                          substeps=self.substeps)
         return p.reshape(M, self.R, 3, -1)
 
+    def model_and_derivatives(self, x: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Gauge chamber pressures (R, 3, N) [Pa] at the fit's variables x (p,), and their derivatives
+        (p, R, 3, N) per unit of each variable, along the perturbations x + h_k e_k (forward
+        sensitivities of the batch replay: the derivative of the same discrete replay, at the cost
+        of about a third of p perturbed replays)."""
+        self.evaluations += 1
+        v = self.from_x(x)
+        supply, effects = self.parts(v)
+        base = SupplySystem(supply, effects)
+        dparams, dvolumes = [], []
+        for k in range(x.size):
+            s_k, e_k = self.parts(self.from_x(x + np.eye(x.size)[k] * h[k]))
+            dparams.append(SupplySystem(s_k, e_k).params)
+            dvolumes.append([s_k.dead_volumes.c, s_k.dead_volumes.i, s_k.dead_volumes.e])
+        R = self.R
+        dead = np.tile([supply.dead_volumes.c, supply.dead_volumes.i, supply.dead_volumes.e], (R, 1))
+        directions = (np.tile(np.array(dparams)[None], (R, 1, 1)), np.tile(np.array(dvolumes)[None], (R, 1, 1)),
+                      np.tile(np.asarray(h, dtype=float)[None], (R, 1)))
+        p, dp = replay_batch(self.geometry, SupplySystem.stack([base] * R), dead, t=self.t, L=self.L, p_supply=self.ps,
+                             initial_pressures=self.P0, substeps=self.substeps, directions=directions)
+        return p, np.moveaxis(dp, 1, 0)
+
     def supply_noise(self) -> np.ndarray:
         """Noise of each port's supply readings (3,) [Pa], estimated as for the chambers
         (:func:`_median_noise` over the runs' real samples)."""
@@ -352,6 +376,14 @@ def _supply_noise_covariance(pb: _Problem, v: np.ndarray, J: np.ndarray, samples
     return d.T @ d / samples
 
 
+FIT_TOLERANCE = 1e-5
+"""Relative change of the sum of squares, and of the variables (log conductances, volumes and times;
+b, m, gamma), at which a supply fit stops. The sum of squares of scaled residuals is at least half
+their number (thousands): 1e-5 of it is a few hundredths of a chi-square unit, far below what
+the loop's likelihood-ratio screens and held-out comparisons tell apart, and 1e-5 of a variable
+is far inside its standard error (scipy's default, 1e-8, ran on to the evaluation limit)."""
+
+
 def _fit(data, geometry, start, free, supply_effects, free_effects, runs, substeps, max_evaluations, tick=None,
          supply_noise_samples: int = 0):
     pb = _Problem(data, geometry, start, free, supply_effects, free_effects, runs, substeps)
@@ -383,10 +415,16 @@ def _fit(data, geometry, start, free, supply_effects, free_effects, runs, subste
             tick()
         h = 1e-4 * np.maximum(np.abs(x), 1.0)
         hi = pb.to_x(pb.upper)
+        h = np.where(x + h > hi, -h, h)  # at the upper bound: step back instead
+        try:  # the replay's own derivatives
+            _, dp = pb.model_and_derivatives(x, h)
+            J = (dp * pb.mask / pb.noise).reshape(x.size, -1).T
+            if np.isfinite(J).all():
+                return J
+        except SolverError:
+            pass
+        # a point too stiff for them: forward differences of replays, each on its own if need be
         xs = np.array([x] + [x + np.eye(x.size)[k] * h[k] for k in range(x.size)])
-        back = xs[1:].diagonal() > hi  # at the upper bound: step back instead
-        for k in np.flatnonzero(back):
-            xs[k + 1, k] = x[k] - h[k]
         try:
             out = list(pb.model(pb.from_x(xs)))
         except SolverError:  # one perturbed point too stiff to replay: each on its own, backwards if need be
@@ -404,7 +442,8 @@ def _fit(data, geometry, start, free, supply_effects, free_effects, runs, subste
         return J
 
     sol = least_squares(residuals, pb.to_x(pb.v0), jac=jacobian, bounds=(pb.to_x(pb.lower), pb.to_x(pb.upper)),
-                        method="trf", x_scale="jac", max_nfev=max_evaluations)
+                        method="trf", x_scale="jac", max_nfev=max_evaluations, ftol=FIT_TOLERANCE,
+                        xtol=FIT_TOLERANCE)
     values = pb.from_x(sol.x)
     dof = max(pb.n_residuals - values.size, 1)
     try:
