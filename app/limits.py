@@ -59,8 +59,8 @@ _running: set = set()
 
 
 async def heavy_work(request: Request):
-    """FastAPI dependency of every expensive computation (fit, loop, supply fit, simulation,
-    replay): one of the few slots (503 at once when none is free) and a budget (:func:`_budgeted`)."""
+    """FastAPI dependency of every expensive computation (fit, loop, supply fit, simulation): one
+    of the few slots (503 at once when none is free) and a budget (:func:`_budgeted`)."""
     slots = request.app.state.heavy_slots  # BIFAC3_MAX_HEAVY_REQUESTS of the app's settings (app.main)
     if not slots.acquire(blocking=False):
         raise _busy("fits or simulations")
@@ -69,8 +69,9 @@ async def heavy_work(request: Request):
 
 
 async def quick_work(request: Request):
-    """FastAPI dependency of the computations of tens of milliseconds that a dashboard asks several
-    of at once (step responses, a check with its response time, a design's summary): one of
+    """FastAPI dependency of the computations of tens of milliseconds that a dashboard or a script
+    asks several of at once (step responses, replays of recorded runs, a check with its response
+    time, a design's summary): one of
     BIFAC3_MAX_QUICK_REQUESTS slots, waited for up to QUICK_WAIT s (without holding the event
     loop) before 503, and a budget. Bounded so that many clients cannot take every thread and the
     interpreter from the cheap requests (/health, static files)."""

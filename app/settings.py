@@ -25,7 +25,7 @@ class Settings(BaseSettings):
     max_heavy_requests: int = 2
     """Fits, loops and simulations running at once per worker; more get 503 with Retry-After."""
     max_quick_requests: int = 4
-    """Step responses, checks and summaries computed at once per worker; more wait up to 10 s, then 503."""
+    """Step responses, replays, checks and summaries computed at once per worker; more wait up to 10 s, then 503."""
     max_compute_seconds: float = 120.0
     """Computing budget of one expensive request (fit, loop, supply fit, step, simulation, replay,
     check with response time, summary) [s]; past it the answer is 422 saying what to reduce."""

@@ -47,11 +47,14 @@ def simulate(body: SimulateIn, _slot: None = Depends(heavy_work)) -> SimulateOut
     return simulate_out(dynamics.simulate(body))
 
 
-@router.post("/replay", response_model=ReplayOut, summary="The model driven by a recorded run's inputs")
-def replay(body: ReplayIn, _slot: None = Depends(heavy_work)) -> ReplayOut:
+@router.post("/replay", response_model=ReplayOut, summary="The model driven by a recorded run's inputs",
+             dependencies=[Depends(quick_work)])
+def replay(body: ReplayIn) -> ReplayOut:
     """Chamber pressures and force of the identified model at exactly the recorded times, driven by
     the recorded supply pressures (upstream of each port's valve) and plate distance: how a
     recorded transient is compared with the model. Inputs are linear between samples (first-order
     hold) and equal to their first value before `t[0]`; the chambers start at `initial_pressures`
-    (ambient if absent) with the gas at ambient temperature. Bounded: 5 s of computing time."""
+    (ambient if absent) with the gas at ambient temperature. Bounded: 5 s of computing time. A quick
+    computation (tens of milliseconds for a 0.3 s run at 1-2 kHz): requests beyond the worker's
+    slots wait for one, as step responses do, instead of being refused."""
     return replay_out(dynamics.replay(body))

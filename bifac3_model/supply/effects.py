@@ -207,10 +207,10 @@ def rates_into(dy, y, P_supply, V, dV_dt, P_0, params, layout) -> None:
     each, its flat parameter vector (N_PARAMS,) and state layout (7,) integers."""
     g_ci, g_ie = clamp_flows(y, params)
     for k in range(3):
-        port_rates_into(dy, k, g_ci, g_ie, y, P_supply, V, dV_dt, P_0, params, layout)
+        _port_rates_inlined(dy, k, g_ci, g_ie, y, P_supply, V, dV_dt, P_0, params, layout)
 
 
-@jit
+@jit(inline=True)
 def clamp_flows(y, params) -> tuple[float, float]:
     """Gas crossing the membranes' clamps [kg/s]: from c into i, from i into e (negative: the
     other way); 0 without the clamp leaks."""
@@ -220,8 +220,7 @@ def clamp_flows(y, params) -> tuple[float, float]:
     return g_ci, g_ie
 
 
-@jit
-def port_rates_into(dy, k, g_ci, g_ie, y, P_supply, V, dV_dt, P_0, params, layout) -> None:
+def _port_rates(dy, k, g_ci, g_ie, y, P_supply, V, dV_dt, P_0, params, layout) -> None:
     """The rows of :func:`rates_into` of port k (its chamber's pressure and temperature, its tube,
     its valve), with the clamps' flows ``g_ci``, ``g_ie`` (:func:`clamp_flows`): a port's rows read
     the states of that port and the clamps' flows only."""
@@ -259,6 +258,11 @@ def port_rates_into(dy, k, g_ci, g_ie, y, P_supply, V, dV_dt, P_0, params, layou
               + P * (T_AMBIENT - T) / (T * tau))
         dy[k] = dP
         dy[first_T + k] = T * (dP / P + dV_dt[k] / V[k] - G_in * R_AIR * T / (P * V[k]))
+
+
+port_rates_into = jit(_port_rates)
+_port_rates_inlined = jit(_port_rates, inline=True)  # the same rows, inlined into rates_into (a call per port
+# there costs the whole replay a third more time)
 
 
 @jit

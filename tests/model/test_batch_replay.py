@@ -137,6 +137,64 @@ def test_stacked_members_each_get_their_own_result(prototype, three_runs):
     assert np.abs(together[0] - together[1]).max() > 1e3  # the members do differ
 
 
+def _perturbed(supply, effects, k, step):
+    """The supply and effects with the k-th of (conductances, b, m, gamma, dead volumes, every
+    effect parameter) multiplied by exp(step)."""
+    fields = supply.as_dict()
+    names = ["conductance_c", "conductance_i", "conductance_e", "critical_pressure_ratio", "subsonic_index",
+             "polytropic_index", "dead_volume_c", "dead_volume_i", "dead_volume_e"]
+    slots = [(j, q) for j, e in enumerate(effects) for q in range(len(e.values))]
+    values = [list(e.values) for e in effects]
+    if k < len(names):
+        fields[names[k]] *= np.exp(step)
+    else:
+        j, q = slots[k - len(names)]
+        values[j][q] *= np.exp(step)
+    dead = bm.DeadVolumes(fields.pop("dead_volume_c"), fields.pop("dead_volume_i"), fields.pop("dead_volume_e"))
+    return (bm.SupplyParameters(**fields, dead_volumes=dead),
+            tuple(SupplyEffect(e.name, tuple(v)) for e, v in zip(effects, values, strict=True)))
+
+
+@pytest.mark.parametrize("name", ["none", "valve, tube and a clamp leak", "heat_exchange", "droop", "exhaust"])
+def test_derivatives_agree_with_central_differences_of_replays(prototype, three_runs, name):
+    """The replay's own derivatives (forward sensitivities) along each parameter, against central
+    differences of whole replays at +-1e-3 in the log of the parameter (an independent way to
+    differentiate the same discrete replay): within 1 % of each column's norm, for every effect
+    kind's parameters, the dead time included; the pressures are those of the replay without
+    derivatives, bit for bit."""
+    s = bm.SupplyParameters(prototype.supply.conductance_c, prototype.supply.conductance_i,
+                            prototype.supply.conductance_e, critical_pressure_ratio=0.4, subsonic_index=0.5,
+                            polytropic_index=1.3, dead_volumes=bm.DeadVolumes(5e-6, 3e-6, 2e-6))
+    effects = () if name == "none" else EFFECTS[name]
+    if name == "valve, tube and a clamp leak":  # a real dead time, between samples
+        effects = (SupplyEffect("valve_e", (0.0037, 0.002)),) + effects[1:]
+    t, L, ps = _stack(three_runs)
+    B = len(t)
+    initial = np.full((B, 3), 30e3)
+    n_params = 9 + sum(len(e.values) for e in effects)
+    h = 1e-4
+    base = SupplySystem(s, effects)
+    perturbed = [_perturbed(s, effects, k, h) for k in range(n_params)]
+    directions = (np.tile(np.array([SupplySystem(*pk).params for pk in perturbed])[None], (B, 1, 1)),
+                  np.tile(np.array([pk[0].dead_volumes.as_array() for pk in perturbed])[None], (B, 1, 1)),
+                  np.full((B, n_params), h))
+    args = dict(t=t, L=L, p_supply=ps, initial_pressures=initial)
+    p, derivatives = replay_batch(prototype.geometry, SupplySystem.stack([base] * B), _dead(s, B), directions=directions,
+                                  **args)
+    assert_array_equal(p, replay_batch(prototype.geometry, SupplySystem.stack([base] * B), _dead(s, B), **args))
+    for k in range(n_params):
+        if name == "heat_exchange" and k == 5:
+            continue  # gamma of eq. (5) has no part in the energy balance
+        runs = []
+        for sign in (1.0, -1.0):
+            sk, ek = _perturbed(s, effects, k, sign * 1e-3)
+            runs.append(replay_batch(prototype.geometry, SupplySystem.stack([SupplySystem(sk, ek)] * B), _dead(sk, B),
+                                     **args))
+        central = (runs[0] - runs[1]) / 2e-3
+        assert np.linalg.norm(central) > 10.0  # each parameter moves the pressures (Pa per unit log)
+        assert np.linalg.norm(derivatives[:, k] - central) < 0.01 * np.linalg.norm(central), k
+
+
 def test_threads_change_nothing(prototype, table_1_runs, monkeypatch):
     s = prototype.supply
     t, L, ps = _stack(table_1_runs)

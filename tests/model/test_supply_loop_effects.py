@@ -54,15 +54,7 @@ def _campaign(prototype, effects, modes, options, seed):
     return synthetic_transient_campaign(g, k, s, modes=modes, seed=seed, supply_effects=effects, **kwargs)
 
 
-TUBE_IN_THE_DEAD_VOLUME = (
-    "since the baseline identifies each chamber's dead volume (issue 32), the 20 cm^3 tube behind the 4 ms valve "
-    "on port c is first taken as dead volume and the tube's screen finds no gain (likelihood-ratio p = 1, even "
-    "with each start taking its volume out of the dead volume); the loop adds valve_c and exhaust_c instead and "
-    "ends at 253 Pa against a floor of 232 Pa (1.09 x): the error is within the target, the name is wrong")
-
-
-@pytest.mark.parametrize("case", [pytest.param(c, marks=pytest.mark.xfail(strict=True, reason=TUBE_IN_THE_DEAD_VOLUME))
-                                  if c == "valve_c+tubing_c" else c for c in CASES])
+@pytest.mark.parametrize("case", CASES)
 def test_each_supply_effect_is_named_and_measured(prototype, case):
     effects, modes, options = CASES[case]
     data = _campaign(prototype, effects, modes, options, seed=sum(map(ord, case)))

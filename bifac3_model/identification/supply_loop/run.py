@@ -117,7 +117,7 @@ supply readings' share of it."""
 
 
 def noise_statistics(data: TransientDataset, geometry: Geometry, fit: SupplyRunsFit, runs, noise: float,
-                     seed: int = 0) -> tuple[float, float]:
+                     seed: int = 0, substeps: int = EXACT_SUBSTEPS) -> tuple[float, float]:
     """(floor [Pa], inflation [-]) of the residuals the true model is expected to leave on runs like
     ``runs``: the pressure readings' white noise (``noise``) and the supply readings' noise carried
     into the chambers by a model driven by them.
@@ -133,8 +133,9 @@ def noise_statistics(data: TransientDataset, geometry: Geometry, fit: SupplyRuns
     ``floor`` is the RMS of these residuals. ``inflation`` is their long-run variance (Bartlett
     weights up to the lag where their autocorrelation falls below 0.05) over their variance: the
     factor by which slow noise inflates a sum of squares that smooth regressors remove, and so a
-    likelihood-ratio statistic computed as if the samples were independent (:func:`_screen`)."""
-    pb = _Problem(data, geometry, fit.supply, (), fit.supply_effects, (), runs, EXACT_SUBSTEPS)
+    likelihood-ratio statistic computed as if the samples were independent (:func:`_screen`).
+    ``substeps``: of the replays (the rounds use the loop's own; the final floor EXACT_SUBSTEPS)."""
+    pb = _Problem(data, geometry, fit.supply, (), fit.supply_effects, (), runs, substeps)
     sigma = pb.supply_noise()
     recorded = pb.ps
     rng = np.random.default_rng(seed)
@@ -337,6 +338,7 @@ class SupplyLoop:
         self.max_effects, self.substeps = max_effects, substeps
         self.progress = Progress(progress, 0.0, "baseline fit")
         self.failed: dict[str, str] = {}
+        self.history: list[tuple] = []  # (model, held-out error, floor, inflation) before each effect added
 
     def baseline(self) -> SupplyRunsFit:
         data, geometry = self.data, self.geometry
@@ -355,7 +357,8 @@ class SupplyLoop:
         baseline = fit_supply_to_runs(data, geometry, start, free=self.free, runs=train, substeps=self.substeps,
                                       tick=self.progress.tick)
         self.noise = baseline.noise
-        self.floor, self.inflation = noise_statistics(data, geometry, baseline, train + held, self.noise)
+        self.floor, self.inflation = noise_statistics(data, geometry, baseline, train + held, self.noise,
+                                                      substeps=self.substeps)
         self.current_held = self.before = heldout_rmse(data, geometry, baseline.supply, runs=held,
                                                        substeps=EXACT_SUBSTEPS)
         self.screen_on = screen_runs(data, train)
@@ -432,8 +435,7 @@ class SupplyLoop:
         best = min(trials, key=lambda n: trials[n][1])
         trial_held = trials[best][1]
         excess = max(current_held - floor, 1e-9)
-        gain = (current_held - trial_held) / excess
-        if gain < min_gain or current_held - trial_held < MIN_ABSOLUTE_GAIN * floor:
+        if not self.gains_enough(current_held, trial_held, floor):
             for n, (_, h) in trials.items():
                 state.rejected[n] = (f"significant (p = {scores[n][1]:.2g}) but removes "
                                      f"{(current_held - h) / excess:.0%} of the held-out error above the noise floor "
@@ -453,6 +455,12 @@ class SupplyLoop:
                         {"statistic": scores[best][0], "p_value": scores[best][1], "heldout_rmse": trial_held,
                          "equivalent": same})
 
+    def gains_enough(self, before: float, after: float, floor: float) -> bool:
+        """Whether a held-out error going from ``before`` to ``after`` [Pa] is worth an effect: it
+        removes ``min_gain`` of the error above the noise floor and MIN_ABSOLUTE_GAIN of the floor."""
+        return ((before - after) / max(before - floor, 1e-9) >= self.min_gain
+                and before - after >= MIN_ABSOLUTE_GAIN * floor)
+
     def fallback(self, state: LoopState, r: SupplyRound, decision: Decision) -> Decision:
         """``decision``: the supply loop tries its correction after the rounds (:meth:`correct`)."""
         return decision
@@ -461,10 +469,11 @@ class SupplyLoop:
         return {n: tuple(v) for n, v in r.scores.items()}
 
     def accept(self, state: LoopState, r: SupplyRound, decision: Decision) -> None:
+        self.history.append((state.current, self.current_held, self.floor, self.inflation))
         state.current, self.current_held = r.trials[decision.name]
         # what the true model would leave, and how slow it is, now judged with the better model
         self.floor, self.inflation = noise_statistics(self.data, self.geometry, state.current, self.train + self.held,
-                                                      self.noise)
+                                                      self.noise, substeps=self.substeps)
 
     def close(self, state: LoopState) -> None:
         """The candidates that failed join those refused; an effect added is neither."""
@@ -472,21 +481,36 @@ class SupplyLoop:
         state.rejected = {n: r for n, r in (state.rejected | self.failed).items() if n not in added}
 
     def polish(self, state: LoopState) -> None:
-        """A model with effects refitted on every training run, then with the replay at EXACT_SUBSTEPS; its
-        held-out error and floor again."""
-        if state.added:
-            data, geometry, current = self.data, self.geometry, state.current
+        """A model with effects refitted on every training run, then with the replay at EXACT_SUBSTEPS,
+        and its held-out error again. The last effect added must still earn its place so refitted
+        (:meth:`gains_enough` against the model before it: its round judged it on a fit to
+        TRIAL_RUNS, which on a small campaign can fit the noise): else it is dropped, and the model
+        before it is polished instead. The noise floor of the final model at EXACT_SUBSTEPS."""
+        data, geometry = self.data, self.geometry
+        while state.added:
             self.progress.stage(0.85, "polishing the final fit")
+            current = state.current
             free = free_with(self.free, current.supply_effects)
             # on every training run (the trials fitted TRIAL_RUNS), then with the exact replay
             current = _fit(data, geometry, current.supply, free, current.supply_effects, None, self.train,
                            self.substeps, TRIAL_EVALUATIONS, self.progress.tick)
-            state.current = current = _fit(data, geometry, current.supply, free, current.supply_effects, None,
-                                           self.train, EXACT_SUBSTEPS, POLISH_EVALUATIONS, self.progress.tick,
-                                           SUPPLY_NOISE_SAMPLES)
-            self.current_held = heldout_rmse(data, geometry, current.supply, current.supply_effects, runs=self.held,
-                                             substeps=EXACT_SUBSTEPS)
-            self.floor = noise_floor(data, geometry, current, self.train + self.held, self.noise)
+            current = _fit(data, geometry, current.supply, free, current.supply_effects, None, self.train,
+                           EXACT_SUBSTEPS, POLISH_EVALUATIONS, self.progress.tick, SUPPLY_NOISE_SAMPLES)
+            held = heldout_rmse(data, geometry, current.supply, current.supply_effects, runs=self.held,
+                                substeps=EXACT_SUBSTEPS)
+            previous, previous_held, previous_floor, previous_inflation = self.history[-1]
+            if self.gains_enough(previous_held, held, self.floor):
+                state.current, self.current_held = current, held
+                break
+            dropped = state.added.pop()
+            self.history.pop()
+            state.rejected[dropped.name] = (
+                f"added in its round ({previous_held:.0f} -> {dropped.evidence['heldout_rmse']:.0f} Pa held out, "
+                f"fitted to {len(self.trial_on)} training runs), but refitted on all {len(self.train)} it leaves "
+                f"{held:.0f} Pa: not enough gain to keep it")
+            state.current, self.current_held = previous, previous_held
+            self.floor, self.inflation = previous_floor, previous_inflation
+        self.floor = noise_floor(data, geometry, state.current, self.train + self.held, self.noise)
 
     def judge_heldout(self, state: LoopState) -> None:
         """Nothing left to judge: every effect was added on its held-out error (:meth:`judge`)."""
