@@ -2,6 +2,7 @@
 named, and its held-out error against the floor, for each supply-side situation of issue 32.
 
     python benchmarks/supply_loop_bench_cases.py [--seeds 0 1] [--situations nothing dead_time ...] [--size 36]
+                                                 [--repeat 3]
 
 Each campaign is made by the bench's own code (its own integrator and physics, actuators of r_e 40 and
 75 mm, valves, tubing and gas of its own), written as a bench file and read by the importer, then run
@@ -9,14 +10,19 @@ through the supply loop with every candidate and no `supply` given (the start is
 The baseline in the same run is one plain fit of the loop's baseline parameters on the same campaign:
 ``x fit`` is the loop's time over it. ``floor`` is the bench's true model (every injected effect)
 replayed the same way as the loop's (the library's batch replay at 16 substeps, from the same recorded
-inputs and initial pressures) on the loop's held-out runs, as issue 32 defines it; ``/ floor`` the
-loop's final held-out error over it. Targets (issue 32): the 36-run loop at most 60 s; the effect
-named and nothing else, within 1.3 x the floor; with nothing injected, nothing added.
+inputs and initial pressures) on the loop's held-out runs, as issue 32 defines it (outside the
+library, a cracking valve, the loop's own estimate of the noise floor); ``/ floor`` the
+loop's final held-out error over it; ``excess`` the error above the floor after over before.
+``--repeat N`` runs each loop N times and gives the median time (the campaign is made once).
+Targets (issue 32): the 36-run loop at most 60 s (median of 3); the effect named and nothing else,
+within 1.3 x the floor; with nothing injected, nothing added; outside the library (cracking),
+nothing named and the error above the floor at least halved.
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -54,7 +60,7 @@ def true_model(truth: dict) -> tuple[bm.Geometry, bm.IdentifiedParameters, bm.Su
     return geometry, bm.IdentifiedParameters(**truth["params"]), bm.SupplyParameters(**fields), tuple(effects)
 
 
-def run_case(situation: str, seed: int, size: int) -> dict:
+def run_case(situation: str, seed: int, size: int, repeat: int = 1) -> dict:
     text, truth = tb.campaign(situation, size, seed)
     data = parse_csv(text.encode())
     geometry, params, supply, effects = true_model(truth)
@@ -64,10 +70,16 @@ def run_case(situation: str, seed: int, size: int) -> dict:
     fit_supply_to_runs(data, geometry, start_from_data(data, geometry, train),
                        free=baseline_parameters(data, train, supplied)[0], runs=train)
     base = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    rep = run_supply_loop(data, geometry, None, params)
-    seconds = time.perf_counter() - t0
-    floor = heldout_rmse(data, geometry, supply, effects, runs=list(rep.heldout_runs), substeps=16)
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        rep = run_supply_loop(data, geometry, None, params)
+        times.append(time.perf_counter() - t0)
+    seconds = statistics.median(times)
+    outside = any(name not in SUPPLY_LIBRARY for name in truth["effects"])
+    # outside the library no model of the library's is the truth: the floor is the loop's own estimate of it
+    floor = rep.noise_floor if outside else heldout_rmse(data, geometry, supply, effects, runs=list(rep.heldout_runs),
+                                                         substeps=16)
     return out | {"seconds": seconds, "fit": base, "named": list(rep.effects),
                   "correction": rep.correction is not None, "before": rep.heldout_before,
                   "after": rep.heldout_after, "floor": floor}
@@ -78,17 +90,19 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     parser.add_argument("--situations", nargs="+", default=list(tb.SITUATIONS))
     parser.add_argument("--size", type=int, default=36, help="training runs (the campaign holds a third more)")
+    parser.add_argument("--repeat", type=int, default=1, help="loops per case; the median time is shown")
     args = parser.parse_args()
-    print(f"{'case':28s} {'loop [s]':>8s} {'x fit':>6s} {'before':>7s} {'after':>6s} {'floor':>6s} {'/ floor':>7s}  "
-          "named (expected)")
+    print(f"{'case':28s} {'loop [s]':>8s} {'x fit':>6s} {'before':>7s} {'after':>6s} {'floor':>6s} {'/ floor':>7s} "
+          f"{'excess':>7s}  named (expected)")
     slowest = 0.0
     for situation in args.situations:
         for seed in args.seeds:
-            r = run_case(situation, seed, args.size)
+            r = run_case(situation, seed, args.size, args.repeat)
             slowest = max(slowest, r["seconds"])
             named = r["named"] + (["data-driven correction"] if r["correction"] else [])
             print(f"{r['case']:28s} {r['seconds']:8.1f} {r['seconds'] / r['fit']:6.1f} {r['before']:7.0f} "
-                  f"{r['after']:6.0f} {r['floor']:6.0f} {r['after'] / r['floor']:7.2f}  {named} ({r['expected']})",
+                  f"{r['after']:6.0f} {r['floor']:6.0f} {r['after'] / r['floor']:7.2f} "
+                  f"{(r['after'] - r['floor']) / max(r['before'] - r['floor'], 1e-9):7.2f}  {named} ({r['expected']})",
                   flush=True)
     print(f"slowest: {slowest:.1f} s")
 

@@ -143,10 +143,14 @@ is tried, and the conclusion says no structure is left."""
 
 
 def conclusion(added, equivalents, correction: Correction | None, before: float, after: float, floor: float,
-               noise: float, held_parameters=None) -> str:
+               noise: float, held_parameters=None, unclaimed=()) -> str:
     """The report's conclusion: the effects ``added`` (with their ``equivalents``), the correction,
-    the held-out error ``before`` and ``after`` against the noise ``floor`` [Pa]."""
+    the held-out error ``before`` and ``after`` against the noise ``floor`` [Pa], the parameters
+    held, the named effects ``unclaimed`` (they lowered the error but left it far above the floor)."""
     parts = []
+    if unclaimed:
+        parts.append(f"{', '.join(unclaimed)} lowered the held-out error but left it far above the noise floor: "
+                     "the records hold an effect outside the library, so no named effect is claimed.")
     if added:
         parts.append(f"Added {', '.join(added)}.")
         for n in added:

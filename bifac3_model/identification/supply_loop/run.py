@@ -63,11 +63,11 @@ EQUIVALENT_MARGIN = 0.05
 """Two effects explain the data equally well when their held-out errors differ by less than this
 fraction of the larger one's excess over the noise."""
 EXPLAINED = 1.05
-"""The loop adds nothing more once the held-out error is within this factor of the noise floor.
-(Above it, a candidate must still pass the screen, whose statistic allows for the slow supply noise
-the chambers carry: without that allowance, a tube or valve that only smoothed the supply readings'
-noise passed for an effect - p = 1e-14 to 1e-19 on four campaigns out of 27, for 4 to 10 Pa of
-held-out gain.)"""
+"""The loop adds nothing more once the held-out error is within this factor of the noise floor
+(after its first round, which is always run). Above it, a candidate must still pass the screen,
+whose statistic allows for the slow supply noise the chambers carry: without that allowance, a
+tube or valve that only smoothed the supply readings' noise passed for an effect - p = 1e-14 to
+1e-19 on four campaigns out of 27, for 4 to 10 Pa of held-out gain."""
 MIN_ABSOLUTE_GAIN = 0.03
 """...and an effect must lower the held-out error by at least this fraction of the floor (below
 that, a held-out gain is the noise of the split, or a tube or valve smoothing the supply readings'
@@ -372,7 +372,10 @@ class SupplyLoop:
         return [n for n in self.names if n not in added and n not in self.failed]
 
     def another_round(self, state: LoopState, round_no: int) -> bool:
-        return (len(state.added) < self.max_effects and self.current_held > EXPLAINED * self.floor
+        """The first round always (a tube's volume in the baseline's dead volume can leave it within
+        EXPLAINED of the floor, 208 against 199 Pa, while its screen tells it clearly); later
+        rounds while the held-out error is above EXPLAINED x the floor."""
+        return (len(state.added) < self.max_effects and (round_no == 1 or self.current_held > EXPLAINED * self.floor)
                 and bool(self.open_names(state)))
 
     def screen(self, state: LoopState, round_no: int) -> SupplyRound:
@@ -417,10 +420,12 @@ class SupplyLoop:
             try:
                 # from the screen's fit, everything free (b, m, gamma and the dead volumes were identified
                 # by the baseline, with no bound to escape from)
-                trial = _fit(data, geometry, start.supply, free_with(free, start.supply_effects), start.supply_effects,
-                             None, self.trial_on, self.substeps, TRIAL_EVALUATIONS, tick)
-                r.trials[n] = (trial, heldout_rmse(data, geometry, trial.supply, trial.supply_effects, runs=self.held,
-                                                   substeps=EXACT_SUBSTEPS))
+                free_n = free_with(free, start.supply_effects)
+                trial = _fit(data, geometry, start.supply, free_n, start.supply_effects, None, self.trial_on,
+                             self.substeps, TRIAL_EVALUATIONS, tick)
+                held = heldout_rmse(data, geometry, trial.supply, trial.supply_effects, runs=self.held,
+                                    substeps=EXACT_SUBSTEPS)
+                r.trials[n] = (trial, held)
             except SolverError as exc:
                 self.failed[n] = f"significant (p = {r.scores[n][1]:.2g}) but its fit failed: {exc}"
         return r
@@ -521,9 +526,28 @@ class SupplyLoop:
 
     def correct(self, state: LoopState) -> None:
         """The data-driven correction, when the held-out error is above EXPLAINED_BY_NOISE x the floor,
-        kept if it removes ``min_gain`` of the held-out error above the floor."""
+        kept if it removes ``min_gain`` of the held-out error above the floor.
+
+        Named effects that leave the held-out error above EXPLAINED_BY_NOISE x the floor are not
+        claimed: the records hold something the library does not have (a valve's cracking pressure,
+        say), which a named effect can only mimic in part (a leak, an exhaust ratio each take some
+        of it). They go to the rejected with their figures, and the correction is fitted on the
+        baseline instead."""
         data, geometry = self.data, self.geometry
         self.progress.stage(0.9, "correction and report")
+        self.unclaimed: tuple[str, ...] = ()
+        if state.added and self.current_held > EXPLAINED_BY_NOISE * self.floor:
+            names = tuple(state.added_names())
+            for d in state.added:
+                state.rejected[d.name] = (
+                    f"lowers the held-out error ({self.before:.0f} -> {self.current_held:.0f} Pa with "
+                    f"{', '.join(names)}) but leaves it at {self.current_held / self.floor:.1f} x the noise floor "
+                    f"({self.floor:.0f} Pa): the records hold an effect outside the library, which a named one "
+                    "would only mimic; not claimed")
+            self.unclaimed = names
+            state.added.clear()
+            state.current, self.current_held = state.baseline, self.before
+            self.floor = noise_floor(data, geometry, state.baseline, self.train + self.held, self.noise)
         self.p_train, self.F_train, self.pb_train = _predict(data, geometry, self.identified, state.current, self.train)
         self.p_held, self.F_held, self.pb_held = _predict(data, geometry, self.identified, state.current, self.held)
         self.correction: Correction | None = None
@@ -558,7 +582,7 @@ class SupplyLoop:
         added = tuple(state.added_names())
         equivalents = {d.name: d.evidence["equivalent"] for d in state.added}
         text = conclusion(added, equivalents, correction, self.before, self.current_held, self.floor, self.noise,
-                          self.held_parameters)
+                          self.held_parameters, self.unclaimed)
         self.progress.stage(1.0, "done")
         return SupplyLoopReport(state.baseline, state.current, self.before, self.current_held, force_before,
                                 force_after, self.noise, self.floor, added, {d.name: d.evidence for d in state.added},
@@ -569,7 +593,7 @@ class SupplyLoop:
 def run_supply_loop(data: TransientDataset, geometry: Geometry, start: SupplyParameters | None = None,
                     identified=None, *,
                     heldout_runs=None, candidates=None, alpha: float = 1e-3, min_gain: float = 0.1,
-                    max_effects: int = 3, substeps: int = 4, progress=None) -> SupplyLoopReport:
+                    max_effects: int = 5, substeps: int = 4, progress=None) -> SupplyLoopReport:
     """Fit the supply side to recorded runs, find which named supply effect the residual needs, add
     it, repeat (the static loop's discipline, on transients).
 
