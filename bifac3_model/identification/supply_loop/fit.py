@@ -58,7 +58,8 @@ class SupplyRunsFit:
     supply : the fitted supply parameters.  supply_effects : the effects with fitted values.
     names, values, stderr : the free parameters, their values and standard errors (SI).
     rmse : RMS chamber-pressure error over the runs fitted [Pa].  noise : the pressure noise
-    estimated from the records [Pa].  success, message : from the solver.  n_evaluations : replays.
+    estimated from the records [Pa].  success, message : from the solver.  n_evaluations : replays
+    (one with the derivatives counts once).
     """
 
     supply: SupplyParameters
