@@ -36,7 +36,12 @@ def fuzz_schema(fuzz_app):
 
 
 @schema.parametrize()
-@settings(max_examples=int(os.environ.get("BIFAC3_FUZZ_EXAMPLES", "40")), deadline=None, suppress_health_check=list(HealthCheck))
+# derandomized: the same cases on every run, so CI cannot fail on a draw no earlier run made (a random
+# draw once hit schemathesis's own limit - "does not support a `not` whose complement is not spelled
+# out" - while generating negative cases for /identified/simulate: a generator's failure, not the API's);
+# BIFAC3_FUZZ_SEED=random explores new cases
+@settings(max_examples=int(os.environ.get("BIFAC3_FUZZ_EXAMPLES", "40")), deadline=None,
+          suppress_health_check=list(HealthCheck), derandomize=os.environ.get("BIFAC3_FUZZ_SEED") != "random")
 def test_api_never_errors_and_keeps_its_schema(case, monkeypatch):
     monkeypatch.setattr(dynamics, "SIMULATION_BUDGET", 0.5)
     monkeypatch.setattr(studies, "STUDY_BUDGET", 10_000)  # a study the fuzz starts stays short
