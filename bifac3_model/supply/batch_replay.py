@@ -130,17 +130,22 @@ def _inputs(supply, V, dV_dt, k, s, t, steps, dt, V_s, dV_s, velocity, P_s, dela
     """One member's supply pressures (each delayed by its valve's dead time), volumes and their rates
     at t_k + s h_k (0 <= s <= 1): inputs linear between samples, volumes cubic Hermite."""
     h = steps[k]
-    N = t.shape[0]
     for c in range(3):
         V[c], dV_dt[c] = _volumes_between_samples(V_s[c, k], V_s[c, k + 1], dV_s[c, k], dV_s[c, k + 1],
                                                   velocity[k] * h, s, h)
-        if delays[c] > 0.0:  # linear between samples, the first sample's value before t[0]
-            f = (t[k] + s * h - delays[c] - t[0]) / dt
-            j = min(max(int(np.floor(f)), 0), N - 2)
-            w = min(max(f - j, 0.0), 1.0)
-            supply[c] = P_s[c, j] + w * (P_s[c, j + 1] - P_s[c, j])
-        else:
-            supply[c] = P_s[c, k] + s * (P_s[c, k + 1] - P_s[c, k])
+        supply[c] = _supply_at(P_s[c], k, s, t, steps, dt, delays[c])
+
+
+@jit
+def _supply_at(P_s, k, s, t, steps, dt, delay) -> float:
+    """One port's supply pressure at t_k + s h_k, delayed by ``delay`` [s] (its valve's dead time):
+    linear between samples, the first sample's value before t[0]."""
+    if delay > 0.0:
+        f = (t[k] + s * steps[k] - delay - t[0]) / dt
+        j = min(max(int(np.floor(f)), 0), t.shape[0] - 2)
+        w = min(max(f - j, 0.0), 1.0)
+        return P_s[j] + w * (P_s[j + 1] - P_s[j])
+    return P_s[k] + s * (P_s[k + 1] - P_s[k])
 
 
 @jit(allocates=True)
@@ -238,20 +243,10 @@ def _direction_inputs(supply_x, V_x, supply, V, k, s, t, steps, dt, P_s, delays,
     """The inputs one direction of the derivatives sees at t_k + s h_k: its chamber volumes shifted by
     its dead volumes' change ``dvolumes`` (3,), its supply delayed by its own dead times (from its
     parameter vector ``dparams``), the base member's ``supply`` where the dead times agree."""
-    h = steps[k]
-    N = t.shape[0]
     for c in range(3):
         V_x[c] = V[c] + dvolumes[c]
         delay = dparams[DEAD_TIME + c]
-        if delay == delays[c]:
-            supply_x[c] = supply[c]
-        elif delay > 0.0:
-            f = (t[k] + s * h - delay - t[0]) / dt
-            j = min(max(int(np.floor(f)), 0), N - 2)
-            w = min(max(f - j, 0.0), 1.0)
-            supply_x[c] = P_s[c, j] + w * (P_s[c, j + 1] - P_s[c, j])
-        else:
-            supply_x[c] = P_s[c, k] + s * (P_s[c, k + 1] - P_s[c, k])
+        supply_x[c] = supply[c] if delay == delays[c] else _supply_at(P_s[c], k, s, t, steps, dt, delay)
 
 
 PORT_SLOTS = (CONDUCTANCE, TUBE_VOLUME, TUBE_CONDUCTANCE, OPENING_TIME, LEAK, EXHAUST_RATIO, DROOP, DEAD_TIME)
